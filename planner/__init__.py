@@ -1,0 +1,42 @@
+"""orientation-planner: end-effector attitude trajectories on SO(3) with exact rates, QP
+differential IK on Pinocchio, and offline tracking validation.
+
+Public names are imported lazily, so ``import planner`` stays light: the trajectory code needs only
+numpy/scipy, and Pinocchio, Meshcat and matplotlib load only when the names that need them are used.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+__version__ = "0.1.0"
+
+# public name -> module that defines it (each module owns one concept)
+_LAZY: dict[str, str] = {
+    "errors": "planner.errors",
+    "PlannerError": "planner.errors",
+    "InputError": "planner.errors",
+    "LimitError": "planner.errors",
+    "SingularityError": "planner.errors",
+    "ConvergenceError": "planner.errors",
+    "QPSolveError": "planner.errors",
+    "OrientationSample": "planner.samples",
+    "PoseSample": "planner.samples",
+}
+
+__all__ = sorted(_LAZY)  # noqa: PLE0605
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'planner' has no attribute '{name}'")
+    mod = importlib.import_module(module)
+    value = mod if module.rsplit(".", 1)[-1] == name else getattr(mod, name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))

@@ -1,0 +1,75 @@
+"""Small result types returned by ``sample(t)`` of every trajectory.
+
+Conventions (the README states them once): SI units and radians; angular velocity and acceleration in
+the **world** frame unless the name ends in ``_body``; quaternions ``(x, y, z, w)``. A batch of ``m``
+times gives arrays with a leading axis of length ``m``; a scalar time gives unbatched arrays
+(``rotation`` ``(3, 3)``, vectors ``(3,)``).
+
+The tracking code reads references through these fields only, so any object whose ``sample(t)``
+returns one of these types (or any object with the same attributes) can be tracked.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+__all__ = ["OrientationSample", "PoseSample"]
+
+
+@dataclass(frozen=True, eq=False)
+class OrientationSample:
+    """Attitude and its exact time derivatives at one or many times.
+
+    Attributes:
+        time: sample time(s) [s], scalar or ``(m,)``.
+        rotation: rotation matrix tool-to-world, ``(3, 3)`` or ``(m, 3, 3)``.
+        angular_velocity: world-frame angular velocity ``omega`` [rad/s], ``(3,)`` or ``(m, 3)``,
+            with ``Rdot = [omega]x R``.
+        angular_acceleration: world-frame angular acceleration ``d omega / dt`` [rad/s^2].
+        angular_velocity_body: body-frame angular velocity ``R^T omega`` [rad/s], with
+            ``Rdot = R [omega_body]x``.
+        angular_acceleration_body: body-frame angular acceleration ``R^T d omega/dt`` [rad/s^2]
+            (equal to ``d omega_body / dt``, since the ``omega x omega`` term vanishes).
+    """
+
+    time: Any
+    rotation: np.ndarray
+    angular_velocity: np.ndarray
+    angular_acceleration: np.ndarray
+    angular_velocity_body: np.ndarray
+    angular_acceleration_body: np.ndarray
+
+    @cached_property
+    def quaternion(self) -> np.ndarray:
+        """Unit quaternion ``(x, y, z, w)`` with ``w >= 0``, ``(4,)`` or ``(m, 4)``."""
+        q = Rotation.from_matrix(self.rotation).as_quat(canonical=True)
+        return np.asarray(q)
+
+    def quaternion_wxyz(self) -> np.ndarray:
+        """The same unit quaternion in ``(w, x, y, z)`` order."""
+        return np.roll(self.quaternion, 1, axis=-1)
+
+    def __len__(self) -> int:
+        if np.ndim(self.time) == 0:
+            raise TypeError("a sample at a scalar time is not batched; it has no len()")
+        return int(np.shape(self.time)[0])
+
+
+@dataclass(frozen=True, eq=False)
+class PoseSample(OrientationSample):
+    """Tool pose and its derivatives: an :class:`OrientationSample` plus the tool position.
+
+    Attributes:
+        position: tool origin in the world frame [m], ``(3,)`` or ``(m, 3)``.
+        linear_velocity: world-frame velocity of the tool origin [m/s].
+        linear_acceleration: world-frame acceleration of the tool origin [m/s^2].
+    """
+
+    position: np.ndarray = None  # type: ignore[assignment]
+    linear_velocity: np.ndarray = None  # type: ignore[assignment]
+    linear_acceleration: np.ndarray = None  # type: ignore[assignment]
