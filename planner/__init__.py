@@ -25,7 +25,7 @@ _LAZY: dict[str, str] = {
     "PoseSample": "planner.samples",
 }
 
-__all__ = sorted(_LAZY)  # noqa: PLE0605
+__all__ = sorted(_LAZY)
 
 
 def __getattr__(name: str) -> Any:

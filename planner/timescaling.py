@@ -6,7 +6,7 @@ its rates from the scaling by the chain rule: ``ds/dt = s'(tau) / T``, ``d2s/dt2
 | name | ``s(tau)`` | peak ``s'`` | peak ``abs(s'')`` | end rates | end accelerations |
 | --- | --- | --- | --- | --- | --- |
 | ``cubic`` | ``3 tau^2 - 2 tau^3`` | 1.5 (at 1/2) | 6 (at 0 and 1) | 0 | +-6 |
-| ``quintic`` | ``10 tau^3 - 15 tau^4 + 6 tau^5`` | 1.875 (at 1/2) | ``10/sqrt(3)`` = 5.7735 (at ``1/2 -+ sqrt(3)/6``) | 0 | 0 |
+| ``quintic`` | ``10 tau^3 - 15 tau^4 + 6 tau^5`` | 1.875 (1/2) | 5.7735 (``1/2 -+ sqrt(3)/6``) | 0 | 0 |
 | ``linear`` | ``tau`` | 1 | 0 (steps at the ends) | 1 | 0 |
 
 The peaks give the shortest duration meeting a speed limit ``w`` and an acceleration limit ``a`` for a
@@ -52,9 +52,7 @@ class TimeScaling:
         p = np.polynomial.polynomial
         return p.polyval(tau, c), p.polyval(tau, p.polyder(c)), p.polyval(tau, p.polyder(c, 2))
 
-    def min_duration(
-        self, angle: float, max_velocity: float, max_acceleration: float | None = None
-    ) -> float:
+    def min_duration(self, angle: float, max_velocity: float, max_acceleration: float | None = None) -> float:
         """Shortest duration [s] that moves through ``angle`` [rad] within the limits.
 
         Args:
