@@ -23,6 +23,10 @@ _LAZY: dict[str, str] = {
     "QPSolveError": "planner.errors",
     "OrientationSample": "planner.samples",
     "PoseSample": "planner.samples",
+    "WaypointSet": "planner.waypoints",
+    "WaypointFileError": "planner.waypoints",
+    "load_waypoints": "planner.waypoints",
+    "parse_waypoints": "planner.waypoints",
 }
 
 __all__ = sorted(_LAZY)
