@@ -18,7 +18,9 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-__all__ = ["OrientationSample", "PoseSample"]
+from planner.errors import InputError
+
+__all__ = ["OrientationSample", "PoseSample", "PositionSample"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -73,3 +75,48 @@ class PoseSample(OrientationSample):
     position: np.ndarray = None  # type: ignore[assignment]
     linear_velocity: np.ndarray = None  # type: ignore[assignment]
     linear_acceleration: np.ndarray = None  # type: ignore[assignment]
+
+    @property
+    def has_position(self) -> bool:
+        """False for an orientation-only reference (position fields None: the tracker holds its own)."""
+        return self.position is not None
+
+    @property
+    def spatial_velocity(self) -> np.ndarray:
+        """``[v; omega]`` [m/s, rad/s], ``(6,)`` or ``(m, 6)``: world-frame velocity of the tool origin,
+        then world angular velocity (Pinocchio's ``LOCAL_WORLD_ALIGNED`` twist, linear first)."""
+        self._need_position("spatial_velocity")
+        return np.concatenate([self.linear_velocity, self.angular_velocity], axis=-1)
+
+    @property
+    def spatial_acceleration(self) -> np.ndarray:
+        """``[a; alpha]`` [m/s^2, rad/s^2]: the time derivative of :attr:`spatial_velocity`, i.e.
+        Pinocchio's *classical* acceleration in ``LOCAL_WORLD_ALIGNED`` (its spatial acceleration differs
+        by ``omega x v`` in the linear part)."""
+        self._need_position("spatial_acceleration")
+        return np.concatenate([self.linear_acceleration, self.angular_acceleration], axis=-1)
+
+    def _need_position(self, name: str) -> None:
+        if self.position is None:
+            raise InputError(
+                f"{name}: this pose sample is orientation-only (no position trajectory); "
+                "use the angular fields, or give the trajectory a position (PoseTrajectory.hold_position)",
+                item=name,
+            )
+
+
+@dataclass(frozen=True, eq=False)
+class PositionSample:
+    """Tool position and its derivatives, world frame.
+
+    Attributes:
+        time: sample time(s) [s], scalar or ``(m,)``.
+        position: ``(3,)`` or ``(m, 3)`` [m].
+        velocity: ``(3,)`` or ``(m, 3)`` [m/s].
+        acceleration: ``(3,)`` or ``(m, 3)`` [m/s^2].
+    """
+
+    time: Any
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray

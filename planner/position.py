@@ -1,0 +1,190 @@
+"""Tool position trajectory: a cubic spline in R^3 through waypoints, C^2 at every knot.
+
+The position counterpart of the orientation spline (the design note's cubic per segment with waypoint
+velocities from a tridiagonal system, which in R^3 is exactly the classic C^2 cubic spline). It is built
+with :class:`scipy.interpolate.CubicSpline` (the field's library), whose ``bc_type`` gives the end
+conditions:
+
+| end condition | ``start_velocity`` / ``end_velocity`` | ``bc_type`` end |
+| --- | --- | --- |
+| rest (default) | ``None`` | ``(1, [0, 0, 0])``: zero velocity |
+| given velocity | ``(3,)`` [m/s] | ``(1, v)`` |
+| natural | ``"natural"`` | ``(2, [0, 0, 0])``: zero acceleration |
+
+Times outside ``[times[0], times[-1]]`` raise :class:`~planner.errors.InputError`; the spline never
+extrapolates.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from planner.errors import InputError
+from planner.samples import PositionSample
+
+__all__ = ["PositionSpline", "check_sample_times", "check_times"]
+
+
+def check_times(times: Any, name: str = "times", *, count: int | None = None) -> np.ndarray:
+    """Validate knot times: ``(n,)``, n >= 2, finite, strictly increasing [s]; returns a float copy.
+
+    Args:
+        times: the knot times [s].
+        name: the name used in error messages.
+        count: the expected number of times (e.g. the number of waypoints), or None.
+
+    Raises:
+        InputError: naming the first offending time.
+    """
+    t = np.array(times, dtype=float)
+    if t.ndim != 1:
+        raise InputError(f"{name}: expected shape (n,), got {t.shape}", item=name)
+    if count is not None and t.shape[0] != count:
+        raise InputError(f"{name}: expected {count} times for {count} waypoints, got {t.shape[0]}", item=name)
+    if t.shape[0] < 2:
+        raise InputError(f"{name}: need at least 2 waypoints, got {t.shape[0]}", item=name)
+    bad = np.flatnonzero(~np.isfinite(t))
+    if bad.size:
+        raise InputError(
+            f"{name}[{bad[0]}] is {float(t[bad[0]])}: times must be finite", item=f"{name}[{bad[0]}]"
+        )
+    step = np.flatnonzero(np.diff(t) <= 0.0)
+    if step.size:
+        k = step[0] + 1
+        raise InputError(
+            f"{name} must be strictly increasing: {name}[{k}] = {float(t[k])!r} "
+            f"after {name}[{k - 1}] = {float(t[k - 1])!r}",
+            item=f"{name}[{k}]",
+        )
+    return t
+
+
+def check_sample_times(t: Any, start: float, end: float) -> np.ndarray:
+    """Validate sample times: finite and inside ``[start, end]`` [s]; returns a float array (any shape).
+
+    Raises:
+        InputError: a time outside the span (never extrapolated) or not finite, naming it.
+    """
+    ta = np.asarray(t, dtype=float)
+    if ta.ndim > 1:
+        raise InputError(f"sample time: expected a scalar or shape (m,), got {ta.shape}", item="t")
+    flat = ta.reshape(-1)
+    bad = np.flatnonzero(~np.isfinite(flat) | (flat < start) | (flat > end))
+    if bad.size:
+        v = float(flat[bad[0]])
+        what = "not finite" if not np.isfinite(v) else "outside the trajectory"
+        raise InputError(
+            f"sample time {v!r} is {what} [{start!r}, {end!r}] s ({bad.size} of {flat.size} bad)",
+            item="t",
+        )
+    return ta
+
+
+def _end_condition(value: Any, name: str) -> tuple[int, np.ndarray]:
+    if value is None:
+        return (1, np.zeros(3))
+    if isinstance(value, str):
+        if value != "natural":
+            raise InputError(
+                f"{name}: expected None (rest), a (3,) velocity or 'natural', got {value!r}", item=name
+            )
+        return (2, np.zeros(3))
+    v = np.array(value, dtype=float)
+    if v.shape != (3,):
+        raise InputError(f"{name}: expected a (3,) velocity [m/s], got shape {v.shape}", item=name)
+    if not np.all(np.isfinite(v)):
+        raise InputError(f"{name}: velocity must be finite, got {v}", item=name)
+    return (1, v)
+
+
+class PositionSpline:
+    """C^2 cubic spline through tool positions.
+
+    Args:
+        times: ``(n,)`` strictly increasing knot times [s], n >= 2.
+        positions: ``(n, 3)`` tool positions in the world frame [m].
+        start_velocity, end_velocity: ``None`` (rest, the default), a ``(3,)`` velocity [m/s], or
+            ``"natural"`` (zero acceleration at that end).
+
+    Raises:
+        InputError: bad shapes, counts that disagree, NaN/inf, times not strictly increasing, a bad end
+            condition.
+    """
+
+    def __init__(
+        self,
+        times: Any,
+        positions: Any,
+        *,
+        start_velocity: Any = None,
+        end_velocity: Any = None,
+    ) -> None:
+        p = np.array(positions, dtype=float)
+        if p.ndim != 2 or p.shape[1] != 3:
+            raise InputError(f"positions: expected shape (n, 3) [m], got {p.shape}", item="positions")
+        t = check_times(times, count=p.shape[0])
+        bad = np.flatnonzero(~np.all(np.isfinite(p), axis=1))
+        if bad.size:
+            raise InputError(f"positions[{bad[0]}] is {p[bad[0]]}: must be finite", item=f"waypoint {bad[0]}")
+        bc = (_end_condition(start_velocity, "start_velocity"), _end_condition(end_velocity, "end_velocity"))
+        self._spline = CubicSpline(t, p, axis=0, bc_type=bc, extrapolate=False)
+        self._d1 = self._spline.derivative(1)
+        self._d2 = self._spline.derivative(2)
+        t.flags.writeable = False
+        p.flags.writeable = False
+        self._times = t
+        self._positions = p
+
+    @classmethod
+    def constant(cls, position: Any, start_time: float, end_time: float) -> PositionSpline:
+        """Hold ``position`` [m] from ``start_time`` to ``end_time`` [s] (zero velocity and acceleration)."""
+        p = np.array(position, dtype=float)
+        if p.shape != (3,):
+            raise InputError(f"position: expected shape (3,) [m], got {p.shape}", item="position")
+        return cls([start_time, end_time], [p, p])
+
+    @property
+    def times(self) -> np.ndarray:
+        """Knot times ``(n,)`` [s] (read-only)."""
+        return self._times
+
+    @property
+    def positions(self) -> np.ndarray:
+        """Knot positions ``(n, 3)`` [m] (read-only)."""
+        return self._positions
+
+    @property
+    def start_time(self) -> float:
+        return float(self._times[0])
+
+    @property
+    def end_time(self) -> float:
+        return float(self._times[-1])
+
+    @property
+    def duration(self) -> float:
+        """``times[-1] - times[0]`` [s]."""
+        return float(self._times[-1] - self._times[0])
+
+    def __len__(self) -> int:
+        return int(self._times.shape[0])
+
+    def __repr__(self) -> str:
+        return f"PositionSpline({len(self)} waypoints, {self.start_time:g}..{self.end_time:g} s)"
+
+    def sample(self, t: Any) -> PositionSample:
+        """Position [m], velocity [m/s] and acceleration [m/s^2] at ``t`` [s] (scalar or ``(m,)``).
+
+        Raises:
+            InputError: a time outside ``[times[0], times[-1]]`` or not finite.
+        """
+        ta = check_sample_times(t, self.start_time, self.end_time)
+        return PositionSample(
+            time=float(ta) if ta.ndim == 0 else ta,
+            position=self._spline(ta),
+            velocity=self._d1(ta),
+            acceleration=self._d2(ta),
+        )
