@@ -1,0 +1,734 @@
+"""Compiled (numba) kernels behind :mod:`planner.so3` and :mod:`planner.orientation`.
+
+Private: the public, validated API is in those modules. Every kernel is compiled with ``cache=True``
+(the compiled code is written next to this file, so only the very first call on a machine compiles),
+takes C-contiguous float64 arrays and writes into caller-allocated outputs: the per-sample loops
+allocate nothing.
+
+Coefficient functions of the rotation angle ``theta`` (all even, evaluated from ``y = theta^2``):
+
+| name | closed form | at 0 |
+| --- | --- | --- |
+| ``A`` | ``sin(theta) / theta`` | 1 |
+| ``a`` | ``(1 - cos theta) / theta^2`` | 1/2 |
+| ``b`` | ``(theta - sin theta) / theta^3`` | 1/6 |
+| ``da`` | ``a'(theta) / theta = (theta sin theta - 2 (1 - cos theta)) / theta^4`` | -1/12 |
+| ``db`` | ``b'(theta) / theta = (theta (1 - cos theta) - 3 (theta - sin theta)) / theta^5`` | -1/60 |
+| ``c`` | ``1/theta^2 - (1 + cos theta) / (2 theta sin theta)`` (in ``J_r^-1``) | 1/12 |
+
+Below ``theta = 1`` (``SERIES_THRESHOLD``) all are evaluated from their Taylor series in ``y`` (Horner,
+enough terms that the truncation is below 1e-17 relative at the threshold), above it from the closed
+forms, whose cancellation error there is below ~1e-14 relative. ``da`` and ``db`` are the derivatives
+divided by ``theta`` so that ``d/dt a(theta) = da * (x . xdot)`` needs no division by ``theta``.
+"""
+
+from __future__ import annotations
+
+import math
+from fractions import Fraction
+
+import numba as nb
+import numpy as np
+
+SERIES_THRESHOLD = 1.0  # theta below which the series are used [rad]
+PI_AXIS_TOLERANCE = 1e-10  # |cos(theta/2)| below which Log picks the canonical axis sign (see log)
+
+
+# ----------------------------------------------------------------------------------------------------
+# Series coefficients (exact rationals, computed once at import, then constants for numba)
+
+
+def _factorial(k: int) -> Fraction:
+    return Fraction(math.factorial(k))
+
+
+def _bernoulli_abs(m: int) -> list[Fraction]:
+    """|B_0| .. |B_m| (Akiyama-Tanigawa)."""
+    out = []
+    a = [Fraction(0)] * (m + 1)
+    for i in range(m + 1):
+        a[i] = Fraction(1, i + 1)
+        for j in range(i, 0, -1):
+            a[j - 1] = j * (a[j - 1] - a[j])
+        out.append(abs(a[0]))
+    return out
+
+
+_K = 12  # terms in y = theta^2
+_SER_A = tuple(float(Fraction((-1) ** k) / _factorial(2 * k + 1)) for k in range(_K))
+_SER_a = tuple(float(Fraction((-1) ** k) / _factorial(2 * k + 2)) for k in range(_K))
+_SER_b = tuple(float(Fraction((-1) ** k) / _factorial(2 * k + 3)) for k in range(_K))
+_SER_da = tuple(float(Fraction((-1) ** (k + 1) * (2 * k + 2)) / _factorial(2 * k + 4)) for k in range(_K))
+_SER_db = tuple(float(Fraction((-1) ** (k + 1) * (2 * k + 2)) / _factorial(2 * k + 5)) for k in range(_K))
+_BERN = _bernoulli_abs(2 * _K + 2)
+# c(theta) = sum_{k>=1} |B_2k| theta^(2k-2) / (2k)!  (radius of convergence 2 pi: more terms needed)
+_SER_c = tuple(float(_BERN[2 * k] / _factorial(2 * k)) for k in range(1, _K + 1))
+
+(A0, A1, A2, A3, A4, A5, A6, A7, A8, A9, A10, A11) = _SER_A
+(a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11) = _SER_a
+(b0, b1, b2, b3, b4, b5, b6, b7, b8, b9, b10, b11) = _SER_b
+(da0, da1, da2, da3, da4, da5, da6, da7, da8, da9, da10, da11) = _SER_da
+(db0, db1, db2, db3, db4, db5, db6, db7, db8, db9, db10, db11) = _SER_db
+(c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11) = _SER_c
+
+_Y_SERIES = SERIES_THRESHOLD**2
+
+_jit = nb.njit(cache=True, fastmath=False, nogil=True)
+_jit_inline = nb.njit(cache=True, fastmath=False, nogil=True, inline="always")
+
+
+# ----------------------------------------------------------------------------------------------------
+# Scalar coefficient functions
+
+
+@_jit_inline
+def _h9(y, k0, k1, k2, k3, k4, k5, k6, k7, k8):
+    return k0 + y * (k1 + y * (k2 + y * (k3 + y * (k4 + y * (k5 + y * (k6 + y * (k7 + y * k8)))))))
+
+
+@_jit_inline
+def coef_exp(y):
+    """(A, a) from y = theta^2."""
+    if y < _Y_SERIES:
+        return (
+            _h9(y, A0, A1, A2, A3, A4, A5, A6, A7, A8),
+            _h9(y, a0, a1, a2, a3, a4, a5, a6, a7, a8),
+        )
+    th = math.sqrt(y)
+    return math.sin(th) / th, (1.0 - math.cos(th)) / y
+
+
+@_jit_inline
+def coef_all(y):
+    """(A, a, b, da, db) from y = theta^2 (see the module docstring)."""
+    if y < _Y_SERIES:
+        return (
+            _h9(y, A0, A1, A2, A3, A4, A5, A6, A7, A8),
+            _h9(y, a0, a1, a2, a3, a4, a5, a6, a7, a8),
+            _h9(y, b0, b1, b2, b3, b4, b5, b6, b7, b8),
+            _h9(y, da0, da1, da2, da3, da4, da5, da6, da7, da8),
+            _h9(y, db0, db1, db2, db3, db4, db5, db6, db7, db8),
+        )
+    th = math.sqrt(y)
+    s = math.sin(th)
+    omc = 1.0 - math.cos(th)
+    tms = th - s
+    return (
+        s / th,
+        omc / y,
+        tms / (y * th),
+        (th * s - 2.0 * omc) / (y * y),
+        (th * omc - 3.0 * tms) / (y * y * th),
+    )
+
+
+@_jit_inline
+def coef_c(y):
+    """c(theta) of J_r^-1 from y = theta^2 (valid for theta < 2 pi)."""
+    if y < _Y_SERIES:
+        return c0 + y * (
+            c1
+            + y * (c2 + y * (c3 + y * (c4 + y * (c5 + y * (c6 + y * (c7 + y * (c8 + y * (c9 + y * c10))))))))
+        )
+    th = math.sqrt(y)
+    half = 0.5 * th
+    return 1.0 / y - math.cos(half) / (2.0 * th * math.sin(half))
+
+
+@_jit
+def coefficients(theta, out):
+    """Fill out (m, 6) with (A, a, b, da, db, c) at the angles theta (m,) [rad] (for tests)."""
+    for i in range(theta.shape[0]):
+        y = theta[i] * theta[i]
+        A, a, b, da, db = coef_all(y)
+        out[i, 0] = A
+        out[i, 1] = a
+        out[i, 2] = b
+        out[i, 3] = da
+        out[i, 4] = db
+        out[i, 5] = coef_c(y)
+
+
+# ----------------------------------------------------------------------------------------------------
+# Exp, Log, Jacobians on stacks
+
+
+@_jit_inline
+def _exp_into(x0, x1, x2, out):
+    """out (3, 3) = Exp(x) = I + A [x]x + a [x]x^2."""
+    y = x0 * x0 + x1 * x1 + x2 * x2
+    A, a = coef_exp(y)
+    out[0, 0] = 1.0 - a * (x1 * x1 + x2 * x2)
+    out[1, 1] = 1.0 - a * (x0 * x0 + x2 * x2)
+    out[2, 2] = 1.0 - a * (x0 * x0 + x1 * x1)
+    p01 = a * x0 * x1
+    p02 = a * x0 * x2
+    p12 = a * x1 * x2
+    out[0, 1] = p01 - A * x2
+    out[1, 0] = p01 + A * x2
+    out[0, 2] = p02 + A * x1
+    out[2, 0] = p02 - A * x1
+    out[1, 2] = p12 - A * x0
+    out[2, 1] = p12 + A * x0
+
+
+@_jit
+def exp_batch(phi, out):
+    """out (n, 3, 3) = Exp(phi (n, 3))."""
+    for i in range(phi.shape[0]):
+        _exp_into(phi[i, 0], phi[i, 1], phi[i, 2], out[i])
+
+
+@_jit_inline
+def _quat_from_matrix(R):
+    """Unit quaternion (x, y, z, w) of a rotation matrix (Shepperd's method), w >= 0.
+
+    Within PI_AXIS_TOLERANCE of a half turn (|w| tiny) the sign is chosen so that the vector part's
+    largest-magnitude component is positive (a deterministic axis at 180 degrees).
+    """
+    r00 = R[0, 0]
+    r11 = R[1, 1]
+    r22 = R[2, 2]
+    tr = r00 + r11 + r22
+    if tr >= r00 and tr >= r11 and tr >= r22:
+        w = 0.5 * math.sqrt(max(1.0 + tr, 0.0))
+        f = 0.25 / w
+        x = (R[2, 1] - R[1, 2]) * f
+        y = (R[0, 2] - R[2, 0]) * f
+        z = (R[1, 0] - R[0, 1]) * f
+    elif r00 >= r11 and r00 >= r22:
+        x = 0.5 * math.sqrt(max(1.0 + r00 - r11 - r22, 0.0))
+        f = 0.25 / x
+        w = (R[2, 1] - R[1, 2]) * f
+        y = (R[0, 1] + R[1, 0]) * f
+        z = (R[0, 2] + R[2, 0]) * f
+    elif r11 >= r22:
+        y = 0.5 * math.sqrt(max(1.0 - r00 + r11 - r22, 0.0))
+        f = 0.25 / y
+        w = (R[0, 2] - R[2, 0]) * f
+        x = (R[0, 1] + R[1, 0]) * f
+        z = (R[1, 2] + R[2, 1]) * f
+    else:
+        z = 0.5 * math.sqrt(max(1.0 - r00 - r11 + r22, 0.0))
+        f = 0.25 / z
+        w = (R[1, 0] - R[0, 1]) * f
+        x = (R[0, 2] + R[2, 0]) * f
+        y = (R[1, 2] + R[2, 1]) * f
+    nrm = math.sqrt(x * x + y * y + z * z + w * w)
+    x /= nrm
+    y /= nrm
+    z /= nrm
+    w /= nrm
+    if w < 0.0:
+        x, y, z, w = -x, -y, -z, -w
+    if w < PI_AXIS_TOLERANCE:
+        ax, ay, az = abs(x), abs(y), abs(z)
+        if ax >= ay and ax >= az:
+            big = x
+        elif ay >= az:
+            big = y
+        else:
+            big = z
+        if big < 0.0:
+            x, y, z, w = -x, -y, -z, -w
+    return x, y, z, w
+
+
+@_jit_inline
+def _log_quat(x, y, z, w):
+    """Rotation vector of the unit quaternion (x, y, z, w), norm 2 atan2(|v|, w)."""
+    n2 = x * x + y * y + z * z
+    n = math.sqrt(n2)
+    if n < 1e-6:
+        u2 = n2 / (w * w)
+        s = (2.0 / w) * (1.0 - u2 / 3.0 + u2 * u2 / 5.0)
+    else:
+        s = 2.0 * math.atan2(n, w) / n
+    return s * x, s * y, s * z
+
+
+@_jit
+def log_batch(R, out):
+    """out (n, 3) = Log(R (n, 3, 3)), |phi| <= pi (up to pi + 2e-10 at a half turn, see _quat_from_matrix)."""
+    for i in range(R.shape[0]):
+        x, y, z, w = _quat_from_matrix(R[i])
+        out[i, 0], out[i, 1], out[i, 2] = _log_quat(x, y, z, w)
+
+
+@_jit
+def quat_batch(R, out):
+    """out (n, 4) = quaternion (x, y, z, w) of R (n, 3, 3), as in _quat_from_matrix."""
+    for i in range(R.shape[0]):
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = _quat_from_matrix(R[i])
+
+
+@_jit_inline
+def _quat_to_matrix(x, y, z, w, out):
+    out[0, 0] = 1.0 - 2.0 * (y * y + z * z)
+    out[1, 1] = 1.0 - 2.0 * (x * x + z * z)
+    out[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+    out[0, 1] = 2.0 * (x * y - z * w)
+    out[1, 0] = 2.0 * (x * y + z * w)
+    out[0, 2] = 2.0 * (x * z + y * w)
+    out[2, 0] = 2.0 * (x * z - y * w)
+    out[1, 2] = 2.0 * (y * z - x * w)
+    out[2, 1] = 2.0 * (y * z + x * w)
+
+
+@_jit
+def rotation_check(R, err, det):
+    """err[i] = max |R^T R - I| and det[i] = det R, for R (n, 3, 3)."""
+    for i in range(R.shape[0]):
+        m = 0.0
+        for p in range(3):
+            for q in range(3):
+                s = R[i, 0, p] * R[i, 0, q] + R[i, 1, p] * R[i, 1, q] + R[i, 2, p] * R[i, 2, q]
+                if p == q:
+                    s -= 1.0
+                m = max(m, abs(s))
+        err[i] = m
+        r = R[i]
+        det[i] = (
+            r[0, 0] * (r[1, 1] * r[2, 2] - r[1, 2] * r[2, 1])
+            - r[0, 1] * (r[1, 0] * r[2, 2] - r[1, 2] * r[2, 0])
+            + r[0, 2] * (r[1, 0] * r[2, 1] - r[1, 1] * r[2, 0])
+        )
+
+
+@_jit
+def project_batch(R, out):
+    """out (n, 3, 3): the rotation of R's unit quaternion (re-orthonormalizes near-rotations)."""
+    for i in range(R.shape[0]):
+        x, y, z, w = _quat_from_matrix(R[i])
+        _quat_to_matrix(x, y, z, w, out[i])
+
+
+@_jit_inline
+def _jr_into(x0, x1, x2, sign, out):
+    """out = I - sign a [x]x + b [x]x^2 (sign=+1: J_r; sign=-1: J_l)."""
+    y = x0 * x0 + x1 * x1 + x2 * x2
+    _, a, b, _, _ = coef_all(y)
+    a = sign * a
+    out[0, 0] = 1.0 - b * (x1 * x1 + x2 * x2)
+    out[1, 1] = 1.0 - b * (x0 * x0 + x2 * x2)
+    out[2, 2] = 1.0 - b * (x0 * x0 + x1 * x1)
+    p01 = b * x0 * x1
+    p02 = b * x0 * x2
+    p12 = b * x1 * x2
+    out[0, 1] = p01 + a * x2
+    out[1, 0] = p01 - a * x2
+    out[0, 2] = p02 - a * x1
+    out[2, 0] = p02 + a * x1
+    out[1, 2] = p12 + a * x0
+    out[2, 1] = p12 - a * x0
+
+
+@_jit_inline
+def _jr_inv_into(x0, x1, x2, out):
+    """out = J_r^-1(x) = I + 1/2 [x]x + c [x]x^2."""
+    y = x0 * x0 + x1 * x1 + x2 * x2
+    c = coef_c(y)
+    out[0, 0] = 1.0 - c * (x1 * x1 + x2 * x2)
+    out[1, 1] = 1.0 - c * (x0 * x0 + x2 * x2)
+    out[2, 2] = 1.0 - c * (x0 * x0 + x1 * x1)
+    p01 = c * x0 * x1
+    p02 = c * x0 * x2
+    p12 = c * x1 * x2
+    out[0, 1] = p01 - 0.5 * x2
+    out[1, 0] = p01 + 0.5 * x2
+    out[0, 2] = p02 + 0.5 * x1
+    out[2, 0] = p02 - 0.5 * x1
+    out[1, 2] = p12 - 0.5 * x0
+    out[2, 1] = p12 + 0.5 * x0
+
+
+@_jit
+def jr_batch(phi, out):
+    for i in range(phi.shape[0]):
+        _jr_into(phi[i, 0], phi[i, 1], phi[i, 2], 1.0, out[i])
+
+
+@_jit
+def jr_inv_batch(phi, out):
+    for i in range(phi.shape[0]):
+        _jr_inv_into(phi[i, 0], phi[i, 1], phi[i, 2], out[i])
+
+
+@_jit_inline
+def _jr_dot_v(x0, x1, x2, v0, v1, v2, b, da, db):
+    """(d/dt J_r(x)) v for xdot = v: -da s (x x v) + db s x x (x x v) + b v x (x x v), s = x . v."""
+    s = x0 * v0 + x1 * v1 + x2 * v2
+    c0 = x1 * v2 - x2 * v1  # x x v
+    c1 = x2 * v0 - x0 * v2
+    c2 = x0 * v1 - x1 * v0
+    d0 = x1 * c2 - x2 * c1  # x x (x x v)
+    d1 = x2 * c0 - x0 * c2
+    d2 = x0 * c1 - x1 * c0
+    e0 = v1 * c2 - v2 * c1  # v x (x x v)
+    e1 = v2 * c0 - v0 * c2
+    e2 = v0 * c1 - v1 * c0
+    k1 = -da * s
+    k2 = db * s
+    return k1 * c0 + k2 * d0 + b * e0, k1 * c1 + k2 * d1 + b * e1, k1 * c2 + k2 * d2 + b * e2
+
+
+@_jit
+def jr_dot_batch(x, v, out):
+    """out (n, 3) = (d/dt J_r(x)) xdot with xdot = v, for x, v (n, 3)."""
+    for i in range(x.shape[0]):
+        y = x[i, 0] ** 2 + x[i, 1] ** 2 + x[i, 2] ** 2
+        _, _, b, da, db = coef_all(y)
+        out[i, 0], out[i, 1], out[i, 2] = _jr_dot_v(
+            x[i, 0], x[i, 1], x[i, 2], v[i, 0], v[i, 1], v[i, 2], b, da, db
+        )
+
+
+@_jit
+def relative_logs(R, out):
+    """out (n-1, 3) = Log(R_j^T R_{j+1}) for R (n, 3, 3)."""
+    M = np.empty((3, 3))
+    for j in range(R.shape[0] - 1):
+        for p in range(3):
+            for q in range(3):
+                M[p, q] = (
+                    R[j, 0, p] * R[j + 1, 0, q] + R[j, 1, p] * R[j + 1, 1, q] + R[j, 2, p] * R[j + 1, 2, q]
+                )
+        x, y, z, w = _quat_from_matrix(M)
+        out[j, 0], out[j, 1], out[j, 2] = _log_quat(x, y, z, w)
+
+
+# ----------------------------------------------------------------------------------------------------
+# Spline evaluation: R(t) = R_j Exp(x(t)), x(h) = c1 h + c2 h^2 + c3 h^3, h = t - t_j
+
+
+@_jit_inline
+def _segment(tq, times, hint):
+    """Index j with times[j] <= tq < times[j+1], clipped to [0, n-2]; tries hint and hint+1 first."""
+    n1 = times.shape[0] - 1
+    j = hint
+    if j < n1 and times[j] <= tq:
+        if tq < times[j + 1]:
+            return j
+        if j + 1 < n1 and tq < times[j + 2]:
+            return j + 1
+    lo = 0
+    hi = n1  # times[lo] <= tq < times[hi] (searched); answer in [0, n1-1]
+    if tq < times[0]:
+        return 0
+    if tq >= times[n1]:
+        return n1 - 1
+    while hi - lo > 1:
+        mid = (lo + hi) >> 1
+        if times[mid] <= tq:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+@_jit
+def eval_spline(tq, times, Rk, coef, hold, out_R, out_w, out_wd, out_wb, out_wdb):
+    """Evaluate the spline at tq (m,); writes rotation, world and body rates into the outputs.
+
+    coef (n-1, 3, 3): rows c1, c2, c3 of each segment. With hold, times outside [t0, tN] give the end
+    rotation and zero rates (the caller has checked the range otherwise).
+    """
+    t0 = times[0]
+    tN = times[times.shape[0] - 1]
+    last = Rk.shape[0] - 1
+    j = 0
+    for i in range(tq.shape[0]):
+        t = tq[i]
+        if hold and (t < t0 or t > tN):
+            k = 0 if t < t0 else last
+            for p in range(3):
+                for q in range(3):
+                    out_R[i, p, q] = Rk[k, p, q]
+                out_w[i, p] = 0.0
+                out_wd[i, p] = 0.0
+                out_wb[i, p] = 0.0
+                out_wdb[i, p] = 0.0
+            continue
+        j = _segment(t, times, j)
+        h = t - times[j]
+        cf = coef[j]
+        c10, c11, c12 = cf[0, 0], cf[0, 1], cf[0, 2]
+        c20, c21, c22 = cf[1, 0], cf[1, 1], cf[1, 2]
+        c30, c31, c32 = cf[2, 0], cf[2, 1], cf[2, 2]
+        x0 = ((c30 * h + c20) * h + c10) * h
+        x1 = ((c31 * h + c21) * h + c11) * h
+        x2 = ((c32 * h + c22) * h + c12) * h
+        v0 = (3.0 * c30 * h + 2.0 * c20) * h + c10
+        v1 = (3.0 * c31 * h + 2.0 * c21) * h + c11
+        v2 = (3.0 * c32 * h + 2.0 * c22) * h + c12
+        g0 = 6.0 * c30 * h + 2.0 * c20
+        g1 = 6.0 * c31 * h + 2.0 * c21
+        g2 = 6.0 * c32 * h + 2.0 * c22
+        y = x0 * x0 + x1 * x1 + x2 * x2
+        A, a, b, da, db = coef_all(y)
+        # Exp(x)
+        e00 = 1.0 - a * (x1 * x1 + x2 * x2)
+        e11 = 1.0 - a * (x0 * x0 + x2 * x2)
+        e22 = 1.0 - a * (x0 * x0 + x1 * x1)
+        p01 = a * x0 * x1
+        p02 = a * x0 * x2
+        p12 = a * x1 * x2
+        e01 = p01 - A * x2
+        e10 = p01 + A * x2
+        e02 = p02 + A * x1
+        e20 = p02 - A * x1
+        e12 = p12 - A * x0
+        e21 = p12 + A * x0
+        # body rate J_r(x) v = v - a x x v + b x x (x x v)
+        s0 = x1 * v2 - x2 * v1
+        s1 = x2 * v0 - x0 * v2
+        s2 = x0 * v1 - x1 * v0
+        wb0 = v0 - a * s0 + b * (x1 * s2 - x2 * s1)
+        wb1 = v1 - a * s1 + b * (x2 * s0 - x0 * s2)
+        wb2 = v2 - a * s2 + b * (x0 * s1 - x1 * s0)
+        # body acceleration J_r(x) g + (d/dt J_r) v
+        u0 = x1 * g2 - x2 * g1
+        u1 = x2 * g0 - x0 * g2
+        u2 = x0 * g1 - x1 * g0
+        q0, q1, q2 = _jr_dot_v(x0, x1, x2, v0, v1, v2, b, da, db)
+        ab0 = g0 - a * u0 + b * (x1 * u2 - x2 * u1) + q0
+        ab1 = g1 - a * u1 + b * (x2 * u0 - x0 * u2) + q1
+        ab2 = g2 - a * u2 + b * (x0 * u1 - x1 * u0) + q2
+        Rj = Rk[j]
+        for p in range(3):
+            r0 = Rj[p, 0]
+            r1 = Rj[p, 1]
+            r2 = Rj[p, 2]
+            out_R[i, p, 0] = r0 * e00 + r1 * e10 + r2 * e20
+            out_R[i, p, 1] = r0 * e01 + r1 * e11 + r2 * e21
+            out_R[i, p, 2] = r0 * e02 + r1 * e12 + r2 * e22
+        for p in range(3):
+            r0 = out_R[i, p, 0]
+            r1 = out_R[i, p, 1]
+            r2 = out_R[i, p, 2]
+            out_w[i, p] = r0 * wb0 + r1 * wb1 + r2 * wb2
+            out_wd[i, p] = r0 * ab0 + r1 * ab1 + r2 * ab2
+        out_wb[i, 0] = wb0
+        out_wb[i, 1] = wb1
+        out_wb[i, 2] = wb2
+        out_wdb[i, 0] = ab0
+        out_wdb[i, 1] = ab1
+        out_wdb[i, 2] = ab2
+
+
+# ----------------------------------------------------------------------------------------------------
+# Exact spline: Newton on the block-tridiagonal continuity system
+
+
+@_jit_inline
+def _dq_dv_into(x0, x1, x2, v0, v1, v2, out):
+    """out (3, 3) = d/dv of q(x, v) = (d/dt J_r(x)) v with xdot = v (x fixed)."""
+    y = x0 * x0 + x1 * x1 + x2 * x2
+    _, _, b, da, db = coef_all(y)
+    s = x0 * v0 + x1 * v1 + x2 * v2
+    c0 = x1 * v2 - x2 * v1  # x x v
+    c1 = x2 * v0 - x0 * v2
+    c2 = x0 * v1 - x1 * v0
+    d0 = x1 * c2 - x2 * c1  # x x (x x v)
+    d1 = x2 * c0 - x0 * c2
+    d2 = x0 * c1 - x1 * c0
+    x = (x0, x1, x2)
+    v = (v0, v1, v2)
+    c = (c0, c1, c2)
+    d = (d0, d1, d2)
+    # [x]x and [x]x^2
+    hx = ((0.0, -x2, x1), (x2, 0.0, -x0), (-x1, x0, 0.0))
+    for p in range(3):
+        for q in range(3):
+            hx2 = x[p] * x[q] - (y if p == q else 0.0)
+            val = -da * (c[p] * x[q] + s * hx[p][q])
+            val += db * (d[p] * x[q] + s * hx2)
+            val += b * (2.0 * x[p] * v[q] - v[p] * x[q] - (s if p == q else 0.0))
+            out[p, q] = val
+
+
+@_jit
+def exact_system(W, dx, h, Jr, Jinv, natural_start, natural_end, w_start, w_end, F, L, D, U, want_jac):
+    """Residual F (n, 3) of the exact continuity conditions at W (n, 3), and (if want_jac) the blocks
+    of G = -dF/dW: row k reads L[k] W[k-1] + D[k] W[k] + U[k] W[k+1]. Returns (max |F| over the
+    non-fixed rows, max row magnitude of the terms) for the convergence test.
+    """
+    n = W.shape[0]
+    v = np.empty(3)
+    qv = np.empty(3)
+    dq = np.empty((3, 3))
+    tmp = np.empty((3, 3))
+    res = 0.0
+    scale = 0.0
+    for k in range(n):
+        for p in range(3):
+            F[k, p] = 0.0
+        if want_jac:
+            for p in range(3):
+                for q in range(3):
+                    L[k, p, q] = 0.0
+                    D[k, p, q] = 0.0
+                    U[k, p, q] = 0.0
+        fixed = (k == 0 and not natural_start) or (k == n - 1 and not natural_end)
+        if fixed:
+            for p in range(3):
+                F[k, p] = (w_start[p] if k == 0 else w_end[p]) - W[k, p]
+                if want_jac:
+                    D[k, p, p] = 1.0
+            continue
+        rowmag = 0.0
+        # contribution of the segment after k (k -> k+1): 6 dx_k/h_k^2 - (4 w_k + 2 Jinv_k w_{k+1})/h_k
+        if k < n - 1:
+            ih = 1.0 / h[k]
+            for p in range(3):
+                jw = Jinv[k, p, 0] * W[k + 1, 0] + Jinv[k, p, 1] * W[k + 1, 1] + Jinv[k, p, 2] * W[k + 1, 2]
+                t1 = 6.0 * dx[k, p] * ih * ih
+                t2 = 4.0 * W[k, p] * ih
+                t3 = 2.0 * jw * ih
+                F[k, p] += t1 - t2 - t3
+                rowmag = max(rowmag, abs(t1) + abs(t2) + abs(t3))
+                if want_jac:
+                    D[k, p, p] += 4.0 * ih
+                    for q in range(3):
+                        U[k, p, q] = 2.0 * Jinv[k, p, q] * ih
+        # contribution of the segment before k (k-1 -> k):
+        # 6 dx_{k-1}/h^2 - (2 J_{k-1} w_{k-1} + 4 w_k)/h - q(dx_{k-1}, Jinv_{k-1} w_k)
+        if k > 0:
+            m = k - 1
+            ih = 1.0 / h[m]
+            for p in range(3):
+                v[p] = Jinv[m, p, 0] * W[k, 0] + Jinv[m, p, 1] * W[k, 1] + Jinv[m, p, 2] * W[k, 2]
+            y = dx[m, 0] ** 2 + dx[m, 1] ** 2 + dx[m, 2] ** 2
+            _, _, b, da, db = coef_all(y)
+            qv[0], qv[1], qv[2] = _jr_dot_v(dx[m, 0], dx[m, 1], dx[m, 2], v[0], v[1], v[2], b, da, db)
+            for p in range(3):
+                jw = Jr[m, p, 0] * W[m, 0] + Jr[m, p, 1] * W[m, 1] + Jr[m, p, 2] * W[m, 2]
+                t1 = 6.0 * dx[m, p] * ih * ih
+                t2 = 2.0 * jw * ih
+                t3 = 4.0 * W[k, p] * ih
+                F[k, p] += t1 - t2 - t3 - qv[p]
+                rowmag = max(rowmag, abs(t1) + abs(t2) + abs(t3) + abs(qv[p]))
+            if want_jac:
+                _dq_dv_into(dx[m, 0], dx[m, 1], dx[m, 2], v[0], v[1], v[2], dq)
+                for p in range(3):
+                    for q in range(3):
+                        tmp[p, q] = (
+                            dq[p, 0] * Jinv[m, 0, q] + dq[p, 1] * Jinv[m, 1, q] + dq[p, 2] * Jinv[m, 2, q]
+                        )
+                for p in range(3):
+                    D[k, p, p] += 4.0 * ih
+                    for q in range(3):
+                        L[k, p, q] = 2.0 * Jr[m, p, q] * ih
+                        D[k, p, q] += tmp[p, q]
+        for p in range(3):
+            res = max(res, abs(F[k, p]))
+        scale = max(scale, rowmag)
+    return res, scale
+
+
+@_jit_inline
+def _inv3(M, out):
+    """out = M^-1 by cofactors; returns |det| / max|M|^3 (0 when singular)."""
+    m00, m01, m02 = M[0, 0], M[0, 1], M[0, 2]
+    m10, m11, m12 = M[1, 0], M[1, 1], M[1, 2]
+    m20, m21, m22 = M[2, 0], M[2, 1], M[2, 2]
+    k00 = m11 * m22 - m12 * m21
+    k01 = m02 * m21 - m01 * m22
+    k02 = m01 * m12 - m02 * m11
+    k10 = m12 * m20 - m10 * m22
+    k11 = m00 * m22 - m02 * m20
+    k12 = m02 * m10 - m00 * m12
+    k20 = m10 * m21 - m11 * m20
+    k21 = m01 * m20 - m00 * m21
+    k22 = m00 * m11 - m01 * m10
+    det = m00 * k00 + m01 * k10 + m02 * k20
+    big = 0.0
+    for p in range(3):
+        for q in range(3):
+            big = max(big, abs(M[p, q]))
+    if big == 0.0 or det == 0.0 or not math.isfinite(det):
+        return 0.0
+    r = 1.0 / det
+    out[0, 0] = k00 * r
+    out[0, 1] = k01 * r
+    out[0, 2] = k02 * r
+    out[1, 0] = k10 * r
+    out[1, 1] = k11 * r
+    out[1, 2] = k12 * r
+    out[2, 0] = k20 * r
+    out[2, 1] = k21 * r
+    out[2, 2] = k22 * r
+    return abs(det) / (big * big * big)
+
+
+@_jit
+def block_thomas(L, D, U, F, X, Cp, dp):
+    """Solve the block-tridiagonal system L[k] X[k-1] + D[k] X[k] + U[k] X[k+1] = F[k] (3x3 blocks) in
+    O(n) by block LU without pivoting between blocks. Cp (n, 3, 3), dp (n, 3) are work arrays.
+
+    Returns the smallest relative pivot |det S| / max|S|^3 met (0: breakdown; the caller falls back to
+    a pivoted banded solve).
+    """
+    n = F.shape[0]
+    S = np.empty((3, 3))
+    Si = np.empty((3, 3))
+    r = np.empty(3)
+    worst = np.inf
+    for k in range(n):
+        for p in range(3):
+            r[p] = F[k, p]
+            for q in range(3):
+                S[p, q] = D[k, p, q]
+        if k > 0:
+            for p in range(3):
+                for q in range(3):
+                    S[p, q] -= (
+                        L[k, p, 0] * Cp[k - 1, 0, q]
+                        + L[k, p, 1] * Cp[k - 1, 1, q]
+                        + L[k, p, 2] * Cp[k - 1, 2, q]
+                    )
+                r[p] -= L[k, p, 0] * dp[k - 1, 0] + L[k, p, 1] * dp[k - 1, 1] + L[k, p, 2] * dp[k - 1, 2]
+        piv = _inv3(S, Si)
+        if piv < worst:
+            worst = piv
+        if piv < 1e-14:
+            return 0.0
+        for p in range(3):
+            dp[k, p] = Si[p, 0] * r[0] + Si[p, 1] * r[1] + Si[p, 2] * r[2]
+            for q in range(3):
+                Cp[k, p, q] = Si[p, 0] * U[k, 0, q] + Si[p, 1] * U[k, 1, q] + Si[p, 2] * U[k, 2, q]
+    for p in range(3):
+        X[n - 1, p] = dp[n - 1, p]
+    for k in range(n - 2, -1, -1):
+        for p in range(3):
+            X[k, p] = dp[k, p] - (
+                Cp[k, p, 0] * X[k + 1, 0] + Cp[k, p, 1] * X[k + 1, 1] + Cp[k, p, 2] * X[k + 1, 2]
+            )
+    return worst
+
+
+@_jit
+def hermite_coefficients(dx, h, v0, v1, out):
+    """out (n-1, 3, 3): rows c1 = v0, c2 = 3 dx/h^2 - (2 v0 + v1)/h, c3 = (v0 + v1)/h^2 - 2 dx/h^3."""
+    for j in range(dx.shape[0]):
+        ih = 1.0 / h[j]
+        for p in range(3):
+            out[j, 0, p] = v0[j, p]
+            out[j, 1, p] = (3.0 * dx[j, p] * ih - (2.0 * v0[j, p] + v1[j, p])) * ih
+            out[j, 2, p] = ((v0[j, p] + v1[j, p]) - 2.0 * dx[j, p] * ih) * ih * ih
+
+
+@_jit
+def matvec_batch(M, v, out):
+    """out[i] = M[i] @ v[i] for M (n, 3, 3), v (n, 3)."""
+    for i in range(M.shape[0]):
+        for p in range(3):
+            out[i, p] = M[i, p, 0] * v[i, 0] + M[i, p, 1] * v[i, 1] + M[i, p, 2] * v[i, 2]
+
+
+@_jit
+def matTvec_batch(M, v, out):
+    """out[i] = M[i]^T @ v[i] for M (n, 3, 3), v (n, 3)."""
+    for i in range(M.shape[0]):
+        for p in range(3):
+            out[i, p] = M[i, 0, p] * v[i, 0] + M[i, 1, p] * v[i, 1] + M[i, 2, p] * v[i, 2]

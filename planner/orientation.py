@@ -1,0 +1,715 @@
+"""Orientation trajectories with exact angular velocity and acceleration: the design note's planner.
+
+Two classes, both with ``sample(t) -> OrientationSample`` (``planner.samples``):
+
+- :class:`AngleAxisTrajectory`: between two orientations (the note, part 1),
+  ``R(t) = R0 Exp(s(t) dx)``, ``dx = Log(R0^T Rf)`` (the shortest way), with a cubic (the note's),
+  quintic or linear time scaling ``s`` from :mod:`planner.timescaling`. The axis is fixed, so the
+  rates are exact in closed form: ``omega_body = sdot dx``, ``omegadot_body = sddot dx``.
+- :class:`OrientationSpline`: through many orientations (the note, part 2). Segment ``j`` is
+  ``R(t) = R_j Exp(x_j(t))`` with ``x_j`` the note's Hermite cubic (its eqs. 3a-3d) from ``x_j(t_j) = 0``
+  to ``x_j(t_{j+1}) = dx_j = Log(R_j^T R_{j+1})``. The waypoint rates come from
+
+  * ``method="exact"`` (default): the body angular velocities ``w_k`` at the waypoints solve the
+    continuity of the **true** angular acceleration at every interior waypoint
+    (``so3-spline-math.md``): ``6 dx_k/h_k^2 + 6 dx_{k-1}/h_{k-1}^2 - 2 J_r(dx_{k-1}) w_{k-1}/h_{k-1}
+    - 4 (1/h_{k-1} + 1/h_k) w_k - 2 J_r^-1(dx_k) w_{k+1}/h_k - q(dx_{k-1}, J_r^-1(dx_{k-1}) w_k) = 0``,
+    with ``q(x, xdot) = (d/dt J_r(x)) xdot``, quadratic in the rates. It is solved by Newton's method
+    (with a backtracking line search) on this block-tridiagonal system, whose Jacobian is
+    block-tridiagonal too and is solved in O(n) by a compiled block-Thomas algorithm (falling back to
+    ``scipy.linalg.solve_banded`` if a pivot breaks down); the start is the solution of the linear part.
+    The result is C2 on SO(3): angular velocity and acceleration continuous at every waypoint.
+  * ``method="linear"``: the note's solution as written: the tridiagonal system (its eq. 4c) per
+    component with ``xdot`` shared between the charts of consecutive segments, solved with
+    ``scipy.linalg.solve_banded``. Because the charts differ, the true angular velocity jumps at the
+    waypoints (by ``(J_r(dx_{k-1}) - I) xdot_k``, measurable); the rates reported are still the exact
+    derivatives of this ``R(t)``, not ``xdot``.
+
+Exact rates of one segment (``x``, ``xdot``, ``xddot`` from the cubic): ``omega_body = J_r(x) xdot``,
+``omegadot_body = J_r(x) xddot + (d/dt J_r(x)) xdot``; world-frame ``omega = R omega_body``,
+``omegadot = R omegadot_body``.
+
+Errata to the design note used here: the condition equates second derivatives (not first); (3b) reads
+``dt_j`` for ``dt_i``; the angle range is ``[0, pi]``; and (3a) must read ``(xdot_{j+1} + xdot_j) /
+dt_j^2`` (a plus sign, so that the cubic ends with rate ``xdot_{j+1}``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from scipy.linalg import solve_banded
+from scipy.spatial.transform import Rotation
+
+from planner import _kernels as _k
+from planner.errors import ConvergenceError, InputError
+from planner.samples import OrientationSample
+from planner.timescaling import TimeScaling, get_time_scaling
+
+__all__ = ["ROTATION_TOLERANCE", "UNIT_QUATERNION_TOLERANCE", "AngleAxisTrajectory", "OrientationSpline"]
+
+ROTATION_TOLERANCE = 1e-6
+"""Largest accepted ``max |R^T R - I|`` of an input rotation matrix (then re-orthonormalized)."""
+
+UNIT_QUATERNION_TOLERANCE = 1e-6
+"""Largest accepted ``abs(|q| - 1)`` of an input quaternion (then normalized)."""
+
+_METHODS = ("exact", "linear")
+_EXTRAPOLATE = (None, "hold")
+_NATURAL = "natural"
+_UNSET: Any = object()
+
+
+# ----------------------------------------------------------------------------------------------------
+# Input validation (shared by both classes)
+
+
+def _as_rotation_stack(rotations, name: str = "rotations") -> np.ndarray:
+    """(n, 3, 3) float64 C-contiguous rotation matrices from matrices or a scipy Rotation; validated and
+    re-orthonormalized (through the unit quaternion) within ROTATION_TOLERANCE."""
+    if isinstance(rotations, Rotation):
+        m = rotations.as_matrix()
+        m = m.reshape(-1, 3, 3)
+    else:
+        try:
+            m = np.asarray(rotations, dtype=float)
+        except (TypeError, ValueError) as e:
+            raise InputError(
+                f"{name} must be an (n, 3, 3) array of rotation matrices: {e}", item=name
+            ) from None
+        if m.ndim != 3 or m.shape[1:] != (3, 3):
+            raise InputError(f"{name} must have shape (n, 3, 3), got {m.shape}", item=name)
+    m = np.ascontiguousarray(m, dtype=float)
+    bad = ~np.isfinite(m).reshape(m.shape[0], -1).all(axis=1)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise InputError(f"{name}[{i}] contains NaN or inf", item=f"waypoint {i}")
+    err = np.empty(m.shape[0])
+    det = np.empty(m.shape[0])
+    _k.rotation_check(m, err, det)
+    worst = int(np.argmax(err)) if m.shape[0] else 0
+    if m.shape[0] and err[worst] > ROTATION_TOLERANCE:
+        raise InputError(
+            f"{name}[{worst}] is not a rotation matrix: max |R^T R - I| = {err[worst]:.3g} exceeds the "
+            f"tolerance {ROTATION_TOLERANCE:g}",
+            item=f"waypoint {worst}",
+        )
+    neg = det < 0.0
+    if neg.any():
+        i = int(np.argmax(neg))
+        raise InputError(
+            f"{name}[{i}] has det = {det[i]:.6g}: a reflection, not a rotation", item=f"waypoint {i}"
+        )
+    out = np.empty_like(m)
+    _k.project_batch(m, out)
+    return out
+
+
+def _as_times(times, n: int | None) -> np.ndarray:
+    try:
+        t = np.asarray(times, dtype=float)
+    except (TypeError, ValueError) as e:
+        raise InputError(f"times must be a 1-D array of seconds: {e}", item="times") from None
+    if t.ndim != 1:
+        raise InputError(f"times must have shape (n,), got {t.shape}", item="times")
+    if n is not None and t.shape[0] != n:
+        raise InputError(f"expected {n} times for {n} rotations, got {t.shape[0]}", item="times")
+    finite = np.isfinite(t)
+    if not finite.all():
+        i = int(np.argmin(finite))
+        raise InputError(f"times[{i}] = {t[i]} is not finite", item=f"times[{i}]")
+    if t.shape[0] >= 2:
+        d = np.diff(t)
+        if not (d > 0).all():
+            i = int(np.argmin(d > 0)) + 1
+            raise InputError(
+                f"times must be strictly increasing: times[{i}] = {t[i]!r} <= times[{i - 1}] = {t[i - 1]!r}",
+                item=f"times[{i}]",
+            )
+    return np.ascontiguousarray(t)
+
+
+def _as_end_velocity(value, name: str) -> np.ndarray | None:
+    """None (natural) or a (3,) finite world angular velocity; None input means zero."""
+    if value is None:
+        return np.zeros(3)
+    if isinstance(value, str):
+        if value == _NATURAL:
+            return None
+        raise InputError(
+            f"{name} must be a (3,) angular velocity [rad/s], None (rest) or 'natural', got {value!r}",
+            item=name,
+        )
+    v = np.asarray(value, dtype=float)
+    if v.shape != (3,):
+        raise InputError(f"{name} must have shape (3,), got {v.shape}", item=name)
+    if not np.isfinite(v).all():
+        raise InputError(f"{name} contains NaN or inf: {v}", item=name)
+    return v
+
+
+def _check_extrapolate(value) -> str | None:
+    if value not in _EXTRAPOLATE:
+        raise InputError(f"extrapolate must be None (raise) or 'hold', got {value!r}", item="extrapolate")
+    return value
+
+
+def _query_times(t, t0: float, tN: float, hold: bool) -> tuple[np.ndarray, bool]:
+    scalar = np.ndim(t) == 0
+    try:
+        tq = np.asarray(t, dtype=float)
+    except (TypeError, ValueError) as e:
+        raise InputError(f"t must be a time [s] or a 1-D array of times: {e}", item="t") from None
+    if scalar:
+        tv = float(tq)
+        if not math.isfinite(tv):
+            raise InputError(f"time t = {tv} is not finite", item="t")
+        if not hold and not (t0 <= tv <= tN):
+            raise InputError(
+                f"time t = {tv!r} s is outside the trajectory's range [{t0!r}, {tN!r}] s "
+                "(pass extrapolate='hold' to hold the end attitudes)",
+                item="t",
+            )
+        return tq.reshape(1), True
+    if tq.ndim != 1:
+        raise InputError(f"t must be a scalar or have shape (m,), got {tq.shape}", item="t")
+    tq = np.ascontiguousarray(tq)
+    if tq.size:
+        lo = tq.min()
+        hi = tq.max()
+        if not (math.isfinite(lo) and math.isfinite(hi)):
+            i = int(np.argmin(np.isfinite(tq)))
+            raise InputError(f"t[{i}] = {tq[i]} is not finite", item=f"t[{i}]")
+        if not hold and (lo < t0 or hi > tN):
+            i = int(np.argmax((tq < t0) | (tq > tN)))
+            raise InputError(
+                f"time t[{i}] = {tq[i]!r} s is outside the trajectory's range [{t0!r}, {tN!r}] s "
+                "(pass extrapolate='hold' to hold the end attitudes)",
+                item=f"t[{i}]",
+            )
+    return tq, False
+
+
+def _make_sample(t, scalar, R, w, wd, wb, wdb) -> OrientationSample:
+    if scalar:
+        return OrientationSample(
+            time=float(t),
+            rotation=R[0],
+            angular_velocity=w[0],
+            angular_acceleration=wd[0],
+            angular_velocity_body=wb[0],
+            angular_acceleration_body=wdb[0],
+        )
+    return OrientationSample(
+        time=t,
+        rotation=R,
+        angular_velocity=w,
+        angular_acceleration=wd,
+        angular_velocity_body=wb,
+        angular_acceleration_body=wdb,
+    )
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a = a.view()
+    a.flags.writeable = False
+    return a
+
+
+# ----------------------------------------------------------------------------------------------------
+
+
+class OrientationSpline:
+    """A C2 (``method="exact"``) attitude spline through rotation waypoints, with exact rates.
+
+    Args:
+        times: waypoint times ``(n,)`` [s], strictly increasing, ``n >= 2``.
+        rotations: waypoint attitudes (tool to world), ``(n, 3, 3)`` rotation matrices or a stacked
+            ``scipy.spatial.transform.Rotation``. Matrices within :data:`ROTATION_TOLERANCE` of
+            orthonormal are accepted and re-orthonormalized; reflections are refused. Quaternions: use
+            :meth:`from_quaternions`. Consecutive equal waypoints are fine (the attitude then moves only
+            as the neighbouring rates require).
+        method: ``"exact"`` (default; angular velocity and acceleration continuous at the waypoints) or
+            ``"linear"`` (the design note's tridiagonal solution as written; the angular velocity jumps
+            at the waypoints). See the module docstring.
+        start_velocity, end_velocity: world-frame angular velocity [rad/s] ``(3,)`` at the first / last
+            waypoint; ``None`` (default) for rest; ``"natural"`` for a free rate with zero angular
+            acceleration there (``"linear"``: zero ``xddot`` in the end segment's chart).
+        extrapolate: what :meth:`sample` does outside ``[times[0], times[-1]]``: ``None`` (default)
+            raises InputError; ``"hold"`` returns the end attitude with zero rates.
+        tol: Newton tolerance (``"exact"``): the largest residual of the acceleration-continuity
+            conditions relative to the largest magnitude of their terms.
+        max_iterations: Newton iteration limit (``"exact"``); ConvergenceError beyond.
+
+    Attributes:
+        times, rotations (read-only arrays), method, duration, iterations (Newton steps taken, 0 for
+        ``"linear"``), residual (final relative residual), waypoint_angular_velocities (world,
+        ``(n, 3)``) and waypoint_angular_velocities_body, segment_rotvecs ``dx_j`` ``(n-1, 3)``.
+
+    Raises:
+        InputError: bad shapes, counts, NaN/inf, non-rotations, non-increasing times, unknown method.
+        ConvergenceError: ``"exact"`` did not converge (waypoints too far apart for their durations).
+    """
+
+    def __init__(
+        self,
+        times,
+        rotations,
+        *,
+        method: str = "exact",
+        start_velocity=None,
+        end_velocity=None,
+        extrapolate: str | None = None,
+        tol: float = 1e-12,
+        max_iterations: int = 50,
+    ) -> None:
+        if method not in _METHODS:
+            raise InputError(f"unknown method {method!r}; known: {', '.join(_METHODS)}", item="method")
+        self._extrapolate = _check_extrapolate(extrapolate)
+        if isinstance(rotations, Rotation) and rotations.single:
+            raise InputError(
+                "rotations must hold at least 2 waypoints, got a single Rotation", item="rotations"
+            )
+        R = _as_rotation_stack(rotations)
+        n = R.shape[0]
+        if n < 2:
+            raise InputError(f"an OrientationSpline needs at least 2 waypoints, got {n}", item="rotations")
+        t = _as_times(times, n)
+        w_start = _as_end_velocity(start_velocity, "start_velocity")
+        w_end = _as_end_velocity(end_velocity, "end_velocity")
+        if not (isinstance(tol, (int, float)) and tol > 0 and math.isfinite(tol)):
+            raise InputError(f"tol must be a finite float > 0, got {tol!r}", item="tol")
+        if not (isinstance(max_iterations, (int, np.integer)) and max_iterations >= 1):
+            raise InputError(
+                f"max_iterations must be an int >= 1, got {max_iterations!r}", item="max_iterations"
+            )
+
+        self._times = t
+        self._R = R
+        self._method = method
+        h = np.ascontiguousarray(np.diff(t))
+        dx = np.empty((n - 1, 3))
+        _k.relative_logs(R, dx)
+        self._dx = dx
+        # body-frame end rates
+        wb_start = None if w_start is None else R[0].T @ w_start
+        wb_end = None if w_end is None else R[-1].T @ w_end
+        Jinv = np.empty((n - 1, 3, 3))
+        _k.jr_inv_batch(dx, Jinv)
+        if method == "linear":
+            xdot = self._solve_linear(dx, h, Jinv, wb_start, wb_end)
+            v0 = np.ascontiguousarray(xdot[:-1])
+            v1 = np.ascontiguousarray(xdot[1:])
+            self.iterations = 0
+            self.residual = 0.0
+        else:
+            Jr = np.empty((n - 1, 3, 3))
+            _k.jr_batch(dx, Jr)
+            W, self.iterations, self.residual = self._solve_exact(
+                dx, h, Jr, Jinv, wb_start, wb_end, tol, int(max_iterations)
+            )
+            v0 = np.ascontiguousarray(W[:-1])
+            v1 = np.empty((n - 1, 3))
+            _k.matvec_batch(Jinv, np.ascontiguousarray(W[1:]), v1)
+        coef = np.empty((n - 1, 3, 3))
+        _k.hermite_coefficients(dx, h, v0, v1, coef)
+        self._coef = coef
+        # true body rate at each waypoint: right limit (segment starting there), last: left limit
+        wb = np.empty((n, 3))
+        wb[:-1] = v0
+        Jr_last = np.empty((1, 3, 3))
+        _k.jr_batch(np.ascontiguousarray(dx[-1:]), Jr_last)
+        wb[-1] = Jr_last[0] @ v1[-1]
+        self._wb = wb
+        w_world = np.empty((n, 3))
+        _k.matvec_batch(R, wb, w_world)
+        self._w = w_world
+
+    # -- solvers ---------------------------------------------------------------------------------
+
+    @staticmethod
+    def _solve_linear(dx, h, Jinv, wb_start, wb_end) -> np.ndarray:
+        """The note's eq. 4c per component, tridiagonal, with the end rows; returns xdot (n, 3)."""
+        n = dx.shape[0] + 1
+        ab = np.zeros((3, n))  # solve_banded layout: ab[1 + i - j, j] = A[i, j]
+        rhs = np.zeros((n, 3))
+        ih = 1.0 / h
+        ab[1, 1:-1] = 2.0 * (ih[:-1] + ih[1:])
+        ab[0, 2:] = ih[1:]  # A[k, k+1]
+        ab[2, :-2] = ih[:-1]  # A[k, k-1]
+        rhs[1:-1] = 3.0 * (dx[:-1] * (ih[:-1] ** 2)[:, None] + dx[1:] * (ih[1:] ** 2)[:, None])
+        if wb_start is None:  # zero xddot at t0: 2 xdot_0 + xdot_1 = 3 dx_0 / h_0
+            ab[1, 0] = 2.0 * ih[0]
+            ab[0, 1] = ih[0]
+            rhs[0] = 3.0 * dx[0] * ih[0] ** 2
+        else:
+            ab[1, 0] = 1.0
+            rhs[0] = wb_start
+        if wb_end is None:  # zero xddot at tN: xdot_{n-2} + 2 xdot_{n-1} = 3 dx / h
+            ab[1, -1] = 2.0 * ih[-1]
+            ab[2, -2] = ih[-1]
+            rhs[-1] = 3.0 * dx[-1] * ih[-1] ** 2
+        else:
+            ab[1, -1] = 1.0
+            rhs[-1] = Jinv[-1] @ wb_end  # body rate J_r(dx) xdot_{n-1} equals the given end rate
+        return solve_banded((1, 1), ab, rhs, check_finite=False)
+
+    @staticmethod
+    def _solve_exact(dx, h, Jr, Jinv, wb_start, wb_end, tol, max_iterations):
+        n = dx.shape[0] + 1
+        nat_s = wb_start is None
+        nat_e = wb_end is None
+        ws = np.zeros(3) if nat_s else np.ascontiguousarray(wb_start)
+        we = np.zeros(3) if nat_e else np.ascontiguousarray(wb_end)
+        W = np.zeros((n, 3))
+        F = np.empty((n, 3))
+        L = np.empty((n, 3, 3))
+        D = np.empty((n, 3, 3))
+        U = np.empty((n, 3, 3))
+        Cp = np.empty((n, 3, 3))
+        dp = np.empty((n, 3))
+        step = np.empty((n, 3))
+
+        def system(Wc, jac):
+            return _k.exact_system(Wc, dx, h, Jr, Jinv, nat_s, nat_e, ws, we, F, L, D, U, jac)
+
+        def solve(out):
+            if _k.block_thomas(L, D, U, F, out, Cp, dp) == 0.0 or not np.isfinite(out).all():
+                out[:] = _solve_block_banded(L, D, U, F)
+
+        # start: the linear part only (q = 0) is one Newton step from W = 0 with the Jacobian at 0
+        res, scale = system(W, True)
+        solve(step)
+        W += step
+        iterations = 0
+        res, scale = system(W, True)
+        rel = res / scale if scale > 0 else 0.0
+        while rel > tol:
+            if iterations >= max_iterations or not math.isfinite(rel):
+                raise ConvergenceError(
+                    f"exact OrientationSpline: Newton did not converge in {iterations} iterations "
+                    f"(relative residual {rel:.3g} > tol {tol:g}); the waypoints may be too far apart for "
+                    "their durations, or use method='linear'",
+                    iterations=iterations,
+                    residual=rel,
+                )
+            solve(step)
+            iterations += 1
+            lam = 1.0
+            W_old = W.copy()
+            while True:
+                W[:] = W_old + lam * step
+                res_new, scale_new = system(W, False)
+                rel_new = res_new / scale_new if scale_new > 0 else 0.0
+                if rel_new < (1.0 - 1e-4 * lam) * rel or rel_new <= tol or lam < 1e-6:
+                    break
+                lam *= 0.5
+            if lam < 1e-6 and not rel_new < rel:
+                raise ConvergenceError(
+                    f"exact OrientationSpline: Newton stalled after {iterations} iterations (relative "
+                    f"residual {rel:.3g}); the waypoints may be too far apart for their durations",
+                    iterations=iterations,
+                    residual=rel,
+                )
+            res, scale = system(W, True)
+            rel = res / scale if scale > 0 else 0.0
+        return W, iterations, rel
+
+    # -- construction helpers --------------------------------------------------------------------
+
+    @classmethod
+    def from_quaternions(
+        cls, times, quaternions, *, scalar_first: bool = False, **kwargs
+    ) -> OrientationSpline:
+        """Build from unit quaternions ``(n, 4)``, ``(x, y, z, w)`` order unless ``scalar_first=True``.
+
+        Quaternions within :data:`UNIT_QUATERNION_TOLERANCE` of unit norm are normalized; ``q`` and
+        ``-q`` are the same waypoint (the spline takes the shortest way either way). Other keywords go
+        to the constructor.
+        """
+        q = _as_quaternions(quaternions)
+        return cls(times, Rotation.from_quat(q, scalar_first=scalar_first), **kwargs)
+
+    # -- evaluation ------------------------------------------------------------------------------
+
+    def sample(self, t, *, extrapolate=_UNSET) -> OrientationSample:
+        """Attitude and exact rates at time(s) ``t`` [s] (float -> unbatched, ``(m,)`` -> batched).
+
+        Args:
+            t: a time or a 1-D array of times [s] within ``[times[0], times[-1]]``.
+            extrapolate: override the constructor's ``extrapolate`` for this call.
+
+        Raises:
+            InputError: a non-finite time, or a time outside the range without ``extrapolate="hold"``.
+        """
+        ex = self._extrapolate if extrapolate is _UNSET else _check_extrapolate(extrapolate)
+        hold = ex == "hold"
+        t0 = self._times[0]
+        tN = self._times[-1]
+        tq, scalar = _query_times(t, t0, tN, hold)
+        m = tq.shape[0]
+        R = np.empty((m, 3, 3))
+        w = np.empty((m, 3))
+        wd = np.empty((m, 3))
+        wb = np.empty((m, 3))
+        wdb = np.empty((m, 3))
+        _k.eval_spline(tq, self._times, self._R, self._coef, hold, R, w, wd, wb, wdb)
+        return _make_sample(t if not scalar else tq[0], scalar, R, w, wd, wb, wdb)
+
+    __call__ = sample
+
+    # -- properties ------------------------------------------------------------------------------
+
+    @property
+    def times(self) -> np.ndarray:
+        """Waypoint times ``(n,)`` [s] (read-only)."""
+        return _readonly(self._times)
+
+    @property
+    def rotations(self) -> np.ndarray:
+        """Waypoint rotation matrices ``(n, 3, 3)`` as used (re-orthonormalized; read-only)."""
+        return _readonly(self._R)
+
+    @property
+    def method(self) -> str:
+        """``"exact"`` or ``"linear"``."""
+        return self._method
+
+    @property
+    def start_time(self) -> float:
+        """``times[0]`` [s]."""
+        return float(self._times[0])
+
+    @property
+    def end_time(self) -> float:
+        """``times[-1]`` [s]."""
+        return float(self._times[-1])
+
+    @property
+    def duration(self) -> float:
+        """``times[-1] - times[0]`` [s]."""
+        return float(self._times[-1] - self._times[0])
+
+    @property
+    def extrapolate(self) -> str | None:
+        """The default out-of-range behaviour of :meth:`sample`: None (raise) or ``"hold"``."""
+        return self._extrapolate
+
+    @property
+    def waypoint_angular_velocities(self) -> np.ndarray:
+        """World-frame angular velocity at each waypoint ``(n, 3)`` [rad/s]. For ``"linear"``, where it
+        jumps, the value just after the waypoint (just before it for the last one)."""
+        return _readonly(self._w)
+
+    @property
+    def waypoint_angular_velocities_body(self) -> np.ndarray:
+        """The same in the body frame of each waypoint ``(n, 3)`` [rad/s]."""
+        return _readonly(self._wb)
+
+    @property
+    def segment_rotvecs(self) -> np.ndarray:
+        """``dx_j = Log(R_j^T R_{j+1})`` ``(n-1, 3)`` [rad]: each segment's rotation in its start frame."""
+        return _readonly(self._dx)
+
+    def __len__(self) -> int:
+        """Number of waypoints."""
+        return int(self._times.shape[0])
+
+    def __repr__(self) -> str:
+        it = f", iterations={self.iterations}" if self._method == "exact" else ""
+        return (
+            f"OrientationSpline(n={len(self)}, t=[{self._times[0]:g}, {self._times[-1]:g}] s, "
+            f"method={self._method!r}{it})"
+        )
+
+
+def _as_quaternions(quaternions) -> np.ndarray:
+    try:
+        q = np.asarray(quaternions, dtype=float)
+    except (TypeError, ValueError) as e:
+        raise InputError(f"quaternions must be an (n, 4) array: {e}", item="quaternions") from None
+    if q.ndim != 2 or q.shape[1] != 4:
+        raise InputError(f"quaternions must have shape (n, 4), got {q.shape}", item="quaternions")
+    bad = ~np.isfinite(q).all(axis=1)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise InputError(f"quaternions[{i}] contains NaN or inf", item=f"waypoint {i}")
+    norm = np.linalg.norm(q, axis=1)
+    off = np.abs(norm - 1.0)
+    if q.shape[0] and off.max() > UNIT_QUATERNION_TOLERANCE:
+        i = int(np.argmax(off))
+        what = "is zero" if norm[i] == 0.0 else f"has norm {norm[i]:.6g}, not 1"
+        raise InputError(
+            f"quaternions[{i}] {what} (tolerance {UNIT_QUATERNION_TOLERANCE:g}): not a unit quaternion",
+            item=f"waypoint {i}",
+        )
+    return q / norm[:, None]
+
+
+def _solve_block_banded(L, D, U, F) -> np.ndarray:
+    """The block-tridiagonal system as a banded (5, 5) system for scipy's pivoted solve_banded."""
+    n = F.shape[0]
+    N = 3 * n
+    ab = np.zeros((11, N))
+    for p in range(3):
+        for q in range(3):
+            # A[3k+p, 3k+q] = D[k,p,q];  A[3k+p, 3(k+1)+q] = U[k,p,q];  A[3k+p, 3(k-1)+q] = L[k,p,q]
+            rows = 3 * np.arange(n) + p
+            ab[5 + p - q, 3 * np.arange(n) + q] = D[:, p, q]
+            ab[5 + p - q - 3, 3 * np.arange(1, n) + q] = U[:-1, p, q]
+            ab[5 + p - q + 3, 3 * np.arange(n - 1) + q] = L[1:, p, q]
+            del rows
+    return solve_banded((5, 5), ab, F.reshape(-1), check_finite=False).reshape(n, 3)
+
+
+class AngleAxisTrajectory:
+    """Between two orientations along a fixed axis (the design note, part 1), with exact rates.
+
+    ``R(t) = R0 Exp(s(tau) dx)``, ``tau = (t - start_time) / duration``, ``dx = Log(R0^T Rf)`` (the
+    shortest way; at exactly 180 degrees the deterministic axis of :func:`planner.so3.log`). The axis
+    ``dx / |dx|`` is constant, so ``omega_body = sdot dx`` and ``omegadot_body = sddot dx`` exactly, and
+    in the world frame ``omega = R0 dx sdot``, ``omegadot = R0 dx sddot``. For end rates other than zero,
+    use ``OrientationSpline([t0, tf], [R0, Rf], start_velocity=..., end_velocity=...)`` (whose ``n = 2``
+    rest-to-rest case equals this class with the cubic scaling).
+
+    Args:
+        start_rotation, end_rotation: the two attitudes (tool to world), ``(3, 3)`` matrices or single
+            scipy Rotations.
+        duration: ``T`` [s], finite and > 0.
+        start_time: time of ``start_rotation`` [s].
+        time_scaling: ``"cubic"`` (default, the note's ``3 tau^2 - 2 tau^3``), ``"quintic"`` (zero end
+            accelerations too), ``"linear"``, or a :class:`planner.timescaling.TimeScaling`.
+        extrapolate: None (default: times outside ``[start_time, start_time + T]`` raise InputError) or
+            ``"hold"`` (the end attitude, zero rates).
+
+    Attributes:
+        times ``(2,)``, duration, rotations ``(2, 3, 3)``, rotvec (``dx`` [rad]), angle (``|dx|``
+        [rad]), axis (unit ``(3,)`` in the start frame; zeros when start equals end), time_scaling.
+    """
+
+    def __init__(
+        self,
+        start_rotation,
+        end_rotation,
+        duration: float,
+        *,
+        start_time: float = 0.0,
+        time_scaling: str | TimeScaling = "cubic",
+        extrapolate: str | None = None,
+    ) -> None:
+        R0 = _single_rotation(start_rotation, "start_rotation")
+        Rf = _single_rotation(end_rotation, "end_rotation")
+        if not (isinstance(duration, (int, float, np.integer, np.floating)) and math.isfinite(duration)) or (
+            duration <= 0
+        ):
+            raise InputError(f"duration must be finite and > 0 s, got {duration!r}", item="duration")
+        if not (isinstance(start_time, (int, float, np.integer, np.floating)) and math.isfinite(start_time)):
+            raise InputError(f"start_time must be a finite time [s], got {start_time!r}", item="start_time")
+        self._scaling = get_time_scaling(time_scaling)
+        self._extrapolate = _check_extrapolate(extrapolate)
+        self._R = np.stack([R0, Rf])
+        self._T = float(duration)
+        self._times = np.array([float(start_time), float(start_time) + self._T])
+        dx = np.empty((1, 3))
+        _k.relative_logs(self._R, dx)
+        self._dx = dx[0]
+        self._dx_world = R0 @ self._dx
+
+    def sample(self, t, *, extrapolate=_UNSET) -> OrientationSample:
+        """Attitude and exact rates at time(s) ``t`` [s] (float -> unbatched, ``(m,)`` -> batched)."""
+        ex = self._extrapolate if extrapolate is _UNSET else _check_extrapolate(extrapolate)
+        hold = ex == "hold"
+        tq, scalar = _query_times(t, self._times[0], self._times[1], hold)
+        tau = (tq - self._times[0]) / self._T
+        s, ds, dds = self._scaling.evaluate(tau)
+        sdot = ds / self._T
+        sddot = dds / (self._T * self._T)
+        if hold:
+            outside = (tau < 0.0) | (tau > 1.0)
+            sdot = np.where(outside, 0.0, sdot)
+            sddot = np.where(outside, 0.0, sddot)
+        x = np.ascontiguousarray(np.multiply.outer(s, self._dx))
+        E = np.empty((tq.shape[0], 3, 3))
+        _k.exp_batch(x, E)
+        R = self._R[0] @ E
+        wb = np.multiply.outer(sdot, self._dx)
+        wdb = np.multiply.outer(sddot, self._dx)
+        w = np.multiply.outer(sdot, self._dx_world)
+        wd = np.multiply.outer(sddot, self._dx_world)
+        return _make_sample(t if not scalar else tq[0], scalar, R, w, wd, wb, wdb)
+
+    __call__ = sample
+
+    @property
+    def times(self) -> np.ndarray:
+        """``(start_time, start_time + duration)`` [s] (read-only)."""
+        return _readonly(self._times)
+
+    @property
+    def start_time(self) -> float:
+        """``times[0]`` [s]."""
+        return float(self._times[0])
+
+    @property
+    def end_time(self) -> float:
+        """``times[-1]`` [s]."""
+        return float(self._times[-1])
+
+    @property
+    def duration(self) -> float:
+        """``T`` [s]."""
+        return self._T
+
+    @property
+    def rotations(self) -> np.ndarray:
+        """Start and end rotation matrices ``(2, 3, 3)`` (read-only)."""
+        return _readonly(self._R)
+
+    @property
+    def rotvec(self) -> np.ndarray:
+        """``dx = Log(R0^T Rf)`` [rad] in the start frame (read-only)."""
+        return _readonly(self._dx)
+
+    @property
+    def angle(self) -> float:
+        """``|dx|`` [rad], in ``[0, pi]``."""
+        return float(np.linalg.norm(self._dx))
+
+    @property
+    def axis(self) -> np.ndarray:
+        """Unit rotation axis in the start frame ``(3,)``; zeros when start equals end."""
+        a = self.angle
+        return self._dx / a if a > 0 else np.zeros(3)
+
+    @property
+    def time_scaling(self) -> TimeScaling:
+        return self._scaling
+
+    @property
+    def extrapolate(self) -> str | None:
+        return self._extrapolate
+
+    def __len__(self) -> int:
+        """Number of waypoints (2)."""
+        return 2
+
+    def __repr__(self) -> str:
+        return (
+            f"AngleAxisTrajectory(angle={self.angle:.6g} rad, duration={self._T:g} s, "
+            f"time_scaling={self._scaling.name!r})"
+        )
+
+
+def _single_rotation(r, name: str) -> np.ndarray:
+    if isinstance(r, Rotation):
+        if not r.single:
+            raise InputError(f"{name} must be a single rotation, got a stack of {len(r)}", item=name)
+        m = r.as_matrix()[None]
+    else:
+        m = np.asarray(r, dtype=float)
+        if m.shape != (3, 3):
+            raise InputError(f"{name} must be a (3, 3) rotation matrix, got shape {m.shape}", item=name)
+        m = m[None]
+    return _as_rotation_stack(m, name)[0]

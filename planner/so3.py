@@ -1,0 +1,151 @@
+"""SO(3) helpers on stacks: hat/vee, Exp/Log, the right Jacobian, its inverse and its time derivative.
+
+Every function takes a single item (``(3,)`` vector or ``(3, 3)`` matrix) or a stack (``(n, 3)`` /
+``(n, 3, 3)``) and returns the same batching. The work is done by compiled loops
+(:mod:`planner._kernels`, numba, cached on disk), so stacks of 1e6 cost no Python per item.
+
+Notation (Sola, Deray, Atchuthan, "A micro Lie theory for state estimation in robotics", 2018), with
+``theta = |phi|``:
+
+- ``hat(v) = [v]x``, the skew matrix with ``[v]x w = v x w``; ``vee`` is its inverse.
+- ``exp(phi) = I + sin(theta)/theta [phi]x + (1 - cos theta)/theta^2 [phi]x^2`` (Rodrigues).
+- ``log(R)``: the rotation vector ``phi`` with ``exp(phi) = R`` and ``theta <= pi``. At a half turn
+  (``theta`` within about ``2e-10`` rad of ``pi``) both ``phi`` and ``-phi`` are valid; the one returned
+  is the one whose largest-magnitude component is positive (a deterministic axis), and its norm can then
+  exceed ``pi`` by up to ``2e-10`` (it is still an exact logarithm of ``R``).
+- ``right_jacobian(phi) = J_r(phi) = I - (1 - cos theta)/theta^2 [phi]x + (theta - sin theta)/theta^3
+  [phi]x^2``: ``exp(phi + d) = exp(phi) exp(J_r(phi) d + O(d^2))``; equal to Pinocchio's ``Jexp3``. So a
+  curve ``R(t) = R0 exp(x(t))`` has body angular velocity ``omega_body = J_r(x) xdot``.
+- ``right_jacobian_inverse(phi) = J_r^-1(phi) = I + 1/2 [phi]x + (1/theta^2 - (1 + cos theta) /
+  (2 theta sin theta)) [phi]x^2`` (Pinocchio's ``Jlog3(exp(phi))``); singular at ``theta = 2 pi``.
+- ``right_jacobian_dot(x, xdot) = (d/dt J_r(x)) xdot``, the term that makes the body angular
+  acceleration ``omega_body_dot = J_r(x) xddot + (d/dt J_r(x)) xdot``.
+
+Small angles: the coefficient functions switch to Taylor series below ``theta = 1`` rad
+(:data:`SERIES_THRESHOLD`), accurate to ~1e-16 relative on both sides of it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from planner import _kernels as _k
+from planner.errors import InputError
+
+__all__ = [
+    "SERIES_THRESHOLD",
+    "exp",
+    "hat",
+    "log",
+    "right_jacobian",
+    "right_jacobian_dot",
+    "right_jacobian_inverse",
+    "vee",
+]
+
+SERIES_THRESHOLD = _k.SERIES_THRESHOLD
+
+
+def _vectors(v, name: str) -> tuple[np.ndarray, bool]:
+    a = np.asarray(v, dtype=float)
+    if a.ndim not in (1, 2) or a.shape[-1] != 3:
+        raise InputError(f"{name} must have shape (3,) or (n, 3), got {a.shape}", item=name)
+    if not np.all(np.isfinite(a)):
+        raise InputError(f"{name} contains NaN or inf", item=name)
+    single = a.ndim == 1
+    return np.ascontiguousarray(a.reshape(-1, 3)), single
+
+
+def _matrices(m, name: str) -> tuple[np.ndarray, bool]:
+    a = np.asarray(m, dtype=float)
+    if a.ndim not in (2, 3) or a.shape[-2:] != (3, 3):
+        raise InputError(f"{name} must have shape (3, 3) or (n, 3, 3), got {a.shape}", item=name)
+    if not np.all(np.isfinite(a)):
+        raise InputError(f"{name} contains NaN or inf", item=name)
+    single = a.ndim == 2
+    return np.ascontiguousarray(a.reshape(-1, 3, 3)), single
+
+
+def hat(v) -> np.ndarray:
+    """Skew matrix ``[v]x`` of ``v`` ``(3,)`` or ``(n, 3)``, so that ``hat(v) @ w = cross(v, w)``."""
+    v = np.asarray(v, dtype=float)
+    if v.shape[-1:] != (3,):
+        raise InputError(f"v must have shape (..., 3), got {v.shape}", item="v")
+    out = np.zeros((*v.shape[:-1], 3, 3))
+    out[..., 0, 1] = -v[..., 2]
+    out[..., 0, 2] = v[..., 1]
+    out[..., 1, 0] = v[..., 2]
+    out[..., 1, 2] = -v[..., 0]
+    out[..., 2, 0] = -v[..., 1]
+    out[..., 2, 1] = v[..., 0]
+    return out
+
+
+def vee(m) -> np.ndarray:
+    """Vector of the skew-symmetric part of ``m`` ``(3, 3)`` or ``(n, 3, 3)`` (inverse of :func:`hat`)."""
+    m = np.asarray(m, dtype=float)
+    if m.shape[-2:] != (3, 3):
+        raise InputError(f"m must have shape (..., 3, 3), got {m.shape}", item="m")
+    return 0.5 * np.stack(
+        [m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]], axis=-1
+    )
+
+
+def exp(phi) -> np.ndarray:
+    """Rotation matrix ``Exp(phi)`` of rotation vectors ``phi`` [rad], ``(3,)`` -> ``(3, 3)`` or
+    ``(n, 3)`` -> ``(n, 3, 3)``."""
+    p, single = _vectors(phi, "phi")
+    out = np.empty((p.shape[0], 3, 3))
+    _k.exp_batch(p, out)
+    return out[0] if single else out
+
+
+def log(R) -> np.ndarray:
+    """Rotation vector ``Log(R)`` [rad] of rotation matrices, ``(3, 3)`` -> ``(3,)`` or ``(n, 3, 3)`` ->
+    ``(n, 3)``; ``|phi| <= pi`` with the deterministic half-turn axis described in the module docstring.
+
+    The input is assumed to be a rotation matrix (not checked here; a near-rotation gives the Log of its
+    nearest unit quaternion).
+    """
+    m, single = _matrices(R, "R")
+    out = np.empty((m.shape[0], 3))
+    _k.log_batch(m, out)
+    return out[0] if single else out
+
+
+def right_jacobian(phi) -> np.ndarray:
+    """Right Jacobian ``J_r(phi)`` of Exp, ``(3,)`` -> ``(3, 3)`` or ``(n, 3)`` -> ``(n, 3, 3)``."""
+    p, single = _vectors(phi, "phi")
+    out = np.empty((p.shape[0], 3, 3))
+    _k.jr_batch(p, out)
+    return out[0] if single else out
+
+
+def right_jacobian_inverse(phi) -> np.ndarray:
+    """Inverse right Jacobian ``J_r^-1(phi)``, ``(3,)`` -> ``(3, 3)`` or ``(n, 3)`` -> ``(n, 3, 3)``.
+
+    Defined for ``|phi| < 2 pi``; raises InputError beyond (where it is singular or meaningless).
+    """
+    p, single = _vectors(phi, "phi")
+    if p.size and np.max(np.einsum("ij,ij->i", p, p)) >= (2.0 * np.pi) ** 2:
+        raise InputError("right_jacobian_inverse needs |phi| < 2 pi", item="phi")
+    out = np.empty((p.shape[0], 3, 3))
+    _k.jr_inv_batch(p, out)
+    return out[0] if single else out
+
+
+def right_jacobian_dot(x, xdot) -> np.ndarray:
+    """``(d/dt J_r(x)) xdot`` for a curve ``x(t)`` with rate ``xdot`` (same shapes, ``(3,)`` or ``(n, 3)``).
+
+    With ``a = (1 - cos theta)/theta^2``, ``b = (theta - sin theta)/theta^3`` and ``thetadot = x . xdot /
+    theta``: ``-a'(theta) thetadot (x x xdot) + b'(theta) thetadot x x (x x xdot) + b xdot x (x x xdot)``.
+    """
+    p, single = _vectors(x, "x")
+    v, single_v = _vectors(xdot, "xdot")
+    if p.shape != v.shape or single != single_v:
+        raise InputError(
+            f"x and xdot must have the same shape, got {np.shape(x)} and {np.shape(xdot)}", item="xdot"
+        )
+    out = np.empty((p.shape[0], 3))
+    _k.jr_dot_batch(p, v, out)
+    return out[0] if single else out
