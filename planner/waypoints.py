@@ -73,6 +73,7 @@ import yaml
 from scipy.spatial.transform import Rotation
 
 from planner.errors import InputError
+from planner.timing import DEFAULT_DWELL
 
 __all__ = [
     "FRAMES",
@@ -110,8 +111,6 @@ TOP_KEYS = (
     "dwell",
     "waypoints",
 )
-DEFAULT_DWELL = 0.5
-"""Default duration [s] of a zero-motion segment when times are allocated from limits."""
 
 
 class WaypointFileError(InputError):
@@ -219,7 +218,7 @@ class _Checker:
             line = self.lines.get(path[:2])
         where = _where(path, self.lines, self.source, line=line)
         key = path[-1] if path and not isinstance(path[-1], int) else None
-        prefix = f"{where}: {key}" if key is not None and key != "waypoints" else where
+        prefix = f"{where}: {key}" if key is not None else where
         return WaypointFileError(
             f"{prefix}: {message}",
             item=_item_of(path),

@@ -1,0 +1,504 @@
+"""Time allocation: choose waypoint times from an angular speed and acceleration limit.
+
+**Two orientations** (closed form): a rotation of angle ``theta = |Log(R0^T Rf)|`` along a time scaling
+with peaks ``s'_max``, ``s''_max`` (:mod:`planner.timescaling`) needs
+
+    T = max(s'_max theta / w_max, sqrt(s''_max theta / a_max))
+
+(:meth:`TimeScaling.min_duration`); :func:`two_orientation_times` returns it with the exact peaks.
+
+**A spline through many waypoints** (:func:`allocate_times`): there is no closed form, since the waypoint
+rates couple the segments. The procedure:
+
+1. each segment ``j`` gets the rest-to-rest cubic duration of its own angle ``theta_j`` (and, with
+   positions, of its distance under the linear limits), at least ``dwell`` for a zero-motion segment;
+2. build the spline, sample every segment at ``samples_per_segment`` points, and measure each segment's
+   peak ``|omega|``, ``|omega_dot|`` (and ``|v|``, ``|a|``); its ratio is
+   ``r_j = max(peak_w / w_max, sqrt(peak_a / a_max), ...)`` (the factor by which stretching that segment's
+   time would meet the limits);
+3. a few balancing passes stretch or shrink each segment by ``(r_j / max r)^(1/2)`` (damped, since the
+   segments interact), keeping the shortest total result;
+4. scale all durations by ``max r``: with rest or natural ends the spline is the same path in scaled
+   time, so velocities scale by ``1/c`` and accelerations by ``1/c^2`` and the binding ratio becomes 1;
+   with given nonzero end rates this is repeated until ``1 - rtol <= max r <= 1``;
+5. the reported peaks are measured again at 4 times the resolution; if they exceed a limit the durations
+   are scaled once more.
+
+The result is a frozen :class:`TimeAllocation`: the times and the achieved peaks and peak/limit ratios
+(the binding ratio is close to 1: within the limits and not needlessly slow).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from planner.errors import ConvergenceError, InputError, LimitError
+from planner.timescaling import CUBIC, TimeScaling, get_time_scaling
+
+__all__ = [
+    "DEFAULT_DWELL",
+    "TimeAllocation",
+    "allocate_times",
+    "pose_from_limits",
+    "spline_from_limits",
+    "two_orientation_times",
+]
+
+DEFAULT_DWELL = 0.5
+"""Duration [s] given to a zero-motion segment (consecutive identical waypoints)."""
+
+ZERO_ANGLE = 1e-12
+"""A segment turning less than this [rad] (and moving less than this [m]) counts as zero motion."""
+
+
+@dataclass(frozen=True, eq=False)
+class TimeAllocation:
+    """Allocated waypoint times and the peaks they achieve.
+
+    Attributes:
+        times: ``(n,)`` waypoint times [s].
+        peak_angular_velocity: measured ``max |omega|`` [rad/s].
+        peak_angular_acceleration: measured ``max |omega_dot|`` [rad/s^2].
+        max_angular_velocity, max_angular_acceleration: the limits [rad/s], [rad/s^2].
+        peak_linear_velocity, peak_linear_acceleration: measured ``max |v|`` [m/s], ``max |a|`` [m/s^2],
+            or None without positions.
+        max_linear_velocity, max_linear_acceleration: the linear limits, or None.
+        iterations: spline builds used (0 for the closed form).
+    """
+
+    times: np.ndarray
+    peak_angular_velocity: float
+    peak_angular_acceleration: float
+    max_angular_velocity: float
+    max_angular_acceleration: float
+    peak_linear_velocity: float | None = None
+    peak_linear_acceleration: float | None = None
+    max_linear_velocity: float | None = None
+    max_linear_acceleration: float | None = None
+    iterations: int = 0
+
+    @property
+    def duration(self) -> float:
+        """Total duration [s]."""
+        return float(self.times[-1] - self.times[0])
+
+    @property
+    def ratios(self) -> dict[str, float]:
+        """Peak over limit for each limited quantity (<= 1 within the limits)."""
+        out = {
+            "angular_velocity": self.peak_angular_velocity / self.max_angular_velocity,
+            "angular_acceleration": self.peak_angular_acceleration / self.max_angular_acceleration,
+        }
+        if self.max_linear_velocity is not None and self.peak_linear_velocity is not None:
+            out["linear_velocity"] = self.peak_linear_velocity / self.max_linear_velocity
+        if self.max_linear_acceleration is not None and self.peak_linear_acceleration is not None:
+            out["linear_acceleration"] = self.peak_linear_acceleration / self.max_linear_acceleration
+        return out
+
+    @property
+    def binding(self) -> str:
+        """The name of the quantity with the largest ratio."""
+        r = self.ratios
+        return max(r, key=r.__getitem__)
+
+    @property
+    def binding_ratio(self) -> float:
+        """The largest peak/limit ratio (close to 1)."""
+        return max(self.ratios.values())
+
+    def within_limits(self, rtol: float = 1e-9) -> bool:
+        """True when every measured peak is at most ``(1 + rtol)`` times its limit."""
+        return all(r <= 1.0 + rtol for r in self.ratios.values())
+
+
+def _positive(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise LimitError(f"{name} must be a number > 0, got {value!r}", item=name, value=value, lower=0.0)
+    v = float(value)
+    if not math.isfinite(v) or v <= 0.0:
+        raise LimitError(f"{name} must be finite and > 0, got {value!r}", item=name, value=value, lower=0.0)
+    return v
+
+
+def _rotations(rotations: Any) -> np.ndarray:
+    if isinstance(rotations, Rotation):
+        rotations = rotations.as_matrix()
+    r = np.array(rotations, dtype=float)
+    if r.ndim != 3 or r.shape[1:] != (3, 3):
+        raise InputError(f"rotations: expected shape (n, 3, 3), got {r.shape}", item="rotations")
+    if r.shape[0] < 2:
+        raise InputError(f"rotations: need at least 2 waypoints, got {r.shape[0]}", item="rotations")
+    bad = np.flatnonzero(~np.all(np.isfinite(r), axis=(1, 2)))
+    if bad.size:
+        raise InputError(f"waypoint {bad[0]}: rotation has NaN or inf", item=f"waypoint {bad[0]}")
+    err = np.max(np.abs(np.einsum("nji,njk->nik", r, r) - np.eye(3)), axis=(1, 2))
+    det = np.linalg.det(r)
+    bad = np.flatnonzero((err > 1e-6) | (det <= 0.0))
+    if bad.size:
+        k = bad[0]
+        raise InputError(
+            f"waypoint {k}: not a rotation matrix (max|R^T R - I| = {err[k]:.3g}, det = {det[k]:.6g})",
+            item=f"waypoint {k}",
+        )
+    return r
+
+
+def _segment_angles(r: np.ndarray) -> np.ndarray:
+    rel = np.einsum("nji,njk->nik", r[:-1], r[1:])
+    return Rotation.from_matrix(rel).magnitude()
+
+
+def _end_speed(name: str, value: Any) -> float:
+    if value is None or isinstance(value, str):
+        return 0.0
+    return float(np.linalg.norm(np.asarray(value, dtype=float)))
+
+
+def two_orientation_times(
+    start_rotation: Any,
+    end_rotation: Any,
+    max_angular_velocity: float,
+    max_angular_acceleration: float,
+    *,
+    time_scaling: str | TimeScaling = "cubic",
+    start_time: float = 0.0,
+    dwell: float = DEFAULT_DWELL,
+) -> TimeAllocation:
+    """Closed-form shortest duration between two orientations along a time scaling.
+
+    Args:
+        start_rotation, end_rotation: ``(3, 3)`` tool-to-world matrices or scipy ``Rotation``.
+        max_angular_velocity: [rad/s], > 0.
+        max_angular_acceleration: [rad/s^2], > 0.
+        time_scaling: ``"cubic"``, ``"quintic"``, ``"linear"`` (the linear scaling has acceleration steps
+            at the ends; only the speed limit applies to it).
+        start_time: first time [s].
+        dwell: duration [s] when the two orientations are equal (zero angle).
+
+    Returns:
+        ``times = [t0, t0 + T]`` with the exact peaks ``s'_max theta / T`` and ``s''_max theta / T^2``.
+
+    Raises:
+        LimitError: a non-positive limit or dwell.
+    """
+    w = _positive("max_angular_velocity", max_angular_velocity)
+    a = _positive("max_angular_acceleration", max_angular_acceleration)
+    dwell = _positive("dwell", dwell)
+    scaling = get_time_scaling(time_scaling)
+    r = _rotations(np.stack([_one(start_rotation, "start_rotation"), _one(end_rotation, "end_rotation")]))
+    theta = float(_segment_angles(r)[0])
+    duration = scaling.min_duration(theta, w, a) if theta > ZERO_ANGLE else dwell
+    t0 = float(start_time)
+    return TimeAllocation(
+        times=np.array([t0, t0 + duration]),
+        peak_angular_velocity=scaling.peak_velocity * theta / duration,
+        peak_angular_acceleration=scaling.peak_acceleration * theta / duration**2,
+        max_angular_velocity=w,
+        max_angular_acceleration=a,
+    )
+
+
+def _one(value: Any, name: str) -> np.ndarray:
+    if isinstance(value, Rotation):
+        if not value.single:
+            raise InputError(f"{name}: expected a single rotation", item=name)
+        return value.as_matrix()
+    m = np.array(value, dtype=float)
+    if m.shape != (3, 3):
+        raise InputError(f"{name}: expected a (3, 3) rotation matrix, got shape {m.shape}", item=name)
+    return m
+
+
+class _Measure:
+    """Builds the spline(s) for given durations and measures per-segment peak ratios."""
+
+    def __init__(self, rotations, positions, limits, options, start_time, samples_per_segment):
+        self.rotations = rotations
+        self.positions = positions
+        self.limits = limits  # (w, a, v or None, la or None)
+        self.options = options
+        self.start_time = start_time
+        self.k = samples_per_segment
+        self.builds = 0
+
+    def times(self, durations: np.ndarray) -> np.ndarray:
+        return self.start_time + np.concatenate([[0.0], np.cumsum(durations)])
+
+    def build(self, durations: np.ndarray):
+        from planner.orientation import OrientationSpline
+        from planner.position import PositionSpline
+
+        times = self.times(durations)
+        o = self.options
+        spline = OrientationSpline(
+            times,
+            self.rotations,
+            method=o["method"],
+            start_velocity=o["start_velocity"],
+            end_velocity=o["end_velocity"],
+        )
+        pos = None
+        if self.positions is not None:
+            pos = PositionSpline(
+                times,
+                self.positions,
+                start_velocity=o["start_linear_velocity"],
+                end_velocity=o["end_linear_velocity"],
+            )
+        self.builds += 1
+        return times, spline, pos
+
+    def peaks(self, durations: np.ndarray, k: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Per-segment peaks ``(n-1, 4)`` (|w|, |wdot|, |v|, |a|; NaN where unlimited) and ratios."""
+        k = k or self.k
+        times, spline, pos = self.build(durations)
+        tau = np.linspace(0.0, 1.0, k)
+        t = (times[:-1, None] + durations[:, None] * tau[None, :]).reshape(-1)
+        t = np.clip(t, times[0], times[-1])
+        s = spline.sample(t)
+        m = durations.shape[0]
+        peaks = np.full((m, 4), np.nan)
+        peaks[:, 0] = np.linalg.norm(s.angular_velocity, axis=1).reshape(m, k).max(axis=1)
+        peaks[:, 1] = np.linalg.norm(s.angular_acceleration, axis=1).reshape(m, k).max(axis=1)
+        w, a, v, la = self.limits
+        ratio = np.maximum(peaks[:, 0] / w, np.sqrt(peaks[:, 1] / a))
+        if pos is not None:
+            p = pos.sample(t)
+            peaks[:, 2] = np.linalg.norm(p.velocity, axis=1).reshape(m, k).max(axis=1)
+            peaks[:, 3] = np.linalg.norm(p.acceleration, axis=1).reshape(m, k).max(axis=1)
+            ratio = np.maximum(ratio, np.maximum(peaks[:, 2] / v, np.sqrt(peaks[:, 3] / la)))
+        return peaks, ratio
+
+
+def allocate_times(
+    rotations: Any,
+    max_angular_velocity: float,
+    max_angular_acceleration: float,
+    *,
+    positions: Any = None,
+    max_linear_velocity: float | None = None,
+    max_linear_acceleration: float | None = None,
+    method: str = "exact",
+    start_velocity: Any = None,
+    end_velocity: Any = None,
+    start_linear_velocity: Any = None,
+    end_linear_velocity: Any = None,
+    dwell: float = DEFAULT_DWELL,
+    start_time: float = 0.0,
+    samples_per_segment: int = 64,
+    balance_passes: int = 4,
+    rtol: float = 0.01,
+    max_iterations: int = 20,
+) -> TimeAllocation:
+    """Waypoint times for an ``OrientationSpline`` (and ``PositionSpline``) that keep within limits.
+
+    Args:
+        rotations: ``(n, 3, 3)`` tool-to-world rotations (or a scipy ``Rotation`` of length n), n >= 2.
+        max_angular_velocity: [rad/s], > 0.
+        max_angular_acceleration: [rad/s^2], > 0.
+        positions: ``(n, 3)`` tool positions [m], or None.
+        max_linear_velocity, max_linear_acceleration: [m/s], [m/s^2], > 0; required with positions.
+        method, start_velocity, end_velocity: as for ``OrientationSpline``.
+        start_linear_velocity, end_linear_velocity: as for ``PositionSpline``.
+        dwell: duration [s] of a zero-motion segment (consecutive identical waypoints), > 0.
+        start_time: the first waypoint's time [s].
+        samples_per_segment: samples per segment when measuring peaks (>= 8).
+        balance_passes: per-segment balancing passes (0: only per-segment initial durations and a
+            global scale).
+        rtol: the binding ratio ends in ``[1 - rtol, 1]``.
+        max_iterations: global scaling iterations (only more than one with nonzero end rates).
+
+    Raises:
+        LimitError: a non-positive limit or dwell, or a given end rate above the speed limit.
+        InputError: bad rotations or positions, linear limits missing with positions.
+        ConvergenceError: the global scaling did not reach ``[1 - rtol, 1]``.
+    """
+    w = _positive("max_angular_velocity", max_angular_velocity)
+    a = _positive("max_angular_acceleration", max_angular_acceleration)
+    dwell = _positive("dwell", dwell)
+    r = _rotations(rotations)
+    n = r.shape[0]
+    if (
+        isinstance(samples_per_segment, bool)
+        or not isinstance(samples_per_segment, int)
+        or samples_per_segment < 8
+    ):
+        raise InputError(
+            f"samples_per_segment must be an integer >= 8, got {samples_per_segment!r}",
+            item="samples_per_segment",
+        )
+    v = la = None
+    p = None
+    if positions is not None:
+        p = np.array(positions, dtype=float)
+        if p.shape != (n, 3):
+            raise InputError(
+                f"positions: expected shape ({n}, 3) for {n} rotations, got {p.shape}", item="positions"
+            )
+        bad = np.flatnonzero(~np.all(np.isfinite(p), axis=1))
+        if bad.size:
+            raise InputError(f"waypoint {bad[0]}: position has NaN or inf", item=f"waypoint {bad[0]}")
+        if max_linear_velocity is None or max_linear_acceleration is None:
+            raise InputError(
+                "positions need max_linear_velocity and max_linear_acceleration", item="max_linear_velocity"
+            )
+        v = _positive("max_linear_velocity", max_linear_velocity)
+        la = _positive("max_linear_acceleration", max_linear_acceleration)
+    elif max_linear_velocity is not None or max_linear_acceleration is not None:
+        raise InputError("linear limits given without positions", item="max_linear_velocity")
+    for name, value, limit in (
+        ("start_velocity", start_velocity, w),
+        ("end_velocity", end_velocity, w),
+        ("start_linear_velocity", start_linear_velocity, v),
+        ("end_linear_velocity", end_linear_velocity, v),
+    ):
+        speed = _end_speed(name, value)
+        if limit is not None and speed > limit:
+            raise LimitError(
+                f"{name}: |{name}| = {speed:.6g} exceeds the speed limit {limit:.6g}",
+                item=name,
+                value=speed,
+                upper=limit,
+            )
+    homogeneous = all(
+        _end_speed("", x) == 0.0
+        for x in (start_velocity, end_velocity, start_linear_velocity, end_linear_velocity)
+    )
+    options = {
+        "method": method,
+        "start_velocity": start_velocity,
+        "end_velocity": end_velocity,
+        "start_linear_velocity": start_linear_velocity,
+        "end_linear_velocity": end_linear_velocity,
+    }
+    meas = _Measure(r, p, (w, a, v, la), options, float(start_time), samples_per_segment)
+
+    # 1. per-segment rest-to-rest cubic durations
+    angles = _segment_angles(r)
+    durations = np.array([CUBIC.min_duration(float(th), w, a) for th in angles])
+    moving = angles > ZERO_ANGLE
+    if p is not None:
+        dist = np.linalg.norm(np.diff(p, axis=0), axis=1)
+        durations = np.maximum(durations, [CUBIC.min_duration(float(d), v, la) for d in dist])
+        moving |= dist > ZERO_ANGLE
+    durations = np.where(moving, durations, np.maximum(durations, dwell))
+
+    # 2-3. measure, balance segments, keep the shortest after a global scale
+    _, ratio = meas.peaks(durations)
+    best = durations * ratio.max()
+    for _ in range(int(balance_passes)):
+        durations = durations * np.sqrt(ratio / ratio.max())
+        durations = np.where(moving, durations, np.maximum(durations, dwell / ratio.max()))
+        _, ratio = meas.peaks(durations)
+        candidate = durations * ratio.max()
+        if candidate.sum() < best.sum():
+            best = candidate
+    durations = best
+
+    # 4. global scale until the binding ratio is in [1 - rtol, 1]
+    for _ in range(int(max_iterations)):
+        _, ratio = meas.peaks(durations)
+        top = float(ratio.max())
+        if 1.0 - rtol <= top <= 1.0:
+            break
+        if homogeneous:
+            durations = durations * top
+            durations = np.where(moving, durations, np.maximum(durations, dwell))
+        else:
+            durations = durations * top ** (1.0 if top > 1.0 else 0.5)
+    else:
+        raise ConvergenceError(
+            f"time allocation: binding peak/limit ratio {top:.4g} not within [{1 - rtol:g}, 1] after "
+            f"{max_iterations} scalings",
+            iterations=int(max_iterations),
+            residual=abs(top - 1.0),
+        )
+
+    # 5. report peaks at a finer resolution; rescale if the finer look exceeds a limit
+    peaks, ratio = meas.peaks(durations, k=4 * samples_per_segment)
+    if ratio.max() > 1.0:
+        durations = durations * float(ratio.max()) * (1.0 + 1e-12)
+        peaks, ratio = meas.peaks(durations, k=4 * samples_per_segment)
+    top = np.nanmax(peaks, axis=0)
+    return TimeAllocation(
+        times=meas.times(durations),
+        peak_angular_velocity=float(top[0]),
+        peak_angular_acceleration=float(top[1]),
+        max_angular_velocity=w,
+        max_angular_acceleration=a,
+        peak_linear_velocity=None if p is None else float(top[2]),
+        peak_linear_acceleration=None if p is None else float(top[3]),
+        max_linear_velocity=v,
+        max_linear_acceleration=la,
+        iterations=meas.builds,
+    )
+
+
+def spline_from_limits(
+    rotations: Any,
+    max_angular_velocity: float,
+    max_angular_acceleration: float,
+    *,
+    method: str = "exact",
+    start_velocity: Any = None,
+    end_velocity: Any = None,
+    **allocation_options: Any,
+):
+    """An ``OrientationSpline`` through ``rotations`` with times from :func:`allocate_times`."""
+    from planner.orientation import OrientationSpline
+
+    alloc = allocate_times(
+        rotations,
+        max_angular_velocity,
+        max_angular_acceleration,
+        method=method,
+        start_velocity=start_velocity,
+        end_velocity=end_velocity,
+        **allocation_options,
+    )
+    return OrientationSpline(
+        alloc.times, rotations, method=method, start_velocity=start_velocity, end_velocity=end_velocity
+    )
+
+
+def pose_from_limits(
+    rotations: Any,
+    positions: Any,
+    max_angular_velocity: float,
+    max_angular_acceleration: float,
+    max_linear_velocity: float,
+    max_linear_acceleration: float,
+    *,
+    method: str = "exact",
+    start_velocity: Any = None,
+    end_velocity: Any = None,
+    start_linear_velocity: Any = None,
+    end_linear_velocity: Any = None,
+    **allocation_options: Any,
+):
+    """A ``PoseTrajectory`` through pose waypoints with times from :func:`allocate_times`."""
+    from planner.pose import PoseTrajectory
+
+    ends = {
+        "start_velocity": start_velocity,
+        "end_velocity": end_velocity,
+        "start_linear_velocity": start_linear_velocity,
+        "end_linear_velocity": end_linear_velocity,
+    }
+    alloc = allocate_times(
+        rotations,
+        max_angular_velocity,
+        max_angular_acceleration,
+        positions=positions,
+        max_linear_velocity=max_linear_velocity,
+        max_linear_acceleration=max_linear_acceleration,
+        method=method,
+        **ends,
+        **allocation_options,
+    )
+    return PoseTrajectory.from_waypoints(alloc.times, rotations, positions, method=method, **ends)
