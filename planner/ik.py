@@ -1,0 +1,792 @@
+"""Differential inverse kinematics: one quadratic program in the joint velocity per control tick.
+
+Each tick solves, for the joint velocity ``v`` [rad/s] (``nv`` values),
+
+.. math::
+
+    \\min_v \\tfrac12 w_o \\|J_\\omega v - \\omega^*\\|^2 + \\tfrac12 w_p \\|J_p v - \\dot p^*\\|^2
+          + \\tfrac12 w_q \\|v - k_q (q_{post} - q)\\|^2 + \\tfrac12 \\lambda \\|v\\|^2
+    \\quad \\text{s.t.} \\quad l \\le v \\le u
+
+with every quantity in the **world** frame:
+
+- ``J = [J_p; J_omega]``: the frame Jacobian of the tool in Pinocchio's ``LOCAL_WORLD_ALIGNED``
+  convention (linear velocity of the tool origin and angular velocity, both in world coordinates).
+- Orientation task: ``omega* = omega_ff + k_o R Log(R^T R_ref)``. ``Log(R^T R_ref)`` is the attitude
+  error in the **tool** frame (``pinocchio.log3``); ``R`` maps it to the world frame, where the rows of
+  ``J_omega`` live. The feed-forward is the reference's angular velocity at the middle of the step,
+  ``omega_ff = omega_ref + dt/2 * alpha_ref`` (``alpha_ref`` taken as zero when the reference has none).
+- Position task (unless ``position="free"``): ``pdot* = v_ff + k_p (p_ref - p)``; ``p_ref`` is the
+  reference position, or the held start position when the reference has only an attitude.
+- Posture: a small pull toward ``q_posture`` (the home posture by default) for the remaining freedom.
+- Damping (Levenberg-Marquardt style): ``lambda = damping + lm_damping * (|e_o|^2 + |e_p|^2)`` keeps the
+  command bounded near singularities and shortens steps far from the target.
+
+Constraints are boxes on ``v``, intersected in a fixed order of priority so that the box is never empty:
+
+1. acceleration: ``|v - v_prev| <= a_max dt``;
+2. velocity: ``|v| <= v_max`` (if ``v_prev`` is so far outside that the two do not meet, the box
+   becomes the maximal deceleration ``v_prev -/+ a_max dt``);
+3. position over the step, braking-aware: ``v <= -a dt + sqrt((a dt)^2 + 2 a (q_max - q))``, the
+   fastest speed from which the joint can still stop before its limit with deceleration ``a_max``
+   (and symmetrically for the lower limit). This never exceeds ``(q_max - q)/dt``, so
+   ``q + v dt <= q_max``; where it does not meet the box from 1-2, the velocity closest to it is used
+   (again a deceleration within the acceleration limit).
+
+The QP is built separately from being solved: :meth:`DifferentialIK.build` returns a
+``qpsolvers.Problem`` to inspect or replay; :meth:`DifferentialIK.step` builds and solves. OSQP (the
+default) is set up once and updated in place with warm start between ticks; DAQP and quadprog are
+called directly; any other ``qpsolvers`` backend goes through ``qpsolvers.solve_problem``.
+
+A failed solve (infeasible, iteration limit, non-finite result) never gives NaN: with
+``on_failure="fallback"`` (default) the command becomes the velocity of the box closest to zero,
+a deceleration within the acceleration limits, and :attr:`DifferentialIK.last_fallback` says so; with
+``on_failure="raise"`` a :class:`~planner.errors.QPSolveError` carrying the problem is raised.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numba
+import numpy as np
+import pinocchio as pin
+import qpsolvers
+
+from planner.errors import ConvergenceError, InputError, QPSolveError
+
+__all__ = ["POSITION_MODES", "DifferentialIK", "IKGains", "StaticSolution"]
+
+#: how the tool position is treated: follow the reference's position when it has one, else hold
+#: ("auto"); always hold the start position ("hold"); follow ("follow", the reference must have a
+#: position); or leave it free (orientation only, "free").
+POSITION_MODES = ("auto", "hold", "follow", "free")
+
+# indices into the float parameter vector handed to the compiled kernel
+_W_O, _W_P, _W_Q, _K_O, _K_P, _K_Q, _DAMP, _LM, _DT, _TRACK_POS = range(10)
+_NPAR = 10
+
+
+@dataclass(frozen=True)
+class IKGains:
+    """Gains, weights and damping of the differential IK (all checked positive where stated).
+
+    Attributes:
+        orientation_gain: ``k_o`` [1/s], feedback on the attitude error.
+        position_gain: ``k_p`` [1/s], feedback on the position error.
+        posture_gain: ``k_q`` [1/s], pull toward the posture target.
+        orientation_weight: ``w_o`` [(rad/s)^-2], weight of the orientation task.
+        position_weight: ``w_p`` [(m/s)^-2], weight of the position task.
+        posture_weight: ``w_q`` [(rad/s)^-2], weight of the posture term (small: remaining freedom).
+        damping: constant Tikhonov damping [(rad/s)^-2].
+        lm_damping: Levenberg-Marquardt damping per squared task error [(rad/s)^-2 per rad^2 or m^2].
+    """
+
+    orientation_gain: float = 50.0
+    position_gain: float = 50.0
+    posture_gain: float = 1.0
+    orientation_weight: float = 1.0
+    position_weight: float = 1.0
+    posture_weight: float = 1e-4
+    damping: float = 1e-6
+    lm_damping: float = 1e-3
+
+    def __post_init__(self) -> None:
+        for name in ("orientation_gain", "position_gain", "posture_gain", "orientation_weight"):
+            _check_positive(name, getattr(self, name))
+        for name in ("position_weight", "posture_weight", "damping", "lm_damping"):
+            _check_nonnegative(name, getattr(self, name))
+        if self.posture_weight + self.damping <= 0.0:
+            raise InputError(
+                "posture_weight + damping must be positive (the QP needs a positive-definite cost "
+                f"near singularities), got {self.posture_weight} + {self.damping}",
+                item="damping",
+            )
+
+
+@dataclass(frozen=True)
+class StaticSolution:
+    """Result of :meth:`DifferentialIK.solve_static`.
+
+    Attributes:
+        q: the configuration reached [rad], ``(nq,)``.
+        iterations: IK iterations performed.
+        orientation_error: remaining attitude error [rad] (geodesic angle).
+        position_error: remaining position error [m] (0 when the position is free).
+        converged: whether both errors went below the tolerance.
+    """
+
+    q: np.ndarray
+    iterations: int
+    orientation_error: float
+    position_error: float
+    converged: bool
+
+
+def _check_positive(name: str, value: Any) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be a positive number, got {value!r}", item=name) from None
+    if not np.isfinite(x) or x <= 0.0:
+        raise InputError(f"{name} must be finite and positive, got {value!r}", item=name)
+    return x
+
+
+def _check_nonnegative(name: str, value: Any) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be a non-negative number, got {value!r}", item=name) from None
+    if not np.isfinite(x) or x < 0.0:
+        raise InputError(f"{name} must be finite and non-negative, got {value!r}", item=name)
+    return x
+
+
+# --------------------------------------------------------------------------------------------------
+# the compiled kernel: cost and bounds of one tick, written into preallocated buffers
+# --------------------------------------------------------------------------------------------------
+
+
+@numba.njit(cache=True)
+def _assemble(J, R, p, e_body, w_ff, p_ref, v_ff, q, v_prev, q_post, lims, par, H, c, lb, ub, log_R, log_p,
+              log_J, log_err, k):  # fmt: skip
+    """Fill ``H, c, lb, ub`` for one tick and log ``R, p, J`` and the errors at index ``k``.
+
+    ``lims`` rows: position lower, position upper, velocity limit, acceleration limit (``inf`` disables
+    the last two). ``log_err[k] = (orientation error angle [rad], position error [m])``.
+    """
+    nv = J.shape[1]
+    w_o = par[_W_O]
+    w_p = par[_W_P]
+    w_q = par[_W_Q]
+    dt = par[_DT]
+    track_pos = par[_TRACK_POS] > 0.5
+    # world-frame attitude error and the task targets
+    tw = np.empty(3)
+    tp = np.empty(3)
+    e2 = 0.0
+    for i in range(3):
+        ew = R[i, 0] * e_body[0] + R[i, 1] * e_body[1] + R[i, 2] * e_body[2]
+        tw[i] = w_ff[i] + par[_K_O] * ew
+        e2 += ew * ew
+    ang = np.sqrt(e2)
+    ep2 = 0.0
+    for i in range(3):
+        d = p_ref[i] - p[i]
+        ep2 += d * d
+        tp[i] = v_ff[i] + par[_K_P] * d
+    lam = par[_DAMP] + par[_LM] * (e2 + (ep2 if track_pos else 0.0))
+    wp = w_p if track_pos else 0.0
+    for a in range(nv):
+        for b in range(a, nv):
+            s = 0.0
+            for i in range(3):
+                s += w_o * J[3 + i, a] * J[3 + i, b] + wp * J[i, a] * J[i, b]
+            H[a, b] = s
+            H[b, a] = s
+        H[a, a] += w_q + lam
+        g = 0.0
+        for i in range(3):
+            g += w_o * J[3 + i, a] * tw[i] + wp * J[i, a] * tp[i]
+        c[a] = -g - w_q * par[_K_Q] * (q_post[a] - q[a])
+    # boxes: acceleration, then velocity, then braking-aware position limits
+    for a in range(nv):
+        vmax = lims[2, a]
+        amax = lims[3, a]
+        da = amax * dt
+        lo = v_prev[a] - da
+        hi = v_prev[a] + da
+        if lo < -vmax:
+            lo = -vmax
+        if hi > vmax:
+            hi = vmax
+        if lo > hi:  # v_prev beyond the velocity limit by more than one step of deceleration
+            if v_prev[a] > 0.0:
+                lo = v_prev[a] - da
+            else:
+                lo = v_prev[a] + da
+            hi = lo
+        d_up = lims[1, a] - q[a]
+        d_lo = q[a] - lims[0, a]
+        if d_up <= 0.0 or not np.isfinite(amax):
+            p_hi = d_up / dt
+        else:
+            p_hi = -da + np.sqrt(da * da + 2.0 * amax * d_up)
+        if d_lo <= 0.0 or not np.isfinite(amax):
+            p_lo = -d_lo / dt
+        else:
+            p_lo = da - np.sqrt(da * da + 2.0 * amax * d_lo)
+        lo2 = max(lo, p_lo)
+        hi2 = min(hi, p_hi)
+        if lo2 > hi2:  # the position box misses the reachable box: take its nearest end
+            if p_hi < lo:
+                lo2 = lo
+                hi2 = lo
+            else:
+                lo2 = hi
+                hi2 = hi
+        lb[a] = lo2
+        ub[a] = hi2
+    # logging
+    for i in range(3):
+        log_p[k, i] = p[i]
+        for j in range(3):
+            log_R[k, i, j] = R[i, j]
+    for i in range(6):
+        for a in range(nv):
+            log_J[k, i, a] = J[i, a]
+    log_err[k, 0] = ang
+    log_err[k, 1] = np.sqrt(ep2)
+
+
+@numba.njit(cache=True)
+def _polish_box(H, c, lb, ub, x, y, out):
+    """Exact solution of the box QP on the active set guessed from an approximate primal-dual pair.
+
+    The active set follows OSQP's polishing rule: bound ``a`` is lower-active when
+    ``x_a - lb_a < -y_a``, upper-active when ``ub_a - x_a < y_a``. The free variables then solve
+    ``H_ff x_f = -(c_f + H_fa x_a)`` exactly. The result is written to ``out`` and True returned only
+    if it satisfies the KKT conditions (primal bounds and dual signs, to 1e-9); otherwise ``out`` is
+    left untouched and False returned.
+    """
+    n = lb.shape[0]
+    state = np.zeros(n, dtype=np.int64)  # 0 free, -1 at lower, +1 at upper
+    nf = 0
+    for a in range(n):
+        if lb[a] == ub[a] or x[a] - lb[a] < -y[a]:
+            state[a] = -1
+        elif ub[a] - x[a] < y[a]:
+            state[a] = 1
+        else:
+            nf += 1
+    z = np.empty(n)
+    for a in range(n):
+        z[a] = lb[a] if state[a] < 0 else (ub[a] if state[a] > 0 else 0.0)
+    if nf > 0:
+        free = np.empty(nf, dtype=np.int64)
+        m = 0
+        for a in range(n):
+            if state[a] == 0:
+                free[m] = a
+                m += 1
+        Hf = np.empty((nf, nf))
+        rhs = np.empty(nf)
+        for i in range(nf):
+            a = free[i]
+            s = -c[a]
+            for b in range(n):
+                if state[b] != 0:
+                    s -= H[a, b] * z[b]
+            rhs[i] = s
+            for j in range(nf):
+                Hf[i, j] = H[a, free[j]]
+        xf = np.linalg.solve(Hf, rhs)
+        for i in range(nf):
+            z[free[i]] = xf[i]
+    tol = 1e-9
+    for a in range(n):
+        if not np.isfinite(z[a]) or z[a] < lb[a] - tol or z[a] > ub[a] + tol:
+            return False
+        if state[a] != 0 and lb[a] != ub[a]:
+            g = c[a]
+            for b in range(n):
+                g += H[a, b] * z[b]
+            # at the lower bound the gradient must push down (g >= 0), at the upper bound up (g <= 0)
+            if (state[a] < 0 and g < -tol) or (state[a] > 0 and g > tol):
+                return False
+    for a in range(n):
+        out[a] = z[a]
+    return True
+
+
+@numba.njit(cache=True)
+def _accept(x, lb, ub, out, k):
+    """Copy the solution ``x`` clipped to ``[lb, ub]`` into ``out[k]``; False if ``x`` is not finite.
+
+    On failure ``out[k]`` gets the fallback: the velocity of the box closest to zero.
+    """
+    n = lb.shape[0]
+    ok = x.shape[0] == n
+    if ok:
+        for a in range(n):
+            if not np.isfinite(x[a]):
+                ok = False
+                break
+    for a in range(n):
+        y = x[a] if ok else 0.0
+        if y < lb[a]:
+            y = lb[a]
+        elif y > ub[a]:
+            y = ub[a]
+        out[k, a] = y
+    return ok
+
+
+# --------------------------------------------------------------------------------------------------
+# QP backends: solve min 1/2 x^T H x + c^T x s.t. lb <= x <= ub, return (x or None, status)
+# --------------------------------------------------------------------------------------------------
+
+
+class _OSQPBackend:
+    """OSQP set up once, then updated in place each tick (cost matrix values, vectors) with warm start.
+
+    Default settings: ``eps_abs = eps_rel = 1e-6`` (OSQP's default 1e-3 is as large as a whole 1 ms step
+    of joint motion), warm start on. Polishing is done here rather than by OSQP (``polish=True``, the
+    default): OSQP 1.1's own polishing prints to stdout on every solve where no bound is active. The
+    method is the same (exact solve on the active set read from OSQP's duals, kept only if it satisfies
+    the KKT conditions), and for a box-constrained QP it returns the exact optimum. Override OSQP's
+    settings with ``solver_options`` (plus ``polish=False`` to keep OSQP's iterate as is).
+    """
+
+    name = "osqp"
+    defaults: dict[str, Any] = {  # noqa: RUF012
+        "eps_abs": 1e-6,
+        "eps_rel": 1e-6,
+        "polishing": False,
+        "warm_starting": True,
+        "verbose": False,
+        "max_iter": 4000,
+    }
+
+    def __init__(self, n: int, options: dict[str, Any]) -> None:
+        import osqp
+        import scipy.sparse as sp
+        from osqp.interface import SolverStatus
+
+        options = dict(options)
+        self.polish = bool(options.pop("polish", True))
+        rows, cols = np.triu_indices(n)
+        order = np.lexsort((rows, cols))  # CSC order: by column, then row
+        self._rows, self._cols = rows[order], cols[order]
+        indptr = np.concatenate([[0], np.cumsum(np.arange(1, n + 1))])
+        H0 = np.eye(n)
+        P = sp.csc_matrix((H0[self._rows, self._cols], self._rows.astype(np.int64), indptr), shape=(n, n))
+        A = sp.identity(n, format="csc")
+        settings = {**self.defaults, **options}
+        self._solver = osqp.OSQP()
+        self._solver.setup(P, np.zeros(n), A, -np.ones(n), np.ones(n), **settings)
+        self._ok = (int(SolverStatus.OSQP_SOLVED), int(SolverStatus.OSQP_SOLVED_INACCURATE))
+        self._x = np.zeros(n)
+        self.polished = 0  # solves whose polished solution passed the KKT check
+        # the compiled binding behind osqp.OSQP (same backend): calling it directly skips the wrapper's
+        # per-call bookkeeping (derivative cache, info namespace); fall back to the public API if absent
+        raw = getattr(self._solver, "_solver", None)
+        self._raw = raw if raw is not None and hasattr(raw, "update_data_vec") else None
+
+    def solve(self, H, c, lb, ub):
+        px = H[self._rows, self._cols]
+        raw = self._raw
+        if raw is not None:
+            raw.update_data_mat(P_x=px, P_i=None, A_x=None, A_i=None)
+            raw.update_data_vec(q=c, l=lb, u=ub)
+            raw.solve()
+            status = int(raw.info.status_val)
+            sol = raw.solution
+            x, y = sol.x, sol.y
+        else:
+            self._solver.update(Px=px, q=c, l=lb, u=ub)
+            res = self._solver.solve(raise_error=False)
+            status = int(res.info.status_val)
+            x, y = res.x, res.y
+        if status not in self._ok:
+            return None, f"OSQP status {status}"
+        if self.polish and _polish_box(H, c, lb, ub, x, y, self._x):
+            self.polished += 1
+            return self._x, "solved"
+        return x, "solved"
+
+
+class _DAQPBackend:
+    """DAQP's reusable workspace (``daqp.Model``): variable bounds only, no constraint matrix."""
+
+    name = "daqp"
+
+    def __init__(self, n: int, options: dict[str, Any]) -> None:
+        import daqp
+
+        self._A = np.zeros((0, n))
+        self._model = daqp.Model()
+        self._model.setup(np.eye(n), np.zeros(n), self._A, np.ones(n), -np.ones(n))
+        if options:
+            self._model.settings = {**self._model.settings, **options}
+
+    def solve(self, H, c, lb, ub):
+        m = self._model
+        m.update(H=H, f=c, bupper=ub, blower=lb)
+        x, _, flag, _ = m.solve()
+        if flag < 1:
+            return None, f"exitflag {flag}"
+        return x, "solved"
+
+
+class _QuadprogBackend:
+    """quadprog's Goldfarb-Idnani dual active set: bounds as ``C^T x >= b`` with ``C = [I, -I]``."""
+
+    name = "quadprog"
+
+    def __init__(self, n: int, options: dict[str, Any]) -> None:
+        import quadprog
+
+        if options:
+            raise InputError("quadprog takes no solver_options", item="solver_options")
+        self._solve = quadprog.solve_qp
+        self._C = np.hstack([np.eye(n), -np.eye(n)])
+        self._b = np.empty(2 * n)
+        self._n = n
+
+    def solve(self, H, c, lb, ub):
+        n = self._n
+        b = self._b
+        b[:n] = lb
+        b[n:] = -ub
+        try:
+            x = self._solve(H, -c, self._C, b, 0)[0]
+        except ValueError as exc:
+            return None, str(exc)
+        return x, "solved"
+
+
+class _QpsolversBackend:
+    """Any ``qpsolvers`` backend through ``qpsolvers.solve_problem`` (rebuilt each call)."""
+
+    def __init__(self, name: str, n: int, options: dict[str, Any]) -> None:
+        self.name = name
+        self._options = dict(options)
+
+    def solve(self, H, c, lb, ub):
+        problem = qpsolvers.Problem(P=H.copy(), q=c.copy(), lb=lb.copy(), ub=ub.copy())
+        try:
+            sol = qpsolvers.solve_problem(problem, solver=self.name, **self._options)
+        except Exception as exc:  # a backend failing in its own way: reported, not propagated raw
+            return None, f"{type(exc).__name__}: {exc}"
+        if not sol.found or sol.x is None:
+            return None, "not found"
+        return sol.x, "solved"
+
+
+_DIRECT = {"osqp": _OSQPBackend, "daqp": _DAQPBackend, "quadprog": _QuadprogBackend}
+
+
+def make_backend(name: str, n: int, options: dict[str, Any] | None = None, *, direct: bool = True):
+    """A QP backend for ``n`` variables; ``direct=False`` forces the generic ``qpsolvers`` path.
+
+    Raises:
+        InputError: ``name`` is not an installed ``qpsolvers`` backend (lists the installed ones).
+    """
+    key = str(name).lower()
+    installed = list(qpsolvers.available_solvers)
+    if key not in installed:
+        raise InputError(
+            f"unknown or uninstalled QP solver '{name}'; installed qpsolvers backends: "
+            f"{', '.join(sorted(installed))}",
+            item="solver",
+        )
+    opts = dict(options or {})
+    if direct and key in _DIRECT:
+        return _DIRECT[key](n, opts)
+    return _QpsolversBackend(key, n, opts)
+
+
+# --------------------------------------------------------------------------------------------------
+# the IK object
+# --------------------------------------------------------------------------------------------------
+
+
+def _field(sample: Any, name: str) -> Any:
+    value = getattr(sample, name, None)
+    return None if value is None else np.asarray(value, dtype=float)
+
+
+class DifferentialIK:
+    """QP differential IK of one robot's tool frame (see the module docstring for the math).
+
+    Args:
+        robot: a :class:`robots.Robot` (or any object with ``model``, ``tool_frame``, ``q_home``,
+            ``position_lower/upper``, ``velocity_limit``, ``acceleration_limit``, ``joint_names``).
+        solver: a ``qpsolvers`` backend name (``"osqp"`` default; ``"daqp"``, ``"quadprog"``, ...).
+        frame: tracked frame (default ``robot.tool_frame``).
+        position: one of :data:`POSITION_MODES`.
+        gains: an :class:`IKGains`; keyword overrides (``orientation_gain=...``) are applied on top.
+        q_posture: posture target [rad] (default ``robot.q_home``).
+        solver_options: passed to the backend (OSQP settings, DAQP settings, qpsolvers keywords).
+        on_failure: ``"fallback"`` (decelerate, recorded in :attr:`last_fallback`) or ``"raise"``.
+        direct: call OSQP/DAQP/quadprog directly (default); False routes every solve through
+            ``qpsolvers.solve_problem``.
+
+    The object keeps solver state (OSQP's workspace and warm start) and the held position between
+    calls of :meth:`step`; use one object per closed loop, and :meth:`reset` to start over.
+    """
+
+    def __init__(
+        self,
+        robot: Any,
+        *,
+        solver: str = "osqp",
+        frame: str | None = None,
+        position: str = "auto",
+        gains: IKGains | None = None,
+        q_posture: Any = None,
+        solver_options: dict[str, Any] | None = None,
+        on_failure: str = "fallback",
+        direct: bool = True,
+        **gain_overrides: float,
+    ) -> None:
+        self.robot = robot
+        model = robot.model
+        self.model = model
+        self.data = model.createData()
+        self.frame = robot.tool_frame if frame is None else str(frame)
+        if not model.existFrame(self.frame):
+            names = ", ".join(f.name for f in model.frames)
+            raise InputError(
+                f"unknown frame '{self.frame}' for robot '{getattr(robot, 'name', '?')}'; "
+                f"its frames are: {names}",
+                item="frame",
+            )
+        self.frame_id = int(model.getFrameId(self.frame))
+        if position not in POSITION_MODES:
+            raise InputError(
+                f"position must be one of {', '.join(POSITION_MODES)}, got {position!r}", item="position"
+            )
+        self.position_mode = position
+        if on_failure not in ("fallback", "raise"):
+            raise InputError(f"on_failure must be 'fallback' or 'raise', got {on_failure!r}",
+                             item="on_failure")
+        self.on_failure = on_failure
+        base = gains or IKGains()
+        if gain_overrides:
+            known = set(IKGains.__dataclass_fields__)
+            unknown = sorted(set(gain_overrides) - known)
+            if unknown:
+                raise InputError(
+                    f"unknown IK option(s) {', '.join(unknown)}; gains and weights are: "
+                    f"{', '.join(sorted(known))}",
+                    item=unknown[0],
+                )
+            base = IKGains(**{**base.__dict__, **gain_overrides})
+        self.gains = base
+        nv = int(model.nv)
+        self.nv = nv
+        self.nq = int(model.nq)
+        self.q_posture = (
+            np.array(robot.q_home, dtype=float)
+            if q_posture is None
+            else robot.check_configuration(q_posture, name="q_posture").copy()
+        )
+        self.solver = str(solver).lower()
+        self.solver_options = dict(solver_options or {})
+        self._backend = make_backend(self.solver, nv, self.solver_options, direct=direct)
+        self._lims = np.vstack(
+            [
+                np.asarray(robot.position_lower, dtype=float),
+                np.asarray(robot.position_upper, dtype=float),
+                np.asarray(robot.velocity_limit, dtype=float),
+                np.asarray(robot.acceleration_limit, dtype=float),
+            ]
+        )
+        self._lims_static = self._lims.copy()
+        self._lims_static[2:] = np.inf
+        self._par = self._params(base, dt=1e-3)
+        # preallocated buffers of one tick
+        self._H = np.zeros((nv, nv))
+        self._c = np.zeros(nv)
+        self._lb = np.zeros(nv)
+        self._ub = np.zeros(nv)
+        self._v = np.zeros((1, nv))
+        self._logR = np.zeros((1, 3, 3))
+        self._logp = np.zeros((1, 3))
+        self._logJ = np.zeros((1, 6, nv))
+        self._logerr = np.zeros((1, 2))
+        self._zero3 = np.zeros(3)
+        self._hold: np.ndarray | None = None
+        self.last_fallback = False
+        self.last_status = ""
+
+    # ----------------------------------------------------------------------------------------------
+    def _params(self, g: IKGains, *, dt: float, track_pos: bool = True, posture_gain: float | None = None):
+        par = np.zeros(_NPAR)
+        par[_W_O] = g.orientation_weight
+        par[_W_P] = g.position_weight
+        par[_W_Q] = g.posture_weight
+        par[_K_O] = g.orientation_gain
+        par[_K_P] = g.position_gain
+        par[_K_Q] = g.posture_gain if posture_gain is None else posture_gain
+        par[_DAMP] = g.damping
+        par[_LM] = g.lm_damping
+        par[_DT] = dt
+        par[_TRACK_POS] = 1.0 if track_pos else 0.0
+        return par
+
+    def reset(self, hold_position: Any = None) -> None:
+        """Forget the held position (or set it [m], world frame) and the fallback flag."""
+        self._hold = None if hold_position is None else np.array(hold_position, dtype=float).reshape(3)
+        self.last_fallback = False
+        self.last_status = ""
+
+    @property
+    def hold_position(self) -> np.ndarray | None:
+        """The position [m] held when the reference has none (latched at the first step), or None."""
+        return None if self._hold is None else self._hold.copy()
+
+    def tool_pose(self, q: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Tool rotation (tool to world) ``(3, 3)`` and position [m] ``(3,)`` at configuration ``q``."""
+        q = np.asarray(q, dtype=float)
+        pin.framesForwardKinematics(self.model, self.data, q)
+        M = self.data.oMf[self.frame_id]
+        return np.array(M.rotation), np.array(M.translation)
+
+    def _targets(self, sample: Any, dt: float, p_now: np.ndarray):
+        """Reference quantities of one sample: R_ref, omega_ff, p_ref, v_ff, track_pos."""
+        R_ref = _field(sample, "rotation")
+        omega = _field(sample, "angular_velocity")
+        if R_ref is None or omega is None or R_ref.shape != (3, 3) or omega.shape != (3,):
+            raise InputError(
+                "the reference sample must have 'rotation' (3, 3) and 'angular_velocity' (3,) "
+                f"(world frame); got {type(sample).__name__}",
+                item="reference",
+            )
+        alpha = _field(sample, "angular_acceleration")
+        w_ff = omega if alpha is None else omega + 0.5 * dt * alpha
+        pos = _field(sample, "position")
+        mode = self.position_mode
+        if mode == "free":
+            return R_ref, w_ff, p_now, self._zero3, False
+        if mode == "follow" or (mode == "auto" and pos is not None):
+            if pos is None:
+                raise InputError(
+                    "position='follow' needs a reference with 'position'; this one has none",
+                    item="reference",
+                )
+            lv = _field(sample, "linear_velocity")
+            la = _field(sample, "linear_acceleration")
+            v_ff = self._zero3 if lv is None else (lv if la is None else lv + 0.5 * dt * la)
+            return R_ref, w_ff, pos, v_ff, True
+        if self._hold is None:
+            self._hold = p_now.copy()
+        return R_ref, w_ff, self._hold, self._zero3, True
+
+    def _assemble(self, q, v_prev, sample, dt, *, par=None, lims=None):
+        q = np.asarray(q, dtype=float)
+        v_prev = np.asarray(v_prev, dtype=float)
+        if q.shape != (self.nq,) or v_prev.shape != (self.nv,):
+            raise InputError(
+                f"q must have shape ({self.nq},) and v_prev ({self.nv},), got {q.shape} and {v_prev.shape}",
+                item="q",
+            )
+        dt = _check_positive("dt", dt)
+        J = pin.computeFrameJacobian(self.model, self.data, q, self.frame_id, pin.LOCAL_WORLD_ALIGNED)
+        M = self.data.oMf[self.frame_id]
+        R = M.rotation
+        p = M.translation
+        R_ref, w_ff, p_ref, v_ff, track = self._targets(sample, dt, p)
+        e = pin.log3(R.T @ R_ref)
+        if par is None:
+            par = self._par
+            par[_DT] = dt
+            par[_TRACK_POS] = 1.0 if track else 0.0
+        _assemble(J, R, p, e, w_ff, p_ref, v_ff, q, v_prev, self.q_posture,
+                  self._lims if lims is None else lims, par, self._H, self._c, self._lb, self._ub,
+                  self._logR, self._logp, self._logJ, self._logerr, 0)  # fmt: skip
+        return self._logerr[0]
+
+    def build(self, q: Any, v_prev: Any, sample: Any, dt: float) -> qpsolvers.Problem:
+        """The QP of one tick as a ``qpsolvers.Problem`` (``P, q, lb, ub``; copies, safe to keep).
+
+        Args:
+            q: configuration [rad], ``(nq,)``.
+            v_prev: previous joint velocity command [rad/s], ``(nv,)``.
+            sample: reference sample (``rotation``, ``angular_velocity`` world; optional
+                ``angular_acceleration``, ``position``, ``linear_velocity``, ``linear_acceleration``).
+            dt: time step [s].
+        """
+        self._assemble(q, v_prev, sample, dt)
+        return qpsolvers.Problem(P=self._H.copy(), q=self._c.copy(), lb=self._lb.copy(), ub=self._ub.copy())
+
+    def step(self, q: Any, v_prev: Any, sample: Any, dt: float) -> np.ndarray:
+        """Joint velocity command [rad/s] ``(nv,)`` for one tick (arguments as in :meth:`build`).
+
+        The result always lies in the constraint box. A failed solve gives the fallback (see the
+        module docstring) and sets :attr:`last_fallback`, or raises :class:`QPSolveError`.
+        """
+        self._assemble(q, v_prev, sample, dt)
+        return self._solve_current().copy()
+
+    def _solve_current(self) -> np.ndarray:
+        x, status = self._backend.solve(self._H, self._c, self._lb, self._ub)
+        self.last_status = status
+        ok = _accept(self._zero3 if x is None else np.asarray(x, dtype=float), self._lb, self._ub, self._v, 0)
+        self.last_fallback = not ok
+        if not ok and self.on_failure == "raise":
+            raise QPSolveError(
+                f"QP solver '{self.solver}' failed: {status}",
+                problem=qpsolvers.Problem(P=self._H.copy(), q=self._c.copy(), lb=self._lb.copy(),
+                                          ub=self._ub.copy()),
+                solver=self.solver,
+                status=status,
+            )
+        return self._v[0]
+
+    def solve_static(
+        self,
+        q_start: Any,
+        sample: Any,
+        *,
+        tol: float = 1e-10,
+        max_iterations: int = 200,
+        raise_on_failure: bool = False,
+    ) -> StaticSolution:
+        """Run the same IK as a damped Gauss-Newton iteration toward a fixed pose until converged.
+
+        Each iteration is one QP with unit gain over a unit step (``k dt = 1``, a full Newton step),
+        zero feed-forward, joint position limits only, and no pull toward the posture (the posture
+        weight stays as damping). The held position (position mode "hold") is the start position.
+
+        Args:
+            q_start: start configuration [rad].
+            sample: the target (``rotation``; ``position`` where followed).
+            tol: convergence threshold on both the attitude error [rad] and position error [m].
+            max_iterations: iteration cap.
+            raise_on_failure: raise :class:`ConvergenceError` instead of returning ``converged=False``.
+        """
+        q = self.robot.check_configuration(q_start, name="q_start").copy()
+        _check_positive("tol", tol)
+        static = _StaticSample(sample)
+        g = self.gains
+        par = self._params(g, dt=1.0, posture_gain=0.0)
+        par[_K_O] = 1.0
+        par[_K_P] = 1.0
+        zero = np.zeros(self.nv)
+        err = (np.inf, np.inf)
+        it = 0
+        for it in range(1, max_iterations + 1):
+            track = self.position_mode != "free"
+            par[_TRACK_POS] = 1.0 if track else 0.0
+            e = self._assemble(q, zero, static, 1.0, par=par, lims=self._lims_static)
+            err = (float(e[0]), float(e[1]) if track else 0.0)
+            if err[0] <= tol and err[1] <= tol:
+                return StaticSolution(q, it - 1, err[0], err[1], True)
+            v = self._solve_current()
+            q = pin.integrate(self.model, q, v)
+        e = self._assemble(q, zero, static, 1.0, par=par, lims=self._lims_static)
+        err = (float(e[0]), float(e[1]) if par[_TRACK_POS] > 0.5 else 0.0)
+        converged = err[0] <= tol and err[1] <= tol
+        if not converged and raise_on_failure:
+            raise ConvergenceError(
+                f"static IK did not converge in {max_iterations} iterations: attitude error "
+                f"{err[0]:.3g} rad, position error {err[1]:.3g} m (target out of reach?)",
+                iterations=max_iterations,
+                residual=max(err),
+            )
+        return StaticSolution(q, it, err[0], err[1], converged)
+
+
+class _StaticSample:
+    """A reference sample frozen in place: same pose, zero rates."""
+
+    def __init__(self, sample: Any) -> None:
+        self.rotation = _field(sample, "rotation")
+        self.angular_velocity = np.zeros(3)
+        self.position = _field(sample, "position")
+        self.linear_velocity = None if self.position is None else np.zeros(3)

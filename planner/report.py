@@ -1,0 +1,208 @@
+"""The validation report of a tracking run: JSON summary, time series, PNG plots, a terminal table.
+
+:func:`write_report` writes, into one folder, each file atomically (a temporary file renamed into
+place, so a reader never sees half a file):
+
+- ``report.json``: :meth:`TrackingResult.summary` (figures, verdict, reasons, tolerances used);
+- ``timeseries.npz``: every time series of the run (:meth:`TrackingResult.save`; read back with
+  :meth:`TrackingResult.load`);
+- ``orientation_error.png``: attitude error angle [rad] (and position error [m]) over time;
+- ``angular_velocity.png``: reference vs achieved tool angular velocity, world frame [rad/s];
+- ``joint_positions.png``: each joint against its position limits [rad];
+- ``joint_velocities.png``: each joint velocity against its limits [rad/s].
+
+This is the only module that imports matplotlib, with the non-interactive Agg backend (no window
+ever opens).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+from matplotlib.figure import Figure
+
+from planner.tracking import Tolerances, TrackingResult, atomic_write
+
+__all__ = ["format_summary", "plot_angular_velocity", "plot_joint_positions", "plot_joint_velocities",
+           "plot_orientation_error", "write_report"]  # fmt: skip
+
+_AXES = ("x", "y", "z")
+
+
+def plot_orientation_error(result: TrackingResult) -> Figure:
+    """Attitude error angle [rad] over time, with the position error [m] below when it is tracked."""
+    rows = 2 if result.position_tracked else 1
+    fig = Figure(figsize=(8, 2.6 * rows + 0.6), layout="constrained")
+    axs = fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]
+    axs[0].plot(result.t, result.orientation_error, lw=1.0)
+    axs[0].set_ylabel("orientation error [rad]")
+    axs[0].set_title(f"{result.robot_name} {result.tool_frame}: tracking error ({result.solver})")
+    if rows == 2:
+        axs[1].plot(result.t, result.position_error, lw=1.0, color="tab:orange")
+        axs[1].set_ylabel(f"position error [m] ({result.position_mode})")
+    for ax in axs:
+        ax.grid(True, alpha=0.3)
+        ax.ticklabel_format(axis="y", style="sci", scilimits=(-3, 3))
+    axs[-1].set_xlabel("t [s]")
+    return fig
+
+
+def plot_angular_velocity(result: TrackingResult) -> Figure:
+    """Reference (dashed) vs achieved tool angular velocity, world frame [rad/s], per axis."""
+    fig = Figure(figsize=(8, 6), layout="constrained")
+    axs = fig.subplots(3, 1, sharex=True)
+    for i, ax in enumerate(axs):
+        ax.plot(result.t, result.angular_velocity[:, i], lw=1.2, label="achieved")
+        ax.plot(result.t, result.reference_angular_velocity[:, i], "--", lw=1.0, label="reference")
+        ax.set_ylabel(f"omega_{_AXES[i]} [rad/s]")
+        ax.grid(True, alpha=0.3)
+    axs[0].legend(loc="upper right")
+    axs[0].set_title("tool angular velocity, world frame")
+    axs[-1].set_xlabel("t [s]")
+    return fig
+
+
+def _joint_grid(n: int) -> tuple[Figure, Any]:
+    cols = 2
+    rows = (n + cols - 1) // cols
+    fig = Figure(figsize=(10, 2.0 * rows + 0.6), layout="constrained")
+    axs = fig.subplots(rows, cols, sharex=True, squeeze=False).ravel()
+    for ax in axs[n:]:
+        ax.set_visible(False)
+    return fig, axs
+
+
+def plot_joint_positions(result: TrackingResult) -> Figure:
+    """Each joint position [rad] over time, with its lower and upper limits as red lines."""
+    n = result.q.shape[1]
+    fig, axs = _joint_grid(n)
+    for j in range(n):
+        ax = axs[j]
+        ax.plot(result.t, result.q[:, j], lw=1.2)
+        for bound in (result.position_lower[j], result.position_upper[j]):
+            ax.axhline(bound, color="tab:red", lw=0.8, ls="--")
+        ax.set_title(result.joint_names[j], fontsize=9)
+        ax.set_ylabel("q [rad]")
+        ax.grid(True, alpha=0.3)
+    fig.suptitle("joint positions against limits")
+    return fig
+
+
+def plot_joint_velocities(result: TrackingResult) -> Figure:
+    """Each joint velocity [rad/s] over time, with its limits as red lines."""
+    n = result.v.shape[1]
+    fig, axs = _joint_grid(n)
+    for j in range(n):
+        ax = axs[j]
+        ax.plot(result.t, result.v[:, j], lw=1.2)
+        for bound in (-result.velocity_limit[j], result.velocity_limit[j]):
+            ax.axhline(bound, color="tab:red", lw=0.8, ls="--")
+        ax.set_title(result.joint_names[j], fontsize=9)
+        ax.set_ylabel("v [rad/s]")
+        ax.grid(True, alpha=0.3)
+    fig.suptitle("joint velocities against limits")
+    return fig
+
+
+_PLOTS = {
+    "orientation_error": plot_orientation_error,
+    "angular_velocity": plot_angular_velocity,
+    "joint_positions": plot_joint_positions,
+    "joint_velocities": plot_joint_velocities,
+}
+
+
+def write_report(
+    result: TrackingResult,
+    out_dir: str | os.PathLike[str],
+    tolerances: Tolerances | None = None,
+    *,
+    plots: bool = True,
+) -> dict[str, Path]:
+    """Write the report files into ``out_dir`` (created if needed); returns ``{name: path}``.
+
+    Names: ``"report"`` (report.json), ``"timeseries"`` (timeseries.npz) and, with ``plots``, one per
+    plot (``"orientation_error"``, ``"angular_velocity"``, ``"joint_positions"``,
+    ``"joint_velocities"``, each ``<name>.png``).
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    summary = result.summary(tolerances)
+    paths: dict[str, Path] = {}
+    report = out / "report.json"
+    atomic_write(report, lambda fh: json.dump(summary, fh, indent=2, sort_keys=False))
+    paths["report"] = report
+    paths["timeseries"] = result.save(out)
+    if plots:
+        for name, make in _PLOTS.items():
+            fig = make(result)
+            path = out / f"{name}.png"
+            atomic_write(path, lambda fh, fig=fig: fig.savefig(fh, format="png", dpi=100), binary=True)
+            paths[name] = path
+    return paths
+
+
+def _fmt(value: Any, unit: str = "") -> str:
+    if isinstance(value, bool):
+        return "ok" if value else "VIOLATED"
+    if isinstance(value, float):
+        return f"{value:.3g}{(' ' + unit) if unit else ''}"
+    return f"{value}{(' ' + unit) if unit else ''}"
+
+
+_ROWS = (
+    ("orientation_error_rms", "orientation error RMS", "rad", "orientation_error_rms"),
+    ("orientation_error_max", "orientation error max", "rad", "orientation_error_max"),
+    ("position_error_max", "position error max", "m", "position_error_max"),
+    ("angular_velocity_error_max", "angular velocity error max", "rad/s", None),
+    ("initial_orientation_error", "initial orientation error", "rad", None),
+    ("initial_position_error", "initial position error", "m", None),
+    ("joint_position_limits_ok", "joint position limits", "", None),
+    ("joint_velocity_limits_ok", "joint velocity limits", "", None),
+    ("joint_acceleration_limits_ok", "joint acceleration limits", "", None),
+    ("velocity_limit_usage", "peak velocity / limit", "", None),
+    ("acceleration_limit_usage", "peak acceleration / limit", "", None),
+    ("min_manipulability", "min manipulability", "", "min_manipulability"),
+    ("solve_time_median", "solve time median", "s", None),
+    ("solve_time_p99", "solve time p99", "s", None),
+    ("fallbacks", "QP fallbacks", "", "max_fallbacks"),
+)
+
+
+def format_summary(summary: dict[str, Any]) -> str:
+    """A plain-text table of a summary (from :meth:`TrackingResult.summary`) for the terminal."""
+    tol = summary.get("tolerances", {})
+    head = (
+        f"tracking validation: robot {summary.get('robot', '?')}, frame {summary.get('tool_frame', '?')}, "
+        f"solver {summary.get('solver', '?')}, position {summary.get('position_mode', '?')}, "
+        f"{summary.get('ticks', 0)} ticks of {_fmt(summary.get('dt', 0.0), 's')}"
+    )
+    lines = [head]
+    rows = []
+    for key, label, unit, tol_key in _ROWS:
+        if key not in summary:
+            continue
+        bound = ""
+        if key == "position_error_max" and summary.get("position_mode") == "free":
+            bound = "not checked (position free)"
+        elif tol_key is not None and tol_key in tol:
+            op = ">=" if key == "min_manipulability" else "<="
+            bound = f"{op} {_fmt(tol[tol_key], unit)}"
+        rows.append((label, _fmt(summary[key], unit), bound))
+    w0 = max(len(r[0]) for r in rows)
+    w1 = max(len(r[1]) for r in rows)
+    lines.append(f"  {'quantity'.ljust(w0)}  {'value'.ljust(w1)}  tolerance")
+    lines.append(f"  {'-' * w0}  {'-' * w1}  ---------")
+    for label, value, bound in rows:
+        lines.append(f"  {label.ljust(w0)}  {value.ljust(w1)}  {bound}".rstrip())
+    verdict = "PASSED" if summary.get("passed") else "FAILED"
+    lines.append(f"result: {verdict}")
+    for reason in summary.get("reasons", []):
+        lines.append(f"  - {reason}")
+    return "\n".join(lines)

@@ -1,0 +1,728 @@
+"""Closed-loop tracking of an attitude (or pose) reference by the QP differential IK, and its validation.
+
+:func:`track` runs the controller of :mod:`planner.ik` in a loop on a kinematic arm model: at each
+control tick ``t_k = t_0 + k dt`` it reads the (optionally noisy) configuration, solves one QP for the
+joint velocity, and integrates ``q_{k+1} = q_k (+) v_k dt`` with ``pinocchio.integrate`` (the command
+is held constant over the tick, so the integration of the kinematic arm is exact: a finer plant step
+would change nothing). The control rate is ``1/dt``. Options make it a validation rather than a demo:
+a command latency of whole ticks, seeded measurement noise on ``q``, gains and weights.
+
+The run is recorded in a :class:`TrackingResult` whose :meth:`~TrackingResult.summary` checks it
+against :class:`Tolerances`. All errors are measured on the true (noise-free) configuration:
+
+- orientation error: geodesic angle ``|Log(R^T R_ref)|`` [rad];
+- position error: ``|p_ref - p|`` [m] (the held start position when the reference has none);
+- angular velocity error: ``|J_omega v - omega_ref|`` [rad/s];
+- manipulability: Yoshikawa's ``sqrt(det(J J^T))`` of the task Jacobian (all six rows when the
+  position is tracked, the three angular rows when it is free).
+
+A reference is any object whose ``sample(t)`` returns an object with ``rotation`` ``(3, 3)`` and
+``angular_velocity`` ``(3,)`` (world frame), optionally ``angular_acceleration``, ``position``,
+``linear_velocity`` and ``linear_acceleration``; its horizon comes from ``times`` (first and last),
+``start_time``/``end_time``, or ``duration`` (starting at 0), or the ``duration=`` argument.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+import qpsolvers
+
+from planner.errors import InputError, QPSolveError
+from planner.ik import DifferentialIK, IKGains, _accept, _assemble
+
+__all__ = ["Tolerances", "TrackingResult", "reference_horizon", "sample_reference", "track"]
+
+_ARRAYS = (
+    "t",
+    "q",
+    "v",
+    "rotation",
+    "position",
+    "reference_rotation",
+    "reference_position",
+    "reference_angular_velocity",
+    "angular_velocity",
+    "orientation_error",
+    "position_error",
+    "angular_velocity_error",
+    "manipulability",
+    "solve_time",
+    "fallback",
+    "position_lower",
+    "position_upper",
+    "velocity_limit",
+    "acceleration_limit",
+)
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """What a tracking run must achieve to pass (defaults stated here; every field can be set).
+
+    Attributes:
+        orientation_error_rms: RMS of the geodesic attitude error [rad] (default 1e-3, 0.057 deg).
+        orientation_error_max: maximum attitude error [rad] (default 5e-3, 0.29 deg).
+        position_error_max: maximum position error [m] (default 1e-3); not checked when the
+            position is free.
+        min_manipulability: lowest allowed Yoshikawa manipulability of the task Jacobian (default
+            1e-3 for the six-row Jacobian in m and rad; the UR5's home posture has about 0.05).
+            Below it the run passed close to a singularity.
+        max_fallbacks: allowed number of ticks whose QP failed (default 0).
+        settle_time: errors before ``t_0 + settle_time`` [s] are left out of the error checks
+            (default 0: the run starts on the reference).
+        limit_tolerance: relative slack on the joint limit checks (default 1e-9, rounding only).
+    """
+
+    orientation_error_rms: float = 1e-3
+    orientation_error_max: float = 5e-3
+    position_error_max: float = 1e-3
+    min_manipulability: float = 1e-3
+    max_fallbacks: int = 0
+    settle_time: float = 0.0
+    limit_tolerance: float = 1e-9
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            x = getattr(self, f.name)
+            if not isinstance(x, (int, float)) or not math.isfinite(x) or x < 0:
+                raise InputError(f"tolerance {f.name} must be a finite number >= 0, got {x!r}", item=f.name)
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a = np.ascontiguousarray(a)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class TrackingResult:
+    """The recorded run of :func:`track` (arrays read-only; ``N`` ticks).
+
+    Attributes:
+        t: tick times [s], ``(N,)``.
+        q: true joint positions [rad] at each tick, ``(N, nq)``.
+        v: joint velocities applied over ``[t_k, t_k + dt]`` [rad/s], ``(N, nv)`` (the command of
+            ``latency`` ticks earlier; zero before the first one arrives).
+        rotation: achieved tool attitude (tool to world), ``(N, 3, 3)``.
+        position: achieved tool position [m], world, ``(N, 3)``.
+        reference_rotation: reference attitude, ``(N, 3, 3)``.
+        reference_position: followed reference position, or the held one, [m], ``(N, 3)``.
+        reference_angular_velocity: reference angular velocity [rad/s], world, ``(N, 3)``.
+        angular_velocity: achieved tool angular velocity ``J_omega v`` [rad/s], world, ``(N, 3)``.
+        orientation_error: geodesic angle between achieved and reference attitude [rad], ``(N,)``.
+        position_error: ``|p_ref - p|`` [m], ``(N,)``.
+        angular_velocity_error: ``|omega - omega_ref|`` [rad/s], ``(N,)``.
+        manipulability: Yoshikawa manipulability of the task Jacobian, ``(N,)``.
+        solve_time: wall time of the controller per tick (kinematics, QP build and solve) [s], ``(N,)``.
+        fallback: ticks whose QP failed and got the decelerating fallback, bool ``(N,)``.
+        position_lower, position_upper, velocity_limit, acceleration_limit: the robot's joint limits.
+        robot_name, tool_frame, solver, position_mode: what ran.
+        dt: control period [s].
+        joint_names: joint names in velocity order.
+        initial_orientation_error, initial_position_error: error at the start [rad], [m] (also the
+            residual of the initial static solve when ``q0`` was not given).
+        notes: what happened besides the numbers (e.g. the initial solve did not converge).
+        options: the run's settings (gains, latency, noise, seed), JSON-serializable.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    rotation: np.ndarray
+    position: np.ndarray
+    reference_rotation: np.ndarray
+    reference_position: np.ndarray
+    reference_angular_velocity: np.ndarray
+    angular_velocity: np.ndarray
+    orientation_error: np.ndarray
+    position_error: np.ndarray
+    angular_velocity_error: np.ndarray
+    manipulability: np.ndarray
+    solve_time: np.ndarray
+    fallback: np.ndarray
+    position_lower: np.ndarray
+    position_upper: np.ndarray
+    velocity_limit: np.ndarray
+    acceleration_limit: np.ndarray
+    robot_name: str
+    tool_frame: str
+    solver: str
+    position_mode: str
+    dt: float
+    joint_names: tuple[str, ...]
+    initial_orientation_error: float
+    initial_position_error: float
+    notes: tuple[str, ...] = ()
+    options: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for name in _ARRAYS:
+            object.__setattr__(self, name, _readonly(np.asarray(getattr(self, name))))
+
+    def __len__(self) -> int:
+        return int(self.t.shape[0])
+
+    @property
+    def duration(self) -> float:
+        """Time covered [s]."""
+        return float(self.t[-1] - self.t[0]) if len(self) else 0.0
+
+    @property
+    def position_tracked(self) -> bool:
+        """Whether the position was controlled (held or followed) rather than free."""
+        return self.position_mode != "free"
+
+    def joint_acceleration(self) -> np.ndarray:
+        """Joint accelerations between ticks ``(v_k - v_{k-1}) / dt`` [rad/s^2], ``(N, nv)``
+        (the first row against the rest state before the run)."""
+        prev = np.vstack([np.zeros((1, self.v.shape[1])), self.v[:-1]])
+        return (self.v - prev) / self.dt
+
+    def summary(self, tolerances: Tolerances | None = None) -> dict[str, Any]:
+        """Figures of the run and the verdict against ``tolerances`` (default :class:`Tolerances`).
+
+        Keys: ``orientation_error_rms``, ``orientation_error_max`` [rad], ``position_error_max`` [m],
+        ``angular_velocity_error_max`` [rad/s], ``joint_position_limits_ok``,
+        ``joint_velocity_limits_ok``, ``joint_acceleration_limits_ok`` (bool), the worst limit ratios
+        (``*_limit_usage``: 1.0 means at the limit), ``min_manipulability``, ``solve_time_median``,
+        ``solve_time_p99`` [s], ``fallbacks`` (count), ``initial_*_error``, ``ticks``, ``duration``,
+        ``passed`` and ``reasons`` (empty when passed).
+        """
+        tol = tolerances or Tolerances()
+        if not isinstance(tol, Tolerances):
+            raise InputError(f"tolerances must be a Tolerances, got {type(tol).__name__}", item="tolerances")
+        n = len(self)
+        mask = self.t >= self.t[0] + tol.settle_time - 1e-12 if n else np.zeros(0, bool)
+        oe = self.orientation_error[mask]
+        pe = self.position_error[mask]
+        s: dict[str, Any] = {}
+        s["robot"] = self.robot_name
+        s["tool_frame"] = self.tool_frame
+        s["solver"] = self.solver
+        s["position_mode"] = self.position_mode
+        s["ticks"] = n
+        s["dt"] = self.dt
+        s["duration"] = self.duration
+        s["orientation_error_rms"] = float(np.sqrt(np.mean(oe**2))) if oe.size else 0.0
+        s["orientation_error_max"] = float(oe.max()) if oe.size else 0.0
+        s["position_error_max"] = float(pe.max()) if pe.size else 0.0
+        s["angular_velocity_error_max"] = float(self.angular_velocity_error.max()) if n else 0.0
+        s["initial_orientation_error"] = float(self.initial_orientation_error)
+        s["initial_position_error"] = float(self.initial_position_error)
+        lt = tol.limit_tolerance
+        lo, hi = self.position_lower, self.position_upper
+        q_ok = bool(np.all(self.q >= lo - lt * np.maximum(1.0, np.abs(lo))) and
+                    np.all(self.q <= hi + lt * np.maximum(1.0, np.abs(hi))))  # fmt: skip
+        vel_usage = np.abs(self.v) / self.velocity_limit
+        acc_usage = np.abs(self.joint_acceleration()) / self.acceleration_limit
+        s["joint_position_limits_ok"] = q_ok
+        s["joint_velocity_limits_ok"] = bool(np.all(vel_usage <= 1.0 + lt)) if n else True
+        s["joint_acceleration_limits_ok"] = bool(np.all(acc_usage <= 1.0 + max(lt, 1e-9))) if n else True
+        s["velocity_limit_usage"] = float(vel_usage.max()) if n else 0.0
+        s["acceleration_limit_usage"] = float(acc_usage.max()) if n else 0.0
+        span = hi - lo
+        margin = np.minimum(self.q - lo, hi - self.q) / np.where(np.isfinite(span), span, np.inf)
+        s["position_limit_margin_min"] = float(margin.min()) if n else 0.0
+        s["min_manipulability"] = float(self.manipulability.min()) if n else 0.0
+        s["solve_time_median"] = float(np.median(self.solve_time)) if n else 0.0
+        s["solve_time_p99"] = float(np.percentile(self.solve_time, 99)) if n else 0.0
+        s["fallbacks"] = int(np.count_nonzero(self.fallback))
+        reasons: list[str] = []
+        if n == 0:
+            reasons.append("empty run")
+        if oe.size and s["orientation_error_rms"] > tol.orientation_error_rms:
+            reasons.append(
+                f"orientation error RMS {s['orientation_error_rms']:.3g} rad > tolerance "
+                f"{tol.orientation_error_rms:.3g} rad"
+            )
+        if oe.size and s["orientation_error_max"] > tol.orientation_error_max:
+            k = int(np.argmax(oe))
+            reasons.append(
+                f"orientation error max {s['orientation_error_max']:.3g} rad > tolerance "
+                f"{tol.orientation_error_max:.3g} rad at t = {self.t[mask][k]:.4g} s"
+            )
+        if self.position_tracked and pe.size and s["position_error_max"] > tol.position_error_max:
+            k = int(np.argmax(pe))
+            reasons.append(
+                f"position error max {s['position_error_max']:.3g} m > tolerance "
+                f"{tol.position_error_max:.3g} m at t = {self.t[mask][k]:.4g} s"
+            )
+        if n and s["min_manipulability"] < tol.min_manipulability:
+            k = int(np.argmin(self.manipulability))
+            reasons.append(
+                f"singular pass: manipulability {s['min_manipulability']:.3g} < "
+                f"{tol.min_manipulability:.3g} at t = {self.t[k]:.4g} s"
+            )
+        for key, what in (
+            ("joint_position_limits_ok", "joint position limit"),
+            ("joint_velocity_limits_ok", "joint velocity limit"),
+            ("joint_acceleration_limits_ok", "joint acceleration limit"),
+        ):
+            if not s[key]:
+                reasons.append(f"{what} violated")
+        if s["fallbacks"] > tol.max_fallbacks:
+            reasons.append(f"{s['fallbacks']} QP failures (fallback) > allowed {tol.max_fallbacks}")
+        reasons.extend(self.notes)
+        s["passed"] = not reasons
+        s["reasons"] = reasons
+        s["tolerances"] = asdict(tol)
+        return s
+
+    @property
+    def passed(self) -> bool:
+        """Whether the run is within the default :class:`Tolerances`."""
+        return bool(self.summary()["passed"])
+
+    # ----------------------------------------------------------------------------------------------
+    def _meta(self) -> dict[str, Any]:
+        return {
+            "robot_name": self.robot_name,
+            "tool_frame": self.tool_frame,
+            "solver": self.solver,
+            "position_mode": self.position_mode,
+            "dt": self.dt,
+            "joint_names": list(self.joint_names),
+            "initial_orientation_error": self.initial_orientation_error,
+            "initial_position_error": self.initial_position_error,
+            "notes": list(self.notes),
+            "options": self.options,
+        }
+
+    def save(self, directory: str | os.PathLike[str]) -> Path:
+        """Write the time series and metadata to ``directory/timeseries.npz`` (atomically); returns it."""
+        d = Path(directory)
+        d.mkdir(parents=True, exist_ok=True)
+        arrays = {name: np.asarray(getattr(self, name)) for name in _ARRAYS}
+        arrays["meta_json"] = np.array(json.dumps(self._meta()))
+        path = d / "timeseries.npz"
+
+        def write(fh):
+            np.savez_compressed(fh, **arrays)
+
+        atomic_write(path, write, binary=True)
+        return path
+
+    @classmethod
+    def load(cls, directory: str | os.PathLike[str]) -> TrackingResult:
+        """Read a result written by :meth:`save` (``directory/timeseries.npz``, or that file's path)."""
+        p = Path(directory)
+        path = p if p.suffix == ".npz" else p / "timeseries.npz"
+        if not path.is_file():
+            raise InputError(f"no saved tracking result at {path}", item=str(path))
+        with np.load(path, allow_pickle=False) as z:
+            missing = [n for n in (*_ARRAYS, "meta_json") if n not in z.files]
+            if missing:
+                raise InputError(f"{path} is not a saved tracking result: missing {', '.join(missing)}",
+                                 item=str(path))
+            arrays = {n: np.array(z[n]) for n in _ARRAYS}
+            meta = json.loads(str(z["meta_json"]))
+        meta["joint_names"] = tuple(meta["joint_names"])
+        meta["notes"] = tuple(meta["notes"])
+        return cls(**arrays, **meta)
+
+
+def atomic_write(path: Path, write: Callable[[Any], None], *, binary: bool = False) -> None:
+    """Write a file through a temporary file in the same folder, then rename it into place."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb" if binary else "w") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+# --------------------------------------------------------------------------------------------------
+# the reference
+# --------------------------------------------------------------------------------------------------
+
+
+def reference_horizon(reference: Any, duration: float | None = None) -> tuple[float, float]:
+    """Start and end time [s] of a reference (see the module docstring for what is read)."""
+    if not callable(getattr(reference, "sample", None)):
+        raise InputError(
+            f"the reference must have a sample(t) method; got {type(reference).__name__}", item="reference"
+        )
+    t0: float | None = None
+    t1: float | None = None
+    times = getattr(reference, "times", None)
+    if times is not None:
+        ts = np.asarray(times, dtype=float).ravel()
+        if ts.size >= 1:
+            t0, t1 = float(ts[0]), float(ts[-1])
+    if t0 is None and getattr(reference, "start_time", None) is not None:
+        t0 = float(reference.start_time)
+        if getattr(reference, "end_time", None) is not None:
+            t1 = float(reference.end_time)
+    if t1 is None and getattr(reference, "duration", None) is not None:
+        t0 = 0.0 if t0 is None else t0
+        t1 = t0 + float(reference.duration)
+    if duration is not None:
+        t0 = 0.0 if t0 is None else t0
+        d = float(duration)
+        if not np.isfinite(d) or d < 0:
+            raise InputError(f"duration must be finite and >= 0, got {duration!r}", item="duration")
+        t1 = t0 + d if t1 is None else min(t1, t0 + d)
+    if t0 is None or t1 is None:
+        raise InputError(
+            f"cannot tell the time horizon of {type(reference).__name__}: it has no 'times', "
+            "'start_time'/'end_time' or 'duration'; pass duration=",
+            item="reference",
+        )
+    if not (np.isfinite(t0) and np.isfinite(t1)) or t1 < t0:
+        raise InputError(f"reference horizon [{t0}, {t1}] is not a finite interval", item="reference")
+    return t0, t1
+
+
+@dataclass(frozen=True, eq=False)
+class _RefArrays:
+    rotation: np.ndarray  # (N, 3, 3)
+    angular_velocity: np.ndarray  # (N, 3)
+    angular_acceleration: np.ndarray | None
+    position: np.ndarray | None
+    linear_velocity: np.ndarray | None
+    linear_acceleration: np.ndarray | None
+
+
+_REF_FIELDS = (
+    ("rotation", (3, 3), True),
+    ("angular_velocity", (3,), True),
+    ("angular_acceleration", (3,), False),
+    ("position", (3,), False),
+    ("linear_velocity", (3,), False),
+    ("linear_acceleration", (3,), False),
+)
+
+
+def sample_reference(reference: Any, times: np.ndarray) -> _RefArrays:
+    """Sample a reference at all ``times`` (one batched call where it supports it, else one by one).
+
+    Raises:
+        InputError: a needed field is missing, of the wrong shape, or not finite.
+    """
+    times = np.asarray(times, dtype=float)
+    m = times.shape[0]
+    out: dict[str, np.ndarray | None] = {}
+    batch = None
+    try:
+        batch = reference.sample(times)
+        for name, shape, need in _REF_FIELDS:
+            val = getattr(batch, name, None)
+            if val is None:
+                if need:
+                    batch = None
+                    break
+                continue
+            if np.shape(val) != (m, *shape):
+                batch = None
+                break
+    except (TypeError, ValueError, IndexError):
+        batch = None
+    if batch is not None:
+        for name, _shape, _need in _REF_FIELDS:
+            val = getattr(batch, name, None)
+            out[name] = None if val is None else np.ascontiguousarray(val, dtype=float)
+    else:
+        samples = [reference.sample(float(t)) for t in times]
+        for name, shape, need in _REF_FIELDS:
+            vals = [getattr(s, name, None) for s in samples]
+            if any(v is None for v in vals):
+                if need:
+                    have = [n for n, _, _ in _REF_FIELDS if getattr(samples[0], n, None) is not None]
+                    raise InputError(
+                        f"the reference's samples need '{name}' (shape {shape}, world frame) for "
+                        f"tracking; {type(samples[0]).__name__} has: {', '.join(have) or 'none of them'}",
+                        item="reference",
+                    )
+                out[name] = None
+                continue
+            arr = np.asarray(vals, dtype=float)
+            if arr.shape != (m, *shape):
+                raise InputError(
+                    f"reference field '{name}' must have shape {shape} per sample, got "
+                    f"{np.shape(vals[0])}",
+                    item="reference",
+                )
+            out[name] = np.ascontiguousarray(arr)
+    for name, val in out.items():
+        if val is not None and not np.all(np.isfinite(val)):
+            k = int(np.flatnonzero(~np.isfinite(val.reshape(m, -1)).all(axis=1))[0])
+            raise InputError(
+                f"reference field '{name}' is not finite at t = {times[k]:.6g} s", item="reference"
+            )
+    R = out["rotation"]
+    dev = np.abs(np.einsum("nji,njk->nik", R, R) - np.eye(3)).max(axis=(1, 2))
+    if dev.max() > 1e-6 or np.any(np.linalg.det(R) < 0):
+        k = int(np.argmax(dev))
+        raise InputError(
+            f"reference rotation at t = {times[k]:.6g} s is not a rotation matrix "
+            f"(|R^T R - I| = {dev[k]:.3g})",
+            item="reference",
+        )
+    return _RefArrays(**out)  # type: ignore[arg-type]
+
+
+# --------------------------------------------------------------------------------------------------
+# the closed loop
+# --------------------------------------------------------------------------------------------------
+
+
+def track(
+    robot: Any,
+    reference: Any,
+    q0: Any = None,
+    dt: float = 0.001,
+    solver: str = "osqp",
+    *,
+    position: str = "auto",
+    latency: int = 0,
+    noise_std: float = 0.0,
+    seed: int | None = 0,
+    duration: float | None = None,
+    frame: str | None = None,
+    gains: IKGains | None = None,
+    solver_options: dict[str, Any] | None = None,
+    on_failure: str = "fallback",
+    progress: Callable[[int, int], None] | None = None,
+    **gain_overrides: float,
+) -> TrackingResult:
+    """Track ``reference`` with the QP differential IK in closed loop and record the run.
+
+    Args:
+        robot: a :class:`robots.Robot`.
+        reference: an object with ``sample(t)`` (see the module docstring).
+        q0: start configuration [rad] ``(nq,)``. None: solve it from ``robot.q_home`` with the same
+            IK run statically (:meth:`DifferentialIK.solve_static`) so the run starts on the
+            reference; its residual is the result's ``initial_*_error``, and a start that does not
+            converge is recorded in ``notes`` (the run still happens, and fails).
+        dt: control period [s] (control rate ``1/dt``).
+        solver: ``qpsolvers`` backend name.
+        position: "auto" (follow the reference position if it has one, else hold the start),
+            "hold", "follow" or "free" (orientation only).
+        latency: command latency in whole ticks (0: applied at once; 1: one tick late).
+        noise_std: standard deviation [rad] of Gaussian noise added to the ``q`` the controller reads.
+        seed: seed of the noise generator.
+        duration: cap on the run's length [s] (needed when the reference has no horizon).
+        frame: tracked frame (default ``robot.tool_frame``).
+        gains: :class:`~planner.ik.IKGains`; keyword overrides such as ``orientation_gain=80`` too.
+        solver_options: passed to the QP backend.
+        on_failure: "fallback" (decelerate, recorded) or "raise" (:class:`~planner.errors.QPSolveError`).
+        progress: called as ``progress(ticks_done, ticks_total)`` every 1000 ticks and at the end.
+
+    Raises:
+        InputError: bad ``q0`` (names the joint and bounds), unknown frame or solver, non-positive
+            ``dt`` or gains, a reference without the needed fields.
+    """
+    try:
+        dt = float(dt)
+    except (TypeError, ValueError):
+        raise InputError(f"dt must be a positive number [s], got {dt!r}", item="dt") from None
+    if not np.isfinite(dt) or dt <= 0:
+        raise InputError(f"dt must be finite and positive [s], got {dt!r}", item="dt")
+    if not isinstance(latency, (int, np.integer)) or latency < 0:
+        raise InputError(f"latency must be a whole number of ticks >= 0, got {latency!r}", item="latency")
+    latency = int(latency)
+    noise_std = float(noise_std)
+    if not np.isfinite(noise_std) or noise_std < 0:
+        raise InputError(f"noise_std must be finite and >= 0 [rad], got {noise_std!r}", item="noise_std")
+    ik = DifferentialIK(robot, solver=solver, frame=frame, position=position, gains=gains,
+                        solver_options=solver_options, on_failure=on_failure, **gain_overrides)  # fmt: skip
+    for name in ("orientation_gain", "position_gain"):
+        kdt = getattr(ik.gains, name) * dt
+        if kdt > 1.0:
+            raise InputError(
+                f"{name} * dt = {kdt:.3g} > 1: the discrete feedback would overshoot; lower the gain or dt",
+                item=name,
+            )
+    t0, t1 = reference_horizon(reference, duration)
+    n = math.floor((t1 - t0) / dt + 1e-9) + 1
+    ts = np.minimum(t0 + dt * np.arange(n), t1)
+    ref = sample_reference(reference, ts)
+    if position == "follow" and ref.position is None:
+        raise InputError("position='follow' needs a reference with 'position'; this one has none",
+                         item="reference")
+    follow = ref.position is not None and position in ("auto", "follow")
+    track_pos = position != "free"
+
+    notes: list[str] = []
+    first = _Sample(ref, 0)
+    if q0 is None:
+        static = ik.solve_static(robot.q_home, first)
+        q = static.q.copy()
+        if not static.converged:
+            notes.append(
+                f"initial pose unreachable: the static IK from the home posture stopped after "
+                f"{static.iterations} iterations at {static.orientation_error:.3g} rad, "
+                f"{static.position_error:.3g} m"
+            )
+    else:
+        q = robot.check_configuration(q0, name="q0").copy()
+    ik.reset()
+    p_start = ik.tool_pose(q)[1]
+    hold = p_start.copy()
+
+    # per-tick reference arrays, with the mid-step feed-forward folded in
+    R_ref = ref.rotation
+    w_ff = ref.angular_velocity if ref.angular_acceleration is None else (
+        ref.angular_velocity + 0.5 * dt * ref.angular_acceleration)  # fmt: skip
+    if follow:
+        p_ref = ref.position
+        lv = np.zeros((n, 3)) if ref.linear_velocity is None else ref.linear_velocity
+        v_ff = lv if ref.linear_acceleration is None else lv + 0.5 * dt * ref.linear_acceleration
+    else:
+        p_ref = np.broadcast_to(hold, (n, 3)).copy()
+        v_ff = np.zeros((n, 3))
+    p_ref = np.ascontiguousarray(p_ref)
+    v_ff = np.ascontiguousarray(v_ff)
+    if not track_pos:
+        mode = "free"
+    else:
+        mode = "follow" if follow else "hold"
+
+    nv, nq = ik.nv, ik.nq
+    model, data, fid = ik.model, ik.data, ik.frame_id
+    par = ik._params(ik.gains, dt=dt, track_pos=track_pos)
+    lims = ik._lims
+    q_post = ik.q_posture
+    H, c, lb, ub = ik._H, ik._c, ik._lb, ik._ub
+    backend_solve = ik._backend.solve
+    log_R = np.zeros((n, 3, 3))
+    log_p = np.zeros((n, 3))
+    log_J = np.zeros((n, 6, nv))
+    log_err = np.zeros((n, 2))
+    log_q = np.zeros((n, nq))
+    cmd = np.zeros((n, nv))  # commands computed at each tick
+    solve_time = np.zeros(n)
+    fallback = np.zeros(n, dtype=bool)
+    noise = (np.random.default_rng(seed).normal(0.0, noise_std, size=(n, nq)) if noise_std > 0 else None)
+    zero_v = np.zeros(nv)
+    v_prev = zero_v
+    raise_on_fail = on_failure == "raise"
+    LWA = pin.LOCAL_WORLD_ALIGNED
+    computeFrameJacobian = pin.computeFrameJacobian
+    log3 = pin.log3
+    integrate = pin.integrate
+    clock = time.perf_counter
+    chunk = 1000
+    for start in range(0, n, chunk):
+        for k in range(start, min(n, start + chunk)):
+            log_q[k] = q
+            qm = q if noise is None else q + noise[k]
+            tic = clock()
+            J = computeFrameJacobian(model, data, qm, fid, LWA)
+            M = data.oMf[fid]
+            R = M.rotation
+            e = log3(R.T @ R_ref[k])
+            _assemble(J, R, M.translation, e, w_ff[k], p_ref[k], v_ff[k], qm, v_prev, q_post, lims, par,
+                      H, c, lb, ub, log_R, log_p, log_J, log_err, k)  # fmt: skip
+            x, status = backend_solve(H, c, lb, ub)
+            if x is None or not _accept(x, lb, ub, cmd, k):
+                if x is None:
+                    _accept(zero_v, lb, ub, cmd, k)
+                fallback[k] = True
+                if raise_on_fail:
+                    raise QPSolveError(
+                        f"QP solver '{ik.solver}' failed at t = {ts[k]:.6g} s: {status}",
+                        problem=qpsolvers.Problem(P=H.copy(), q=c.copy(), lb=lb.copy(), ub=ub.copy()),
+                        solver=ik.solver,
+                        status=status,
+                    )
+            solve_time[k] = clock() - tic
+            v_prev = cmd[k]
+            if k >= latency:
+                q = integrate(model, q, cmd[k - latency] * dt)
+        if progress is not None:
+            progress(min(n, start + chunk), n)
+
+    applied = np.zeros((n, nv))
+    applied[latency:] = cmd[: n - latency] if latency else cmd
+    if noise is not None:  # the logs above hold the measured pose: recompute the true one
+        for k in range(n):
+            log_J[k] = computeFrameJacobian(model, data, log_q[k], fid, LWA)
+            M = data.oMf[fid]
+            log_R[k] = M.rotation
+            log_p[k] = M.translation
+        err_R = np.einsum("nji,njk->nik", log_R, R_ref)
+        log_err[:, 0] = [np.linalg.norm(log3(E)) for E in err_R]
+        log_err[:, 1] = np.linalg.norm(p_ref - log_p, axis=1)
+    if not track_pos:
+        log_err[:, 1] = np.linalg.norm(p_ref - log_p, axis=1)
+    omega = np.einsum("nij,nj->ni", log_J[:, 3:, :], applied)
+    rows = log_J if track_pos else log_J[:, 3:, :]
+    JJt = np.einsum("nia,nja->nij", rows, rows)
+    manip = np.sqrt(np.maximum(np.linalg.det(JJt), 0.0))
+    options = {
+        "latency": latency,
+        "noise_std": noise_std,
+        "seed": seed,
+        "gains": asdict(ik.gains),
+        "solver_options": {k: v for k, v in ik.solver_options.items() if _jsonable(v)},
+        "q0": None if q0 is None else [float(x) for x in np.asarray(q0, dtype=float)],
+    }
+    return TrackingResult(
+        t=ts,
+        q=log_q,
+        v=applied,
+        rotation=log_R,
+        position=log_p,
+        reference_rotation=R_ref,
+        reference_position=p_ref,
+        reference_angular_velocity=ref.angular_velocity,
+        angular_velocity=omega,
+        orientation_error=log_err[:, 0].copy(),
+        position_error=log_err[:, 1].copy(),
+        angular_velocity_error=np.linalg.norm(omega - ref.angular_velocity, axis=1),
+        manipulability=manip,
+        solve_time=solve_time,
+        fallback=fallback,
+        position_lower=np.asarray(robot.position_lower, dtype=float),
+        position_upper=np.asarray(robot.position_upper, dtype=float),
+        velocity_limit=np.asarray(robot.velocity_limit, dtype=float),
+        acceleration_limit=np.asarray(robot.acceleration_limit, dtype=float),
+        robot_name=str(getattr(robot, "name", "")),
+        tool_frame=ik.frame,
+        solver=ik.solver,
+        position_mode=mode,
+        dt=dt,
+        joint_names=tuple(robot.joint_names),
+        initial_orientation_error=float(log_err[0, 0]),
+        initial_position_error=float(log_err[0, 1]) if track_pos else 0.0,
+        notes=tuple(notes),
+        options=options,
+    )
+
+
+def _jsonable(value: Any) -> bool:
+    try:
+        json.dumps(value)
+    except (TypeError, ValueError):
+        return False
+    return True
+
+
+class _Sample:
+    """One tick of the sampled reference, as the attributes :class:`DifferentialIK` reads."""
+
+    def __init__(self, ref: _RefArrays, k: int) -> None:
+        self.rotation = ref.rotation[k]
+        self.angular_velocity = ref.angular_velocity[k]
+        self.angular_acceleration = None if ref.angular_acceleration is None else ref.angular_acceleration[k]
+        self.position = None if ref.position is None else ref.position[k]
+        self.linear_velocity = None if ref.linear_velocity is None else ref.linear_velocity[k]
+        self.linear_acceleration = None if ref.linear_acceleration is None else ref.linear_acceleration[k]
