@@ -30,6 +30,16 @@ _LAZY: dict[str, str] = {
     "WaypointFileError": "planner.waypoints",
     "load_waypoints": "planner.waypoints",
     "parse_waypoints": "planner.waypoints",
+    "ik": "planner.ik",
+    "DifferentialIK": "planner.ik",
+    "IKGains": "planner.ik",
+    "tracking": "planner.tracking",
+    "track": "planner.tracking",
+    "TrackingResult": "planner.tracking",
+    "Tolerances": "planner.tracking",
+    "report": "planner.report",
+    "write_report": "planner.report",
+    "format_summary": "planner.report",
 }
 
 __all__ = sorted(_LAZY)
