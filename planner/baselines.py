@@ -41,7 +41,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from planner.errors import InputError, LimitError, SingularityError
-from planner.position import check_sample_times
+from planner.position import check_extrapolate, check_sample_times
 from planner.samples import OrientationSample
 from planner.timescaling import TimeScaling, get_time_scaling
 
@@ -49,6 +49,8 @@ __all__ = ["GIMBAL_TOLERANCE", "RPYTrajectory", "SlerpTrajectory", "path_angle",
 
 GIMBAL_TOLERANCE = 1e-3
 """Smallest allowed ``pi/2 - |pitch|`` [rad] of an RPY waypoint."""
+
+_UNSET: Any = object()
 
 ROTATION_TOLERANCE = 1e-6
 """Allowed ``max|R^T R - I|`` of an input rotation matrix."""
@@ -129,10 +131,21 @@ class _TwoOrientation:
     def time_scaling(self) -> TimeScaling:
         return self._scaling
 
-    def _s(self, t: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        ta = check_sample_times(t, self.start_time, self.end_time)
-        s, ds, dds = self._scaling.evaluate((ta - self._t0) / self._duration)
-        return ta, s, ds / self._duration, dds / self._duration**2
+    @property
+    def extrapolate(self) -> str | None:
+        """None (sampling outside the span raises) or ``"hold"`` (end attitude, zero rates)."""
+        return self._extrapolate
+
+    def _s(self, t: Any, extrapolate: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        ex = self._extrapolate if extrapolate is _UNSET else check_extrapolate(extrapolate)
+        ta = check_sample_times(t, self.start_time, self.end_time, hold=ex == "hold")
+        tau = (ta - self._t0) / self._duration
+        s, ds, dds = self._scaling.evaluate(tau)  # clips tau to [0, 1]
+        sd, sdd = ds / self._duration, dds / self._duration**2
+        if ex == "hold":
+            outside = (tau < 0.0) | (tau > 1.0)
+            sd, sdd = np.where(outside, 0.0, sd), np.where(outside, 0.0, sdd)
+        return ta, s, sd, sdd
 
 
 class SlerpTrajectory(_TwoOrientation):
@@ -144,6 +157,8 @@ class SlerpTrajectory(_TwoOrientation):
         start_time: ``t0`` [s].
         time_scaling: ``"cubic"`` (rest to rest), ``"quintic"``, ``"linear"`` or a ``TimeScaling``.
         long_way: go the long way round the same axis (rotation ``2 pi - theta``); default the short way.
+        extrapolate: None (default: sampling outside the span raises InputError) or ``"hold"`` (the end
+            attitude with zero rates).
 
     Raises:
         InputError: a non-rotation, a non-positive duration (LimitError), an unknown scaling, or the
@@ -159,7 +174,9 @@ class SlerpTrajectory(_TwoOrientation):
         start_time: float = 0.0,
         time_scaling: str | TimeScaling = "cubic",
         long_way: bool = False,
+        extrapolate: str | None = None,
     ) -> None:
+        self._extrapolate = check_extrapolate(extrapolate)
         r0 = _rotation(start_rotation, "start_rotation")
         rf = _rotation(end_rotation, "end_rotation")
         self._t0, self._duration = _span(start_time, duration)
@@ -202,9 +219,10 @@ class SlerpTrajectory(_TwoOrientation):
             f"{self.start_time:g}..{self.end_time:g} s)"
         )
 
-    def sample(self, t: Any) -> OrientationSample:
-        """Rotation and exact rates at ``t`` [s] (scalar or ``(m,)``; outside the span: InputError)."""
-        ta, s, sd, sdd = self._s(t)
+    def sample(self, t: Any, *, extrapolate: Any = _UNSET) -> OrientationSample:
+        """Rotation and exact rates at ``t`` [s] (scalar or ``(m,)``); outside the span InputError,
+        unless ``extrapolate="hold"`` (here or in the constructor)."""
+        ta, s, sd, sdd = self._s(t, extrapolate)
         s1 = np.atleast_1d(s)[:, None]
         a = self._alpha
         if math.sin(a) > 1e-12:
@@ -245,6 +263,8 @@ class RPYTrajectory(_TwoOrientation):
         time_scaling: ``"cubic"`` (default), ``"quintic"``, ``"linear"`` or a ``TimeScaling``.
         wrap: wrap each angle difference to ``[-pi, pi)`` (default True).
         gimbal_tolerance: smallest allowed ``pi/2 - |pitch|`` at a waypoint [rad].
+        extrapolate: None (default: sampling outside the span raises InputError) or ``"hold"`` (the end
+            attitude with zero rates).
 
     Raises:
         SingularityError: a waypoint within ``gimbal_tolerance`` of gimbal lock (names it).
@@ -261,7 +281,9 @@ class RPYTrajectory(_TwoOrientation):
         time_scaling: str | TimeScaling = "cubic",
         wrap: bool = True,
         gimbal_tolerance: float = GIMBAL_TOLERANCE,
+        extrapolate: str | None = None,
     ) -> None:
+        self._extrapolate = check_extrapolate(extrapolate)
         rots = [_rotation(start_rotation, "start_rotation"), _rotation(end_rotation, "end_rotation")]
         for k, r in enumerate(rots):  # before scipy's conversion, which only warns at gimbal lock
             _check_gimbal(math.asin(min(1.0, max(-1.0, -r[2, 0]))), k, gimbal_tolerance)
@@ -279,9 +301,11 @@ class RPYTrajectory(_TwoOrientation):
         time_scaling: str | TimeScaling = "cubic",
         wrap: bool = False,
         gimbal_tolerance: float = GIMBAL_TOLERANCE,
+        extrapolate: str | None = None,
     ) -> RPYTrajectory:
         """From angles ``(roll, pitch, yaw)`` [rad] (extrinsic xyz); the difference is not wrapped."""
         self = cls.__new__(cls)
+        self._extrapolate = check_extrapolate(extrapolate)
         ends = []
         for k, (name, v) in enumerate((("start_rpy", start_rpy), ("end_rpy", end_rpy))):
             a = np.array(v, dtype=float)
@@ -315,9 +339,10 @@ class RPYTrajectory(_TwoOrientation):
     def __repr__(self) -> str:
         return f"RPYTrajectory({self._scaling.name}, {self.start_time:g}..{self.end_time:g} s)"
 
-    def sample(self, t: Any) -> OrientationSample:
-        """Rotation and exact rates at ``t`` [s] (scalar or ``(m,)``; outside the span: InputError)."""
-        ta, s, sd, sdd = self._s(t)
+    def sample(self, t: Any, *, extrapolate: Any = _UNSET) -> OrientationSample:
+        """Rotation and exact rates at ``t`` [s] (scalar or ``(m,)``); outside the span InputError,
+        unless ``extrapolate="hold"`` (here or in the constructor)."""
+        ta, s, sd, sdd = self._s(t, extrapolate)
         s1 = np.atleast_1d(s)[:, None]
         rpy = self._rpy0 + s1 * self._delta
         rpy_d = np.atleast_1d(sd)[:, None] * self._delta

@@ -24,10 +24,12 @@ from typing import Any
 import numpy as np
 
 from planner.errors import InputError
-from planner.position import PositionSpline
+from planner.position import PositionSpline, check_extrapolate
 from planner.samples import PoseSample
 
 __all__ = ["SPAN_TOLERANCE", "PoseTrajectory"]
+
+_UNSET: Any = object()
 
 SPAN_TOLERANCE = 1e-9
 """Allowed difference [s] between the start (and end) times of the orientation and position parts."""
@@ -161,17 +163,24 @@ class PoseTrajectory:
 
     # ------------------------------------------------------------------------------------ sampling
 
-    def sample(self, t: Any) -> PoseSample:
+    def sample(self, t: Any, *, extrapolate: Any = _UNSET) -> PoseSample:
         """Pose and its world-frame derivatives at ``t`` [s] (scalar or ``(m,)``).
 
+        Args:
+            t: time(s) [s].
+            extrapolate: if given (None or ``"hold"``), passed to both parts' ``sample``; else each part
+                uses its own option (by default, times outside the span raise).
+
         Raises:
-            InputError: a time outside the trajectory (never extrapolated).
+            InputError: a time outside the trajectory (never silently extrapolated).
         """
-        o = self._orientation.sample(t)
+        kw = {} if extrapolate is _UNSET else {"extrapolate": check_extrapolate(extrapolate)}
+        o = self._orientation.sample(t, **kw)
         if self._position is None:
             p = v = a = None
         else:
-            ps = self._position.sample(self._clip_to_position(t))
+            hold = kw.get("extrapolate", getattr(self._position, "extrapolate", None)) == "hold"
+            ps = self._position.sample(t if hold else self._clip_to_position(t), **kw)
             p, v, a = ps.position, ps.velocity, ps.acceleration
         return PoseSample(
             time=o.time,
@@ -210,7 +219,7 @@ class PoseTrajectory:
         return pin.SE3(np.array(s.rotation), np.array(s.position))
 
     def hold_position(self, position: Any) -> PoseTrajectory:
-        """This trajectory's orientation with the tool held at ``position`` [m] (zero linear rates)."""
-        return PoseTrajectory(
-            self._orientation, PositionSpline.constant(position, self.start_time, self.end_time)
-        )
+        """This trajectory's orientation with the tool held at ``position`` [m] (zero linear rates);
+        replaces any position trajectory."""
+        hold = PositionSpline.constant(position, self.start_time, self.end_time, extrapolate="hold")
+        return PoseTrajectory(self._orientation, hold)

@@ -25,7 +25,9 @@ from scipy.interpolate import CubicSpline
 from planner.errors import InputError
 from planner.samples import PositionSample
 
-__all__ = ["PositionSpline", "check_sample_times", "check_times"]
+_UNSET: Any = object()
+
+__all__ = ["EXTRAPOLATE", "PositionSpline", "check_extrapolate", "check_sample_times", "check_times"]
 
 
 def check_times(times: Any, name: str = "times", *, count: int | None = None) -> np.ndarray:
@@ -62,22 +64,42 @@ def check_times(times: Any, name: str = "times", *, count: int | None = None) ->
     return t
 
 
-def check_sample_times(t: Any, start: float, end: float) -> np.ndarray:
-    """Validate sample times: finite and inside ``[start, end]`` [s]; returns a float array (any shape).
+EXTRAPOLATE = (None, "hold")
+"""Allowed ``extrapolate`` values: None (times outside the span raise) or ``"hold"`` (hold the ends)."""
+
+
+def check_extrapolate(value: Any) -> str | None:
+    """Validate an ``extrapolate`` option (None or ``"hold"``)."""
+    if value not in EXTRAPOLATE:
+        raise InputError(f"extrapolate must be None (raise) or 'hold', got {value!r}", item="extrapolate")
+    return value
+
+
+def check_sample_times(t: Any, start: float, end: float, *, hold: bool = False) -> np.ndarray:
+    """Validate sample times: finite and (unless ``hold``) inside ``[start, end]`` [s].
+
+    Returns a float array of the same shape (scalar or ``(m,)``).
 
     Raises:
-        InputError: a time outside the span (never extrapolated) or not finite, naming it.
+        InputError: a time outside the span (never silently extrapolated) or not finite, naming it.
     """
-    ta = np.asarray(t, dtype=float)
+    try:
+        ta = np.asarray(t, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InputError(
+            f"sample time: expected a time [s] or a 1-D array of times: {exc}", item="t"
+        ) from None
     if ta.ndim > 1:
         raise InputError(f"sample time: expected a scalar or shape (m,), got {ta.shape}", item="t")
     flat = ta.reshape(-1)
-    bad = np.flatnonzero(~np.isfinite(flat) | (flat < start) | (flat > end))
+    outside = np.zeros(flat.shape, dtype=bool) if hold else (flat < start) | (flat > end)
+    bad = np.flatnonzero(~np.isfinite(flat) | outside)
     if bad.size:
         v = float(flat[bad[0]])
         what = "not finite" if not np.isfinite(v) else "outside the trajectory"
         raise InputError(
-            f"sample time {v!r} is {what} [{start!r}, {end!r}] s ({bad.size} of {flat.size} bad)",
+            f"sample time {v!r} is {what} [{start!r}, {end!r}] s ({bad.size} of {flat.size} bad; "
+            "extrapolate='hold' holds the ends)",
             item="t",
         )
     return ta
@@ -108,6 +130,8 @@ class PositionSpline:
         positions: ``(n, 3)`` tool positions in the world frame [m].
         start_velocity, end_velocity: ``None`` (rest, the default), a ``(3,)`` velocity [m/s], or
             ``"natural"`` (zero acceleration at that end).
+        extrapolate: ``None`` (default: sampling outside ``[times[0], times[-1]]`` raises) or
+            ``"hold"`` (the end position, zero velocity and acceleration).
 
     Raises:
         InputError: bad shapes, counts that disagree, NaN/inf, times not strictly increasing, a bad end
@@ -121,7 +145,9 @@ class PositionSpline:
         *,
         start_velocity: Any = None,
         end_velocity: Any = None,
+        extrapolate: str | None = None,
     ) -> None:
+        self._extrapolate = check_extrapolate(extrapolate)
         p = np.array(positions, dtype=float)
         if p.ndim != 2 or p.shape[1] != 3:
             raise InputError(f"positions: expected shape (n, 3) [m], got {p.shape}", item="positions")
@@ -139,12 +165,14 @@ class PositionSpline:
         self._positions = p
 
     @classmethod
-    def constant(cls, position: Any, start_time: float, end_time: float) -> PositionSpline:
+    def constant(
+        cls, position: Any, start_time: float, end_time: float, *, extrapolate: str | None = None
+    ) -> PositionSpline:
         """Hold ``position`` [m] from ``start_time`` to ``end_time`` [s] (zero velocity and acceleration)."""
         p = np.array(position, dtype=float)
         if p.shape != (3,):
             raise InputError(f"position: expected shape (3,) [m], got {p.shape}", item="position")
-        return cls([start_time, end_time], [p, p])
+        return cls([start_time, end_time], [p, p], extrapolate=extrapolate)
 
     @property
     def times(self) -> np.ndarray:
@@ -175,16 +203,32 @@ class PositionSpline:
     def __repr__(self) -> str:
         return f"PositionSpline({len(self)} waypoints, {self.start_time:g}..{self.end_time:g} s)"
 
-    def sample(self, t: Any) -> PositionSample:
+    @property
+    def extrapolate(self) -> str | None:
+        """None (times outside the span raise) or ``"hold"``."""
+        return self._extrapolate
+
+    def sample(self, t: Any, *, extrapolate: Any = _UNSET) -> PositionSample:
         """Position [m], velocity [m/s] and acceleration [m/s^2] at ``t`` [s] (scalar or ``(m,)``).
 
+        Args:
+            t: time(s) [s].
+            extrapolate: override the constructor's option for this call.
+
         Raises:
-            InputError: a time outside ``[times[0], times[-1]]`` or not finite.
+            InputError: a time outside ``[times[0], times[-1]]`` (without ``"hold"``) or not finite.
         """
-        ta = check_sample_times(t, self.start_time, self.end_time)
+        ex = self._extrapolate if extrapolate is _UNSET else check_extrapolate(extrapolate)
+        ta = check_sample_times(t, self.start_time, self.end_time, hold=ex == "hold")
+        tc = np.clip(ta, self.start_time, self.end_time)
+        v, a = self._d1(tc), self._d2(tc)
+        if ex == "hold":
+            outside = ((ta < self.start_time) | (ta > self.end_time))[..., None]
+            v = np.where(outside, 0.0, v)
+            a = np.where(outside, 0.0, a)
         return PositionSample(
             time=float(ta) if ta.ndim == 0 else ta,
-            position=self._spline(ta),
-            velocity=self._d1(ta),
-            acceleration=self._d2(ta),
+            position=self._spline(tc),
+            velocity=v,
+            acceleration=a,
         )

@@ -21,8 +21,9 @@ rates couple the segments. The procedure:
 4. scale all durations by ``max r``: with rest or natural ends the spline is the same path in scaled
    time, so velocities scale by ``1/c`` and accelerations by ``1/c^2`` and the binding ratio becomes 1;
    with given nonzero end rates this is repeated until ``1 - rtol <= max r <= 1``;
-5. the reported peaks are measured again at 4 times the resolution; if they exceed a limit the durations
-   are scaled once more.
+5. the reported peaks are measured again at 4 times the resolution, each segment's interior maximum
+   refined by a parabola through its neighbours; if they exceed a limit the durations are scaled once
+   more, so the reported peaks are within the limits (to the refined sampling's accuracy).
 
 The result is a frozen :class:`TimeAllocation`: the times and the achieved peaks and peak/limit ratios
 (the binding ratio is close to 1: within the limits and not needlessly slow).
@@ -253,8 +254,14 @@ class _Measure:
         self.builds += 1
         return times, spline, pos
 
-    def peaks(self, durations: np.ndarray, k: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Per-segment peaks ``(n-1, 4)`` (|w|, |wdot|, |v|, |a|; NaN where unlimited) and ratios."""
+    def peaks(
+        self, durations: np.ndarray, k: int | None = None, refine: bool = False
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Per-segment peaks ``(n-1, 4)`` (|w|, |wdot|, |v|, |a|; NaN where unlimited) and ratios.
+
+        Each segment is sampled at ``k`` evenly spaced times, ends included; with ``refine`` an interior
+        maximum is refined by the parabola through it and its two neighbours.
+        """
         k = k or self.k
         times, spline, pos = self.build(durations)
         tau = np.linspace(0.0, 1.0, k)
@@ -263,16 +270,34 @@ class _Measure:
         s = spline.sample(t)
         m = durations.shape[0]
         peaks = np.full((m, 4), np.nan)
-        peaks[:, 0] = np.linalg.norm(s.angular_velocity, axis=1).reshape(m, k).max(axis=1)
-        peaks[:, 1] = np.linalg.norm(s.angular_acceleration, axis=1).reshape(m, k).max(axis=1)
+        peaks[:, 0] = _segment_max(s.angular_velocity, m, k, refine)
+        peaks[:, 1] = _segment_max(s.angular_acceleration, m, k, refine)
         w, a, v, la = self.limits
         ratio = np.maximum(peaks[:, 0] / w, np.sqrt(peaks[:, 1] / a))
         if pos is not None:
             p = pos.sample(t)
-            peaks[:, 2] = np.linalg.norm(p.velocity, axis=1).reshape(m, k).max(axis=1)
-            peaks[:, 3] = np.linalg.norm(p.acceleration, axis=1).reshape(m, k).max(axis=1)
+            peaks[:, 2] = _segment_max(p.velocity, m, k, refine)
+            peaks[:, 3] = _segment_max(p.acceleration, m, k, refine)
             ratio = np.maximum(ratio, np.maximum(peaks[:, 2] / v, np.sqrt(peaks[:, 3] / la)))
         return peaks, ratio
+
+
+def _segment_max(vectors: np.ndarray, m: int, k: int, refine: bool) -> np.ndarray:
+    """Largest norm per segment of ``(m k, 3)`` samples; optionally refined by a parabola."""
+    f = np.linalg.norm(vectors, axis=1).reshape(m, k)
+    i = np.argmax(f, axis=1)
+    top = f[np.arange(m), i]
+    if not refine:
+        return top
+    inner = (i > 0) & (i < k - 1)
+    j = np.arange(m)[inner]
+    ii = i[inner]
+    f0, f1, f2 = f[j, ii - 1], f[j, ii], f[j, ii + 1]
+    curv = f0 - 2.0 * f1 + f2  # <= 0 at a discrete maximum
+    with np.errstate(divide="ignore", invalid="ignore"):
+        vertex = np.where(curv < 0.0, f1 - (f2 - f0) ** 2 / (8.0 * curv), f1)
+    top[inner] = np.maximum(f1, vertex)
+    return top
 
 
 def allocate_times(
@@ -420,11 +445,11 @@ def allocate_times(
         )
 
     # 5. report peaks at a finer resolution; rescale if the finer look exceeds a limit
-    peaks, ratio = meas.peaks(durations, k=4 * samples_per_segment)
+    peaks, ratio = meas.peaks(durations, k=4 * samples_per_segment, refine=True)
     if ratio.max() > 1.0:
         durations = durations * float(ratio.max()) * (1.0 + 1e-12)
-        peaks, ratio = meas.peaks(durations, k=4 * samples_per_segment)
-    top = np.nanmax(peaks, axis=0)
+        peaks, ratio = meas.peaks(durations, k=4 * samples_per_segment, refine=True)
+    top = peaks.max(axis=0)  # NaN columns (no positions) stay NaN
     return TimeAllocation(
         times=meas.times(durations),
         peak_angular_velocity=float(top[0]),
