@@ -521,34 +521,51 @@ def eval_spline(tq, times, Rk, coef, hold, out_R, out_w, out_wd, out_wb, out_wdb
 
 
 @_jit_inline
-def _dq_dv_into(x0, x1, x2, v0, v1, v2, out):
-    """out (3, 3) = d/dv of q(x, v) = (d/dt J_r(x)) v with xdot = v (x fixed)."""
+def _dq_dv_into(x0, x1, x2, v0, v1, v2, b, da, db, out):
+    """out (3, 3) = d/dv of q(x, v) = (d/dt J_r(x)) v with xdot = v (x fixed; b, da, db at |x|).
+
+    q = -da s (x x v) + db s x x (x x v) + b v x (x x v), s = x . v, so with c = x x v,
+    d = x x c = s x - y v: dq/dv = u x^T + 2 b x v^T - s (db y + b) I - da s [x]x,
+    u = -da c + db d - b v + db s x.
+    """
     y = x0 * x0 + x1 * x1 + x2 * x2
-    _, _, b, da, db = coef_all(y)
     s = x0 * v0 + x1 * v1 + x2 * v2
-    c0 = x1 * v2 - x2 * v1  # x x v
+    c0 = x1 * v2 - x2 * v1
     c1 = x2 * v0 - x0 * v2
     c2 = x0 * v1 - x1 * v0
-    d0 = x1 * c2 - x2 * c1  # x x (x x v)
+    d0 = x1 * c2 - x2 * c1
     d1 = x2 * c0 - x0 * c2
     d2 = x0 * c1 - x1 * c0
-    x = (x0, x1, x2)
-    v = (v0, v1, v2)
-    c = (c0, c1, c2)
-    d = (d0, d1, d2)
-    # [x]x and [x]x^2
-    hx = ((0.0, -x2, x1), (x2, 0.0, -x0), (-x1, x0, 0.0))
-    for p in range(3):
-        for q in range(3):
-            hx2 = x[p] * x[q] - (y if p == q else 0.0)
-            val = -da * (c[p] * x[q] + s * hx[p][q])
-            val += db * (d[p] * x[q] + s * hx2)
-            val += b * (2.0 * x[p] * v[q] - v[p] * x[q] - (s if p == q else 0.0))
-            out[p, q] = val
+    u0 = -da * c0 + db * d0 - b * v0 + db * s * x0
+    u1 = -da * c1 + db * d1 - b * v1 + db * s * x1
+    u2 = -da * c2 + db * d2 - b * v2 + db * s * x2
+    b2 = 2.0 * b
+    dg = -s * (db * y + b)
+    k = -da * s
+    out[0, 0] = u0 * x0 + b2 * x0 * v0 + dg
+    out[0, 1] = u0 * x1 + b2 * x0 * v1 - k * x2
+    out[0, 2] = u0 * x2 + b2 * x0 * v2 + k * x1
+    out[1, 0] = u1 * x0 + b2 * x1 * v0 + k * x2
+    out[1, 1] = u1 * x1 + b2 * x1 * v1 + dg
+    out[1, 2] = u1 * x2 + b2 * x1 * v2 - k * x0
+    out[2, 0] = u2 * x0 + b2 * x2 * v0 - k * x1
+    out[2, 1] = u2 * x1 + b2 * x2 * v1 + k * x0
+    out[2, 2] = u2 * x2 + b2 * x2 * v2 + dg
 
 
 @_jit
-def exact_system(W, dx, h, Jr, Jinv, natural_start, natural_end, w_start, w_end, F, L, D, U, want_jac):
+def segment_coefficients(dx, out):
+    """out (n-1, 3) = (b, da, db) at |dx_j| (constants of the Newton solve)."""
+    for j in range(dx.shape[0]):
+        y = dx[j, 0] ** 2 + dx[j, 1] ** 2 + dx[j, 2] ** 2
+        _, _, b, da, db = coef_all(y)
+        out[j, 0] = b
+        out[j, 1] = da
+        out[j, 2] = db
+
+
+@_jit
+def exact_system(W, dx, h, Jr, Jinv, cf, natural_start, natural_end, w_start, w_end, F, L, D, U, want_jac):
     """Residual F (n, 3) of the exact continuity conditions at W (n, 3), and (if want_jac) the blocks
     of G = -dF/dW: row k reads L[k] W[k-1] + D[k] W[k] + U[k] W[k+1]. Returns (max |F| over the
     non-fixed rows, max row magnitude of the terms) for the convergence test.
@@ -598,8 +615,9 @@ def exact_system(W, dx, h, Jr, Jinv, natural_start, natural_end, w_start, w_end,
             ih = 1.0 / h[m]
             for p in range(3):
                 v[p] = Jinv[m, p, 0] * W[k, 0] + Jinv[m, p, 1] * W[k, 1] + Jinv[m, p, 2] * W[k, 2]
-            y = dx[m, 0] ** 2 + dx[m, 1] ** 2 + dx[m, 2] ** 2
-            _, _, b, da, db = coef_all(y)
+            b = cf[m, 0]
+            da = cf[m, 1]
+            db = cf[m, 2]
             qv[0], qv[1], qv[2] = _jr_dot_v(dx[m, 0], dx[m, 1], dx[m, 2], v[0], v[1], v[2], b, da, db)
             for p in range(3):
                 jw = Jr[m, p, 0] * W[m, 0] + Jr[m, p, 1] * W[m, 1] + Jr[m, p, 2] * W[m, 2]
@@ -609,7 +627,7 @@ def exact_system(W, dx, h, Jr, Jinv, natural_start, natural_end, w_start, w_end,
                 F[k, p] += t1 - t2 - t3 - qv[p]
                 rowmag = max(rowmag, abs(t1) + abs(t2) + abs(t3) + abs(qv[p]))
             if want_jac:
-                _dq_dv_into(dx[m, 0], dx[m, 1], dx[m, 2], v[0], v[1], v[2], dq)
+                _dq_dv_into(dx[m, 0], dx[m, 1], dx[m, 2], v[0], v[1], v[2], b, da, db, dq)
                 for p in range(3):
                     for q in range(3):
                         tmp[p, q] = (

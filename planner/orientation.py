@@ -372,14 +372,18 @@ class OrientationSpline:
         dp = np.empty((n, 3))
         step = np.empty((n, 3))
 
+        cf = np.empty((n - 1, 3))
+        _k.segment_coefficients(dx, cf)
+
         def system(Wc, jac):
-            return _k.exact_system(Wc, dx, h, Jr, Jinv, nat_s, nat_e, ws, we, F, L, D, U, jac)
+            return _k.exact_system(Wc, dx, h, Jr, Jinv, cf, nat_s, nat_e, ws, we, F, L, D, U, jac)
 
         def solve(out):
             if _k.block_thomas(L, D, U, F, out, Cp, dp) == 0.0 or not np.isfinite(out).all():
                 out[:] = _solve_block_banded(L, D, U, F)
 
-        # start: the linear part only (q = 0) is one Newton step from W = 0 with the Jacobian at 0
+        # start: the solution of the linear part (q = 0), which is one Newton step from W = 0 (the
+        # Jacobian of q vanishes there); `iterations` counts the Newton steps after it
         res, scale = system(W, True)
         solve(step)
         W += step
@@ -401,7 +405,7 @@ class OrientationSpline:
             W_old = W.copy()
             while True:
                 W[:] = W_old + lam * step
-                res_new, scale_new = system(W, False)
+                res_new, scale_new = system(W, True)  # the Jacobian is needed if accepted (usual)
                 rel_new = res_new / scale_new if scale_new > 0 else 0.0
                 if rel_new < (1.0 - 1e-4 * lam) * rel or rel_new <= tol or lam < 1e-6:
                     break
@@ -413,8 +417,7 @@ class OrientationSpline:
                     iterations=iterations,
                     residual=rel,
                 )
-            res, scale = system(W, True)
-            rel = res / scale if scale > 0 else 0.0
+            rel = rel_new  # F, L, D, U now hold the residual and Jacobian at the accepted W
         return W, iterations, rel
 
     # -- construction helpers --------------------------------------------------------------------
