@@ -61,7 +61,10 @@ class PoseTrajectory:
         t_o = np.asarray(orientation.times, dtype=float)
         if position is not None:
             t_p = np.asarray(position.times, dtype=float)
-            for which, a, b in (("start", t_o[0], t_p[0]), ("end", t_o[-1], t_p[-1])):
+            for which, a, b in (
+                ("start", float(t_o[0]), float(t_p[0])),
+                ("end", float(t_o[-1]), float(t_p[-1])),
+            ):
                 if abs(a - b) > SPAN_TOLERANCE:
                     raise InputError(
                         f"orientation and position {which} times differ: {a!r} s vs {b!r} s "
