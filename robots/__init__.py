@@ -14,7 +14,7 @@ and where they come from (:attr:`RobotSpec.acceleration_limit_source`).
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -83,6 +83,24 @@ class Robot:
     joint_names: tuple[str, ...]
     source: str
     spec: RobotSpec = field(repr=False)
+
+    def __post_init__(self) -> None:
+        # the limits and the home posture are shared by every user of this object: hand them out
+        # read-only so no caller can change them for the others by writing into the arrays
+        for name in ("q_home", "position_lower", "position_upper", "velocity_limit", "acceleration_limit"):
+            arr = np.array(getattr(self, name), dtype=float)
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+
+    @property
+    def acceleration_limit_source(self) -> str:
+        """Where :attr:`acceleration_limit` comes from (URDFs carry none)."""
+        return self.spec.acceleration_limit_source
+
+    @property
+    def frame_names(self) -> tuple[str, ...]:
+        """Names of every frame of the model (any of them can be tracked)."""
+        return tuple(f.name for f in self.model.frames)
 
     @property
     def nq(self) -> int:
@@ -250,6 +268,11 @@ def load(name: str, *, acceleration_limit: Any = None, tool_frame: str | None = 
                 value=float(a),
             )
 
+    if acceleration_limit is not None:
+        spec = replace(spec, acceleration_limit=tuple(float(a) for a in acc),
+                       acceleration_limit_source="given by the caller to robots.load")  # fmt: skip
+    if frame != spec.tool_frame:
+        spec = replace(spec, tool_frame=frame)
     q_home = np.array(spec.home, dtype=float)
     urdf = getattr(loaded, "urdf", "") or ""
     robot = Robot(
