@@ -414,10 +414,23 @@ def allocate_times(
     durations = np.where(moving, durations, np.maximum(durations, dwell))
 
     # 2-3. measure, balance segments, keep the shortest after a global scale
-    _, ratio = meas.peaks(durations)
+    peaks, ratio = meas.peaks(durations)
+    if ratio.max() == 0.0:  # nothing moves: every segment is a dwell
+        return TimeAllocation(
+            times=meas.times(durations),
+            peak_angular_velocity=0.0,
+            peak_angular_acceleration=0.0,
+            max_angular_velocity=w,
+            max_angular_acceleration=a,
+            peak_linear_velocity=None if p is None else 0.0,
+            peak_linear_acceleration=None if p is None else 0.0,
+            max_linear_velocity=v,
+            max_linear_acceleration=la,
+            iterations=meas.builds,
+        )
     best = durations * ratio.max()
     for _ in range(int(balance_passes)):
-        durations = durations * np.sqrt(ratio / ratio.max())
+        durations = durations * np.sqrt(np.clip(ratio / ratio.max(), 1.0 / 16.0, 1.0))
         durations = np.where(moving, durations, np.maximum(durations, dwell / ratio.max()))
         _, ratio = meas.peaks(durations)
         candidate = durations * ratio.max()
