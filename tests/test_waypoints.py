@@ -351,3 +351,57 @@ def test_unit_tolerance_is_the_stated_one():
     np.testing.assert_allclose(_one("quaternion", ok), np.diag([1.0, -1.0, -1.0]), atol=1e-15)
     with pytest.raises(WaypointFileError, match="not a unit quaternion"):
         _one("quaternion", [1.0 + 1.1 * UNIT_TOLERANCE, 0, 0, 0])
+
+
+# ------------------------------------------------------------------------------------ to_trajectory
+
+
+def test_timed_file_to_pose_trajectory():
+    from planner.pose import PoseTrajectory
+
+    w = parse_waypoints(TIMED)
+    traj = w.to_trajectory()
+    assert isinstance(traj, PoseTrajectory) and traj.has_position
+    s = traj.sample(w.times)
+    np.testing.assert_allclose(s.rotation, w.rotations, atol=1e-12)
+    np.testing.assert_allclose(s.position, w.positions, atol=1e-12)
+    np.testing.assert_allclose(s.linear_velocity[[0, -1]], 0.0, atol=1e-12)  # rest (default)
+    # end_velocity: natural -> zero angular acceleration at the end
+    np.testing.assert_allclose(s.angular_acceleration[-1], 0.0, atol=1e-8)
+
+
+def test_untimed_file_allocates_times_within_limits():
+    from planner.orientation import OrientationSpline
+
+    w = parse_waypoints(UNTIMED)
+    traj = w.to_trajectory(start_time=1.0)
+    assert isinstance(traj, OrientationSpline) and traj.times[0] == 1.0
+    s = traj.sample(np.linspace(traj.times[0], traj.times[-1], 2001))
+    speed = np.linalg.norm(s.angular_velocity, axis=1).max()
+    acc = np.linalg.norm(s.angular_acceleration, axis=1).max()
+    assert max(speed / 1.0, acc / 2.0) == pytest.approx(1.0, abs=0.01)
+    assert speed <= 1.0 + 1e-5 and acc <= 2.0 + 1e-5
+
+
+def test_home_tool_frame_composes_with_the_base_pose(rng):
+    text = TIMED.replace("frame: world", "frame: home_tool").replace(
+        "end_velocity: natural", "end_velocity: [0.1, 0.2, 0.3]"
+    )
+    w = parse_waypoints(text)
+    rb = Rotation.random(random_state=rng).as_matrix()
+    pb = np.array([0.3, -0.2, 0.5])
+    traj = w.to_trajectory(rb, pb)
+    s = traj.sample(w.times)
+    np.testing.assert_allclose(s.rotation, rb @ w.rotations, atol=1e-12)  # T_world_i = T_home T_i
+    np.testing.assert_allclose(s.position, w.positions @ rb.T + pb, atol=1e-12)
+    np.testing.assert_allclose(s.angular_velocity[-1], rb @ [0.1, 0.2, 0.3], atol=1e-9)
+    with pytest.raises(InputError, match=r"frame is 'home_tool': pass base_rotation"):
+        w.to_trajectory()
+    with pytest.raises(InputError, match=r"frame is 'home_tool' with positions: pass base_position"):
+        w.to_trajectory(rb)
+    with pytest.raises(InputError, match=r"base_rotation: not a rotation matrix"):
+        w.to_trajectory(2 * rb, pb)
+    with pytest.raises(
+        InputError, match=r"frame is 'world', so base_rotation/base_position must not be given"
+    ):
+        parse_waypoints(TIMED).to_trajectory(rb, pb)
