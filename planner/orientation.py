@@ -125,7 +125,8 @@ def _as_times(times, n: int | None) -> np.ndarray:
         if not (d > 0).all():
             i = int(np.argmin(d > 0)) + 1
             raise InputError(
-                f"times must be strictly increasing: times[{i}] = {t[i]!r} <= times[{i - 1}] = {t[i - 1]!r}",
+                f"times must be strictly increasing: times[{i}] = {float(t[i])!r} <= "
+                f"times[{i - 1}] = {float(t[i - 1])!r}",
                 item=f"times[{i}]",
             )
     return np.ascontiguousarray(t)
@@ -157,6 +158,8 @@ def _check_extrapolate(value) -> str | None:
 
 
 def _query_times(t, t0: float, tN: float, hold: bool) -> tuple[np.ndarray, bool]:
+    t0 = float(t0)
+    tN = float(tN)
     scalar = np.ndim(t) == 0
     try:
         tq = np.asarray(t, dtype=float)
@@ -181,11 +184,11 @@ def _query_times(t, t0: float, tN: float, hold: bool) -> tuple[np.ndarray, bool]
         hi = tq.max()
         if not (math.isfinite(lo) and math.isfinite(hi)):
             i = int(np.argmin(np.isfinite(tq)))
-            raise InputError(f"t[{i}] = {tq[i]} is not finite", item=f"t[{i}]")
+            raise InputError(f"t[{i}] = {float(tq[i])} is not finite", item=f"t[{i}]")
         if not hold and (lo < t0 or hi > tN):
             i = int(np.argmax((tq < t0) | (tq > tN)))
             raise InputError(
-                f"time t[{i}] = {tq[i]!r} s is outside the trajectory's range [{t0!r}, {tN!r}] s "
+                f"time t[{i}] = {float(tq[i])!r} s is outside the trajectory's range [{t0!r}, {tN!r}] s "
                 "(pass extrapolate='hold' to hold the end attitudes)",
                 item=f"t[{i}]",
             )
