@@ -405,3 +405,16 @@ def test_home_tool_frame_composes_with_the_base_pose(rng):
         InputError, match=r"frame is 'world', so base_rotation/base_position must not be given"
     ):
         parse_waypoints(TIMED).to_trajectory(rb, pb)
+
+
+def test_readme_references_example_output(capsys):
+    """The README's example in the 'references' section prints what the README says."""
+    import pathlib
+    import re
+
+    readme = (pathlib.Path(__file__).resolve().parents[1] / "README.md").read_text()
+    section = readme.split("<!-- section: references -->")[1].split("<!-- /section: references -->")[0]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    expected = re.search(r"```text\n(.*?)```", section, re.S).group(1)
+    exec(compile(code, "README.md", "exec"), {})
+    assert capsys.readouterr().out == expected
