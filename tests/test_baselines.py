@@ -84,7 +84,7 @@ def test_ends_reproduced_and_at_rest(cls, rng):
     assert one.rotation.shape == (3, 3) and one.angular_velocity.shape == (3,) and one.time == 0.0
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=30, deadline=None, derandomize=True)
 @given(seed=seeds, scaling=st.sampled_from(["cubic", "quintic"]))
 def test_slerp_traces_the_angle_axis_path(seed, scaling):
     """The same s(t): slerp on quaternions and R0 Exp(s Log(R0^T Rf)) are the same trajectory."""
@@ -124,7 +124,7 @@ def test_slerp_equal_orientations_is_constant(rng):
     np.testing.assert_array_equal(s.angular_acceleration, 0.0)
 
 
-@settings(max_examples=20, deadline=None)
+@settings(max_examples=20, deadline=None, derandomize=True)
 @given(seed=seeds)
 def test_long_way_goes_round_the_other_side(seed):
     r0, rf = _pair(seed)
@@ -142,7 +142,7 @@ def test_long_way_goes_round_the_other_side(seed):
     np.testing.assert_allclose(long.sample(t).angular_velocity, w, atol=1e-6)
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=30, deadline=None, derandomize=True)
 @given(seed=seeds)
 def test_rpy_path_is_not_shorter_than_slerp(seed):
     r0, rf = _pair(seed)

@@ -42,7 +42,7 @@ def _true_peaks(times, rotations, positions=None, per_segment: int = 1500, **kw)
     return np.array(out)
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=25, deadline=None, derandomize=True)
 @given(
     seed=st.integers(0, 2**32 - 1),
     w=st.floats(0.1, 5.0),

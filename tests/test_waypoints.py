@@ -62,7 +62,7 @@ def _one(form: str, value) -> np.ndarray:
     return WaypointSet.from_dict(data).rotations[1]
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40, deadline=None, derandomize=True)
 @given(q=unit_quaternions)
 def test_every_orientation_form_gives_the_same_rotation(q):
     rot = Rotation.from_quat(np.asarray(q) / np.linalg.norm(q))
