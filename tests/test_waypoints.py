@@ -62,6 +62,7 @@ def _one(form: str, value) -> np.ndarray:
     return WaypointSet.from_dict(data).rotations[1]
 
 
+@pytest.mark.filterwarnings("ignore:Gimbal lock detected")  # scipy's as_euler at the simple examples
 @settings(max_examples=40, deadline=None, derandomize=True)
 @given(q=unit_quaternions)
 def test_every_orientation_form_gives_the_same_rotation(q):
