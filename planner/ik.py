@@ -115,6 +115,7 @@ class StaticSolution:
         orientation_error: remaining attitude error [rad] (geodesic angle).
         position_error: remaining position error [m] (0 when the position is free).
         converged: whether both errors went below the tolerance.
+        history: ``(orientation error, position error)`` before each iteration and at the end.
     """
 
     q: np.ndarray
@@ -122,6 +123,7 @@ class StaticSolution:
     orientation_error: float
     position_error: float
     converged: bool
+    history: tuple[tuple[float, float], ...] = ()
 
 
 def _check_positive(name: str, value: Any) -> float:
@@ -449,18 +451,33 @@ class _QuadprogBackend:
 
 
 class _QpsolversBackend:
-    """Any ``qpsolvers`` backend through ``qpsolvers.solve_problem`` (rebuilt each call)."""
+    """Any ``qpsolvers`` backend through ``qpsolvers.solve_problem`` (rebuilt each call).
+
+    OSQP on this path gets ``eps_abs = eps_rel = 1e-6`` unless ``solver_options`` say otherwise
+    (qpsolvers' defaults are looser than a 1 ms step of joint motion needs).
+    """
+
+    _defaults: dict[str, dict[str, Any]] = {"osqp": {"eps_abs": 1e-6, "eps_rel": 1e-6}}  # noqa: RUF012
 
     def __init__(self, name: str, n: int, options: dict[str, Any]) -> None:
         self.name = name
-        self._options = dict(options)
+        self._options = {**self._defaults.get(name, {}), **options}
 
     def solve(self, H, c, lb, ub):
+        import warnings
+
+        from qpsolvers.warnings import SparseConversionWarning
+
         problem = qpsolvers.Problem(P=H.copy(), q=c.copy(), lb=lb.copy(), ub=ub.copy())
-        try:
-            sol = qpsolvers.solve_problem(problem, solver=self.name, **self._options)
-        except Exception as exc:  # a backend failing in its own way: reported, not propagated raw
-            return None, f"{type(exc).__name__}: {exc}"
+        with warnings.catch_warnings():
+            # the dense P built for inspection, converted by qpsolvers for sparse backends; and
+            # warnings that backends raise about their own future defaults
+            warnings.simplefilter("ignore", SparseConversionWarning)
+            warnings.simplefilter("ignore", PendingDeprecationWarning)
+            try:
+                sol = qpsolvers.solve_problem(problem, solver=self.name, **self._options)
+            except Exception as exc:  # a backend failing in its own way: reported as a failed solve
+                return None, f"{type(exc).__name__}: {exc}"
         if not sol.found or sol.x is None:
             return None, "not found"
         return sol.x, "solved"
@@ -758,28 +775,27 @@ class DifferentialIK:
         par[_K_O] = 1.0
         par[_K_P] = 1.0
         zero = np.zeros(self.nv)
-        err = (np.inf, np.inf)
-        it = 0
-        for it in range(1, max_iterations + 1):
-            track = self.position_mode != "free"
-            par[_TRACK_POS] = 1.0 if track else 0.0
+        track = self.position_mode != "free"
+        par[_TRACK_POS] = 1.0 if track else 0.0
+        history: list[tuple[float, float]] = []
+        for it in range(max_iterations + 1):
             e = self._assemble(q, zero, static, 1.0, par=par, lims=self._lims_static)
             err = (float(e[0]), float(e[1]) if track else 0.0)
+            history.append(err)
             if err[0] <= tol and err[1] <= tol:
-                return StaticSolution(q, it - 1, err[0], err[1], True)
+                return StaticSolution(q, it, err[0], err[1], True, tuple(history))
+            if it == max_iterations:
+                break
             v = self._solve_current()
             q = pin.integrate(self.model, q, v)
-        e = self._assemble(q, zero, static, 1.0, par=par, lims=self._lims_static)
-        err = (float(e[0]), float(e[1]) if par[_TRACK_POS] > 0.5 else 0.0)
-        converged = err[0] <= tol and err[1] <= tol
-        if not converged and raise_on_failure:
+        if raise_on_failure:
             raise ConvergenceError(
                 f"static IK did not converge in {max_iterations} iterations: attitude error "
                 f"{err[0]:.3g} rad, position error {err[1]:.3g} m (target out of reach?)",
                 iterations=max_iterations,
                 residual=max(err),
             )
-        return StaticSolution(q, it, err[0], err[1], converged)
+        return StaticSolution(q, max_iterations, err[0], err[1], False, tuple(history))
 
 
 class _StaticSample:

@@ -1,0 +1,320 @@
+"""The QP differential IK: convergence, the QP it builds, its constraint boxes, backends, bad input."""
+
+from __future__ import annotations
+
+import itertools
+from types import SimpleNamespace as NS
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import qpsolvers
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from planner.errors import InputError, LimitError, QPSolveError
+from planner.ik import DifferentialIK, IKGains, make_backend
+
+DT = 1e-3
+
+
+def static_target(rotation, position=None):
+    return NS(rotation=rotation, angular_velocity=np.zeros(3), position=position)
+
+
+@pytest.fixture(scope="module")
+def home_pose(ur5):
+    return DifferentialIK(ur5).tool_pose(ur5.q_home)
+
+
+rotvecs = st.lists(st.floats(-1.0, 1.0, allow_nan=False), min_size=3, max_size=3).map(np.array)
+
+
+@settings(max_examples=15, deadline=None)
+@given(rotvec=rotvecs.filter(lambda w: 0.05 < np.linalg.norm(w) < 1.0))
+def test_static_solve_error_decreases_to_the_target(ur5, home_pose, rotvec):
+    R0, _ = home_pose
+    target = static_target(pin.exp3(rotvec) @ R0)
+    ik = DifferentialIK(ur5)
+    sol = ik.solve_static(ur5.q_home, target)
+    assert sol.converged and sol.iterations <= 12
+    err = [np.hypot(*e) for e in sol.history]
+    assert all(b < a for a, b in itertools.pairwise(err)), err
+    R, p = ik.tool_pose(sol.q)
+    assert np.linalg.norm(pin.log3(R.T @ target.rotation)) < 1e-9
+    assert np.linalg.norm(p - home_pose[1]) < 1e-9  # the position was held
+
+
+def test_closed_loop_steps_reach_a_static_target(ur5, home_pose):
+    """At 1 kHz, within velocity and acceleration limits, the error goes to zero and stays there.
+
+    The posture pull is made negligible here: on a six-joint arm it has no free direction to act in,
+    so it biases the fixed point by about ``w_q k_q |q_home - q| / (w_o k_o)`` (a few 1e-6 rad with
+    these gains); ``test_posture_bias_is_as_stated`` checks that figure.
+    """
+    R0, p0 = home_pose
+    target = static_target(pin.exp3(np.array([0.1, -0.2, 0.15])) @ R0)
+    ik = DifferentialIK(ur5, orientation_gain=10.0, position_gain=10.0, posture_gain=1e-9)
+    q, v = np.array(ur5.q_home), np.zeros(6)
+    errors = []
+    for _ in range(2500):
+        v = ik.step(q, v, target, DT)
+        errors.append(ik._logerr[0, 0])
+        q = pin.integrate(ur5.model, q, v * DT)
+    R, p = ik.tool_pose(q)
+    assert np.linalg.norm(pin.log3(R.T @ target.rotation)) < 1e-8
+    assert np.linalg.norm(p - p0) < 1e-8
+    assert max(errors[-500:]) < 1e-6 < errors[0]
+
+
+def test_posture_bias_is_as_stated(ur5, home_pose):
+    R0, _ = home_pose
+    target = static_target(pin.exp3(np.array([0.1, -0.2, 0.15])) @ R0)
+    ik = DifferentialIK(ur5, orientation_gain=10.0, position_gain=10.0)
+    q = ik.solve_static(ur5.q_home, target).q
+    v = np.zeros(6)
+    for _ in range(1000):
+        v = ik.step(q, v, target, DT)
+        q = pin.integrate(ur5.model, q, v * DT)
+    g = ik.gains
+    bound = g.posture_weight * g.posture_gain * np.linalg.norm(ur5.q_home - q) / (
+        g.orientation_weight * g.orientation_gain) * np.linalg.norm(
+        np.linalg.inv(pin.computeFrameJacobian(ur5.model, ur5.model.createData(), q, ur5.tool_frame_id,
+                                               pin.LOCAL_WORLD_ALIGNED)), 2)  # fmt: skip
+    error = ik._logerr[0, 0]
+    assert 0.05 * bound < error < bound
+
+
+def test_feedback_is_the_world_frame_attitude_error(ur5, home_pose):
+    """Without feed-forward, the commanded tool rotation is along R Log(R^T R_ref) (world frame)."""
+    R0, _ = home_pose
+    R_ref = pin.exp3(np.array([0.0, 0.0, 1e-5])) @ R0  # a small error about world z (no box binds)
+    ik = DifferentialIK(ur5, position="free", posture_weight=0.0, damping=1e-9)
+    q = np.array(ur5.q_home)
+    v = ik.step(q, np.zeros(6), static_target(R_ref), DT)
+    J = pin.computeFrameJacobian(ur5.model, ur5.model.createData(), q, ur5.tool_frame_id,
+                                 pin.LOCAL_WORLD_ALIGNED)  # fmt: skip
+    omega = J[3:] @ v
+    expected = ik.gains.orientation_gain * R0 @ pin.log3(R0.T @ R_ref)
+    np.testing.assert_allclose(omega, expected, rtol=1e-6, atol=1e-9)
+    assert abs(expected[2]) > 10 * np.abs(expected[:2]).max()  # about world z, as constructed
+
+
+def test_feed_forward_gives_the_reference_rate_on_target(ur5, home_pose):
+    R0, _ = home_pose
+    omega_ref = np.array([0.2, -0.1, 0.3])
+    sample = NS(rotation=R0, angular_velocity=omega_ref)
+    ik = DifferentialIK(ur5)
+    # start already moving with the rate, so the acceleration limit does not bind
+    q = np.array(ur5.q_home)
+    J = pin.computeFrameJacobian(ur5.model, ur5.model.createData(), q, ur5.tool_frame_id,
+                                 pin.LOCAL_WORLD_ALIGNED)  # fmt: skip
+    v_prev = np.linalg.solve(J, np.concatenate([np.zeros(3), omega_ref]))
+    v = ik.step(q, v_prev, sample, DT)
+    np.testing.assert_allclose(J[3:] @ v, omega_ref, atol=1e-4)
+    np.testing.assert_allclose(J[:3] @ v, 0.0, atol=1e-4)
+
+
+@pytest.mark.parametrize("solver", ["osqp", "daqp", "quadprog"])
+def test_build_is_the_problem_step_solves(ur5, home_pose, solver):
+    R0, _ = home_pose
+    sample = NS(rotation=pin.exp3(np.array([0.3, 0.2, -0.1])) @ R0, angular_velocity=np.array([1.0, 0, 2]))
+    ik = DifferentialIK(ur5, solver=solver)
+    q, v_prev = np.array(ur5.q_home), np.array([0.5, -0.2, 0.1, 0.0, 0.3, -0.4])
+    problem = ik.build(q, v_prev, sample, DT)
+    assert isinstance(problem, qpsolvers.Problem)
+    assert problem.P.shape == (6, 6) and np.allclose(problem.P, problem.P.T)
+    assert np.all(problem.lb <= problem.ub)
+    v = ik.step(q, v_prev, sample, DT)
+    reference = qpsolvers.solve_problem(problem, solver="quadprog").x
+    np.testing.assert_allclose(v, reference, atol=1e-9)
+    # the generic qpsolvers path gives the same command
+    generic = DifferentialIK(ur5, solver=solver, direct=False)
+    np.testing.assert_allclose(generic.step(q, v_prev, sample, DT), reference, atol=1e-5)
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_osqp_polished_solution_is_the_exact_box_qp_optimum(seed):
+    """The in-place OSQP with KKT-checked polishing agrees with quadprog on random box QPs."""
+    rng = np.random.default_rng(seed)
+    n = 6
+    A = rng.normal(size=(n, n))
+    H = A.T @ A + 1e-3 * np.eye(n)
+    c = rng.normal(size=n) * 3
+    lb = -rng.uniform(0.0, 1.0, n)
+    ub = lb + rng.uniform(0.0, 2.0, n)
+    osqp_backend = make_backend("osqp", n)
+    quadprog_backend = make_backend("quadprog", n)
+    x, status = osqp_backend.solve(H, c, lb, ub)
+    x_ref, _ = quadprog_backend.solve(H, c, lb, ub)
+    assert status == "solved"
+    np.testing.assert_allclose(x, x_ref, atol=1e-8)
+
+
+position_near_limit = st.floats(-1.0, 1.0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    u=st.lists(st.floats(0.0, 1.0), min_size=6, max_size=6),
+    w=st.lists(st.floats(-1.5, 1.5), min_size=6, max_size=6),
+    dt=st.sampled_from([1e-3, 4e-3, 2e-2]),
+)
+def test_constraint_box_is_never_empty_and_respects_the_acceleration_limit(ur5, home_pose, u, w, dt):
+    """Any q within limits (also right at them) and any previous velocity, even beyond the limit."""
+    lo, hi = ur5.position_lower, ur5.position_upper
+    q = lo + np.asarray(u) * (hi - lo)
+    v_prev = np.asarray(w) * ur5.velocity_limit
+    ik = DifferentialIK(ur5)
+    problem = ik.build(q, v_prev, static_target(home_pose[0]), dt)
+    lb, ub = problem.lb, problem.ub
+    a_dt = ur5.acceleration_limit * dt
+    tol = 1e-12
+    assert np.all(lb <= ub + tol)
+    assert np.all(ub - v_prev <= a_dt + tol) and np.all(v_prev - lb <= a_dt + tol)
+    inside = np.abs(v_prev) <= ur5.velocity_limit
+    assert np.all(np.abs(lb[inside]) <= ur5.velocity_limit[inside] + tol)
+    assert np.all(np.abs(ub[inside]) <= ur5.velocity_limit[inside] + tol)
+    # where the joint is still able to brake (|v_prev| within its braking speed), the step stays inside
+    d_up, d_lo = hi - q, q - lo
+    a = ur5.acceleration_limit
+    can_brake = (v_prev <= np.sqrt(2 * a * d_up)) & (-v_prev <= np.sqrt(2 * a * d_lo)) & inside
+    assert np.all(q[can_brake] + ub[can_brake] * dt <= hi[can_brake] + 1e-9)
+    assert np.all(q[can_brake] + lb[can_brake] * dt >= lo[can_brake] - 1e-9)
+
+
+def test_orientation_only_leaves_the_position_out_of_the_cost(ur5, home_pose):
+    R0, _ = home_pose
+    sample = NS(rotation=pin.exp3(np.array([0.2, 0.0, 0.1])) @ R0, angular_velocity=np.zeros(3))
+    q, v0 = np.array(ur5.q_home), np.zeros(6)
+    free, hold = (
+        [DifferentialIK(ur5, position=mode, position_weight=w).build(q, v0, sample, DT) for w in (1, 100)]
+        for mode in ("free", "hold")
+    )
+    np.testing.assert_array_equal(free[0].P, free[1].P)
+    np.testing.assert_array_equal(free[0].q, free[1].q)
+    assert not np.allclose(hold[0].P, hold[1].P)
+
+
+def test_hold_position_latches_the_start_and_reset_clears_it(ur5, home_pose):
+    ik = DifferentialIK(ur5)
+    assert ik.hold_position is None
+    ik.step(ur5.q_home, np.zeros(6), static_target(home_pose[0]), DT)
+    np.testing.assert_allclose(ik.hold_position, home_pose[1], atol=1e-12)
+    ik.reset()
+    assert ik.hold_position is None
+    ik.reset(hold_position=[0.1, 0.2, 0.3])
+    np.testing.assert_array_equal(ik.hold_position, [0.1, 0.2, 0.3])
+
+
+def test_failed_solve_falls_back_to_a_deceleration(ur5, home_pose):
+    """OSQP stopped after one iteration: the command is the box point nearest zero, recorded."""
+    R0, _ = home_pose
+    sample = NS(rotation=pin.exp3(np.array([0.5, 0.3, 0.2])) @ R0, angular_velocity=np.zeros(3))
+    ik = DifferentialIK(ur5, solver_options={"max_iter": 1, "check_termination": 1})
+    v_prev = np.array([1.0, -1.0, 0.5, 0.0, 0.2, -0.3])
+    v = ik.step(ur5.q_home, v_prev, sample, DT)
+    assert ik.last_fallback and "OSQP status" in ik.last_status
+    problem = ik.build(ur5.q_home, v_prev, sample, DT)
+    np.testing.assert_array_equal(v, np.clip(0.0, problem.lb, problem.ub))
+    assert np.all(np.abs(v) < np.abs(v_prev) + 1e-15)  # slower on every moving joint
+    assert np.all(np.abs(v - v_prev) <= ur5.acceleration_limit * DT + 1e-12)
+
+
+def test_failed_solve_can_raise_with_the_problem(ur5, home_pose):
+    R0, _ = home_pose
+    sample = NS(rotation=pin.exp3(np.array([0.5, 0.3, 0.2])) @ R0, angular_velocity=np.zeros(3))
+    ik = DifferentialIK(ur5, solver_options={"max_iter": 1, "check_termination": 1}, on_failure="raise")
+    with pytest.raises(QPSolveError, match="QP solver 'osqp' failed") as info:
+        ik.step(ur5.q_home, np.array([1.0, -1.0, 0.5, 0.0, 0.2, -0.3]), sample, DT)
+    assert isinstance(info.value.problem, qpsolvers.Problem)
+    assert info.value.solver == "osqp"
+
+
+def test_seven_dof_arm(ur5):
+    import robots
+
+    panda = robots.load("panda")
+    ik = DifferentialIK(panda)
+    R0, _ = ik.tool_pose(panda.q_home)
+    sol = ik.solve_static(panda.q_home, static_target(pin.exp3(np.array([0.2, -0.3, 0.1])) @ R0))
+    assert sol.converged and sol.q.shape == (7,)
+
+
+# ------------------------------------------------------------------------------------------ bad input
+
+
+def test_unknown_solver_lists_the_installed_ones(ur5):
+    installed = ", ".join(sorted(qpsolvers.available_solvers))
+    with pytest.raises(InputError, match=f"unknown or uninstalled QP solver 'gurobo'; installed qpsolvers "
+                       f"backends: {installed}"):  # fmt: skip
+        DifferentialIK(ur5, solver="gurobo")
+
+
+def test_unknown_frame_lists_the_frames(ur5):
+    with pytest.raises(InputError, match=r"unknown frame 'tcp' for robot 'ur5'; its frames are: .*tool0"):
+        DifferentialIK(ur5, frame="tcp")
+
+
+@pytest.mark.parametrize("name", ["orientation_gain", "position_gain", "posture_gain", "orientation_weight"])
+@pytest.mark.parametrize("value", [0.0, -1.0, np.nan, np.inf])
+def test_non_positive_gains(ur5, name, value):
+    with pytest.raises(InputError, match=f"{name} must be finite and positive"):
+        DifferentialIK(ur5, **{name: value})
+
+
+@pytest.mark.parametrize("name", ["position_weight", "posture_weight", "damping", "lm_damping"])
+def test_negative_weights(name):
+    with pytest.raises(InputError, match=f"{name} must be finite and non-negative"):
+        IKGains(**{name: -1.0})
+
+
+def test_zero_regularization_is_refused():
+    with pytest.raises(InputError, match="posture_weight \\+ damping must be positive"):
+        IKGains(posture_weight=0.0, damping=0.0)
+
+
+def test_unknown_option(ur5):
+    with pytest.raises(InputError, match="unknown IK option\\(s\\) orientation_gian"):
+        DifferentialIK(ur5, orientation_gian=3.0)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"position": "fixed"}, "position must be one of auto, hold, follow, free, got 'fixed'"),
+        ({"on_failure": "ignore"}, "on_failure must be 'fallback' or 'raise'"),
+    ],
+)
+def test_bad_modes(ur5, kwargs, match):
+    with pytest.raises(InputError, match=match):
+        DifferentialIK(ur5, **kwargs)
+
+
+@pytest.mark.parametrize("dt", [0.0, -1e-3, np.nan])
+def test_non_positive_dt(ur5, home_pose, dt):
+    with pytest.raises(InputError, match="dt must be finite and positive"):
+        DifferentialIK(ur5).step(ur5.q_home, np.zeros(6), static_target(home_pose[0]), dt)
+
+
+def test_sample_without_the_needed_fields(ur5, home_pose):
+    with pytest.raises(InputError, match="must have 'rotation' \\(3, 3\\) and 'angular_velocity' \\(3,\\)"):
+        DifferentialIK(ur5).step(ur5.q_home, np.zeros(6), NS(rotation=home_pose[0]), DT)
+
+
+def test_follow_needs_a_position(ur5, home_pose):
+    with pytest.raises(InputError, match="position='follow' needs a reference with 'position'"):
+        DifferentialIK(ur5, position="follow").step(ur5.q_home, np.zeros(6), static_target(home_pose[0]), DT)
+
+
+def test_wrong_sizes(ur5, home_pose):
+    with pytest.raises(InputError, match=r"q must have shape \(6,\) and v_prev \(6,\), got \(5,\)"):
+        DifferentialIK(ur5).step(np.zeros(5), np.zeros(6), static_target(home_pose[0]), DT)
+
+
+def test_static_start_outside_limits_names_the_joint(ur5, home_pose):
+    q = np.array(ur5.q_home)
+    q[1] = 7.0
+    with pytest.raises(LimitError, match=r"q_start\[1\] \(joint 'shoulder_lift_joint'\) = 7 rad is outside"):
+        DifferentialIK(ur5).solve_static(q, static_target(home_pose[0]))
