@@ -50,6 +50,9 @@ _LAZY: dict[str, str] = {
     "report": "planner.report",
     "write_report": "planner.report",
     "format_summary": "planner.report",
+    "viz": "planner.viz",
+    "RobotScene": "planner.viz",
+    "show_tracking": "planner.viz",
 }
 
 __all__ = sorted(_LAZY)

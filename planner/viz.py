@@ -75,7 +75,7 @@ NODE_PATHS = {
 
 _REFERENCE_TRIAD = 0.15  # [m] axis length of the moving reference triad
 _TOOL_TRIAD = 0.10  # [m] axis length of the achieved tool triad
-_WAYPOINT_TRIAD = 0.06  # [m] axis length of the waypoint triads
+_WAYPOINT_TRIAD = 0.08  # [m] axis length of the waypoint triads
 _TOOL_PATH_COLOR = 0xE67E22
 _REFERENCE_PATH_COLOR = 0x2E86C1
 
@@ -320,6 +320,13 @@ def _slerp_keys(times: np.ndarray, quats_xyzw: np.ndarray, t: float) -> Rotation
     return r0 * Rotation.from_rotvec(tau * (r0.inv() * r1).as_rotvec())
 
 
+def _vector3(value: Any, name: str) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        raise InputError(f"{name} must be 3 finite numbers [m], got {value!r}", item=name)
+    return arr
+
+
 def _homogeneous(rotation: np.ndarray, position: np.ndarray) -> np.ndarray:
     out = np.eye(4)
     out[:3, :3] = rotation
@@ -387,7 +394,12 @@ class RobotScene:
         robot: a :class:`robots.Robot`. Its models are copied: nothing is written onto them.
         serve: also start Meshcat's own server (127.0.0.1) and forward the scene to it; the URL is
             printed and available as :attr:`url`. No browser is opened (see :meth:`open`).
-        camera_position: camera position in the world frame [m] (z up).
+        camera_target: the world point [m] the camera looks at and orbits; default half-way between
+            the robot base and its tool at home. Meshcat 0.3.2's camera always looks at the scene
+            origin, so the scene (``/meshcat``, ``/Grid``, ``/Axes``) is shifted by
+            ``-camera_target`` (the root transform of :data:`NODE_PATHS` nodes); every node keeps
+            its world pose relative to the others.
+        camera_offset: camera position relative to ``camera_target`` in the world frame [m] (z up).
 
     Attributes:
         recorder: the :class:`SceneRecorder` holding every command and the scene tree.
@@ -399,7 +411,8 @@ class RobotScene:
         robot: Any,
         *,
         serve: bool = False,
-        camera_position: Any = (1.3, 1.1, 0.9),
+        camera_target: Any = None,
+        camera_offset: Any = (0.5, 0.7, 0.35),
     ) -> None:
         self.robot = robot
         live = None
@@ -419,12 +432,18 @@ class RobotScene:
         )
         self.visualizer.initViewer(viewer=self._viewer)
         self.visualizer.loadViewerModel(rootNodeName="robot")
-        cam = np.asarray(camera_position, dtype=float)
+        self._tool_id = self.visualizer.model.getFrameId(robot.tool_frame)
+        if camera_target is None:
+            camera_target = 0.5 * self.tool_pose(robot.q_home)[1]
+        self.camera_target = _vector3(camera_target, "camera_target")
+        cam = _vector3(camera_offset, "camera_offset")
+        shift = _homogeneous(np.eye(3), -self.camera_target)
+        for root in ("/meshcat", "/Grid", "/Axes"):
+            self._viewer[root].set_transform(shift)
         # meshcat's camera lives in a y-up frame: world (x, y, z) -> (x, z, -y)
         self._viewer["/Cameras/default/rotated/<object>"].set_property(
             "position", [float(cam[0]), float(cam[2]), float(-cam[1])]
         )
-        self._tool_id = self.visualizer.model.getFrameId(robot.tool_frame)
         if serve:
             print(f"Meshcat scene: {self.url}", flush=True)
 
@@ -598,6 +617,9 @@ class RobotScene:
         try:
             with os.fdopen(fd, "w", encoding="utf-8") as fh:
                 fh.write(self.static_html())
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; a page is for any reader
             os.replace(tmp, path)
         except BaseException:
             with contextlib.suppress(FileNotFoundError):

@@ -3,6 +3,7 @@ the self-contained HTML export, the live server on 127.0.0.1, and the caller's m
 
 from __future__ import annotations
 
+import os
 import re
 import socket
 import urllib.request
@@ -167,6 +168,9 @@ def test_static_html_is_self_contained(scene):
 def test_save_html_writes_the_page(scene, tmp_path):
     out = scene.save_html(tmp_path / "sub" / "scene.html")
     assert out.read_text(encoding="utf-8") == scene.static_html()
+    umask = os.umask(0)
+    os.umask(umask)
+    assert out.stat().st_mode & 0o777 == 0o666 & ~umask  # readable as any written file, not 0600
     assert list(out.parent.iterdir()) == [out]  # no temporary file left behind
 
 
@@ -193,6 +197,25 @@ def test_reference_path_drawn_when_the_reference_moves(ur5, tracked):
     np.testing.assert_allclose(
         scene.recorder.transform("/meshcat/reference", 1.0)[:3, 3], moving.reference_position[1000], atol=1e-9
     )
+
+
+def test_camera_looks_at_the_target_through_a_shifted_scene(ur5):
+    scene = viz.RobotScene(ur5, camera_target=[0.3, 0.1, 0.2], camera_offset=[0.5, 0.7, 0.4])
+    for root in ("/meshcat", "/Grid", "/Axes"):
+        np.testing.assert_allclose(scene.recorder.transform(root), _translation([-0.3, -0.1, -0.2]))
+    camera = scene.recorder.properties("/Cameras/default/rotated/<object>")
+    assert camera == {"position": [0.5, 0.4, -0.7]}  # meshcat's y-up camera frame: (x, z, -y)
+    # default: half-way between the base and the tool at home
+    default = viz.RobotScene(ur5)
+    np.testing.assert_allclose(default.camera_target, 0.5 * _fk(ur5, ur5.q_home).translation)
+    with pytest.raises(InputError, match="camera_offset must be 3 finite numbers"):
+        viz.RobotScene(ur5, camera_offset=[1.0, np.inf, 0.0])
+
+
+def _translation(p):
+    out = np.eye(4)
+    out[:3, 3] = p
+    return out
 
 
 def test_add_waypoints_replaces_earlier_ones(ur5):

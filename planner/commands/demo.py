@@ -1,0 +1,108 @@
+"""``python -m planner demo``: plan, track, validate and show the built-in UR5 attitude spline.
+
+Plans an orientation spline through the waypoint file (the built-in ``planner/data/ur5_demo.yaml`` by
+default: five UR5 tool attitudes relative to the tool at home), tracks it with the QP differential IK
+from the home posture, validates the run, prints the summary table and writes ``report.json``, the
+time series, the plots and ``scene.html`` (the Meshcat replay, self-contained) to ``--out``. Headless by
+default; ``--serve`` keeps a live Meshcat scene up on 127.0.0.1 until Ctrl-C. Exit code 0 when the
+validation passes, 1 when it fails (2 for bad input, from the dispatcher).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+DEMO_WAYPOINTS = "ur5_demo.yaml"
+DEFAULT_OUT = "planner-out"
+
+
+def demo_waypoints_path() -> Path:
+    """Path of the built-in demo waypoint file (package data)."""
+    return Path(str(resources.files("planner") / "data" / DEMO_WAYPOINTS))
+
+
+def register(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "demo",
+        help="plan, track, validate and show the built-in UR5 attitude spline",
+        description=__doc__.split("\n\n", 1)[1],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument("--out", type=Path, default=Path(DEFAULT_OUT), help="output folder")
+    p.add_argument(
+        "--waypoints",
+        type=Path,
+        default=None,
+        help="waypoint file (YAML/JSON); default: the built-in UR5 demo",
+    )
+    p.add_argument(
+        "--robot", default=None, help="robot name (robots.available()); default: the file's, else ur5"
+    )
+    p.add_argument("--dt", type=float, default=0.001, help="control period [s]")
+    p.add_argument("--solver", default="osqp", help="QP solver (any installed qpsolvers backend)")
+    p.add_argument("--fps", type=float, default=30.0, help="frame rate of the Meshcat replay [1/s]")
+    p.add_argument(
+        "--serve", action="store_true", help="keep a live Meshcat scene up (127.0.0.1) until Ctrl-C"
+    )
+    p.add_argument("--open", action="store_true", help="with --serve: open the scene in a web browser")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import robots
+    from planner.errors import InputError
+    from planner.ik import DifferentialIK
+    from planner.report import format_summary, write_report
+    from planner.tracking import track
+    from planner.viz import show_tracking
+    from planner.waypoints import load_waypoints
+
+    if args.open and not args.serve:
+        raise InputError("--open needs --serve (the headless run writes scene.html instead)", item="--open")
+    path = args.waypoints if args.waypoints is not None else demo_waypoints_path()
+    waypoints = load_waypoints(path)
+    robot = robots.load(args.robot or waypoints.robot or "ur5")
+
+    # plan: waypoints relative to the home tool pose are composed with it
+    if waypoints.frame == "home_tool":
+        rotation, position = DifferentialIK(robot).tool_pose(robot.q_home)
+        reference = waypoints.to_trajectory(
+            base_rotation=rotation, base_position=position if waypoints.has_position else None
+        )
+    else:
+        reference = waypoints.to_trajectory()
+    print(
+        f"planned: {len(waypoints)} waypoints from {path.name}, {reference.duration:.3g} s, "
+        f"method '{waypoints.method}', robot '{robot.name}'"
+    )
+
+    # track and validate
+    start = time.perf_counter()
+    result = track(robot, reference, q0=robot.q_home, dt=args.dt, solver=args.solver)
+    elapsed = time.perf_counter() - start
+    print(f"tracked: {len(result.t)} ticks of {args.dt * 1e3:g} ms in {elapsed:.2f} s")
+    files = write_report(result, args.out)
+    summary = result.summary()
+    print(format_summary(summary))
+
+    # show
+    scene = show_tracking(result, robot, reference=reference, fps=args.fps, serve=args.serve)
+    files = {**files, "scene": scene.save_html(Path(args.out) / "scene.html")}
+    print("wrote:")
+    for name in sorted(files):
+        print(f"  {files[name]}")
+    if args.serve:
+        with scene:
+            if args.open:
+                scene.open()
+            print(f"serving the live scene at {scene.url}; press Ctrl-C to stop", flush=True)
+            try:
+                while True:
+                    time.sleep(1.0)
+            except KeyboardInterrupt:
+                print()
+    return 0 if summary["passed"] else 1
