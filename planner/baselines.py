@@ -41,7 +41,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from planner.errors import InputError, LimitError, SingularityError
-from planner.position import check_extrapolate, check_sample_times
+from planner.position import as_float_array, check_extrapolate, check_sample_times
 from planner.samples import OrientationSample
 from planner.timescaling import TimeScaling, get_time_scaling
 
@@ -62,7 +62,7 @@ def _rotation(value: Any, name: str) -> np.ndarray:
         if not value.single:
             raise InputError(f"{name}: expected a single rotation, got {len(value)}", item=name)
         return value.as_matrix()
-    m = np.array(value, dtype=float)
+    m = as_float_array(value, name)
     if m.shape != (3, 3):
         raise InputError(f"{name}: expected a (3, 3) rotation matrix, got shape {m.shape}", item=name)
     if not np.all(np.isfinite(m)):
@@ -308,7 +308,7 @@ class RPYTrajectory(_TwoOrientation):
         self._extrapolate = check_extrapolate(extrapolate)
         ends = []
         for k, (name, v) in enumerate((("start_rpy", start_rpy), ("end_rpy", end_rpy))):
-            a = np.array(v, dtype=float)
+            a = as_float_array(v, name)
             if a.shape != (3,) or not np.all(np.isfinite(a)):
                 raise InputError(f"{name}: expected 3 finite angles [rad], got {v!r}", item=f"waypoint {k}")
             ends.append(a)

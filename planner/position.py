@@ -27,7 +27,23 @@ from planner.samples import PositionSample
 
 _UNSET: Any = object()
 
-__all__ = ["EXTRAPOLATE", "PositionSpline", "check_extrapolate", "check_sample_times", "check_times"]
+__all__ = [
+    "EXTRAPOLATE",
+    "PositionSpline",
+    "as_float_array",
+    "check_extrapolate",
+    "check_sample_times",
+    "check_times",
+]
+
+
+def as_float_array(value: Any, name: str) -> np.ndarray:
+    """``np.array(value, dtype=float)`` (a copy), with an InputError naming ``name`` for input that is not
+    numeric or is ragged."""
+    try:
+        return np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name}: expected numbers, got {type(value).__name__} ({exc})", item=name) from None
 
 
 def check_times(times: Any, name: str = "times", *, count: int | None = None) -> np.ndarray:
@@ -41,7 +57,7 @@ def check_times(times: Any, name: str = "times", *, count: int | None = None) ->
     Raises:
         InputError: naming the first offending time.
     """
-    t = np.array(times, dtype=float)
+    t = as_float_array(times, name)
     if t.ndim != 1:
         raise InputError(f"{name}: expected shape (n,), got {t.shape}", item=name)
     if count is not None and t.shape[0] != count:
@@ -114,7 +130,7 @@ def _end_condition(value: Any, name: str) -> tuple[int, np.ndarray]:
                 f"{name}: expected None (rest), a (3,) velocity or 'natural', got {value!r}", item=name
             )
         return (2, np.zeros(3))
-    v = np.array(value, dtype=float)
+    v = as_float_array(value, name)
     if v.shape != (3,):
         raise InputError(f"{name}: expected a (3,) velocity [m/s], got shape {v.shape}", item=name)
     if not np.all(np.isfinite(v)):
@@ -148,7 +164,7 @@ class PositionSpline:
         extrapolate: str | None = None,
     ) -> None:
         self._extrapolate = check_extrapolate(extrapolate)
-        p = np.array(positions, dtype=float)
+        p = as_float_array(positions, "positions")
         if p.ndim != 2 or p.shape[1] != 3:
             raise InputError(f"positions: expected shape (n, 3) [m], got {p.shape}", item="positions")
         t = check_times(times, count=p.shape[0])
@@ -169,7 +185,7 @@ class PositionSpline:
         cls, position: Any, start_time: float, end_time: float, *, extrapolate: str | None = None
     ) -> PositionSpline:
         """Hold ``position`` [m] from ``start_time`` to ``end_time`` [s] (zero velocity and acceleration)."""
-        p = np.array(position, dtype=float)
+        p = as_float_array(position, "position")
         if p.shape != (3,):
             raise InputError(f"position: expected shape (3,) [m], got {p.shape}", item="position")
         return cls([start_time, end_time], [p, p], extrapolate=extrapolate)

@@ -39,6 +39,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from planner.errors import ConvergenceError, InputError, LimitError
+from planner.position import as_float_array
 from planner.timescaling import CUBIC, TimeScaling, get_time_scaling
 
 __all__ = [
@@ -129,7 +130,7 @@ def _positive(name: str, value: Any) -> float:
 def _rotations(rotations: Any) -> np.ndarray:
     if isinstance(rotations, Rotation):
         rotations = rotations.as_matrix()
-    r = np.array(rotations, dtype=float)
+    r = as_float_array(rotations, "rotations")
     if r.ndim != 3 or r.shape[1:] != (3, 3):
         raise InputError(f"rotations: expected shape (n, 3, 3), got {r.shape}", item="rotations")
     if r.shape[0] < 2:
@@ -157,7 +158,7 @@ def _segment_angles(r: np.ndarray) -> np.ndarray:
 def _end_speed(name: str, value: Any) -> float:
     if value is None or isinstance(value, str):
         return 0.0
-    return float(np.linalg.norm(np.asarray(value, dtype=float)))
+    return float(np.linalg.norm(as_float_array(value, name)))
 
 
 def two_orientation_times(
@@ -209,7 +210,7 @@ def _one(value: Any, name: str) -> np.ndarray:
         if not value.single:
             raise InputError(f"{name}: expected a single rotation", item=name)
         return value.as_matrix()
-    m = np.array(value, dtype=float)
+    m = as_float_array(value, name)
     if m.shape != (3, 3):
         raise InputError(f"{name}: expected a (3, 3) rotation matrix, got shape {m.shape}", item=name)
     return m
@@ -360,7 +361,7 @@ def allocate_times(
     v = la = None
     p = None
     if positions is not None:
-        p = np.array(positions, dtype=float)
+        p = as_float_array(positions, "positions")
         if p.shape != (n, 3):
             raise InputError(
                 f"positions: expected shape ({n}, 3) for {n} rotations, got {p.shape}", item="positions"

@@ -73,6 +73,7 @@ import yaml
 from scipy.spatial.transform import Rotation
 
 from planner.errors import InputError
+from planner.position import as_float_array
 from planner.timing import DEFAULT_DWELL
 
 __all__ = [
@@ -549,7 +550,7 @@ class WaypointSet:
                     f"{self.source}: frame is 'home_tool' with positions: pass base_position [m]",
                     item="base_position",
                 )
-            pb = np.asarray(base_position, dtype=float)
+            pb = as_float_array(base_position, "base_position")
             if pb.shape != (3,) or not np.all(np.isfinite(pb)):
                 raise InputError(
                     f"base_position: expected 3 finite numbers [m], got {base_position!r}",
@@ -635,7 +636,7 @@ def _as_rotation(value: Any, name: str) -> np.ndarray:
         if not value.single:
             raise InputError(f"{name}: expected a single rotation", item=name)
         return value.as_matrix()
-    m = np.asarray(value, dtype=float)
+    m = as_float_array(value, name)
     if m.shape != (3, 3) or not np.all(np.isfinite(m)):
         raise InputError(f"{name}: expected a finite (3, 3) rotation matrix, got shape {m.shape}", item=name)
     err = float(np.max(np.abs(m.T @ m - np.eye(3))))

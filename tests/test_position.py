@@ -111,6 +111,8 @@ BAD = [
     ),
     (lambda: PositionSpline.constant([0, 0], 0, 1), r"position: expected shape \(3,\)"),
     (lambda: check_times(np.zeros((2, 2))), r"times: expected shape \(n,\)"),
+    (lambda: PositionSpline([0, 1], [[0, 0, 0], [1, 1]]), r"positions: expected numbers, got list"),
+    (lambda: PositionSpline(["a", "b"], np.zeros((2, 3))), r"times: expected numbers"),
 ]
 
 

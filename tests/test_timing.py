@@ -235,6 +235,8 @@ BAD = [
     (lambda: allocate_times(R2[:1], 1.0, 1.0), InputError, r"need at least 2 waypoints, got 1"),
     (lambda: allocate_times(np.eye(3), 1.0, 1.0), InputError, r"rotations: expected shape \(n, 3, 3\)"),
     (lambda: allocate_times(R2, 1.0, 1.0, samples_per_segment=2), InputError, r"samples_per_segment must be"),
+    (lambda: allocate_times([np.eye(3), [[1, 0], [0, 1]]], 1, 1), InputError, r"rotations: expected numbers"),
+    (lambda: allocate_times(R2, 1.0, 1.0, end_velocity="free"), InputError, r"end_velocity must be a \(3,\)"),
 ]
 
 
