@@ -292,6 +292,9 @@ class _Checker:
 class WaypointSet:
     """Validated waypoints: orientations, optional times and positions, and the file's options.
 
+    Build it with :func:`load_waypoints`, :func:`parse_waypoints` or :meth:`from_dict`, which validate;
+    the plain constructor only stores (the trajectory classes check what they receive).
+
     Attributes:
         rotations: ``(n, 3, 3)`` tool-to-``frame`` rotation matrices, n >= 2.
         times: ``(n,)`` strictly increasing [s], or None (allocate from the limits).
