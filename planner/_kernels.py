@@ -73,8 +73,8 @@ _SER_c = tuple(float(_BERN[2 * k] / _factorial(2 * k)) for k in range(1, _K + 1)
 
 _Y_SERIES = SERIES_THRESHOLD**2
 
-_jit = nb.njit(cache=True, fastmath=False, nogil=True)
-_jit_inline = nb.njit(cache=True, fastmath=False, nogil=True, inline="always")
+_jit = nb.njit(cache=True, nogil=True, error_model="numpy")
+_jit_inline = nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -426,7 +426,7 @@ def _segment(tq, times, hint):
     return lo
 
 
-@_jit
+@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
 def eval_spline(tq, times, Rk, coef, hold, out_R, out_w, out_wd, out_wb, out_wdb):
     """Evaluate the spline at tq (m,); writes rotation, world and body rates into the outputs.
 
