@@ -454,3 +454,16 @@ def test_block_solvers_agree(rng):
         if k < n - 1:
             A[3 * k : 3 * k + 3, 3 * k + 3 : 3 * k + 6] = U[k]
     np.testing.assert_allclose(A @ X.reshape(-1), F.reshape(-1), atol=1e-12)
+
+
+def test_readme_trajectories_example_output(capsys):
+    """The README's example in the 'trajectories' section prints what the README says."""
+    import pathlib
+    import re
+
+    readme = (pathlib.Path(__file__).resolve().parents[1] / "README.md").read_text()
+    section = readme.split("<!-- section: trajectories -->")[1].split("<!-- /section: trajectories -->")[0]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    expected = re.search(r"```text\n(.*?)```", section, re.S).group(1)
+    exec(compile(code, "README.md", "exec"), {})
+    assert capsys.readouterr().out == expected
