@@ -247,9 +247,12 @@ class OrientationSpline:
         max_iterations: Newton iteration limit (``"exact"``); ConvergenceError beyond.
 
     Attributes:
-        times, rotations (read-only arrays), method, duration, iterations (Newton steps taken, 0 for
-        ``"linear"``), residual (final relative residual), waypoint_angular_velocities (world,
-        ``(n, 3)``) and waypoint_angular_velocities_body, segment_rotvecs ``dx_j`` ``(n-1, 3)``.
+        times, rotations (read-only arrays), method, duration, start_time, end_time, extrapolate,
+        iterations (Newton steps after the start from the solution of the linear part; 0 for
+        ``"linear"``), residual (final relative residual: the largest continuity residual over the
+        largest magnitude of its terms), waypoint_angular_velocities (world, ``(n, 3)``) and
+        waypoint_angular_velocities_body, segment_rotvecs ``dx_j`` ``(n-1, 3)``. ``len(traj)`` is the
+        number of waypoints; ``traj(t)`` is ``traj.sample(t)``.
 
     Raises:
         InputError: bad shapes, counts, NaN/inf, non-rotations, non-increasing times, unknown method.
@@ -462,7 +465,7 @@ class OrientationSpline:
         wb = np.empty((m, 3))
         wdb = np.empty((m, 3))
         _k.eval_spline(tq, self._times, self._R, self._coef, hold, R, w, wd, wb, wdb)
-        return _make_sample(t if not scalar else tq[0], scalar, R, w, wd, wb, wdb)
+        return _make_sample(tq if not scalar else tq[0], scalar, R, w, wd, wb, wdb)
 
     __call__ = sample
 
@@ -644,7 +647,7 @@ class AngleAxisTrajectory:
         wdb = np.multiply.outer(sddot, self._dx)
         w = np.multiply.outer(sdot, self._dx_world)
         wd = np.multiply.outer(sddot, self._dx_world)
-        return _make_sample(t if not scalar else tq[0], scalar, R, w, wd, wb, wdb)
+        return _make_sample(tq if not scalar else tq[0], scalar, R, w, wd, wb, wdb)
 
     __call__ = sample
 

@@ -302,6 +302,8 @@ def test_sampling_contract(rng):
     assert many.quaternion.shape == (7, 4) and len(many) == 7
     np.testing.assert_allclose(Rotation.from_quat(many.quaternion).as_matrix(), many.rotation, atol=1e-14)
     assert traj.sample(np.array([])).rotation.shape == (0, 3, 3)
+    listed = traj.sample([times[0], times[1]])
+    assert isinstance(listed.time, np.ndarray) and listed.time.shape == (2,)
     assert len(traj) == 4 and traj.duration == pytest.approx(times[-1] - times[0])
     assert traj.start_time == times[0] and traj.end_time == times[-1]
     assert traj.method == "exact" and "OrientationSpline(n=4" in repr(traj)
