@@ -12,15 +12,24 @@ with every quantity in the **world** frame:
 
 - ``J = [J_p; J_omega]``: the frame Jacobian of the tool in Pinocchio's ``LOCAL_WORLD_ALIGNED``
   convention (linear velocity of the tool origin and angular velocity, both in world coordinates).
-- Orientation task: ``omega* = omega_ff + k_o R Log(R^T R_ref)``. ``Log(R^T R_ref)`` is the attitude
+- Orientation task: ``omega* = omega_ff + k R Log(R^T R_ref)``. ``Log(R^T R_ref)`` is the attitude
   error in the **tool** frame (``pinocchio.log3``); ``R`` maps it to the world frame, where the rows of
   ``J_omega`` live. The feed-forward is the reference's angular velocity at the middle of the step,
   ``omega_ff = omega_ref + dt/2 * alpha_ref`` (``alpha_ref`` taken as zero when the reference has none).
-- Position task (unless ``position="free"``): ``pdot* = v_ff + k_p (p_ref - p)``; ``p_ref`` is the
+- Position task (unless ``position="free"``): ``pdot* = v_ff + k (p_ref - p)``; ``p_ref`` is the
   reference position, or the held start position when the reference has only an attitude.
+- Feedback gains: ``k = min(k_o, sqrt(2 a_o / |e_o|))`` (and likewise with ``k_p``, ``a_p`` for the
+  position), the square-root law of a time-optimal approach: a large error (a start off the reference,
+  a reference out of reach for a while) is closed at a speed from which the tool can still stop at
+  the target, so the acceleration-limited joints do not overshoot; for errors below ``2 a / k^2``
+  (1.6e-3 rad with the defaults) the gain is plain ``k_o``.
 - Posture: a small pull toward ``q_posture`` (the home posture by default) for the remaining freedom.
 - Damping (Levenberg-Marquardt style): ``lambda = damping + lm_damping * (|e_o|^2 + |e_p|^2)`` keeps the
   command bounded near singularities and shortens steps far from the target.
+
+On a six-joint arm tracking a full pose the posture term has no free direction to act in: it biases
+the fixed point by about ``w_q k_q |q_post - q| / (w_o k_o)`` times ``|J^-1|`` (about 1e-6 rad with the
+defaults), far below any tracking tolerance; a seven-joint arm uses it in its null space.
 
 Constraints are boxes on ``v``, intersected in a fixed order of priority so that the box is never empty:
 
@@ -64,8 +73,8 @@ __all__ = ["POSITION_MODES", "DifferentialIK", "IKGains", "StaticSolution"]
 POSITION_MODES = ("auto", "hold", "follow", "free")
 
 # indices into the float parameter vector handed to the compiled kernel
-_W_O, _W_P, _W_Q, _K_O, _K_P, _K_Q, _DAMP, _LM, _DT, _TRACK_POS = range(10)
-_NPAR = 10
+_W_O, _W_P, _W_Q, _K_O, _K_P, _K_Q, _DAMP, _LM, _DT, _TRACK_POS, _A_O, _A_P = range(12)
+_NPAR = 12
 
 
 @dataclass(frozen=True)
@@ -81,6 +90,9 @@ class IKGains:
         posture_weight: ``w_q`` [(rad/s)^-2], weight of the posture term (small: remaining freedom).
         damping: constant Tikhonov damping [(rad/s)^-2].
         lm_damping: Levenberg-Marquardt damping per squared task error [(rad/s)^-2 per rad^2 or m^2].
+        recovery_angular_acceleration: ``a_o`` [rad/s^2] of the square-root cap on the attitude
+            feedback (how hard a large attitude error is closed).
+        recovery_linear_acceleration: ``a_p`` [m/s^2], the same for the position feedback.
     """
 
     orientation_gain: float = 50.0
@@ -91,9 +103,12 @@ class IKGains:
     posture_weight: float = 1e-4
     damping: float = 1e-6
     lm_damping: float = 1e-3
+    recovery_angular_acceleration: float = 2.0
+    recovery_linear_acceleration: float = 1.0
 
     def __post_init__(self) -> None:
-        for name in ("orientation_gain", "position_gain", "posture_gain", "orientation_weight"):
+        for name in ("orientation_gain", "position_gain", "posture_gain", "orientation_weight",
+                     "recovery_angular_acceleration", "recovery_linear_acceleration"):  # fmt: skip
             _check_positive(name, getattr(self, name))
         for name in ("position_weight", "posture_weight", "damping", "lm_damping"):
             _check_nonnegative(name, getattr(self, name))
@@ -168,17 +183,29 @@ def _assemble(J, R, p, e_body, w_ff, p_ref, v_ff, q, v_prev, q_post, lims, par, 
     # world-frame attitude error and the task targets
     tw = np.empty(3)
     tp = np.empty(3)
+    ew = np.empty(3)
     e2 = 0.0
     for i in range(3):
-        ew = R[i, 0] * e_body[0] + R[i, 1] * e_body[1] + R[i, 2] * e_body[2]
-        tw[i] = w_ff[i] + par[_K_O] * ew
-        e2 += ew * ew
+        ew[i] = R[i, 0] * e_body[0] + R[i, 1] * e_body[1] + R[i, 2] * e_body[2]
+        e2 += ew[i] * ew[i]
     ang = np.sqrt(e2)
+    # feedback gain, capped by the square-root law: the closing speed k |e| never exceeds
+    # sqrt(2 a |e|), the speed from which a deceleration a still stops at the target
+    k_o = par[_K_O]
+    if ang > 0.0 and k_o * k_o * ang > 2.0 * par[_A_O]:
+        k_o = np.sqrt(2.0 * par[_A_O] / ang)
+    for i in range(3):
+        tw[i] = w_ff[i] + k_o * ew[i]
     ep2 = 0.0
     for i in range(3):
         d = p_ref[i] - p[i]
         ep2 += d * d
-        tp[i] = v_ff[i] + par[_K_P] * d
+    dist = np.sqrt(ep2)
+    k_p = par[_K_P]
+    if dist > 0.0 and k_p * k_p * dist > 2.0 * par[_A_P]:
+        k_p = np.sqrt(2.0 * par[_A_P] / dist)
+    for i in range(3):
+        tp[i] = v_ff[i] + k_p * (p_ref[i] - p[i])
     lam = par[_DAMP] + par[_LM] * (e2 + (ep2 if track_pos else 0.0))
     wp = w_p if track_pos else 0.0
     for a in range(nv):
@@ -240,7 +267,7 @@ def _assemble(J, R, p, e_body, w_ff, p_ref, v_ff, q, v_prev, q_post, lims, par, 
         for a in range(nv):
             log_J[k, i, a] = J[i, a]
     log_err[k, 0] = ang
-    log_err[k, 1] = np.sqrt(ep2)
+    log_err[k, 1] = dist
 
 
 @numba.njit(cache=True)
@@ -634,6 +661,8 @@ class DifferentialIK:
         par[_LM] = g.lm_damping
         par[_DT] = dt
         par[_TRACK_POS] = 1.0 if track_pos else 0.0
+        par[_A_O] = g.recovery_angular_acceleration
+        par[_A_P] = g.recovery_linear_acceleration
         return par
 
     def reset(self, hold_position: Any = None) -> None:
@@ -774,6 +803,7 @@ class DifferentialIK:
         par = self._params(g, dt=1.0, posture_gain=0.0)
         par[_K_O] = 1.0
         par[_K_P] = 1.0
+        par[_A_O] = par[_A_P] = np.inf  # full Newton steps: no square-root cap
         zero = np.zeros(self.nv)
         track = self.position_mode != "free"
         par[_TRACK_POS] = 1.0 if track else 0.0
