@@ -160,6 +160,17 @@ def _check_extrapolate(value) -> str | None:
 def _query_times(t, t0: float, tN: float, hold: bool) -> tuple[np.ndarray, bool]:
     t0 = float(t0)
     tN = float(tN)
+    if type(t) is float or type(t) is int or isinstance(t, np.floating):  # fast path: one time
+        tv = float(t)
+        if tv != tv or tv in (math.inf, -math.inf):
+            raise InputError(f"time t = {tv} is not finite", item="t")
+        if not hold and not (t0 <= tv <= tN):
+            raise InputError(
+                f"time t = {tv!r} s is outside the trajectory's range [{t0!r}, {tN!r}] s "
+                "(pass extrapolate='hold' to hold the end attitudes)",
+                item="t",
+            )
+        return np.array((tv,)), True
     scalar = np.ndim(t) == 0
     try:
         tq = np.asarray(t, dtype=float)
