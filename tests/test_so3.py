@@ -117,6 +117,30 @@ def test_half_turn_axis_is_deterministic(axis):
     np.testing.assert_allclose(so3.log(so3.exp(-(math.pi - eps) * a)), -(math.pi - eps) * a, atol=1e-12)
 
 
+@pytest.mark.parametrize("gap", [0.5e-10, 1.5e-10, 4e-10, 1e-8])
+def test_both_sides_of_the_half_turn_tolerance(rng, gap):
+    """cos(theta/2) ~ gap/2 against PI_AXIS_TOLERANCE = 1e-10: inside, the canonical sign (norm up to
+    pi + 2e-10); outside, the rotation's own axis. Either way an exact logarithm."""
+    a = np.array([0.3, -0.9, 0.2])
+    a /= np.linalg.norm(a)
+    R = so3.exp(-(math.pi - gap) * a)  # largest component of -a is positive: the canonical side
+    R2 = so3.exp((math.pi - gap) * a)
+    for M, own in ((R, -a), (R2, a)):
+        phi = so3.log(M)
+        np.testing.assert_allclose(so3.exp(phi), M, atol=1e-15)
+        inside = math.cos((math.pi - gap) / 2) < _kernels.PI_AXIS_TOLERANCE
+        expected_axis = -a if inside else own
+        np.testing.assert_allclose(phi / np.linalg.norm(phi), expected_axis, atol=1e-9)
+        assert abs(np.linalg.norm(phi) - math.pi) <= gap + 1e-12
+
+
+@pytest.mark.parametrize("angle", [2e-6 * (1 - 1e-3), 2e-6 * (1 + 1e-3)])
+def test_both_sides_of_the_log_series_threshold(rng, angle):
+    """Log switches to the atan series below |sin(theta/2)| = 1e-6 (theta ~ 2e-6)."""
+    phi = _unit(rng, 10) * angle
+    np.testing.assert_allclose(so3.log(so3.exp(phi)), phi, rtol=1e-12, atol=0)
+
+
 def test_half_turn_with_rounding_noise_is_stable(rng):
     R = np.diag([-1.0, -1.0, 1.0])
     for _ in range(10):
