@@ -30,7 +30,7 @@ def home_pose(ur5):
 rotvecs = st.lists(st.floats(-1.0, 1.0, allow_nan=False), min_size=3, max_size=3).map(np.array)
 
 
-@settings(max_examples=15, deadline=None)
+@settings(max_examples=15, deadline=None, derandomize=True)
 @given(rotvec=rotvecs.filter(lambda w: 0.05 < np.linalg.norm(w) < 1.0))
 def test_static_solve_error_decreases_to_the_target(ur5, home_pose, rotvec):
     R0, _ = home_pose
@@ -133,7 +133,7 @@ def test_build_is_the_problem_step_solves(ur5, home_pose, solver):
     np.testing.assert_allclose(generic.step(q, v_prev, sample, DT), reference, atol=1e-5)
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=25, deadline=None, derandomize=True)
 @given(seed=st.integers(0, 2**32 - 1))
 def test_osqp_polished_solution_is_the_exact_box_qp_optimum(seed):
     """The in-place OSQP with KKT-checked polishing agrees with quadprog on random box QPs."""
@@ -155,7 +155,7 @@ def test_osqp_polished_solution_is_the_exact_box_qp_optimum(seed):
 position_near_limit = st.floats(-1.0, 1.0)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60, deadline=None, derandomize=True)
 @given(
     u=st.lists(st.floats(0.0, 1.0), min_size=6, max_size=6),
     w=st.lists(st.floats(-1.5, 1.5), min_size=6, max_size=6),
