@@ -27,6 +27,7 @@ subprocess that listens on 127.0.0.1 only; its URL is printed, and nothing opens
 
 from __future__ import annotations
 
+import atexit
 import base64
 import contextlib
 import io
@@ -177,13 +178,8 @@ class SceneRecorder:
     def close(self) -> None:
         """Stop the live server, if any."""
         proc = getattr(self.live, "server_proc", None)
-        if proc is not None and proc.poll() is None:
-            proc.terminate()
-            try:
-                proc.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+        if proc is not None:
+            _stop_process(proc)
         self.live = None
 
     # --- the scene tree ---
@@ -346,6 +342,7 @@ def _start_local_server() -> tuple[subprocess.Popen, str, str]:
         stderr=subprocess.DEVNULL,
         start_new_session=True,
     )
+    atexit.register(_stop_process, proc)  # never leave a server behind, even on an uncaught error
     urls: dict[str, str] = {}
     stdout = proc.stdout
     while stdout is not None and len(urls) < 2:
@@ -356,6 +353,16 @@ def _start_local_server() -> tuple[subprocess.Popen, str, str]:
         if key in ("zmq_url", "web_url"):
             urls[key] = value
     return proc, urls["zmq_url"], urls["web_url"]
+
+
+def _stop_process(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
 
 
 def _serve_local() -> None:  # pragma: no cover - runs in the server subprocess

@@ -124,3 +124,45 @@ def test_demo_bad_input_exits_2_naming_it(tmp_path, capsys, argv, match):
     assert code == 2
     assert re.search(match, capsys.readouterr().err)
     assert not (tmp_path / "report.json").exists()
+
+
+def test_demo_serve_keeps_a_live_scene_until_ctrl_c(tmp_path):
+    import signal
+    import threading
+    import urllib.request
+
+    env = {**os.environ, "MPLBACKEND": "Agg", "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "planner", "demo", "--serve", "--out", str(tmp_path)],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    watchdog = threading.Timer(90.0, proc.kill)  # the loop below reads until a line or EOF
+    watchdog.start()
+    try:
+        url = None
+        lines = []
+        for line in proc.stdout:  # bounded: the demo prints this line within seconds, then waits
+            lines.append(line)
+            found = re.search(r"serving the live scene at (http://127\.0\.0\.1:\d+/static/)", line)
+            if found:
+                url = found.group(1)
+                break
+        assert url is not None, "".join(lines)
+        with urllib.request.urlopen(url, timeout=10) as page:
+            assert page.status == 200
+        assert (tmp_path / "scene.html").is_file()
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=30) == 0
+    finally:
+        watchdog.cancel()
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    port = int(url.split(":")[2].split("/")[0])
+    import socket
+
+    with pytest.raises(OSError):  # the Meshcat server stopped with the demo
+        socket.create_connection(("127.0.0.1", port), timeout=1).close()

@@ -296,3 +296,21 @@ def _listening_addresses(port: int) -> set[str] | None:
         if int(p, 16) == port and state == "0A":  # LISTEN
             out.add(socket.inet_ntoa(bytes.fromhex(addr)[::-1]))
     return out
+
+
+def test_waypoint_triads_sit_at_the_positions_of_a_pose_reference(ur5):
+    import planner
+
+    home = _fk(ur5, ur5.q_home)
+    times = [0.0, 0.5, 1.0]
+    rotations = home.rotation @ Rotation.from_rotvec([[0, 0, 0], [0.2, 0, 0], [0, 0.2, 0]]).as_matrix()
+    positions = home.translation + np.array([[0, 0, 0], [0, 0, 0.05], [0.05, 0, 0.05]])
+    reference = planner.PoseTrajectory.from_waypoints(times, rotations, positions)
+    rot, pos = viz.waypoint_frames(reference, start_position=[9.0, 9.0, 9.0])
+    np.testing.assert_allclose(rot, rotations, atol=1e-12)
+    np.testing.assert_allclose(pos, positions, atol=1e-12)  # the reference's, not the start position
+    scene = viz.RobotScene(ur5)
+    scene.add_waypoints(rot, pos)
+    np.testing.assert_allclose(scene.recorder.transform("/meshcat/waypoints/2")[:3, 3], positions[2])
+    # a reference without waypoint times draws none
+    assert viz.waypoint_frames(SimpleNamespace(sample=reference.sample)) is None
