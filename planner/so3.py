@@ -22,7 +22,8 @@ Notation (Sola, Deray, Atchuthan, "A micro Lie theory for state estimation in ro
   acceleration ``omega_body_dot = J_r(x) xddot + (d/dt J_r(x)) xdot``.
 
 Small angles: the coefficient functions switch to Taylor series below ``theta = 1`` rad
-(:data:`SERIES_THRESHOLD`), accurate to ~1e-16 relative on both sides of it.
+(:data:`SERIES_THRESHOLD`): measured against 50-digit references, ~1e-16 relative below it and at
+most ~1e-14 relative (the ``b'/theta`` term, from cancellation in its closed form) above it.
 """
 
 from __future__ import annotations
