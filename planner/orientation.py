@@ -12,13 +12,15 @@ Two classes, both with ``sample(t) -> OrientationSample`` (``planner.samples``):
 
   * ``method="exact"`` (default): the body angular velocities ``w_k`` at the waypoints solve the
     continuity of the **true** angular acceleration at every interior waypoint
-    (``so3-spline-math.md``): ``6 dx_k/h_k^2 + 6 dx_{k-1}/h_{k-1}^2 - 2 J_r(dx_{k-1}) w_{k-1}/h_{k-1}
+    (the companion note "Orientation splines on SO(3): the exact rates"): ``6 dx_k/h_k^2 + 6 dx_{k-1}/h_{k-1}^2 - 2 J_r(dx_{k-1}) w_{k-1}/h_{k-1}
     - 4 (1/h_{k-1} + 1/h_k) w_k - 2 J_r^-1(dx_k) w_{k+1}/h_k - q(dx_{k-1}, J_r^-1(dx_{k-1}) w_k) = 0``,
     with ``q(x, xdot) = (d/dt J_r(x)) xdot``, quadratic in the rates. It is solved by Newton's method
     (with a backtracking line search) on this block-tridiagonal system, whose Jacobian is
     block-tridiagonal too and is solved in O(n) by a compiled block-Thomas algorithm (falling back to
     ``scipy.linalg.solve_banded`` if a pivot breaks down); the start is the solution of the linear part.
-    The result is C2 on SO(3): angular velocity and acceleration continuous at every waypoint.
+    The result is C2 on SO(3): angular velocity and acceleration continuous at every waypoint. End
+    rows: a given end rate fixes ``w_0`` (``w_{n-1}``); ``"natural"`` asks for zero true angular
+    acceleration there (``xddot_0(t_0) = 0``; ``J_r(dx) xddot + q = 0`` at ``t_{n-1}``).
   * ``method="linear"``: the note's solution as written: the tridiagonal system (its eq. 4c) per
     component with ``xdot`` shared between the charts of consecutive segments, solved with
     ``scipy.linalg.solve_banded``. Because the charts differ, the true angular velocity jumps at the
@@ -31,7 +33,7 @@ Exact rates of one segment (``x``, ``xdot``, ``xddot`` from the cubic): ``omega_
 
 Errata to the design note used here: the condition equates second derivatives (not first); (3b) reads
 ``dt_j`` for ``dt_i``; the angle range is ``[0, pi]``; and (3a) must read ``(xdot_{j+1} + xdot_j) /
-dt_j^2`` (a plus sign, so that the cubic ends with rate ``xdot_{j+1}``).
+dt_j^2`` (a plus sign, so that the cubic ends with rate ``xdot_{j+1}``; our copy prints a minus).
 """
 
 from __future__ import annotations
@@ -569,18 +571,17 @@ def _as_quaternions(quaternions) -> np.ndarray:
 
 
 def _solve_block_banded(L, D, U, F) -> np.ndarray:
-    """The block-tridiagonal system as a banded (5, 5) system for scipy's pivoted solve_banded."""
+    """The block-tridiagonal system as a banded (5, 5) system for scipy's pivoted solve_banded
+    (storage ``ab[5 + i - j, j] = A[i, j]``); the fallback when block-Thomas meets a tiny pivot."""
     n = F.shape[0]
     N = 3 * n
     ab = np.zeros((11, N))
     for p in range(3):
         for q in range(3):
             # A[3k+p, 3k+q] = D[k,p,q];  A[3k+p, 3(k+1)+q] = U[k,p,q];  A[3k+p, 3(k-1)+q] = L[k,p,q]
-            rows = 3 * np.arange(n) + p
             ab[5 + p - q, 3 * np.arange(n) + q] = D[:, p, q]
             ab[5 + p - q - 3, 3 * np.arange(1, n) + q] = U[:-1, p, q]
             ab[5 + p - q + 3, 3 * np.arange(n - 1) + q] = L[1:, p, q]
-            del rows
     return solve_banded((5, 5), ab, F.reshape(-1), check_finite=False).reshape(n, 3)
 
 
