@@ -11,9 +11,10 @@ Two classes, both with ``sample(t) -> OrientationSample`` (``planner.samples``):
   to ``x_j(t_{j+1}) = dx_j = Log(R_j^T R_{j+1})``. The waypoint rates come from
 
   * ``method="exact"`` (default): the body angular velocities ``w_k`` at the waypoints solve the
-    continuity of the **true** angular acceleration at every interior waypoint
-    (the companion note "Orientation splines on SO(3): the exact rates"): ``6 dx_k/h_k^2 + 6 dx_{k-1}/h_{k-1}^2 - 2 J_r(dx_{k-1}) w_{k-1}/h_{k-1}
-    - 4 (1/h_{k-1} + 1/h_k) w_k - 2 J_r^-1(dx_k) w_{k+1}/h_k - q(dx_{k-1}, J_r^-1(dx_{k-1}) w_k) = 0``,
+    continuity of the **true** angular acceleration at every interior waypoint (the companion note
+    "Orientation splines on SO(3): the exact rates"):
+    ``6 dx_k/h_k^2 + 6 dx_{k-1}/h_{k-1}^2 - 2 J_r(dx_{k-1}) w_{k-1}/h_{k-1} - 4 (1/h_{k-1} + 1/h_k) w_k
+    - 2 J_r^-1(dx_k) w_{k+1}/h_k - q(dx_{k-1}, J_r^-1(dx_{k-1}) w_k) = 0``,
     with ``q(x, xdot) = (d/dt J_r(x)) xdot``, quadratic in the rates. It is solved by Newton's method
     (with a backtracking line search) on this block-tridiagonal system, whose Jacobian is
     block-tridiagonal too and is solved in O(n) by a compiled block-Thomas algorithm (falling back to
