@@ -469,3 +469,42 @@ def test_readme_trajectories_example_output(capsys):
     expected = re.search(r"```text\n(.*?)```", section, re.S).group(1)
     exec(compile(code, "README.md", "exec"), {})
     assert capsys.readouterr().out == expected
+
+
+@pytest.mark.parametrize("ends", [(False, False), (True, True)], ids=["given", "natural"])
+def test_newton_jacobian_against_finite_differences(rng, ends):
+    """The blocks (L, D, U) of the exact system are -dF/dW (checked by central differences)."""
+    from planner import _kernels
+
+    n = 5
+    _, R = _waypoints(rng, n, step=2.0)
+    h = rng.uniform(0.2, 2.0, n - 1)
+    dx = np.empty((n - 1, 3))
+    _kernels.relative_logs(R, dx)
+    Jr, Jinv = so3.right_jacobian(dx), so3.right_jacobian_inverse(dx)
+    cf = np.empty((n - 1, 3))
+    _kernels.segment_coefficients(dx, cf)
+    W = rng.normal(size=(n, 3))
+    ws, we = rng.normal(size=(2, 3))
+
+    def F(Wc):
+        out = np.empty((n, 3))
+        blocks = np.empty((3, n, 3, 3))
+        _kernels.exact_system(Wc, dx, h, Jr, Jinv, cf, *ends, ws, we, out, *blocks, True)
+        return out, blocks
+
+    _, (L, D, U) = F(W)
+    G = np.zeros((3 * n, 3 * n))
+    for k in range(n):
+        G[3 * k : 3 * k + 3, 3 * k : 3 * k + 3] = D[k]
+        if k > 0:
+            G[3 * k : 3 * k + 3, 3 * k - 3 : 3 * k] = L[k]
+        if k < n - 1:
+            G[3 * k : 3 * k + 3, 3 * k + 3 : 3 * k + 6] = U[k]
+    eps = 1e-6
+    G_fd = np.empty((3 * n, 3 * n))
+    for i in range(3 * n):
+        e = np.zeros(3 * n)
+        e[i] = eps
+        G_fd[:, i] = -(F(W + e.reshape(n, 3))[0] - F(W - e.reshape(n, 3))[0]).reshape(-1) / (2 * eps)
+    np.testing.assert_allclose(G, G_fd, atol=1e-7)
