@@ -129,7 +129,7 @@ def test_waypoint_velocities_are_the_sampled_ones(rng, method):
 quaternions = st.lists(st.floats(-1.0, 1.0), min_size=4, max_size=4).filter(lambda q: np.linalg.norm(q) > 0.2)
 
 
-@settings(max_examples=15, deadline=None)
+@settings(max_examples=15, deadline=None, derandomize=True)
 @given(st.lists(quaternions, min_size=2, max_size=6), st.integers(0, 2**31 - 1))
 def test_random_rotations_property(quats, seed):
     """Any waypoints (hypothesis): knots, rates against finite differences, C2 at the knots."""

@@ -59,14 +59,14 @@ def _unit(rng, n):
 # group identities
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40, deadline=None, derandomize=True)
 @given(quaternions)
 def test_exp_of_log_is_identity(q):
     R = Rotation.from_quat(q).as_matrix()
     np.testing.assert_allclose(so3.exp(so3.log(R)), R, atol=1e-14)
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40, deadline=None, derandomize=True)
 @given(rotvecs)
 def test_log_of_exp_is_identity_and_matches_scipy(phi):
     np.testing.assert_allclose(so3.log(so3.exp(phi)), phi, atol=1e-12)
