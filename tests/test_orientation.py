@@ -170,6 +170,7 @@ def test_uneven_spacing_20x_converges(rng, method):
         3.0,
         math.pi - 1e-4,
         math.pi - 1e-9,
+        math.pi,
     ],
 )
 def test_segments_near_0_and_180_degrees(rng, angle):
