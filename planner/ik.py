@@ -12,24 +12,37 @@ with every quantity in the **world** frame:
 
 - ``J = [J_p; J_omega]``: the frame Jacobian of the tool in Pinocchio's ``LOCAL_WORLD_ALIGNED``
   convention (linear velocity of the tool origin and angular velocity, both in world coordinates).
-- Orientation task: ``omega* = omega_ff + k R Log(R^T R_ref)``. ``Log(R^T R_ref)`` is the attitude
-  error in the **tool** frame (``pinocchio.log3``); ``R`` maps it to the world frame, where the rows of
-  ``J_omega`` live. The feed-forward is the reference's angular velocity at the middle of the step,
-  ``omega_ff = omega_ref + dt/2 * alpha_ref`` (``alpha_ref`` taken as zero when the reference has none).
-- Position task (unless ``position="free"``): ``pdot* = v_ff + k (p_ref - p)``; ``p_ref`` is the
-  reference position, or the held start position when the reference has only an attitude.
+- Orientation task: ``omega* = omega_ff - dt/2 (Jdot v_prev)_omega + k R Log(R^T R_ref)``.
+  ``Log(R^T R_ref)`` is the attitude error in the **tool** frame (``pinocchio.log3``); ``R`` maps it to
+  the world frame, where the rows of ``J_omega`` live. The feed-forward is the reference's angular
+  velocity at the middle of the step, ``omega_ff = omega_ref + dt/2 * alpha_ref`` (``alpha_ref`` taken
+  as zero when the reference has none).
+- Second-order term: under a constant joint velocity the tool twist still changes over the step,
+  by ``Jdot v`` per second (Pinocchio's classical frame acceleration at zero joint acceleration,
+  evaluated at ``v_prev``). Subtracting half a step of it makes the step's *mean* twist, not its
+  initial one, match the target; on the benchmark spline this takes the attitude error from about
+  4e-6 to 2e-8 rad.
+- Position task (unless ``position="free"``): ``pdot* = v_ff - dt/2 (Jdot v_prev)_p + k (p_ref - p)``;
+  ``p_ref`` is the reference position, or the held start position when the reference has only an
+  attitude.
 - Feedback gains: ``k = min(k_o, sqrt(2 a_o / |e_o|))`` (and likewise with ``k_p``, ``a_p`` for the
   position), the square-root law of a time-optimal approach: a large error (a start off the reference,
   a reference out of reach for a while) is closed at a speed from which the tool can still stop at
   the target, so the acceleration-limited joints do not overshoot; for errors below ``2 a / k^2``
   (1.6e-3 rad with the defaults) the gain is plain ``k_o``.
 - Posture: a small pull toward ``q_posture`` (the home posture by default) for the remaining freedom.
-- Damping (Levenberg-Marquardt style): ``lambda = damping + lm_damping * (|e_o|^2 + |e_p|^2)`` keeps the
-  command bounded near singularities and shortens steps far from the target.
+- Damping: ``lambda = damping + lm_damping (|e_o|^2 + |e_p|^2) + lambda_s (1 - w / w_0)^2`` where
+  ``w < w_0``. The Levenberg-Marquardt term shortens steps far from the target; the last term, with
+  ``w = sqrt(det(J_t J_t^T))`` the manipulability of the task rows ``J_t`` (all six, or the three
+  angular ones when the position is free), is the singularity-robust damping of Nakamura and
+  Hanafusa (1986): zero away from singularities, so tracking is not biased there, and rising to
+  ``lambda_s`` at one, so the command stays bounded (the joint boxes bound it in any case).
 
-On a six-joint arm tracking a full pose the posture term has no free direction to act in: it biases
-the fixed point by about ``w_q k_q |q_post - q| / (w_o k_o)`` times ``|J^-1|`` (about 1e-6 rad with the
-defaults), far below any tracking tolerance; a seven-joint arm uses it in its null space.
+Regularization biases the solution by about ``(w_q + lambda) / sigma_min(J)^2`` relative to the task
+rate, which is why the defaults are small (``w_q = 1e-6``, ``damping = 1e-8``). On a six-joint arm
+tracking a full pose the posture term has no free direction to act in: it biases the fixed point by
+about ``w_q k_q |q_post - q| / (w_o k_o)`` times ``|J^-1|`` (below 1e-7 rad with the defaults); a
+seven-joint arm uses it in its null space.
 
 Constraints are boxes on ``v``, intersected in a fixed order of priority so that the box is never empty:
 
@@ -73,8 +86,8 @@ __all__ = ["POSITION_MODES", "DifferentialIK", "IKGains", "StaticSolution"]
 POSITION_MODES = ("auto", "hold", "follow", "free")
 
 # indices into the float parameter vector handed to the compiled kernel
-_W_O, _W_P, _W_Q, _K_O, _K_P, _K_Q, _DAMP, _LM, _DT, _TRACK_POS, _A_O, _A_P = range(12)
-_NPAR = 12
+_W_O, _W_P, _W_Q, _K_O, _K_P, _K_Q, _DAMP, _LM, _DT, _TRACK_POS, _A_O, _A_P, _SD, _ST = range(14)
+_NPAR = 14
 
 
 @dataclass(frozen=True)
@@ -93,6 +106,9 @@ class IKGains:
         recovery_angular_acceleration: ``a_o`` [rad/s^2] of the square-root cap on the attitude
             feedback (how hard a large attitude error is closed).
         recovery_linear_acceleration: ``a_p`` [m/s^2], the same for the position feedback.
+        singularity_damping: ``lambda_s`` [(rad/s)^-2], the extra damping at a singularity.
+        singularity_threshold: ``w_0``, the manipulability below which it starts (see the module
+            docstring).
     """
 
     orientation_gain: float = 50.0
@@ -100,17 +116,20 @@ class IKGains:
     posture_gain: float = 1.0
     orientation_weight: float = 1.0
     position_weight: float = 1.0
-    posture_weight: float = 1e-4
-    damping: float = 1e-6
+    posture_weight: float = 1e-6
+    damping: float = 1e-8
     lm_damping: float = 1e-3
     recovery_angular_acceleration: float = 2.0
     recovery_linear_acceleration: float = 1.0
+    singularity_damping: float = 1e-3
+    singularity_threshold: float = 1e-2
 
     def __post_init__(self) -> None:
         for name in ("orientation_gain", "position_gain", "posture_gain", "orientation_weight",
                      "recovery_angular_acceleration", "recovery_linear_acceleration"):  # fmt: skip
             _check_positive(name, getattr(self, name))
-        for name in ("position_weight", "posture_weight", "damping", "lm_damping"):
+        for name in ("position_weight", "posture_weight", "damping", "lm_damping", "singularity_damping",
+                     "singularity_threshold"):  # fmt: skip
             _check_nonnegative(name, getattr(self, name))
         if self.posture_weight + self.damping <= 0.0:
             raise InputError(
@@ -167,12 +186,14 @@ def _check_nonnegative(name: str, value: Any) -> float:
 
 
 @numba.njit(cache=True)
-def _assemble(J, R, p, e_body, w_ff, p_ref, v_ff, q, v_prev, q_post, lims, par, H, c, lb, ub, log_R, log_p,
-              log_J, log_err, k):  # fmt: skip
+def _assemble(J, R, p, e_body, w_ff, p_ref, v_ff, drift, q, v_prev, q_post, lims, par, H, c, lb, ub, log_R,
+              log_p, log_J, log_err, k):  # fmt: skip
     """Fill ``H, c, lb, ub`` for one tick and log ``R, p, J`` and the errors at index ``k``.
 
-    ``lims`` rows: position lower, position upper, velocity limit, acceleration limit (``inf`` disables
-    the last two). ``log_err[k] = (orientation error angle [rad], position error [m])``.
+    ``drift = Jdot v_prev`` ``(6,)`` (linear, angular; world frame): the tool acceleration at zero
+    joint acceleration. ``lims`` rows: position lower, position upper, velocity limit, acceleration
+    limit (``inf`` disables the last two). ``log_err[k] = (orientation error angle [rad], position
+    error [m])``.
     """
     nv = J.shape[1]
     w_o = par[_W_O]
@@ -195,7 +216,7 @@ def _assemble(J, R, p, e_body, w_ff, p_ref, v_ff, q, v_prev, q_post, lims, par, 
     if ang > 0.0 and k_o * k_o * ang > 2.0 * par[_A_O]:
         k_o = np.sqrt(2.0 * par[_A_O] / ang)
     for i in range(3):
-        tw[i] = w_ff[i] + k_o * ew[i]
+        tw[i] = w_ff[i] - 0.5 * dt * drift[3 + i] + k_o * ew[i]
     ep2 = 0.0
     for i in range(3):
         d = p_ref[i] - p[i]
@@ -205,8 +226,40 @@ def _assemble(J, R, p, e_body, w_ff, p_ref, v_ff, q, v_prev, q_post, lims, par, 
     if dist > 0.0 and k_p * k_p * dist > 2.0 * par[_A_P]:
         k_p = np.sqrt(2.0 * par[_A_P] / dist)
     for i in range(3):
-        tp[i] = v_ff[i] + k_p * (p_ref[i] - p[i])
+        tp[i] = v_ff[i] - 0.5 * dt * drift[i] + k_p * (p_ref[i] - p[i])
     lam = par[_DAMP] + par[_LM] * (e2 + (ep2 if track_pos else 0.0))
+    # singularity-robust damping: grows as the manipulability of the task rows falls below a threshold
+    r0 = 0 if track_pos else 3
+    m = 6 - r0
+    JJ = np.empty((m, m))
+    for i in range(m):
+        for j in range(i, m):
+            s = 0.0
+            for a in range(nv):
+                s += J[r0 + i, a] * J[r0 + j, a]
+            JJ[i, j] = s
+            JJ[j, i] = s
+    # det(JJ^T) as the squared product of the Cholesky pivots (JJ^T is positive semi-definite)
+    det = 1.0
+    for j in range(m):
+        d = JJ[j, j]
+        for t in range(j):
+            d -= JJ[j, t] * JJ[j, t]
+        if d <= 0.0:
+            det = 0.0
+            break
+        det *= d
+        r = np.sqrt(d)
+        JJ[j, j] = r
+        for i in range(j + 1, m):
+            s = JJ[i, j]
+            for t in range(j):
+                s -= JJ[i, t] * JJ[j, t]
+            JJ[i, j] = s / r
+    w = np.sqrt(det)
+    if w < par[_ST]:
+        u = 1.0 - w / par[_ST]
+        lam += par[_SD] * u * u
     wp = w_p if track_pos else 0.0
     for a in range(nv):
         for b in range(a, nv):
@@ -644,6 +697,7 @@ class DifferentialIK:
         self._logJ = np.zeros((1, 6, nv))
         self._logerr = np.zeros((1, 2))
         self._zero3 = np.zeros(3)
+        self._zero_v = np.zeros(nv)
         self._hold: np.ndarray | None = None
         self.last_fallback = False
         self.last_status = ""
@@ -663,6 +717,8 @@ class DifferentialIK:
         par[_TRACK_POS] = 1.0 if track_pos else 0.0
         par[_A_O] = g.recovery_angular_acceleration
         par[_A_P] = g.recovery_linear_acceleration
+        par[_SD] = g.singularity_damping
+        par[_ST] = g.singularity_threshold
         return par
 
     def reset(self, hold_position: Any = None) -> None:
@@ -732,10 +788,18 @@ class DifferentialIK:
             par = self._par
             par[_DT] = dt
             par[_TRACK_POS] = 1.0 if track else 0.0
-        _assemble(J, R, p, e, w_ff, p_ref, v_ff, q, v_prev, self.q_posture,
+        drift = self._drift(q, v_prev)
+        _assemble(J, R, p, e, w_ff, p_ref, v_ff, drift, q, v_prev, self.q_posture,
                   self._lims if lims is None else lims, par, self._H, self._c, self._lb, self._ub,
                   self._logR, self._logp, self._logJ, self._logerr, 0)  # fmt: skip
         return self._logerr[0]
+
+    def _drift(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """``Jdot v`` ``(6,)`` [m/s^2, rad/s^2], world frame: the tool's classical acceleration at zero
+        joint acceleration (Pinocchio's ``getFrameClassicalAcceleration``, ``LOCAL_WORLD_ALIGNED``)."""
+        pin.forwardKinematics(self.model, self.data, q, v, self._zero_v)
+        return pin.getFrameClassicalAcceleration(self.model, self.data, self.frame_id,
+                                                 pin.LOCAL_WORLD_ALIGNED).vector  # fmt: skip
 
     def build(self, q: Any, v_prev: Any, sample: Any, dt: float) -> qpsolvers.Problem:
         """The QP of one tick as a ``qpsolvers.Problem`` (``P, q, lb, ub``; copies, safe to keep).

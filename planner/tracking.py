@@ -124,7 +124,8 @@ class TrackingResult:
         position_error: ``|p_ref - p|`` [m], ``(N,)``.
         angular_velocity_error: ``|omega - omega_ref|`` [rad/s], ``(N,)``.
         manipulability: Yoshikawa manipulability of the task Jacobian, ``(N,)``.
-        solve_time: wall time of the controller per tick (kinematics, QP build and solve) [s], ``(N,)``.
+        solve_time: time of each tick's control work [s], ``(N,)``: reading ``q``, kinematics, QP
+            build and solve, and the integration step (wall time unless ``track(clock=...)``).
         fallback: ticks whose QP failed and got the decelerating fallback, bool ``(N,)``.
         position_lower, position_upper, velocity_limit, acceleration_limit: the robot's joint limits.
         robot_name, tool_frame, solver, position_mode: what ran.
@@ -500,6 +501,7 @@ def track(
     solver_options: dict[str, Any] | None = None,
     on_failure: str = "fallback",
     progress: Callable[[int, int], None] | None = None,
+    clock: Callable[[], float] = time.perf_counter,
     **gain_overrides: float,
 ) -> TrackingResult:
     """Track ``reference`` with the QP differential IK in closed loop and record the run.
@@ -524,6 +526,8 @@ def track(
         solver_options: passed to the QP backend.
         on_failure: "fallback" (decelerate, recorded) or "raise" (:class:`~planner.errors.QPSolveError`).
         progress: called as ``progress(ticks_done, ticks_total)`` every 1000 ticks and at the end.
+        clock: the clock of ``solve_time`` [s] (``time.perf_counter``, wall time, by default;
+            ``time.thread_time`` gives the CPU time of each tick).
 
     Raises:
         InputError: bad ``q0`` (names the joint and bounds), unknown frame or solver, non-positive
@@ -617,19 +621,23 @@ def track(
     LWA = pin.LOCAL_WORLD_ALIGNED
     computeFrameJacobian = pin.computeFrameJacobian
     log3 = pin.log3
+    forwardKinematics = pin.forwardKinematics
+    getFrameClassicalAcceleration = pin.getFrameClassicalAcceleration
     integrate = pin.integrate
-    clock = time.perf_counter
     chunk = 1000
     for start in range(0, n, chunk):
         for k in range(start, min(n, start + chunk)):
+            tic = clock()
             log_q[k] = q
             qm = q if noise is None else q + noise[k]
-            tic = clock()
             J = computeFrameJacobian(model, data, qm, fid, LWA)
             M = data.oMf[fid]
             R = M.rotation
+            p = M.translation
             e = log3(R.T @ R_ref[k])
-            _assemble(J, R, M.translation, e, w_ff[k], p_ref[k], v_ff[k], qm, v_prev, q_post, lims, par,
+            forwardKinematics(model, data, qm, v_prev, zero_v)
+            drift = getFrameClassicalAcceleration(model, data, fid, LWA).vector
+            _assemble(J, R, p, e, w_ff[k], p_ref[k], v_ff[k], drift, qm, v_prev, q_post, lims, par,
                       H, c, lb, ub, log_R, log_p, log_J, log_err, k)  # fmt: skip
             x, status = backend_solve(H, c, lb, ub)
             if x is None or not _accept(x, lb, ub, cmd, k):
@@ -643,10 +651,10 @@ def track(
                         solver=ik.solver,
                         status=status,
                     )
-            solve_time[k] = clock() - tic
             v_prev = cmd[k]
             if k >= latency:
                 q = integrate(model, q, cmd[k - latency] * dt)
+            solve_time[k] = clock() - tic
         if progress is not None:
             progress(min(n, start + chunk), n)
 

@@ -184,6 +184,33 @@ def test_constraint_box_is_never_empty_and_respects_the_acceleration_limit(ur5, 
     assert np.all(q[can_brake] + lb[can_brake] * dt >= lo[can_brake] - 1e-9)
 
 
+@pytest.mark.parametrize("q5", [-1.57, -0.05, -0.005, 0.0])
+@pytest.mark.parametrize("position", ["hold", "free"])
+def test_damping_is_the_stated_sum(ur5, home_pose, q5, position):
+    """H = w_o Jw^T Jw + w_p Jp^T Jp + (w_q + damping + lm e^2 + lambda_s (1 - w/w0)^2) I, with the
+    singularity term present only below the manipulability threshold (wrist 2 near zero here)."""
+    q = np.array(ur5.q_home)
+    q[4] = q5
+    R0, _ = home_pose
+    ik = DifferentialIK(ur5, position=position, singularity_damping=0.5)
+    sample = static_target(pin.exp3(np.array([0.01, 0.0, 0.0])) @ R0)
+    H = ik.build(q, np.zeros(6), sample, DT).P
+    J = pin.computeFrameJacobian(ur5.model, ur5.model.createData(), q, ur5.tool_frame_id,
+                                 pin.LOCAL_WORLD_ALIGNED)  # fmt: skip
+    g = ik.gains
+    wp = 0.0 if position == "free" else g.position_weight
+    rows = J if position == "hold" else J[3:]
+    w = np.sqrt(max(np.linalg.det(rows @ rows.T), 0.0))
+    e_o, e_p = ik._logerr[0]
+    lam = g.posture_weight + g.damping + g.lm_damping * (e_o**2 + (e_p**2 if position == "hold" else 0))
+    singular = g.singularity_damping * max(0.0, 1 - w / g.singularity_threshold) ** 2
+    expected = g.orientation_weight * J[3:].T @ J[3:] + wp * J[:3].T @ J[:3] + (lam + singular) * np.eye(6)
+    # (near w = 0, sqrt(det) amplifies rounding: the kernel's Cholesky and numpy's LU differ by ~1e-7)
+    np.testing.assert_allclose(H, expected, rtol=0, atol=1e-6)
+    # the singularity term acts only near the wrist singularity, and only on the six-row task
+    assert (singular > 1e-3) == (position == "hold" and abs(q5) < 0.1)  # w ~ 0.1 |q5| for the UR5
+
+
 def test_orientation_only_leaves_the_position_out_of_the_cost(ur5, home_pose):
     R0, _ = home_pose
     sample = NS(rotation=pin.exp3(np.array([0.2, 0.0, 0.1])) @ R0, angular_velocity=np.zeros(3))

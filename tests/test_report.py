@@ -42,12 +42,12 @@ def test_write_report_writes_every_file(result, tmp_path):
 
 
 def test_report_json_is_the_summary(result, tmp_path):
-    tol = Tolerances(orientation_error_max=1e-7)
+    tol = Tolerances(orientation_error_max=1e-12)
     paths = write_report(result, tmp_path, tol, plots=False)
     assert set(paths) == {"report", "timeseries"}
     summary = json.loads(paths["report"].read_text())
     assert summary == json.loads(json.dumps(result.summary(tol)))
-    assert summary["passed"] is False and summary["tolerances"]["orientation_error_max"] == 1e-7
+    assert summary["passed"] is False and summary["tolerances"]["orientation_error_max"] == 1e-12
     back = TrackingResult.load(tmp_path)
     np.testing.assert_array_equal(back.q, result.q)
 

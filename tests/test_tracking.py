@@ -60,7 +60,7 @@ def tracked(ur5, spline):
 def test_tracking_a_spline_holds_the_limits_and_reaches_the_tolerances(tracked):
     s = tracked.summary()
     assert s["passed"], s["reasons"]
-    assert s["orientation_error_max"] < 1e-4 and s["position_error_max"] < 1e-4
+    assert s["orientation_error_max"] < 1e-6 and s["position_error_max"] < 1e-6
     assert s["joint_position_limits_ok"] and s["joint_velocity_limits_ok"]
     assert s["joint_acceleration_limits_ok"]
     assert s["fallbacks"] == 0 and s["initial_orientation_error"] < 1e-9
