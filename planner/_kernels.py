@@ -430,12 +430,15 @@ def _segment(tq, times, hint):
 def eval_spline(tq, times, Rk, coef, hold, out_R, out_w, out_wd, out_wb, out_wdb):
     """Evaluate the spline at tq (m,); writes rotation, world and body rates into the outputs.
 
+    Body outputs of shape (0, 3) are skipped (the caller computes them on demand).
+
     coef (n-1, 3, 3): rows c1, c2, c3 of each segment. With hold, times outside [t0, tN] give the end
     rotation and zero rates (the caller has checked the range otherwise).
     """
     t0 = times[0]
     tN = times[times.shape[0] - 1]
     last = Rk.shape[0] - 1
+    body = out_wb.shape[0] > 0  # (0, 3) outputs: the caller derives body rates lazily
     j = 0
     for i in range(tq.shape[0]):
         t = tq[i]
@@ -446,8 +449,9 @@ def eval_spline(tq, times, Rk, coef, hold, out_R, out_w, out_wd, out_wb, out_wdb
                     out_R[i, p, q] = Rk[k, p, q]
                 out_w[i, p] = 0.0
                 out_wd[i, p] = 0.0
-                out_wb[i, p] = 0.0
-                out_wdb[i, p] = 0.0
+                if body:
+                    out_wb[i, p] = 0.0
+                    out_wdb[i, p] = 0.0
             continue
         j = _segment(t, times, j)
         h = t - times[j]
@@ -508,12 +512,13 @@ def eval_spline(tq, times, Rk, coef, hold, out_R, out_w, out_wd, out_wb, out_wdb
             r2 = out_R[i, p, 2]
             out_w[i, p] = r0 * wb0 + r1 * wb1 + r2 * wb2
             out_wd[i, p] = r0 * ab0 + r1 * ab1 + r2 * ab2
-        out_wb[i, 0] = wb0
-        out_wb[i, 1] = wb1
-        out_wb[i, 2] = wb2
-        out_wdb[i, 0] = ab0
-        out_wdb[i, 1] = ab1
-        out_wdb[i, 2] = ab2
+        if body:
+            out_wb[i, 0] = wb0
+            out_wb[i, 1] = wb1
+            out_wb[i, 2] = wb2
+            out_wdb[i, 0] = ab0
+            out_wdb[i, 1] = ab1
+            out_wdb[i, 2] = ab2
 
 
 # ----------------------------------------------------------------------------------------------------

@@ -224,8 +224,8 @@ def _make_sample(t, scalar, R, w, wd, wb, wdb) -> OrientationSample:
         rotation=R,
         angular_velocity=w,
         angular_acceleration=wd,
-        angular_velocity_body=wb,
-        angular_acceleration_body=wdb,
+        angular_velocity_body=wb if wb.shape[0] else None,
+        angular_acceleration_body=wdb if wdb.shape[0] else None,
     )
 
 
@@ -476,8 +476,10 @@ class OrientationSpline:
         R = np.empty((m, 3, 3))
         w = np.empty((m, 3))
         wd = np.empty((m, 3))
-        wb = np.empty((m, 3))
-        wdb = np.empty((m, 3))
+        # a batch derives its body rates lazily (R^T omega) on first access: less memory to fill
+        mb = 1 if scalar else 0
+        wb = np.empty((mb, 3))
+        wdb = np.empty((mb, 3))
         _k.eval_spline(tq, self._times, self._R, self._coef, hold, R, w, wd, wb, wdb)
         return _make_sample(tq if not scalar else tq[0], scalar, R, w, wd, wb, wdb)
 

@@ -185,17 +185,7 @@ class PoseTrajectory:
             hold = kw.get("extrapolate", getattr(self._position, "extrapolate", None)) == "hold"
             ps = self._position.sample(t if hold else self._clip_to_position(t), **kw)
             p, v, a = ps.position, ps.velocity, ps.acceleration
-        return PoseSample(
-            time=o.time,
-            rotation=o.rotation,
-            angular_velocity=o.angular_velocity,
-            angular_acceleration=o.angular_acceleration,
-            angular_velocity_body=o.angular_velocity_body,
-            angular_acceleration_body=o.angular_acceleration_body,
-            position=p,
-            linear_velocity=v,
-            linear_acceleration=a,
-        )
+        return PoseSample.from_orientation(o, p, v, a)
 
     def _clip_to_position(self, t: Any) -> Any:
         # the orientation accepted t; its span matches the position's to SPAN_TOLERANCE

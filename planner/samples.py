@@ -12,7 +12,6 @@ returns one of these types (or any object with the same attributes) can be track
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -23,9 +22,8 @@ from planner.errors import InputError
 __all__ = ["OrientationSample", "PoseSample", "PositionSample"]
 
 
-@dataclass(frozen=True, eq=False)
 class OrientationSample:
-    """Attitude and its exact time derivatives at one or many times.
+    """Attitude and its exact time derivatives at one or many times (read-only).
 
     Attributes:
         time: sample time(s) [s], scalar or ``(m,)``.
@@ -37,20 +35,74 @@ class OrientationSample:
             ``Rdot = R [omega_body]x``.
         angular_acceleration_body: body-frame angular acceleration ``R^T d omega/dt`` [rad/s^2]
             (equal to ``d omega_body / dt``, since the ``omega x omega`` term vanishes).
+
+    The body-frame rates may be given by the producer or, when omitted, are computed from the world
+    ones on first access (so a large batch does not pay for arrays nobody reads).
     """
+
+    __slots__ = (
+        "_quaternion",
+        "_w_body",
+        "_wd_body",
+        "angular_acceleration",
+        "angular_velocity",
+        "rotation",
+        "time",
+    )
 
     time: Any
     rotation: np.ndarray
     angular_velocity: np.ndarray
     angular_acceleration: np.ndarray
-    angular_velocity_body: np.ndarray
-    angular_acceleration_body: np.ndarray
 
-    @cached_property
+    def __init__(
+        self,
+        time: Any,
+        rotation: np.ndarray,
+        angular_velocity: np.ndarray,
+        angular_acceleration: np.ndarray,
+        angular_velocity_body: np.ndarray | None = None,
+        angular_acceleration_body: np.ndarray | None = None,
+    ) -> None:
+        _set = object.__setattr__
+        _set(self, "time", time)
+        _set(self, "rotation", rotation)
+        _set(self, "angular_velocity", angular_velocity)
+        _set(self, "angular_acceleration", angular_acceleration)
+        _set(self, "_w_body", angular_velocity_body)
+        _set(self, "_wd_body", angular_acceleration_body)
+        _set(self, "_quaternion", None)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise AttributeError(f"{type(self).__name__} is read-only; cannot set '{name}'")
+
+    def __delattr__(self, name: str) -> None:
+        raise AttributeError(f"{type(self).__name__} is read-only; cannot delete '{name}'")
+
+    def _to_body(self, v: np.ndarray) -> np.ndarray:
+        return np.einsum("...ji,...j->...i", self.rotation, v)
+
+    @property
+    def angular_velocity_body(self) -> np.ndarray:
+        """Body-frame angular velocity ``R^T omega`` [rad/s], ``(3,)`` or ``(m, 3)``."""
+        if self._w_body is None:
+            object.__setattr__(self, "_w_body", self._to_body(self.angular_velocity))
+        return self._w_body
+
+    @property
+    def angular_acceleration_body(self) -> np.ndarray:
+        """Body-frame angular acceleration ``R^T d omega/dt`` [rad/s^2], ``(3,)`` or ``(m, 3)``."""
+        if self._wd_body is None:
+            object.__setattr__(self, "_wd_body", self._to_body(self.angular_acceleration))
+        return self._wd_body
+
+    @property
     def quaternion(self) -> np.ndarray:
         """Unit quaternion ``(x, y, z, w)`` with ``w >= 0``, ``(4,)`` or ``(m, 4)``."""
-        q = Rotation.from_matrix(self.rotation).as_quat(canonical=True)
-        return np.asarray(q)
+        if self._quaternion is None:
+            q = np.asarray(Rotation.from_matrix(self.rotation).as_quat(canonical=True))
+            object.__setattr__(self, "_quaternion", q)
+        return self._quaternion
 
     def quaternion_wxyz(self) -> np.ndarray:
         """The same unit quaternion in ``(w, x, y, z)`` order."""
@@ -61,8 +113,11 @@ class OrientationSample:
             raise TypeError("a sample at a scalar time is not batched; it has no len()")
         return int(np.shape(self.time)[0])
 
+    def __repr__(self) -> str:
+        shape = "scalar" if np.ndim(self.time) == 0 else f"m={np.shape(self.time)[0]}"
+        return f"{type(self).__name__}({shape})"
 
-@dataclass(frozen=True, eq=False)
+
 class PoseSample(OrientationSample):
     """Tool pose and its derivatives: an :class:`OrientationSample` plus the tool position.
 
@@ -72,9 +127,56 @@ class PoseSample(OrientationSample):
         linear_acceleration: world-frame acceleration of the tool origin [m/s^2].
     """
 
-    position: np.ndarray = None  # type: ignore[assignment]
-    linear_velocity: np.ndarray = None  # type: ignore[assignment]
-    linear_acceleration: np.ndarray = None  # type: ignore[assignment]
+    __slots__ = ("linear_acceleration", "linear_velocity", "position")
+
+    position: np.ndarray | None
+    linear_velocity: np.ndarray | None
+    linear_acceleration: np.ndarray | None
+
+    def __init__(
+        self,
+        time: Any,
+        rotation: np.ndarray,
+        angular_velocity: np.ndarray,
+        angular_acceleration: np.ndarray,
+        angular_velocity_body: np.ndarray | None = None,
+        angular_acceleration_body: np.ndarray | None = None,
+        position: np.ndarray | None = None,
+        linear_velocity: np.ndarray | None = None,
+        linear_acceleration: np.ndarray | None = None,
+    ) -> None:
+        super().__init__(
+            time,
+            rotation,
+            angular_velocity,
+            angular_acceleration,
+            angular_velocity_body,
+            angular_acceleration_body,
+        )
+        object.__setattr__(self, "position", position)
+        object.__setattr__(self, "linear_velocity", linear_velocity)
+        object.__setattr__(self, "linear_acceleration", linear_acceleration)
+
+    @classmethod
+    def from_orientation(
+        cls,
+        orientation: OrientationSample,
+        position: np.ndarray | None = None,
+        linear_velocity: np.ndarray | None = None,
+        linear_acceleration: np.ndarray | None = None,
+    ) -> PoseSample:
+        """Pair an orientation sample with position fields (sharing its arrays, no copies)."""
+        return cls(
+            orientation.time,
+            orientation.rotation,
+            orientation.angular_velocity,
+            orientation.angular_acceleration,
+            orientation._w_body,
+            orientation._wd_body,
+            position,
+            linear_velocity,
+            linear_acceleration,
+        )
 
     @property
     def has_position(self) -> bool:
