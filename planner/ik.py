@@ -186,14 +186,57 @@ def _check_nonnegative(name: str, value: Any) -> float:
 
 
 @numba.njit(cache=True)
-def _assemble(J, R, p, e_body, w_ff, p_ref, v_ff, drift, q, v_prev, q_post, lims, par, H, c, lb, ub, log_R,
-              log_p, log_J, log_err, k):  # fmt: skip
-    """Fill ``H, c, lb, ub`` for one tick and log ``R, p, J`` and the errors at index ``k``.
+def _log3(M, out):
+    """``out = Log(M)`` ``(3,)`` [rad], the rotation vector of a rotation matrix ``M``, angle in [0, pi].
 
-    ``drift = Jdot v_prev`` ``(6,)`` (linear, angular; world frame): the tool acceleration at zero
-    joint acceleration. ``lims`` rows: position lower, position upper, velocity limit, acceleration
-    limit (``inf`` disables the last two). ``log_err[k] = (orientation error angle [rad], position
-    error [m])``.
+    ``theta = atan2(|w|, (tr M - 1)/2)`` with ``w = vee(M - M^T)/2 = sin(theta) u`` is accurate over the
+    whole range; the axis is ``w / sin(theta)`` except within 8 degrees of a half turn, where ``w``
+    vanishes and the axis comes from the symmetric part ``(M + M^T)/2 - cos(theta) I = (1 - cos
+    theta) u u^T`` (its largest column), signed like ``w``. Returns ``theta``. Checked against
+    ``pinocchio.log3`` in the tests.
+    """
+    wx = 0.5 * (M[2, 1] - M[1, 2])
+    wy = 0.5 * (M[0, 2] - M[2, 0])
+    wz = 0.5 * (M[1, 0] - M[0, 1])
+    c = 0.5 * (M[0, 0] + M[1, 1] + M[2, 2] - 1.0)
+    c = min(1.0, max(-1.0, c))
+    s = np.sqrt(wx * wx + wy * wy + wz * wz)
+    theta = np.arctan2(s, c)
+    if c > -0.99:
+        f = theta / s if s > 0.0 else 1.0
+        out[0] = f * wx
+        out[1] = f * wy
+        out[2] = f * wz
+        return theta
+    one_c = 1.0 - c
+    i = 0
+    if M[1, 1] > M[i, i]:
+        i = 1
+    if M[2, 2] > M[i, i]:
+        i = 2
+    ui = np.sqrt(max(M[i, i] - c, 0.0) / one_c)
+    u = np.empty(3)
+    for j in range(3):
+        u[j] = 0.5 * (M[i, j] + M[j, i]) / (one_c * ui) if j != i else ui
+    if u[0] * wx + u[1] * wy + u[2] * wz < 0.0:
+        for j in range(3):
+            u[j] = -u[j]
+    n = np.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+    for j in range(3):
+        out[j] = theta * u[j] / n
+    return theta
+
+
+@numba.njit(cache=True)
+def _assemble(J, R, p, R_ref, w_ff, p_ref, v_ff, kr, drift, q, v_prev, q_post, lims, par, H, c, lb, ub,
+              log_q, log_R, log_p, log_J, log_err, k):  # fmt: skip
+    """Fill ``H, c, lb, ub`` for one tick and log ``q, R, p, J`` and the errors at index ``k``.
+
+    The reference of the tick is row ``kr`` of ``R_ref`` ``(n, 3, 3)``, ``w_ff``, ``p_ref``, ``v_ff``
+    ``(n, 3)``. ``drift = Jdot v_prev`` ``(6,)`` (linear, angular; world frame): the tool acceleration
+    at zero joint acceleration. ``lims`` rows: position lower, position upper, velocity limit,
+    acceleration limit (``inf`` disables the last two). ``log_err[k] = (orientation error angle
+    [rad], position error [m])``.
     """
     nv = J.shape[1]
     w_o = par[_W_O]
@@ -201,32 +244,36 @@ def _assemble(J, R, p, e_body, w_ff, p_ref, v_ff, drift, q, v_prev, q_post, lims
     w_q = par[_W_Q]
     dt = par[_DT]
     track_pos = par[_TRACK_POS] > 0.5
-    # world-frame attitude error and the task targets
+    # attitude error Log(R^T R_ref) in the tool frame, then in the world frame, and the task targets
+    Rerr = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            Rerr[i, j] = R[0, i] * R_ref[kr, 0, j] + R[1, i] * R_ref[kr, 1, j] + R[2, i] * R_ref[kr, 2, j]
+    e_body = np.empty(3)
+    ang = _log3(Rerr, e_body)
     tw = np.empty(3)
     tp = np.empty(3)
     ew = np.empty(3)
-    e2 = 0.0
     for i in range(3):
         ew[i] = R[i, 0] * e_body[0] + R[i, 1] * e_body[1] + R[i, 2] * e_body[2]
-        e2 += ew[i] * ew[i]
-    ang = np.sqrt(e2)
+    e2 = ang * ang
     # feedback gain, capped by the square-root law: the closing speed k |e| never exceeds
     # sqrt(2 a |e|), the speed from which a deceleration a still stops at the target
     k_o = par[_K_O]
     if ang > 0.0 and k_o * k_o * ang > 2.0 * par[_A_O]:
         k_o = np.sqrt(2.0 * par[_A_O] / ang)
     for i in range(3):
-        tw[i] = w_ff[i] - 0.5 * dt * drift[3 + i] + k_o * ew[i]
+        tw[i] = w_ff[kr, i] - 0.5 * dt * drift[3 + i] + k_o * ew[i]
     ep2 = 0.0
     for i in range(3):
-        d = p_ref[i] - p[i]
+        d = p_ref[kr, i] - p[i]
         ep2 += d * d
     dist = np.sqrt(ep2)
     k_p = par[_K_P]
     if dist > 0.0 and k_p * k_p * dist > 2.0 * par[_A_P]:
         k_p = np.sqrt(2.0 * par[_A_P] / dist)
     for i in range(3):
-        tp[i] = v_ff[i] - 0.5 * dt * drift[i] + k_p * (p_ref[i] - p[i])
+        tp[i] = v_ff[kr, i] - 0.5 * dt * drift[i] + k_p * (p_ref[kr, i] - p[i])
     lam = par[_DAMP] + par[_LM] * (e2 + (ep2 if track_pos else 0.0))
     # singularity-robust damping: grows as the manipulability of the task rows falls below a threshold
     r0 = 0 if track_pos else 3
@@ -312,6 +359,8 @@ def _assemble(J, R, p, e_body, w_ff, p_ref, v_ff, drift, q, v_prev, q_post, lims
         lb[a] = lo2
         ub[a] = hi2
     # logging
+    for a in range(q.shape[0]):
+        log_q[k, a] = q[a]
     for i in range(3):
         log_p[k, i] = p[i]
         for j in range(3):
@@ -692,6 +741,7 @@ class DifferentialIK:
         self._lb = np.zeros(nv)
         self._ub = np.zeros(nv)
         self._v = np.zeros((1, nv))
+        self._logq = np.zeros((1, self.nq))
         self._logR = np.zeros((1, 3, 3))
         self._logp = np.zeros((1, 3))
         self._logJ = np.zeros((1, 6, nv))
@@ -783,15 +833,14 @@ class DifferentialIK:
         R = M.rotation
         p = M.translation
         R_ref, w_ff, p_ref, v_ff, track = self._targets(sample, dt, p)
-        e = pin.log3(R.T @ R_ref)
         if par is None:
             par = self._par
             par[_DT] = dt
             par[_TRACK_POS] = 1.0 if track else 0.0
         drift = self._drift(q, v_prev)
-        _assemble(J, R, p, e, w_ff, p_ref, v_ff, drift, q, v_prev, self.q_posture,
-                  self._lims if lims is None else lims, par, self._H, self._c, self._lb, self._ub,
-                  self._logR, self._logp, self._logJ, self._logerr, 0)  # fmt: skip
+        _assemble(J, R, p, R_ref[None], w_ff[None], p_ref[None], v_ff[None], 0, drift, q, v_prev,
+                  self.q_posture, self._lims if lims is None else lims, par, self._H, self._c, self._lb,
+                  self._ub, self._logq, self._logR, self._logp, self._logJ, self._logerr, 0)  # fmt: skip
         return self._logerr[0]
 
     def _drift(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -826,7 +875,8 @@ class DifferentialIK:
     def _solve_current(self) -> np.ndarray:
         x, status = self._backend.solve(self._H, self._c, self._lb, self._ub)
         self.last_status = status
-        ok = _accept(self._zero3 if x is None else np.asarray(x, dtype=float), self._lb, self._ub, self._v, 0)
+        x = self._zero_v if x is None else np.asarray(x, dtype=float)
+        ok = _accept(x, self._lb, self._ub, self._v, 0) and status == "solved"
         self.last_fallback = not ok
         if not ok and self.on_failure == "raise":
             raise QPSolveError(

@@ -620,7 +620,6 @@ def track(
     raise_on_fail = on_failure == "raise"
     LWA = pin.LOCAL_WORLD_ALIGNED
     computeFrameJacobian = pin.computeFrameJacobian
-    log3 = pin.log3
     forwardKinematics = pin.forwardKinematics
     getFrameClassicalAcceleration = pin.getFrameClassicalAcceleration
     integrate = pin.integrate
@@ -628,17 +627,15 @@ def track(
     for start in range(0, n, chunk):
         for k in range(start, min(n, start + chunk)):
             tic = clock()
-            log_q[k] = q
             qm = q if noise is None else q + noise[k]
             J = computeFrameJacobian(model, data, qm, fid, LWA)
             M = data.oMf[fid]
-            R = M.rotation
-            p = M.translation
-            e = log3(R.T @ R_ref[k])
             forwardKinematics(model, data, qm, v_prev, zero_v)
             drift = getFrameClassicalAcceleration(model, data, fid, LWA).vector
-            _assemble(J, R, p, e, w_ff[k], p_ref[k], v_ff[k], drift, qm, v_prev, q_post, lims, par,
-                      H, c, lb, ub, log_R, log_p, log_J, log_err, k)  # fmt: skip
+            _assemble(J, M.rotation, M.translation, R_ref, w_ff, p_ref, v_ff, k, drift, qm, v_prev, q_post,
+                      lims, par, H, c, lb, ub, log_q, log_R, log_p, log_J, log_err, k)  # fmt: skip
+            if noise is not None:
+                log_q[k] = q  # the true configuration (the kernel logged the measured one)
             x, status = backend_solve(H, c, lb, ub)
             if x is None or not _accept(x, lb, ub, cmd, k):
                 if x is None:
@@ -667,7 +664,7 @@ def track(
             log_R[k] = M.rotation
             log_p[k] = M.translation
         err_R = np.einsum("nji,njk->nik", log_R, R_ref)
-        log_err[:, 0] = [np.linalg.norm(log3(E)) for E in err_R]
+        log_err[:, 0] = [np.linalg.norm(pin.log3(E)) for E in err_R]
         log_err[:, 1] = np.linalg.norm(p_ref - log_p, axis=1)
     if not track_pos:
         log_err[:, 1] = np.linalg.norm(p_ref - log_p, axis=1)

@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from planner.errors import InputError, LimitError, QPSolveError
-from planner.ik import DifferentialIK, IKGains, make_backend
+from planner.ik import DifferentialIK, IKGains, _log3, make_backend
 
 DT = 1e-3
 
@@ -28,6 +28,28 @@ def home_pose(ur5):
 
 
 rotvecs = st.lists(st.floats(-1.0, 1.0, allow_nan=False), min_size=3, max_size=3).map(np.array)
+
+
+@settings(max_examples=300, deadline=None, derandomize=True)
+@given(
+    axis=st.lists(st.floats(-1.0, 1.0), min_size=3, max_size=3).filter(lambda a: np.linalg.norm(a) > 0.1),
+    angle=st.one_of(
+        st.floats(0.0, np.pi),
+        st.floats(0.0, 1e-6),
+        st.floats(np.pi - 1e-3, np.pi),
+        st.floats(np.pi - 0.15, np.pi - 0.13),  # around the switch of the kernel's two branches
+        st.just(np.pi),
+    ),
+)
+def test_kernel_log3_agrees_with_pinocchio(axis, angle):
+    w = angle * np.asarray(axis) / np.linalg.norm(axis)
+    M = pin.exp3(w)
+    out = np.zeros(3)
+    theta = _log3(M, out)
+    assert theta == pytest.approx(np.linalg.norm(out), abs=1e-15)
+    np.testing.assert_allclose(pin.exp3(out), M, atol=2e-15)  # a logarithm of M, always
+    if angle < np.pi - 1e-6:  # away from the half turn, where -w is as good as w: the same vector
+        np.testing.assert_allclose(out, pin.log3(M), atol=1e-12)
 
 
 @settings(max_examples=15, deadline=None, derandomize=True)
