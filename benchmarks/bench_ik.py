@@ -210,7 +210,8 @@ def main() -> None:
     fast = make_reference(robot, args.stress_duration)
     print()
     print(f"limit stress: the same attitudes in {args.stress_duration:g} s, more than the joints allow:")
-    print("ours holds velocity and acceleration limits and falls behind; Pink holds neither exactly")
+    print("ours holds the velocity and acceleration limits and falls behind; Pink enforces no acceleration")
+    print("limit, and with OSQP's loose default tolerance it also exceeds the velocity limit")
     print(METRIC_HEAD)
     print("-" * len(METRIC_HEAD))
     for solver in SOLVERS:
