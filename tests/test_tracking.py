@@ -360,3 +360,18 @@ def test_gain_too_high_for_the_rate(ur5, spline):
 def test_bad_options(ur5, spline, kwargs, match):
     with pytest.raises(InputError, match=match):
         track(ur5, spline, **kwargs)
+
+
+def test_readme_example(capsys, tmp_path, monkeypatch):
+    """The README's example in the 'tracking' section prints what the README says."""
+    import pathlib
+    import re
+
+    readme = (pathlib.Path(__file__).resolve().parents[1] / "README.md").read_text()
+    section = readme.split("<!-- section: tracking -->")[1].split("<!-- /section: tracking -->")[0]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    expected = re.search(r"```text\n(.*?)```", section, re.S).group(1)
+    monkeypatch.chdir(tmp_path)
+    exec(compile(code, "README.md", "exec"), {})
+    assert capsys.readouterr().out == expected
+    assert (tmp_path / "tracking-report" / "report.json").is_file()
