@@ -155,6 +155,18 @@ def test_build_is_the_problem_step_solves(ur5, home_pose, solver):
     np.testing.assert_allclose(generic.step(q, v_prev, sample, DT), reference, atol=1e-5)
 
 
+def test_osqp_public_api_path_gives_the_same_command(ur5, home_pose):
+    """The fast path calls the binding behind osqp.OSQP; without it, the public update/solve is used."""
+    R0, _ = home_pose
+    sample = NS(rotation=pin.exp3(np.array([0.3, 0.2, -0.1])) @ R0, angular_velocity=np.array([1.0, 0, 2]))
+    q, v_prev = np.array(ur5.q_home), np.array([0.5, -0.2, 0.1, 0.0, 0.3, -0.4])
+    fast, public = DifferentialIK(ur5), DifferentialIK(ur5)
+    public._backend._raw = None
+    v_public, v_fast = public.step(q, v_prev, sample, DT), fast.step(q, v_prev, sample, DT)
+    np.testing.assert_allclose(v_public, v_fast, atol=1e-12)
+    assert public._backend.polished == fast._backend.polished == 1
+
+
 @settings(max_examples=25, deadline=None, derandomize=True)
 @given(seed=st.integers(0, 2**32 - 1))
 def test_osqp_polished_solution_is_the_exact_box_qp_optimum(seed):
