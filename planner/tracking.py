@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import json
 import math
+import numbers
 import os
 import tempfile
 import time
@@ -95,7 +96,7 @@ class Tolerances:
     def __post_init__(self) -> None:
         for f in fields(self):
             x = getattr(self, f.name)
-            if not isinstance(x, (int, float)) or not math.isfinite(x) or x < 0:
+            if isinstance(x, bool) or not isinstance(x, numbers.Real) or not math.isfinite(x) or x < 0:
                 raise InputError(f"tolerance {f.name} must be a finite number >= 0, got {x!r}", item=f.name)
 
 
