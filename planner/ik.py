@@ -20,8 +20,9 @@ with every quantity in the **world** frame:
 - Second-order term: under a constant joint velocity the tool twist still changes over the step,
   by ``Jdot v`` per second (Pinocchio's classical frame acceleration at zero joint acceleration,
   evaluated at ``v_prev``). Subtracting half a step of it makes the step's *mean* twist, not its
-  initial one, match the target; on the benchmark spline this takes the attitude error from about
-  4e-6 to 2e-8 rad.
+  initial one, match the target. On the benchmark spline (``benchmarks/bench_ik.py``) the attitude
+  error RMS was 3.9e-6 rad with neither this term nor the small regularization below, 2.6e-6 with
+  this term only, 3.4e-6 with the small regularization only, and is 2.0e-8 rad with both.
 - Position task (unless ``position="free"``): ``pdot* = v_ff - dt/2 (Jdot v_prev)_p + k (p_ref - p)``;
   ``p_ref`` is the reference position, or the held start position when the reference has only an
   attitude.
