@@ -120,7 +120,9 @@ class TrackingResult:
         reference_rotation: reference attitude, ``(N, 3, 3)``.
         reference_position: followed reference position, or the held one, [m], ``(N, 3)``.
         reference_angular_velocity: reference angular velocity [rad/s], world, ``(N, 3)``.
-        angular_velocity: achieved tool angular velocity ``J_omega v`` [rad/s], world, ``(N, 3)``.
+        angular_velocity: achieved tool angular velocity ``J_omega(q_k) v_k`` [rad/s], world, ``(N, 3)``:
+            the rate at the start of each tick. ``v_k`` is held over the tick and aims at the reference
+            rate of the tick's middle, so this leads the reference by about ``|alpha_ref| dt / 2``.
         orientation_error: geodesic angle between achieved and reference attitude [rad], ``(N,)``.
         position_error: ``|p_ref - p|`` [m], ``(N,)``.
         angular_velocity_error: ``|omega - omega_ref|`` [rad/s], ``(N,)``.
