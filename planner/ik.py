@@ -464,17 +464,19 @@ def _accept(x, lb, ub, out, k):
 class _OSQPBackend:
     """OSQP set up once, then updated in place each tick (cost matrix values, vectors) with warm start.
 
-    Default settings: ``eps_abs = eps_rel = 1e-6`` (OSQP's default 1e-3 is as large as a whole 1 ms step
-    of joint motion), warm start on. Polishing is done here rather than by OSQP (``polish=True``, the
-    default): OSQP 1.1's own polishing prints to stdout on every solve where no bound is active. The
-    method is the same (exact solve on the active set read from OSQP's duals, kept only if it satisfies
-    the KKT conditions), and for a box-constrained QP it returns the exact optimum. Override OSQP's
-    settings with ``solver_options`` (plus ``polish=False`` to keep OSQP's iterate as is).
+    Default settings: ``eps_rel = 1e-6`` (OSQP's default 1e-3 is as large as a whole 1 ms step of joint
+    motion) and ``eps_abs = 1e-9``, so the relative test decides: the cost's scale can be tiny (a
+    seven-joint arm holding its tool still is driven only by the 1e-6 posture weight, and with ``eps_abs =
+    1e-6`` OSQP stopped at ``v = 0`` there); warm start on. Polishing is done here rather than by OSQP
+    (``polish=True``, the default): OSQP 1.1's own polishing prints to stdout on every solve where no
+    bound is active. The method is the same (exact solve on the active set read from OSQP's duals, kept
+    only if it satisfies the KKT conditions), and for a box-constrained QP it returns the exact optimum.
+    Override OSQP's settings with ``solver_options`` (plus ``polish=False`` to keep OSQP's iterate as is).
     """
 
     name = "osqp"
     defaults: dict[str, Any] = {  # noqa: RUF012
-        "eps_abs": 1e-6,
+        "eps_abs": 1e-9,
         "eps_rel": 1e-6,
         "polishing": False,
         "warm_starting": True,
@@ -583,11 +585,11 @@ class _QuadprogBackend:
 class _QpsolversBackend:
     """Any ``qpsolvers`` backend through ``qpsolvers.solve_problem`` (rebuilt each call).
 
-    OSQP on this path gets ``eps_abs = eps_rel = 1e-6`` unless ``solver_options`` say otherwise
+    OSQP on this path gets ``eps_abs = 1e-9, eps_rel = 1e-6`` unless ``solver_options`` say otherwise
     (qpsolvers' defaults are looser than a 1 ms step of joint motion needs).
     """
 
-    _defaults: dict[str, dict[str, Any]] = {"osqp": {"eps_abs": 1e-6, "eps_rel": 1e-6}}  # noqa: RUF012
+    _defaults: dict[str, dict[str, Any]] = {"osqp": {"eps_abs": 1e-9, "eps_rel": 1e-6}}  # noqa: RUF012
 
     def __init__(self, name: str, n: int, options: dict[str, Any]) -> None:
         self.name = name

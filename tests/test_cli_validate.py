@@ -52,6 +52,19 @@ def test_small_file_end_to_end(capsys, small, tmp_path):
     assert err == ""  # not a terminal: no progress bar
 
 
+def test_positions_relative_to_the_home_tool_pose_are_followed(capsys, tmp_path):
+    path = tmp_path / "pose.yaml"
+    text = SMALL
+    pairs = (("[0, 0, 0]", "[0, 0, 0]"), ("[5, 0, 0]", "[0.02, 0, 0]"), ("[0, 5, 5]", "[0, 0.02, 0]"))
+    for rpy, position in pairs:
+        text = text.replace(f"rpy_deg: {rpy}", f"rpy_deg: {rpy}\n    position: {position}")
+    path.write_text(text)
+    code, out, _ = run(capsys, path, "--out", tmp_path, "--no-plots", "--json")
+    summary = json.loads(out)
+    assert code == 0 and summary["position_mode"] == "follow"
+    assert summary["initial_position_error"] < 1e-9  # the first waypoint is the home tool pose
+
+
 def test_failing_validation_exits_1(capsys, small, tmp_path):
     code, out, _ = run(capsys, small, "--out", tmp_path, "--tol-orientation-max", "1e-12", "--no-plots")
     assert code == 1

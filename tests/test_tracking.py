@@ -181,6 +181,29 @@ def test_following_a_pose_trajectory(ur5, home_pose):
     assert s["position_error_max"] < 1e-4
 
 
+def test_seven_joint_arm_uses_the_posture_in_its_null_space():
+    """Panda started off its home posture along the Jacobian's null space, holding the tool still:
+    the posture term brings the elbow back (about exp(-k_q t)) without moving the tool."""
+    import robots
+
+    panda = robots.load("panda")
+    data = panda.model.createData()
+    J = pin.computeFrameJacobian(panda.model, data, panda.q_home, panda.tool_frame_id,
+                                 pin.LOCAL_WORLD_ALIGNED)  # fmt: skip
+    null = np.linalg.svd(J)[2][-1]
+    q0 = panda.q_home + 0.2 * null
+    R0, _ = DifferentialIK(panda).tool_pose(q0)
+    still = NS(duration=2.0, sample=lambda t: NS(rotation=R0, angular_velocity=np.zeros(3)))
+    result = track(panda, still, q0=q0)
+    s = result.summary()
+    assert s["passed"], s["reasons"]
+    assert s["orientation_error_max"] < 1e-6 and s["position_error_max"] < 1e-6
+    offset = np.linalg.norm(result.q - panda.q_home, axis=1)
+    assert offset[-1] < 0.2 * offset[0]  # exp(-2) = 0.14, plus what the held pose cannot give back
+    daqp = track(panda, still, q0=q0, solver="daqp", duration=0.5)
+    np.testing.assert_allclose(result.q[: len(daqp)], daqp.q, atol=1e-9)  # OSQP as exact as DAQP here
+
+
 def test_q0_none_starts_on_the_reference(ur5, home_pose):
     R0, _ = home_pose
     R_start = pin.exp3(np.array([0.4, -0.3, 0.3])) @ R0
