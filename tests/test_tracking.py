@@ -9,6 +9,8 @@ from types import SimpleNamespace as NS
 import numpy as np
 import pinocchio as pin
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from planner.errors import InputError, LimitError, QPSolveError
 from planner.ik import DifferentialIK
@@ -66,6 +68,18 @@ def test_tracking_a_spline_holds_the_limits_and_reaches_the_tolerances(tracked):
     assert s["fallbacks"] == 0 and s["initial_orientation_error"] < 1e-9
     assert 0 < s["solve_time_median"] <= s["solve_time_p99"]
     assert s["angular_velocity_error_max"] < 2e-3  # the feed-forward is followed
+
+
+@settings(max_examples=8, deadline=None, derandomize=True)
+@given(rotvecs=st.lists(st.lists(st.floats(-0.25, 0.25), min_size=3, max_size=3), min_size=2, max_size=3))
+def test_random_attitude_splines_are_tracked_within_limits(ur5, home_pose, rotvecs):
+    R0, _ = home_pose
+    rotations = [R0] + [pin.exp3(np.array(w)) @ R0 for w in rotvecs]
+    spline = OrientationSpline(1.5 * np.arange(len(rotations)), np.array(rotations))
+    s = track(ur5, spline, solver="daqp").summary()
+    assert s["passed"], s["reasons"]
+    assert s["orientation_error_max"] < 1e-6 and s["position_error_max"] < 1e-6
+    assert s["joint_velocity_limits_ok"] and s["joint_acceleration_limits_ok"]
 
 
 def test_result_arrays_and_names(tracked, ur5):
