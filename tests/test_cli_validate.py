@@ -104,6 +104,8 @@ def test_progress_bar_on_a_terminal(capsys, small, tmp_path, monkeypatch):
         (["missing.yaml"], "cannot read waypoint file 'missing.yaml'"),
         (["{small}", "--q0", "1,2,x"], "--q0 must be numbers separated by commas"),
         (["{small}", "--q0", "0,0,0"], r"q0 must have shape (6,) for robot 'ur5', got (3,)"),
+        (["{small}", "--q0=-7,-1.2,1.6,-1.97,-1.57,0"],
+         "q0[0] (joint 'shoulder_pan_joint') = -7 rad is outside"),
         (["{small}", "--q0", "0,-1.2,4,-1.97,-1.57,0"],
          "q0[2] (joint 'elbow_joint') = 4 rad is outside its limits [-3.14159, 3.14159] rad"),
         (["{small}", "--solver", "cplex"], "unknown or uninstalled QP solver 'cplex'; installed qpsolvers"),

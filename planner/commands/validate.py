@@ -43,8 +43,9 @@ def register(subparsers: Any) -> None:
                    help="tool position: follow the file's positions or hold the start (auto), hold, "
                         "follow, or free (orientation only)")  # fmt: skip
     p.add_argument("--q0", default=None,
-                   help="start configuration [rad], comma-separated; default: solved from the home "
-                        "posture to match the first waypoint")  # fmt: skip
+                   help="start configuration [rad], comma-separated (write --q0=-0.1,... when it starts "
+                        "with a minus); default: solved from the home posture to match the first "
+                        "waypoint")  # fmt: skip
     p.add_argument("--tol-orientation-rms", type=float, default=tol.orientation_error_rms,
                    help="tolerance on the RMS attitude error [rad]")  # fmt: skip
     p.add_argument("--tol-orientation-max", type=float, default=tol.orientation_error_max,
