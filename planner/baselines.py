@@ -40,8 +40,8 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from planner.checks import as_float_array, check_extrapolate, check_sample_times
 from planner.errors import InputError, LimitError, SingularityError
-from planner.position import as_float_array, check_extrapolate, check_sample_times
 from planner.samples import OrientationSample
 from planner.timescaling import TimeScaling, get_time_scaling
 

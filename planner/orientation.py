@@ -47,6 +47,7 @@ from scipy.linalg import solve_banded
 from scipy.spatial.transform import Rotation
 
 from planner import _kernels as _k
+from planner.checks import check_extrapolate, check_times
 from planner.errors import ConvergenceError, InputError
 from planner.samples import OrientationSample
 from planner.timescaling import TimeScaling, get_time_scaling
@@ -60,7 +61,6 @@ UNIT_QUATERNION_TOLERANCE = 1e-6
 """Largest accepted ``abs(|q| - 1)`` of an input quaternion (then normalized)."""
 
 _METHODS = ("exact", "linear")
-_EXTRAPOLATE = (None, "hold")
 _NATURAL = "natural"
 _UNSET: Any = object()
 
@@ -110,31 +110,6 @@ def _as_rotation_stack(rotations, name: str = "rotations") -> np.ndarray:
     return out
 
 
-def _as_times(times, n: int | None) -> np.ndarray:
-    try:
-        t = np.asarray(times, dtype=float)
-    except (TypeError, ValueError) as e:
-        raise InputError(f"times must be a 1-D array of seconds: {e}", item="times") from None
-    if t.ndim != 1:
-        raise InputError(f"times must have shape (n,), got {t.shape}", item="times")
-    if n is not None and t.shape[0] != n:
-        raise InputError(f"expected {n} times for {n} rotations, got {t.shape[0]}", item="times")
-    finite = np.isfinite(t)
-    if not finite.all():
-        i = int(np.argmin(finite))
-        raise InputError(f"times[{i}] = {t[i]} is not finite", item=f"times[{i}]")
-    if t.shape[0] >= 2:
-        d = np.diff(t)
-        if not (d > 0).all():
-            i = int(np.argmin(d > 0)) + 1
-            raise InputError(
-                f"times must be strictly increasing: times[{i}] = {float(t[i])!r} <= "
-                f"times[{i - 1}] = {float(t[i - 1])!r}",
-                item=f"times[{i}]",
-            )
-    return np.ascontiguousarray(t)
-
-
 def _as_end_velocity(value, name: str) -> np.ndarray | None:
     """None (natural) or a (3,) finite world angular velocity; None input means zero."""
     if value is None:
@@ -152,12 +127,6 @@ def _as_end_velocity(value, name: str) -> np.ndarray | None:
     if not np.isfinite(v).all():
         raise InputError(f"{name} contains NaN or inf: {v}", item=name)
     return v
-
-
-def _check_extrapolate(value) -> str | None:
-    if value not in _EXTRAPOLATE:
-        raise InputError(f"extrapolate must be None (raise) or 'hold', got {value!r}", item="extrapolate")
-    return value
 
 
 def _query_times(t, t0: float, tN: float, hold: bool) -> tuple[np.ndarray, bool]:
@@ -287,7 +256,7 @@ class OrientationSpline:
     ) -> None:
         if method not in _METHODS:
             raise InputError(f"unknown method {method!r}; known: {', '.join(_METHODS)}", item="method")
-        self._extrapolate = _check_extrapolate(extrapolate)
+        self._extrapolate = check_extrapolate(extrapolate)
         if isinstance(rotations, Rotation) and rotations.single:
             raise InputError(
                 "rotations must hold at least 2 waypoints, got a single Rotation", item="rotations"
@@ -296,7 +265,7 @@ class OrientationSpline:
         n = R.shape[0]
         if n < 2:
             raise InputError(f"an OrientationSpline needs at least 2 waypoints, got {n}", item="rotations")
-        t = _as_times(times, n)
+        t = np.ascontiguousarray(check_times(times, count=n, counted="rotations"))
         w_start = _as_end_velocity(start_velocity, "start_velocity")
         w_end = _as_end_velocity(end_velocity, "end_velocity")
         if not (isinstance(tol, (int, float)) and tol > 0 and math.isfinite(tol)):
@@ -467,7 +436,7 @@ class OrientationSpline:
         Raises:
             InputError: a non-finite time, or a time outside the range without ``extrapolate="hold"``.
         """
-        ex = self._extrapolate if extrapolate is _UNSET else _check_extrapolate(extrapolate)
+        ex = self._extrapolate if extrapolate is _UNSET else check_extrapolate(extrapolate)
         hold = ex == "hold"
         t0 = self._times[0]
         tN = self._times[-1]
@@ -632,7 +601,7 @@ class AngleAxisTrajectory:
         if not (isinstance(start_time, (int, float, np.integer, np.floating)) and math.isfinite(start_time)):
             raise InputError(f"start_time must be a finite time [s], got {start_time!r}", item="start_time")
         self._scaling = get_time_scaling(time_scaling)
-        self._extrapolate = _check_extrapolate(extrapolate)
+        self._extrapolate = check_extrapolate(extrapolate)
         self._R = np.stack([R0, Rf])
         self._T = float(duration)
         self._times = np.array([float(start_time), float(start_time) + self._T])
@@ -643,7 +612,7 @@ class AngleAxisTrajectory:
 
     def sample(self, t, *, extrapolate=_UNSET) -> OrientationSample:
         """Attitude and exact rates at time(s) ``t`` [s] (float -> unbatched, ``(m,)`` -> batched)."""
-        ex = self._extrapolate if extrapolate is _UNSET else _check_extrapolate(extrapolate)
+        ex = self._extrapolate if extrapolate is _UNSET else check_extrapolate(extrapolate)
         hold = ex == "hold"
         tq, scalar = _query_times(t, self._times[0], self._times[1], hold)
         tau = (tq - self._times[0]) / self._T

@@ -23,8 +23,9 @@ from typing import Any
 
 import numpy as np
 
+from planner.checks import check_extrapolate
 from planner.errors import InputError
-from planner.position import PositionSpline, check_extrapolate
+from planner.position import PositionSpline
 from planner.samples import PoseSample
 
 __all__ = ["SPAN_TOLERANCE", "PoseTrajectory"]

@@ -38,8 +38,8 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from planner.checks import as_float_array
 from planner.errors import ConvergenceError, InputError, LimitError
-from planner.position import as_float_array
 from planner.timescaling import CUBIC, TimeScaling, get_time_scaling
 
 __all__ = [

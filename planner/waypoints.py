@@ -72,8 +72,8 @@ import numpy as np
 import yaml
 from scipy.spatial.transform import Rotation
 
+from planner.checks import as_float_array
 from planner.errors import InputError
-from planner.position import as_float_array
 from planner.timing import DEFAULT_DWELL
 
 __all__ = [

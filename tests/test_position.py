@@ -91,8 +91,8 @@ BAD = [
     ),
     (lambda: PositionSpline([0, 1, 2], np.zeros((2, 3))), r"times: expected 2 times for 2 waypoints, got 3"),
     (lambda: PositionSpline([0], np.zeros((1, 3))), r"need at least 2 waypoints, got 1"),
-    (lambda: PositionSpline([0, 1, 1], np.zeros((3, 3))), r"strictly increasing: times\[2\] = 1\.0 after"),
-    (lambda: PositionSpline([0, math.nan], np.zeros((2, 3))), r"times\[1\] is nan: times must be finite"),
+    (lambda: PositionSpline([0, 1, 1], np.zeros((3, 3))), r"times\[2\] = 1\.0 <= times\[1\] = 1\.0"),
+    (lambda: PositionSpline([0, math.nan], np.zeros((2, 3))), r"times\[1\] = nan is not finite"),
     (lambda: PositionSpline([0, 1], [[0, 0, 0], [0, math.inf, 0]]), r"positions\[1\] .* must be finite"),
     (
         lambda: PositionSpline([0, 1], np.zeros((2, 3)), start_velocity="free"),
@@ -110,7 +110,7 @@ BAD = [
         r"sample time nan is not finite",
     ),
     (lambda: PositionSpline.constant([0, 0], 0, 1), r"position: expected shape \(3,\)"),
-    (lambda: check_times(np.zeros((2, 2))), r"times: expected shape \(n,\)"),
+    (lambda: check_times(np.zeros((2, 2))), r"times must have shape \(n,\), got \(2, 2\)"),
     (lambda: PositionSpline([0, 1], [[0, 0, 0], [1, 1]]), r"positions: expected numbers, got list"),
     (lambda: PositionSpline(["a", "b"], np.zeros((2, 3))), r"times: expected numbers"),
 ]
