@@ -42,7 +42,14 @@ import qpsolvers
 from planner.errors import InputError, QPSolveError
 from planner.ik import DifferentialIK, IKGains, _accept, _assemble
 
-__all__ = ["Tolerances", "TrackingResult", "reference_horizon", "sample_reference", "track"]
+__all__ = [
+    "Tolerances",
+    "TrackingResult",
+    "reference_for_robot",
+    "reference_horizon",
+    "sample_reference",
+    "track",
+]
 
 _ARRAYS = (
     "t",
@@ -355,6 +362,23 @@ def atomic_write(path: Path, write: Callable[[Any], None], *, binary: bool = Fal
 # --------------------------------------------------------------------------------------------------
 # the reference
 # --------------------------------------------------------------------------------------------------
+
+
+def reference_for_robot(waypoints: Any, robot: Any) -> Any:
+    """The trajectory of a :class:`~planner.waypoints.WaypointSet` placed for ``robot``.
+
+    A ``frame: home_tool`` set is composed with the tool pose at ``robot.q_home``
+    (``T_world_i = T_home T_i``); a ``frame: world`` set is used as it is.
+
+    Returns:
+        an ``OrientationSpline`` (no positions) or a ``PoseTrajectory``.
+    """
+    if waypoints.frame == "home_tool":
+        rotation, position = DifferentialIK(robot).tool_pose(robot.q_home)
+        return waypoints.to_trajectory(
+            base_rotation=rotation, base_position=position if waypoints.has_position else None
+        )
+    return waypoints.to_trajectory()
 
 
 def reference_horizon(reference: Any, duration: float | None = None) -> tuple[float, float]:

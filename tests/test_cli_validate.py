@@ -129,3 +129,11 @@ def test_bad_waypoint_file_names_the_waypoint(capsys, tmp_path):
     path.write_text(SMALL.replace("rpy_deg: [5, 0, 0]", "rpy_deg: [5, 0]"))
     code, _, err = run(capsys, path, "--out", tmp_path)
     assert code == 2 and "waypoint 1" in err
+
+
+def test_scene_option_writes_the_meshcat_replay(capsys, small, tmp_path):
+    code, out, _ = run(capsys, small, "--out", tmp_path, "--no-plots", "--scene")
+    assert code == 0
+    html = (tmp_path / "scene.html").read_text()
+    assert str(tmp_path / "scene.html") in out
+    assert "<html" in html.lower() and len(html) > 100_000  # the robot's meshes are inlined

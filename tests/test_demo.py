@@ -166,3 +166,24 @@ def test_demo_serve_keeps_a_live_scene_until_ctrl_c(tmp_path):
 
     with pytest.raises(OSError):  # the Meshcat server stopped with the demo
         socket.create_connection(("127.0.0.1", port), timeout=1).close()
+
+
+WORLD_FRAME = """\
+robot: ur5
+frame: world
+waypoints:
+  - time: 0.0
+    rpy_deg: [180, 0, 0]
+  - time: 1.0
+    rpy_deg: [170, 10, 20]
+"""
+
+
+def test_demo_with_a_world_frame_file_starts_on_the_reference(tmp_path, capsys):
+    """A world-frame file need not start at the home tool attitude: the start is solved to match it."""
+    path = tmp_path / "world.yaml"
+    path.write_text(WORLD_FRAME)
+    code = main(["demo", "--waypoints", str(path), "--out", str(tmp_path / "out")])
+    assert code == 0, capsys.readouterr().out
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert report["initial_orientation_error"] < 1e-6

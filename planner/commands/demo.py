@@ -2,10 +2,11 @@
 
 Plans an orientation spline through the waypoint file (the built-in ``planner/data/ur5_demo.yaml`` by
 default: five UR5 tool attitudes relative to the tool at home), tracks it with the QP differential IK
-from the home posture, validates the run, prints the summary table and writes ``report.json``, the
-time series, the plots and ``scene.html`` (the Meshcat replay, self-contained) to ``--out``. Headless by
-default; ``--serve`` keeps a live Meshcat scene up on 127.0.0.1 until Ctrl-C. Exit code 0 when the
-validation passes, 1 when it fails (2 for bad input, from the dispatcher).
+from the home posture (solved to match the first waypoint), validates the run, prints the summary
+table and writes ``report.json``, the time series, the plots and ``scene.html`` (the Meshcat replay,
+self-contained) to ``--out``. Headless by default; ``--serve`` keeps a live Meshcat scene up on
+127.0.0.1 until Ctrl-C. Exit code 0 when the validation passes, 1 when it fails (2 for bad input, from
+the dispatcher).
 """
 
 from __future__ import annotations
@@ -55,9 +56,8 @@ def register(subparsers: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     import robots
     from planner.errors import InputError
-    from planner.ik import DifferentialIK
     from planner.report import format_summary, write_report
-    from planner.tracking import track
+    from planner.tracking import reference_for_robot, track
     from planner.viz import show_tracking
     from planner.waypoints import load_waypoints
 
@@ -68,13 +68,7 @@ def run(args: argparse.Namespace) -> int:
     robot = robots.load(args.robot or waypoints.robot or "ur5")
 
     # plan: waypoints relative to the home tool pose are composed with it
-    if waypoints.frame == "home_tool":
-        rotation, position = DifferentialIK(robot).tool_pose(robot.q_home)
-        reference = waypoints.to_trajectory(
-            base_rotation=rotation, base_position=position if waypoints.has_position else None
-        )
-    else:
-        reference = waypoints.to_trajectory()
+    reference = reference_for_robot(waypoints, robot)
     print(
         f"planned: {len(waypoints)} waypoints from {path.name}, {reference.duration:.3g} s, "
         f"method '{waypoints.method}', robot '{robot.name}'"
@@ -82,7 +76,8 @@ def run(args: argparse.Namespace) -> int:
 
     # track and validate
     start = time.perf_counter()
-    result = track(robot, reference, q0=robot.q_home, dt=args.dt, solver=args.solver)
+    # q0=None: start from the configuration near home that matches the first waypoint
+    result = track(robot, reference, q0=None, dt=args.dt, solver=args.solver)
     elapsed = time.perf_counter() - start
     print(f"tracked: {len(result.t)} ticks of {args.dt * 1e3:g} ms in {elapsed:.2f} s")
     files = write_report(result, args.out)

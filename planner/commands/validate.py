@@ -2,7 +2,8 @@
 
 Plans the trajectory of a waypoint file (YAML or JSON; ``frame: home_tool`` files are composed with
 the tool pose at the robot's home posture), tracks it with the QP differential IK in closed loop,
-prints the summary table and writes ``report.json``, ``timeseries.npz`` and the PNG plots to ``--out``.
+prints the summary table and writes ``report.json``, ``timeseries.npz`` and the PNG plots to ``--out``
+(and ``scene.html``, the Meshcat replay, with ``--scene``).
 Exit code 0 when the run is within the tolerances, 1 when it is not, 2 for bad input.
 """
 
@@ -55,6 +56,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("--min-manipulability", type=float, default=tol.min_manipulability,
                    help="lowest allowed manipulability (closer to a singularity fails)")  # fmt: skip
     p.add_argument("--no-plots", action="store_true", help="write report.json and the time series only")
+    p.add_argument("--scene", action="store_true",
+                   help="also write scene.html, the Meshcat replay of the run (self-contained)")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print the summary as JSON instead of a table")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -74,9 +77,8 @@ def _parse_q0(text: str | None) -> Any:
 def run(args: argparse.Namespace) -> int:
     import robots
     from planner.errors import InputError
-    from planner.ik import DifferentialIK
     from planner.report import format_summary, write_report
-    from planner.tracking import Tolerances, reference_horizon, track
+    from planner.tracking import Tolerances, reference_for_robot, reference_horizon, track
     from planner.waypoints import load_waypoints
 
     if args.rate is not None:
@@ -93,13 +95,7 @@ def run(args: argparse.Namespace) -> int:
     )
     waypoints = load_waypoints(args.waypoints)
     robot = robots.load(args.robot or waypoints.robot or "ur5")
-    if waypoints.frame == "home_tool":
-        rotation, position = DifferentialIK(robot).tool_pose(robot.q_home)
-        reference = waypoints.to_trajectory(
-            base_rotation=rotation, base_position=position if waypoints.positions is not None else None
-        )
-    else:
-        reference = waypoints.to_trajectory()
+    reference = reference_for_robot(waypoints, robot)
 
     t0, t1 = reference_horizon(reference)
     ticks = int((t1 - t0) / dt) + 1 if dt > 0 else 0
@@ -122,6 +118,11 @@ def run(args: argparse.Namespace) -> int:
         if bar is not None:
             bar.close()
     files = write_report(result, args.out, tolerances, plots=not args.no_plots)
+    if args.scene:
+        from planner.viz import show_tracking
+
+        scene = show_tracking(result, robot, reference=reference)
+        files = {**files, "scene": scene.save_html(Path(args.out) / "scene.html")}
     summary = result.summary(tolerances)
     if args.json:
         print(json.dumps(summary, indent=2))
