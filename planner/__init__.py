@@ -45,6 +45,7 @@ _LAZY: dict[str, str] = {
     "IKGains": "planner.ik",
     "tracking": "planner.tracking",
     "track": "planner.tracking",
+    "reference_for_robot": "planner.tracking",
     "TrackingResult": "planner.tracking",
     "Tolerances": "planner.tracking",
     "report": "planner.report",
