@@ -103,6 +103,7 @@ class _TwoOrientation:
     _t0: float
     _duration: float
     _rotations: np.ndarray
+    _extrapolate: str | None
 
     @property
     def times(self) -> np.ndarray:
@@ -136,7 +137,9 @@ class _TwoOrientation:
         """None (sampling outside the span raises) or ``"hold"`` (end attitude, zero rates)."""
         return self._extrapolate
 
-    def _s(self, t: Any, extrapolate: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def _s(
+        self, t: Any, extrapolate: Any
+    ) -> tuple[np.ndarray, np.ndarray | np.floating, np.ndarray | np.floating, np.ndarray | np.floating]:
         ex = self._extrapolate if extrapolate is _UNSET else check_extrapolate(extrapolate)
         ta = check_sample_times(t, self.start_time, self.end_time, hold=ex == "hold")
         tau = (ta - self._t0) / self._duration

@@ -143,7 +143,11 @@ def write_report(
         for name, make in _PLOTS.items():
             fig = make(result)
             path = out / f"{name}.png"
-            atomic_write(path, lambda fh, fig=fig: fig.savefig(fh, format="png", dpi=100), binary=True)
+
+            def write_png(fh: Any, fig: Figure = fig) -> None:
+                fig.savefig(fh, format="png", dpi=100)
+
+            atomic_write(path, write_png, binary=True)
             paths[name] = path
     return paths
 

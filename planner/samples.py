@@ -54,6 +54,9 @@ class OrientationSample:
     rotation: np.ndarray
     angular_velocity: np.ndarray
     angular_acceleration: np.ndarray
+    _w_body: np.ndarray | None
+    _wd_body: np.ndarray | None
+    _quaternion: np.ndarray | None
 
     def __init__(
         self,
@@ -85,24 +88,29 @@ class OrientationSample:
     @property
     def angular_velocity_body(self) -> np.ndarray:
         """Body-frame angular velocity ``R^T omega`` [rad/s], ``(3,)`` or ``(m, 3)``."""
-        if self._w_body is None:
-            object.__setattr__(self, "_w_body", self._to_body(self.angular_velocity))
-        return self._w_body
+        w = self._w_body
+        if w is None:
+            w = self._to_body(self.angular_velocity)
+            object.__setattr__(self, "_w_body", w)
+        return w
 
     @property
     def angular_acceleration_body(self) -> np.ndarray:
         """Body-frame angular acceleration ``R^T d omega/dt`` [rad/s^2], ``(3,)`` or ``(m, 3)``."""
-        if self._wd_body is None:
-            object.__setattr__(self, "_wd_body", self._to_body(self.angular_acceleration))
-        return self._wd_body
+        wd = self._wd_body
+        if wd is None:
+            wd = self._to_body(self.angular_acceleration)
+            object.__setattr__(self, "_wd_body", wd)
+        return wd
 
     @property
     def quaternion(self) -> np.ndarray:
         """Unit quaternion ``(x, y, z, w)`` with ``w >= 0``, ``(4,)`` or ``(m, 4)``."""
-        if self._quaternion is None:
+        q = self._quaternion
+        if q is None:
             q = np.asarray(Rotation.from_matrix(self.rotation).as_quat(canonical=True))
             object.__setattr__(self, "_quaternion", q)
-        return self._quaternion
+        return q
 
     def quaternion_wxyz(self) -> np.ndarray:
         """The same unit quaternion in ``(w, x, y, z)`` order."""

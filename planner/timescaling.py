@@ -42,8 +42,12 @@ class TimeScaling:
     peak_velocity: float
     peak_acceleration: float
 
-    def evaluate(self, tau: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def evaluate(
+        self, tau: np.ndarray | float
+    ) -> tuple[np.ndarray | np.floating, np.ndarray | np.floating, np.ndarray | np.floating]:
         """Return ``(s, s', s'')`` at normalized times ``tau`` (clipped to [0, 1]).
+
+        Arrays for an array ``tau``; numpy scalars for a scalar (or 0-d) ``tau``.
 
         Derivatives are with respect to ``tau``; divide by ``T`` and ``T^2`` for time derivatives.
         """

@@ -409,6 +409,7 @@ def allocate_times(
     durations = np.array([CUBIC.min_duration(float(th), w, a) for th in angles])
     moving = angles > ZERO_ANGLE
     if p is not None:
+        assert v is not None  # set together with p above
         dist = np.linalg.norm(np.diff(p, axis=0), axis=1)
         durations = np.maximum(durations, [CUBIC.min_duration(float(d), v, la) for d in dist])
         moving |= dist > ZERO_ANGLE

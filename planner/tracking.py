@@ -336,7 +336,7 @@ class TrackingResult:
             if missing:
                 raise InputError(f"{path} is not a saved tracking result: missing {', '.join(missing)}",
                                  item=str(path))
-            arrays = {n: np.array(z[n]) for n in _ARRAYS}
+            arrays: dict[str, Any] = {n: np.array(z[n]) for n in _ARRAYS}
             meta = json.loads(str(z["meta_json"]))
         meta["joint_names"] = tuple(meta["joint_names"])
         meta["notes"] = tuple(meta["notes"])
@@ -469,7 +469,7 @@ def sample_reference(reference: Any, times: np.ndarray) -> _RefArrays:
     else:
         samples = [reference.sample(float(t)) for t in times]
         for name, shape, need in _REF_FIELDS:
-            vals = [getattr(s, name, None) for s in samples]
+            vals: list[Any] = [getattr(s, name, None) for s in samples]
             if any(v is None for v in vals):
                 if need:
                     have = [n for n, _, _ in _REF_FIELDS if getattr(samples[0], n, None) is not None]
@@ -495,6 +495,7 @@ def sample_reference(reference: Any, times: np.ndarray) -> _RefArrays:
                 f"reference field '{name}' is not finite at t = {times[k]:.6g} s", item="reference"
             )
     R = out["rotation"]
+    assert R is not None  # a needed field: a missing one raised above
     dev = np.abs(np.einsum("nji,njk->nik", R, R) - np.eye(3)).max(axis=(1, 2))
     if dev.max() > 1e-6 or np.any(np.linalg.det(R) < 0):
         k = int(np.argmax(dev))
@@ -572,8 +573,9 @@ def track(
     noise_std = float(noise_std)
     if not np.isfinite(noise_std) or noise_std < 0:
         raise InputError(f"noise_std must be finite and >= 0 [rad], got {noise_std!r}", item="noise_std")
+    overrides: dict[str, Any] = gain_overrides  # passed through as given; DifferentialIK checks them
     ik = DifferentialIK(robot, solver=solver, frame=frame, position=position, gains=gains,
-                        solver_options=solver_options, on_failure=on_failure, **gain_overrides)  # fmt: skip
+                        solver_options=solver_options, on_failure=on_failure, **overrides)  # fmt: skip
     for name in ("orientation_gain", "position_gain"):
         kdt = getattr(ik.gains, name) * dt
         if kdt > 1.0:

@@ -66,7 +66,7 @@ import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import yaml
@@ -171,8 +171,9 @@ def _yaml_lines(node: yaml.Node, path: tuple, lines: dict[tuple, int], source: s
                     source=source,
                 )
             seen[key] = line
-            _yaml_lines(value_node, (*path, key), lines, source)
-            lines[(*path, key)] = line
+            key_path = (*path, key)
+            _yaml_lines(value_node, key_path, lines, source)
+            lines[key_path] = line
     elif isinstance(node, yaml.SequenceNode):
         for i, item in enumerate(node.value):
             _yaml_lines(item, (*path, i), lines, source)
@@ -495,10 +496,11 @@ class WaypointSet:
         if self.times is None:
             from planner.timing import allocate_times
 
+            # None (a set built without limits) reaches allocate_times' own check, which raises LimitError.
             alloc = allocate_times(
                 rotations,
-                self.max_angular_velocity,
-                self.max_angular_acceleration,
+                cast(float, self.max_angular_velocity),
+                cast(float, self.max_angular_acceleration),
                 positions=positions,
                 max_linear_velocity=self.max_linear_velocity,
                 max_linear_acceleration=self.max_linear_acceleration,
