@@ -27,7 +27,8 @@ import matplotlib
 matplotlib.use("Agg")
 from matplotlib.figure import Figure
 
-from planner.tracking import Tolerances, TrackingResult, atomic_write
+from planner.files import atomic_write
+from planner.tracking import Tolerances, TrackingResult
 
 __all__ = ["format_summary", "plot_angular_velocity", "plot_joint_positions", "plot_joint_velocities",
            "plot_orientation_error", "write_report"]  # fmt: skip

@@ -28,7 +28,6 @@ import json
 import math
 import numbers
 import os
-import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields
@@ -40,6 +39,7 @@ import pinocchio as pin
 import qpsolvers
 
 from planner.errors import InputError, QPSolveError
+from planner.files import atomic_write
 from planner.ik import DifferentialIK, IKGains, _accept, _assemble
 
 __all__ = [
@@ -341,22 +341,6 @@ class TrackingResult:
         meta["joint_names"] = tuple(meta["joint_names"])
         meta["notes"] = tuple(meta["notes"])
         return cls(**arrays, **meta)
-
-
-def atomic_write(path: Path, write: Callable[[Any], None], *, binary: bool = False) -> None:
-    """Write a file through a temporary file in the same folder, then rename it into place."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb" if binary else "w") as fh:
-            write(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 # --------------------------------------------------------------------------------------------------

@@ -31,10 +31,8 @@ import atexit
 import base64
 import contextlib
 import io
-import os
 import subprocess
 import sys
-import tempfile
 import warnings
 import webbrowser
 from collections.abc import Iterator
@@ -55,6 +53,7 @@ with warnings.catch_warnings():  # meshcat 0.3.2 imports pyzmq's deprecated zmq.
     from pinocchio.visualize import MeshcatVisualizer
 
 from planner.errors import InputError, PlannerError
+from planner.files import atomic_write
 
 __all__ = [
     "NODE_PATHS",
@@ -618,21 +617,7 @@ class RobotScene:
 
     def save_html(self, path: Any) -> Path:
         """Write :meth:`static_html` to ``path`` (atomically) and return the path."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "w", encoding="utf-8") as fh:
-                fh.write(self.static_html())
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; a page is for any reader
-            os.replace(tmp, path)
-        except BaseException:
-            with contextlib.suppress(FileNotFoundError):
-                os.unlink(tmp)
-            raise
-        return path
+        return atomic_write(path, self.static_html())
 
 
 def frame_indices(t: np.ndarray, fps: float) -> np.ndarray:

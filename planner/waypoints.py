@@ -74,6 +74,7 @@ from scipy.spatial.transform import Rotation
 
 from planner.checks import as_float_array
 from planner.errors import InputError
+from planner.files import atomic_write
 from planner.timing import DEFAULT_DWELL
 
 __all__ = [
@@ -618,8 +619,7 @@ class WaypointSet:
     def save(self, path: str | Path) -> Path:
         """Write the file; the format follows the suffix (``.json``, else YAML). Returns the path."""
         path = Path(path)
-        path.write_text(self.dumps("json" if path.suffix.lower() == ".json" else "yaml"))
-        return path
+        return atomic_write(path, self.dumps("json" if path.suffix.lower() == ".json" else "yaml"))
 
 
 def _all_or_none(c: _Checker, values: list, key: str) -> np.ndarray | None:
