@@ -43,6 +43,7 @@ from scipy.spatial.transform import Rotation
 from planner.checks import as_float_array, check_extrapolate, check_sample_times
 from planner.errors import InputError, LimitError, SingularityError
 from planner.samples import OrientationSample
+from planner.span import TimeSpan
 from planner.timescaling import TimeScaling, get_time_scaling
 
 __all__ = ["GIMBAL_TOLERANCE", "RPYTrajectory", "SlerpTrajectory", "path_angle", "rpy_rate_matrix"]
@@ -96,7 +97,7 @@ def _span(start_time: Any, duration: Any) -> tuple[float, float]:
     return t0, float(duration)
 
 
-class _TwoOrientation:
+class _TwoOrientation(TimeSpan):
     """Shared time handling: ``times`` = [t0, t0 + T], scaling ``s(t)``, sampling checks."""
 
     _scaling: TimeScaling
@@ -106,22 +107,9 @@ class _TwoOrientation:
     _extrapolate: str | None
 
     @property
-    def times(self) -> np.ndarray:
-        """``[t0, t0 + T]`` [s]."""
-        return np.array([self._t0, self._t0 + self._duration])
-
-    @property
     def duration(self) -> float:
         """``T`` [s]."""
         return self._duration
-
-    @property
-    def start_time(self) -> float:
-        return self._t0
-
-    @property
-    def end_time(self) -> float:
-        return self._t0 + self._duration
 
     @property
     def rotations(self) -> np.ndarray:
@@ -131,11 +119,6 @@ class _TwoOrientation:
     @property
     def time_scaling(self) -> TimeScaling:
         return self._scaling
-
-    @property
-    def extrapolate(self) -> str | None:
-        """None (sampling outside the span raises) or ``"hold"`` (end attitude, zero rates)."""
-        return self._extrapolate
 
     def _s(
         self, t: Any, extrapolate: Any
@@ -183,6 +166,7 @@ class SlerpTrajectory(_TwoOrientation):
         r0 = _rotation(start_rotation, "start_rotation")
         rf = _rotation(end_rotation, "end_rotation")
         self._t0, self._duration = _span(start_time, duration)
+        self._times = np.array([self._t0, self._t0 + self._duration])
         self._scaling = get_time_scaling(time_scaling)
         q0 = Rotation.from_matrix(r0).as_quat()
         qf = Rotation.from_matrix(rf).as_quat()
@@ -326,6 +310,7 @@ class RPYTrajectory(_TwoOrientation):
         for k, a in enumerate((rpy0, rpyf)):
             _check_gimbal(float(a[1]), k, tol)
         self._t0, self._duration = _span(start_time, duration)
+        self._times = np.array([self._t0, self._t0 + self._duration])
         self._scaling = get_time_scaling(time_scaling)
         d = rpyf - rpy0
         if wrap:

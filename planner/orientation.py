@@ -50,6 +50,7 @@ from planner import _kernels as _k
 from planner.checks import check_extrapolate, check_times
 from planner.errors import ConvergenceError, InputError
 from planner.samples import OrientationSample
+from planner.span import TimeSpan
 from planner.timescaling import TimeScaling, get_time_scaling
 
 __all__ = ["ROTATION_TOLERANCE", "UNIT_QUATERNION_TOLERANCE", "AngleAxisTrajectory", "OrientationSpline"]
@@ -207,7 +208,7 @@ def _readonly(a: np.ndarray) -> np.ndarray:
 # ----------------------------------------------------------------------------------------------------
 
 
-class OrientationSpline:
+class OrientationSpline(TimeSpan):
     """A C2 (``method="exact"``) attitude spline through rotation waypoints, with exact rates.
 
     Args:
@@ -457,11 +458,6 @@ class OrientationSpline:
     # -- properties ------------------------------------------------------------------------------
 
     @property
-    def times(self) -> np.ndarray:
-        """Waypoint times ``(n,)`` [s] (read-only)."""
-        return _readonly(self._times)
-
-    @property
     def rotations(self) -> np.ndarray:
         """Waypoint rotation matrices ``(n, 3, 3)`` as used (re-orthonormalized; read-only)."""
         return _readonly(self._R)
@@ -470,26 +466,6 @@ class OrientationSpline:
     def method(self) -> str:
         """``"exact"`` or ``"linear"``."""
         return self._method
-
-    @property
-    def start_time(self) -> float:
-        """``times[0]`` [s]."""
-        return float(self._times[0])
-
-    @property
-    def end_time(self) -> float:
-        """``times[-1]`` [s]."""
-        return float(self._times[-1])
-
-    @property
-    def duration(self) -> float:
-        """``times[-1] - times[0]`` [s]."""
-        return float(self._times[-1] - self._times[0])
-
-    @property
-    def extrapolate(self) -> str | None:
-        """The default out-of-range behaviour of :meth:`sample`: None (raise) or ``"hold"``."""
-        return self._extrapolate
 
     @property
     def waypoint_angular_velocities(self) -> np.ndarray:
@@ -557,7 +533,7 @@ def _solve_block_banded(L, D, U, F) -> np.ndarray:
     return solve_banded((5, 5), ab, F.reshape(-1), check_finite=False).reshape(n, 3)
 
 
-class AngleAxisTrajectory:
+class AngleAxisTrajectory(TimeSpan):
     """Between two orientations along a fixed axis (the design note, part 1), with exact rates.
 
     ``R(t) = R0 Exp(s(tau) dx)``, ``tau = (t - start_time) / duration``, ``dx = Log(R0^T Rf)`` (the
@@ -636,21 +612,6 @@ class AngleAxisTrajectory:
     __call__ = sample
 
     @property
-    def times(self) -> np.ndarray:
-        """``(start_time, start_time + duration)`` [s] (read-only)."""
-        return _readonly(self._times)
-
-    @property
-    def start_time(self) -> float:
-        """``times[0]`` [s]."""
-        return float(self._times[0])
-
-    @property
-    def end_time(self) -> float:
-        """``times[-1]`` [s]."""
-        return float(self._times[-1])
-
-    @property
     def duration(self) -> float:
         """``T`` [s]."""
         return self._T
@@ -679,10 +640,6 @@ class AngleAxisTrajectory:
     @property
     def time_scaling(self) -> TimeScaling:
         return self._scaling
-
-    @property
-    def extrapolate(self) -> str | None:
-        return self._extrapolate
 
     def __len__(self) -> int:
         """Number of waypoints (2)."""

@@ -25,6 +25,7 @@ from scipy.interpolate import CubicSpline
 from planner.checks import as_float_array, check_extrapolate, check_sample_times, check_times
 from planner.errors import InputError
 from planner.samples import PositionSample
+from planner.span import TimeSpan
 
 _UNSET: Any = object()
 
@@ -48,7 +49,7 @@ def _end_condition(value: Any, name: str) -> tuple[int, np.ndarray]:
     return (1, v)
 
 
-class PositionSpline:
+class PositionSpline(TimeSpan):
     """C^2 cubic spline through tool positions.
 
     Args:
@@ -101,38 +102,15 @@ class PositionSpline:
         return cls([start_time, end_time], [p, p], extrapolate=extrapolate)
 
     @property
-    def times(self) -> np.ndarray:
-        """Knot times ``(n,)`` [s] (read-only)."""
-        return self._times
-
-    @property
     def positions(self) -> np.ndarray:
         """Knot positions ``(n, 3)`` [m] (read-only)."""
         return self._positions
-
-    @property
-    def start_time(self) -> float:
-        return float(self._times[0])
-
-    @property
-    def end_time(self) -> float:
-        return float(self._times[-1])
-
-    @property
-    def duration(self) -> float:
-        """``times[-1] - times[0]`` [s]."""
-        return float(self._times[-1] - self._times[0])
 
     def __len__(self) -> int:
         return int(self._times.shape[0])
 
     def __repr__(self) -> str:
         return f"PositionSpline({len(self)} waypoints, {self.start_time:g}..{self.end_time:g} s)"
-
-    @property
-    def extrapolate(self) -> str | None:
-        """None (times outside the span raise) or ``"hold"``."""
-        return self._extrapolate
 
     def sample(self, t: Any, *, extrapolate: Any = _UNSET) -> PositionSample:
         """Position [m], velocity [m/s] and acceleration [m/s^2] at ``t`` [s] (scalar or ``(m,)``).
