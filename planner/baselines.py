@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from planner.checks import as_float_array, check_extrapolate, check_sample_times
+from planner.checks import as_float_array, as_rotation, check_extrapolate, check_sample_times
 from planner.errors import InputError, LimitError, SingularityError
 from planner.samples import OrientationSample
 from planner.span import TimeSpan
@@ -52,31 +52,6 @@ GIMBAL_TOLERANCE = 1e-3
 """Smallest allowed ``pi/2 - |pitch|`` [rad] of an RPY waypoint."""
 
 _UNSET: Any = object()
-
-ROTATION_TOLERANCE = 1e-6
-"""Allowed ``max|R^T R - I|`` of an input rotation matrix."""
-
-
-def _rotation(value: Any, name: str) -> np.ndarray:
-    """A (3, 3) rotation matrix from a matrix or a single scipy Rotation; checks orthonormality."""
-    if isinstance(value, Rotation):
-        if not value.single:
-            raise InputError(f"{name}: expected a single rotation, got {len(value)}", item=name)
-        return value.as_matrix()
-    m = as_float_array(value, name)
-    if m.shape != (3, 3):
-        raise InputError(f"{name}: expected a (3, 3) rotation matrix, got shape {m.shape}", item=name)
-    if not np.all(np.isfinite(m)):
-        raise InputError(f"{name}: rotation matrix has NaN or inf", item=name)
-    err = float(np.max(np.abs(m.T @ m - np.eye(3))))
-    if err > ROTATION_TOLERANCE:
-        raise InputError(
-            f"{name}: not orthonormal: max|R^T R - I| = {err:.3g} > {ROTATION_TOLERANCE:g}", item=name
-        )
-    det = float(np.linalg.det(m))
-    if det < 0.0:
-        raise InputError(f"{name}: det = {det:.6g}: a reflection, not a rotation", item=name)
-    return m
 
 
 def _span(start_time: Any, duration: Any) -> tuple[float, float]:
@@ -163,8 +138,8 @@ class SlerpTrajectory(_TwoOrientation):
         extrapolate: str | None = None,
     ) -> None:
         self._extrapolate = check_extrapolate(extrapolate)
-        r0 = _rotation(start_rotation, "start_rotation")
-        rf = _rotation(end_rotation, "end_rotation")
+        r0 = as_rotation(start_rotation, "start_rotation")
+        rf = as_rotation(end_rotation, "end_rotation")
         self._t0, self._duration = _span(start_time, duration)
         self._times = np.array([self._t0, self._t0 + self._duration])
         self._scaling = get_time_scaling(time_scaling)
@@ -271,7 +246,7 @@ class RPYTrajectory(_TwoOrientation):
         extrapolate: str | None = None,
     ) -> None:
         self._extrapolate = check_extrapolate(extrapolate)
-        rots = [_rotation(start_rotation, "start_rotation"), _rotation(end_rotation, "end_rotation")]
+        rots = [as_rotation(start_rotation, "start_rotation"), as_rotation(end_rotation, "end_rotation")]
         for k, r in enumerate(rots):  # before scipy's conversion, which only warns at gimbal lock
             _check_gimbal(math.asin(min(1.0, max(-1.0, -r[2, 0]))), k, gimbal_tolerance)
         rpy = Rotation.from_matrix(np.stack(rots)).as_euler("xyz")

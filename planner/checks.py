@@ -1,6 +1,7 @@
-"""Checks at the boundary shared by every trajectory: numeric arrays, knot times, sample times and the
-``extrapolate`` option. Each raises :class:`~planner.errors.InputError` naming the offending item
-(which time, expected vs. got), so all trajectory classes fail the same way on the same bad input.
+"""Checks at the boundary shared by every trajectory: numeric arrays, rotation matrices, knot times,
+sample times and the ``extrapolate`` option. Each raises :class:`~planner.errors.InputError` naming the
+offending item (which time, expected vs. got), so all trajectory classes fail the same way on the same
+bad input.
 """
 
 from __future__ import annotations
@@ -8,10 +9,24 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
+from planner import _kernels as _k
 from planner.errors import InputError
 
-__all__ = ["EXTRAPOLATE", "as_float_array", "check_extrapolate", "check_sample_times", "check_times"]
+__all__ = [
+    "EXTRAPOLATE",
+    "ROTATION_TOLERANCE",
+    "as_float_array",
+    "as_rotation",
+    "as_rotations",
+    "check_extrapolate",
+    "check_sample_times",
+    "check_times",
+]
+
+ROTATION_TOLERANCE = 1e-6
+"""Largest accepted ``max |R^T R - I|`` of an input rotation matrix (then re-orthonormalized)."""
 
 
 def as_float_array(value: Any, name: str) -> np.ndarray:
@@ -41,9 +56,7 @@ def check_times(
     if t.ndim != 1:
         raise InputError(f"{name} must have shape (n,), got {t.shape}", item=name)
     if count is not None and t.shape[0] != count:
-        raise InputError(
-            f"{name}: expected {count} times for {count} {counted}, got {t.shape[0]}", item=name
-        )
+        raise InputError(f"{name}: expected {count} times for {count} {counted}, got {t.shape[0]}", item=name)
     if t.shape[0] < 2:
         raise InputError(f"{name}: need at least 2 waypoints, got {t.shape[0]}", item=name)
     bad = np.flatnonzero(~np.isfinite(t))
@@ -99,3 +112,75 @@ def check_sample_times(t: Any, start: float, end: float, *, hold: bool = False) 
             item="t",
         )
     return ta
+
+
+def _check_rotation_stack(m: np.ndarray, label) -> np.ndarray:
+    """Validate (n, 3, 3) finite matrices as rotations; return them re-orthonormalized (through the
+    unit quaternion). ``label(i)`` names matrix ``i`` in messages."""
+    m = np.ascontiguousarray(m, dtype=float)
+    n = m.shape[0]
+    bad = ~np.isfinite(m).reshape(n, -1).all(axis=1)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise InputError(f"{label(i)} contains NaN or inf", item=_item(label, i))
+    err = np.empty(n)
+    det = np.empty(n)
+    _k.rotation_check(m, err, det)
+    worst = int(np.argmax(err)) if n else 0
+    if n and err[worst] > ROTATION_TOLERANCE:
+        raise InputError(
+            f"{label(worst)} is not a rotation matrix: max |R^T R - I| = {err[worst]:.3g} exceeds the "
+            f"tolerance {ROTATION_TOLERANCE:g}",
+            item=_item(label, worst),
+        )
+    neg = det < 0.0
+    if neg.any():
+        i = int(np.argmax(neg))
+        raise InputError(
+            f"{label(i)} has det = {det[i]:.6g}: a reflection, not a rotation", item=_item(label, i)
+        )
+    out = np.empty_like(m)
+    _k.project_batch(m, out)
+    return out
+
+
+def _item(label, i: int) -> str:
+    name = label(i)
+    return f"waypoint {i}" if name.endswith(f"[{i}]") else name
+
+
+def as_rotations(rotations: Any, name: str = "rotations") -> np.ndarray:
+    """``(n, 3, 3)`` rotation matrices from matrices or a scipy ``Rotation``, validated within
+    :data:`ROTATION_TOLERANCE` (orthonormal, det > 0, finite) and re-orthonormalized.
+
+    Raises:
+        InputError: a wrong shape, NaN/inf, a non-orthonormal matrix or a reflection, naming the waypoint
+            (``rotations[3] is not a rotation matrix: max |R^T R - I| = 0.02 exceeds ...``).
+    """
+    if isinstance(rotations, Rotation):
+        m = rotations.as_matrix().reshape(-1, 3, 3)
+    else:
+        try:
+            m = np.asarray(rotations, dtype=float)
+        except (TypeError, ValueError) as e:
+            raise InputError(
+                f"{name} must be an (n, 3, 3) array of rotation matrices: {e}", item=name
+            ) from None
+        if m.ndim != 3 or m.shape[1:] != (3, 3):
+            raise InputError(f"{name} must have shape (n, 3, 3), got {m.shape}", item=name)
+    return _check_rotation_stack(m, lambda i: f"{name}[{i}]")
+
+
+def as_rotation(value: Any, name: str) -> np.ndarray:
+    """One ``(3, 3)`` rotation matrix from a matrix or a single scipy ``Rotation``; the checks of
+    :func:`as_rotations`."""
+    if isinstance(value, Rotation):
+        if not value.single:
+            raise InputError(f"{name} must be a single rotation, got a stack of {len(value)}", item=name)
+        m = value.as_matrix()[None]
+    else:
+        m = as_float_array(value, name)
+        if m.shape != (3, 3):
+            raise InputError(f"{name} must be a (3, 3) rotation matrix, got shape {m.shape}", item=name)
+        m = m[None]
+    return _check_rotation_stack(m, lambda i: name)[0]

@@ -47,16 +47,13 @@ from scipy.linalg import solve_banded
 from scipy.spatial.transform import Rotation
 
 from planner import _kernels as _k
-from planner.checks import check_extrapolate, check_times
+from planner.checks import ROTATION_TOLERANCE, as_rotation, as_rotations, check_extrapolate, check_times
 from planner.errors import ConvergenceError, InputError
 from planner.samples import OrientationSample
 from planner.span import TimeSpan
 from planner.timescaling import TimeScaling, get_time_scaling
 
 __all__ = ["ROTATION_TOLERANCE", "UNIT_QUATERNION_TOLERANCE", "AngleAxisTrajectory", "OrientationSpline"]
-
-ROTATION_TOLERANCE = 1e-6
-"""Largest accepted ``max |R^T R - I|`` of an input rotation matrix (then re-orthonormalized)."""
 
 UNIT_QUATERNION_TOLERANCE = 1e-6
 """Largest accepted ``abs(|q| - 1)`` of an input quaternion (then normalized)."""
@@ -68,47 +65,6 @@ _UNSET: Any = object()
 
 # ----------------------------------------------------------------------------------------------------
 # Input validation (shared by both classes)
-
-
-def _as_rotation_stack(rotations, name: str = "rotations") -> np.ndarray:
-    """(n, 3, 3) float64 C-contiguous rotation matrices from matrices or a scipy Rotation; validated and
-    re-orthonormalized (through the unit quaternion) within ROTATION_TOLERANCE."""
-    if isinstance(rotations, Rotation):
-        m = rotations.as_matrix()
-        m = m.reshape(-1, 3, 3)
-    else:
-        try:
-            m = np.asarray(rotations, dtype=float)
-        except (TypeError, ValueError) as e:
-            raise InputError(
-                f"{name} must be an (n, 3, 3) array of rotation matrices: {e}", item=name
-            ) from None
-        if m.ndim != 3 or m.shape[1:] != (3, 3):
-            raise InputError(f"{name} must have shape (n, 3, 3), got {m.shape}", item=name)
-    m = np.ascontiguousarray(m, dtype=float)
-    bad = ~np.isfinite(m).reshape(m.shape[0], -1).all(axis=1)
-    if bad.any():
-        i = int(np.argmax(bad))
-        raise InputError(f"{name}[{i}] contains NaN or inf", item=f"waypoint {i}")
-    err = np.empty(m.shape[0])
-    det = np.empty(m.shape[0])
-    _k.rotation_check(m, err, det)
-    worst = int(np.argmax(err)) if m.shape[0] else 0
-    if m.shape[0] and err[worst] > ROTATION_TOLERANCE:
-        raise InputError(
-            f"{name}[{worst}] is not a rotation matrix: max |R^T R - I| = {err[worst]:.3g} exceeds the "
-            f"tolerance {ROTATION_TOLERANCE:g}",
-            item=f"waypoint {worst}",
-        )
-    neg = det < 0.0
-    if neg.any():
-        i = int(np.argmax(neg))
-        raise InputError(
-            f"{name}[{i}] has det = {det[i]:.6g}: a reflection, not a rotation", item=f"waypoint {i}"
-        )
-    out = np.empty_like(m)
-    _k.project_batch(m, out)
-    return out
 
 
 def _as_end_velocity(value, name: str) -> np.ndarray | None:
@@ -262,7 +218,7 @@ class OrientationSpline(TimeSpan):
             raise InputError(
                 "rotations must hold at least 2 waypoints, got a single Rotation", item="rotations"
             )
-        R = _as_rotation_stack(rotations)
+        R = as_rotations(rotations)
         n = R.shape[0]
         if n < 2:
             raise InputError(f"an OrientationSpline needs at least 2 waypoints, got {n}", item="rotations")
@@ -568,8 +524,8 @@ class AngleAxisTrajectory(TimeSpan):
         time_scaling: str | TimeScaling = "cubic",
         extrapolate: str | None = None,
     ) -> None:
-        R0 = _single_rotation(start_rotation, "start_rotation")
-        Rf = _single_rotation(end_rotation, "end_rotation")
+        R0 = as_rotation(start_rotation, "start_rotation")
+        Rf = as_rotation(end_rotation, "end_rotation")
         if not (isinstance(duration, (int, float, np.integer, np.floating)) and math.isfinite(duration)) or (
             duration <= 0
         ):
@@ -650,16 +606,3 @@ class AngleAxisTrajectory(TimeSpan):
             f"AngleAxisTrajectory(angle={self.angle:.6g} rad, duration={self._T:g} s, "
             f"time_scaling={self._scaling.name!r})"
         )
-
-
-def _single_rotation(r, name: str) -> np.ndarray:
-    if isinstance(r, Rotation):
-        if not r.single:
-            raise InputError(f"{name} must be a single rotation, got a stack of {len(r)}", item=name)
-        m = r.as_matrix()[None]
-    else:
-        m = np.asarray(r, dtype=float)
-        if m.shape != (3, 3):
-            raise InputError(f"{name} must be a (3, 3) rotation matrix, got shape {m.shape}", item=name)
-        m = m[None]
-    return _as_rotation_stack(m, name)[0]

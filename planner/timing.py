@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from planner.checks import as_float_array
+from planner.checks import as_float_array, as_rotation, as_rotations
 from planner.errors import ConvergenceError, InputError, LimitError
 from planner.timescaling import CUBIC, TimeScaling, get_time_scaling
 
@@ -128,25 +128,9 @@ def _positive(name: str, value: Any) -> float:
 
 
 def _rotations(rotations: Any) -> np.ndarray:
-    if isinstance(rotations, Rotation):
-        rotations = rotations.as_matrix()
-    r = as_float_array(rotations, "rotations")
-    if r.ndim != 3 or r.shape[1:] != (3, 3):
-        raise InputError(f"rotations: expected shape (n, 3, 3), got {r.shape}", item="rotations")
+    r = as_rotations(rotations)
     if r.shape[0] < 2:
         raise InputError(f"rotations: need at least 2 waypoints, got {r.shape[0]}", item="rotations")
-    bad = np.flatnonzero(~np.all(np.isfinite(r), axis=(1, 2)))
-    if bad.size:
-        raise InputError(f"waypoint {bad[0]}: rotation has NaN or inf", item=f"waypoint {bad[0]}")
-    err = np.max(np.abs(np.einsum("nji,njk->nik", r, r) - np.eye(3)), axis=(1, 2))
-    det = np.linalg.det(r)
-    bad = np.flatnonzero((err > 1e-6) | (det <= 0.0))
-    if bad.size:
-        k = bad[0]
-        raise InputError(
-            f"waypoint {k}: not a rotation matrix (max|R^T R - I| = {err[k]:.3g}, det = {det[k]:.6g})",
-            item=f"waypoint {k}",
-        )
     return r
 
 
@@ -192,7 +176,9 @@ def two_orientation_times(
     a = _positive("max_angular_acceleration", max_angular_acceleration)
     dwell = _positive("dwell", dwell)
     scaling = get_time_scaling(time_scaling)
-    r = _rotations(np.stack([_one(start_rotation, "start_rotation"), _one(end_rotation, "end_rotation")]))
+    r = _rotations(
+        np.stack([as_rotation(start_rotation, "start_rotation"), as_rotation(end_rotation, "end_rotation")])
+    )
     theta = float(_segment_angles(r)[0])
     duration = scaling.min_duration(theta, w, a) if theta > ZERO_ANGLE else dwell
     t0 = float(start_time)
@@ -203,17 +189,6 @@ def two_orientation_times(
         max_angular_velocity=w,
         max_angular_acceleration=a,
     )
-
-
-def _one(value: Any, name: str) -> np.ndarray:
-    if isinstance(value, Rotation):
-        if not value.single:
-            raise InputError(f"{name}: expected a single rotation", item=name)
-        return value.as_matrix()
-    m = as_float_array(value, name)
-    if m.shape != (3, 3):
-        raise InputError(f"{name}: expected a (3, 3) rotation matrix, got shape {m.shape}", item=name)
-    return m
 
 
 class _Measure:

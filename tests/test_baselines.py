@@ -222,11 +222,23 @@ BAD = [
     (
         lambda: SlerpTrajectory(np.eye(3) * 1.01, np.eye(3), 1.0),
         InputError,
-        r"start_rotation: not orthonormal",
+        r"start_rotation is not a rotation matrix: max \|R\^T R - I\|",
     ),
-    (lambda: SlerpTrajectory(np.eye(3), -np.eye(3), 1.0), InputError, r"end_rotation: det = -1"),
-    (lambda: SlerpTrajectory(np.eye(3), np.full((3, 3), np.nan), 1.0), InputError, r"end_rotation: .*NaN"),
-    (lambda: SlerpTrajectory(np.eye(2), np.eye(3), 1.0), InputError, r"start_rotation: expected a \(3, 3\)"),
+    (
+        lambda: SlerpTrajectory(np.eye(3), -np.eye(3), 1.0),
+        InputError,
+        r"end_rotation has det = -1: a reflection",
+    ),
+    (
+        lambda: SlerpTrajectory(np.eye(3), np.full((3, 3), np.nan), 1.0),
+        InputError,
+        r"end_rotation contains NaN or inf",
+    ),
+    (
+        lambda: SlerpTrajectory(np.eye(2), np.eye(3), 1.0),
+        InputError,
+        r"start_rotation must be a \(3, 3\) rotation matrix, got shape \(2, 2\)",
+    ),
     (lambda: SlerpTrajectory(Rotation.random(2, random_state=1), np.eye(3), 1.0), InputError, r"single"),
     (lambda: SlerpTrajectory(np.eye(3), np.eye(3), 0.0), LimitError, r"duration must be finite and > 0"),
     (lambda: SlerpTrajectory(np.eye(3), np.eye(3), math.inf), LimitError, r"duration must be finite"),

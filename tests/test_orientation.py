@@ -424,7 +424,7 @@ def test_bad_quaternions(q, match):
         ((np.eye(3), np.eye(3), 0.0), {}, r"duration must be finite and > 0 s, got 0\.0"),
         ((np.eye(3), np.eye(3), float("nan")), {}, "duration must be finite"),
         ((np.eye(3), np.eye(2), 1.0), {}, r"end_rotation must be a \(3, 3\) rotation matrix"),
-        ((np.diag([1.0, -1.0, 1.0]), np.eye(3), 1.0), {}, r"start_rotation\[0\] has det = -1"),
+        ((np.diag([1.0, -1.0, 1.0]), np.eye(3), 1.0), {}, r"start_rotation has det = -1: a reflection"),
         ((Rotation.random(2), np.eye(3), 1.0), {}, "start_rotation must be a single rotation"),
         ((np.eye(3), np.eye(3), 1.0), {"time_scaling": "septic"}, "unknown time scaling 'septic'"),
         ((np.eye(3), np.eye(3), 1.0), {"start_time": np.inf}, "start_time must be a finite time"),

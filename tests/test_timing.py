@@ -225,17 +225,25 @@ BAD = [
     (
         lambda: allocate_times(np.stack([np.eye(3), 1.1 * np.eye(3)]), 1.0, 1.0),
         InputError,
-        r"waypoint 1: not a rotation matrix",
+        r"rotations\[1\] is not a rotation matrix",
     ),
     (
         lambda: allocate_times(np.stack([np.eye(3), np.full((3, 3), np.nan)]), 1.0, 1.0),
         InputError,
-        r"waypoint 1: rotation has NaN",
+        r"rotations\[1\] contains NaN or inf",
     ),
     (lambda: allocate_times(R2[:1], 1.0, 1.0), InputError, r"need at least 2 waypoints, got 1"),
-    (lambda: allocate_times(np.eye(3), 1.0, 1.0), InputError, r"rotations: expected shape \(n, 3, 3\)"),
+    (
+        lambda: allocate_times(np.eye(3), 1.0, 1.0),
+        InputError,
+        r"rotations must have shape \(n, 3, 3\), got \(3, 3\)",
+    ),
     (lambda: allocate_times(R2, 1.0, 1.0, samples_per_segment=2), InputError, r"samples_per_segment must be"),
-    (lambda: allocate_times([np.eye(3), [[1, 0], [0, 1]]], 1, 1), InputError, r"rotations: expected numbers"),
+    (
+        lambda: allocate_times([np.eye(3), [[1, 0], [0, 1]]], 1, 1),
+        InputError,
+        r"rotations must be an \(n, 3, 3\) array of rotation matrices",
+    ),
     (lambda: allocate_times(R2, 1.0, 1.0, end_velocity="free"), InputError, r"end_velocity must be a \(3,\)"),
 ]
 
