@@ -20,7 +20,8 @@ rates couple the segments. The procedure:
    segments interact), keeping the shortest total result;
 4. scale all durations by ``max r``: with rest or natural ends the spline is the same path in scaled
    time, so velocities scale by ``1/c`` and accelerations by ``1/c^2`` and the binding ratio becomes 1;
-   with given nonzero end rates this is repeated until ``1 - rtol <= max r <= 1``;
+   with given nonzero end rates the path changes with the scale, so the scale is found by bracketing
+   and bisection until ``1 - rtol <= max r <= 1`` (or the fastest scale found within the limits);
 5. the reported peaks are measured again at 4 times the resolution, each segment's interior maximum
    refined by a parabola through its neighbours; if they exceed a limit the durations are scaled once
    more, so the reported peaks are within the limits (to the refined sampling's accuracy).
@@ -32,6 +33,7 @@ The result is a frozen :class:`TimeAllocation`: the times and the achieved peaks
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -294,7 +296,7 @@ def allocate_times(
     samples_per_segment: int = 64,
     balance_passes: int = 4,
     rtol: float = 0.01,
-    max_iterations: int = 20,
+    max_iterations: int = 40,
 ) -> TimeAllocation:
     """Waypoint times for an ``OrientationSpline`` (and ``PositionSpline``) that keep within limits.
 
@@ -311,13 +313,14 @@ def allocate_times(
         samples_per_segment: samples per segment when measuring peaks (>= 8).
         balance_passes: per-segment balancing passes (0: only per-segment initial durations and a
             global scale).
-        rtol: the binding ratio ends in ``[1 - rtol, 1]``.
-        max_iterations: global scaling iterations (only more than one with nonzero end rates).
+        rtol: the binding ratio ends in ``[1 - rtol, 1]`` (with given nonzero end rates: if reachable
+            within ``max_iterations``, else the fastest scale found within the limits).
+        max_iterations: global scaling iterations (more than one only with nonzero end rates).
 
     Raises:
         LimitError: a non-positive limit or dwell, or a given end rate above the speed limit.
         InputError: bad rotations or positions, linear limits missing with positions.
-        ConvergenceError: the global scaling did not reach ``[1 - rtol, 1]``.
+        ConvergenceError: no global scale within the limits was found.
     """
     w = _positive("max_angular_velocity", max_angular_velocity)
     a = _positive("max_angular_acceleration", max_angular_acceleration)
@@ -416,29 +419,29 @@ def allocate_times(
     durations = best
 
     # 4. global scale until the binding ratio is in [1 - rtol, 1]
-    for _ in range(int(max_iterations)):
-        _, ratio = meas.peaks(durations)
-        top = float(ratio.max())
-        if 1.0 - rtol <= top <= 1.0:
-            break
-        if homogeneous:
+    if homogeneous:
+        # rest or natural ends: the same path in scaled time, one scaling lands on ratio 1
+        for _ in range(int(max_iterations)):
+            _, ratio = meas.peaks(durations)
+            top = float(ratio.max())
+            if 1.0 - rtol <= top <= 1.0:
+                break
             durations = durations * top
             durations = np.where(moving, durations, np.maximum(durations, dwell))
-        else:
-            durations = durations * top ** (1.0 if top > 1.0 else 0.5)
     else:
-        raise ConvergenceError(
-            f"time allocation: binding peak/limit ratio {top:.4g} not within [{1 - rtol:g}, 1] after "
-            f"{max_iterations} scalings",
-            iterations=int(max_iterations),
-            residual=abs(top - 1.0),
-        )
+        durations = _bracket_scale(lambda d: meas.peaks(d)[1], durations, rtol, int(max_iterations))
 
     # 5. report peaks at a finer resolution; rescale if the finer look exceeds a limit
-    peaks, ratio = meas.peaks(durations, k=4 * samples_per_segment, refine=True)
+    fine = 4 * samples_per_segment
+    peaks, ratio = meas.peaks(durations, k=fine, refine=True)
     if ratio.max() > 1.0:
-        durations = durations * float(ratio.max()) * (1.0 + 1e-12)
-        peaks, ratio = meas.peaks(durations, k=4 * samples_per_segment, refine=True)
+        if homogeneous:
+            durations = durations * float(ratio.max()) * (1.0 + 1e-12)
+        else:
+            durations = _bracket_scale(
+                lambda d: meas.peaks(d, k=fine, refine=True)[1], durations, rtol, int(max_iterations)
+            )
+        peaks, ratio = meas.peaks(durations, k=fine, refine=True)
     top = peaks.max(axis=0)  # NaN columns (no positions) stay NaN
     return TimeAllocation(
         times=meas.times(durations),
@@ -452,6 +455,45 @@ def allocate_times(
         max_linear_acceleration=la,
         iterations=meas.builds,
     )
+
+
+def _bracket_scale(
+    measure: Callable[[np.ndarray], np.ndarray], durations: np.ndarray, rtol: float, max_iterations: int
+) -> np.ndarray:
+    """Scale all durations by one factor ``c`` so the binding ratio lands in ``[1 - rtol, 1]``.
+
+    With given nonzero end rates the path changes with the time scale, so the ratio is not simply
+    proportional to ``1/c``: bracket the crossing (a ``c`` within the limits and one beyond) and bisect
+    it geometrically. If the band is not reached, the fastest ``c`` found within the limits is kept (its
+    binding ratio is reported); only when none is found does it raise.
+    """
+    c, feasible, infeasible = 1.0, None, None
+    top = float("nan")
+    grow = shrink = 0.0  # step factors while the crossing is not bracketed yet (escalating)
+    for _ in range(max_iterations):
+        top = float(measure(durations * c).max())
+        if 1.0 - rtol <= top <= 1.0:
+            return durations * c
+        if top > 1.0:
+            infeasible = c
+        else:
+            feasible = c
+        if feasible is not None and infeasible is not None:
+            c = math.sqrt(feasible * infeasible)
+        elif feasible is None:  # too fast: stretch, by more each time the ratio stays above 1
+            grow = min(max(top, 1.0 + rtol, grow * grow), 10.0)
+            c *= grow
+        else:  # too slow: compress, by more each time the ratio stays below the band
+            shrink = max(min(top, 1.0 - rtol, shrink * shrink if shrink else 1.0), 0.1)
+            c *= shrink
+    if feasible is None:
+        raise ConvergenceError(
+            f"time allocation: no time scale within the limits found in {max_iterations} scalings "
+            f"(binding peak/limit ratio {top:.4g})",
+            iterations=max_iterations,
+            residual=abs(top - 1.0),
+        )
+    return durations * feasible
 
 
 def spline_from_limits(

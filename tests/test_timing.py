@@ -164,6 +164,25 @@ def test_given_end_velocities_converge(rng):
     np.testing.assert_allclose(spline.sample(spline.times[0]).angular_velocity, start, atol=1e-9)
 
 
+@pytest.mark.parametrize("seed", [14, 18, 34, 38, 101, 7, 23])
+def test_given_end_velocities_within_limits_and_not_slow(seed):
+    """Given nonzero end rates (both ends): a feasible problem gets an allocation within the limits, whose
+    binding ratio is in the band (cases that defeated a plain rescaling loop)."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 8))
+    rots = Rotation.random(n, random_state=seed).as_matrix()
+    start, end = rng.normal(size=3) * 0.3, rng.normal(size=3) * 0.3
+    w, a = float(rng.uniform(0.3, 3.0)), float(rng.uniform(0.3, 3.0))
+    if max(np.linalg.norm(start), np.linalg.norm(end)) > w:
+        start, end = start * 0.5 * w / np.linalg.norm(start), end * 0.5 * w / np.linalg.norm(end)
+    alloc = allocate_times(rots, w, a, start_velocity=start, end_velocity=end)
+    assert alloc.within_limits(rtol=0.0), alloc.ratios
+    # the band is on the time factor: [0.99, 1] for a speed ratio, its square for an acceleration ratio
+    assert alloc.binding_ratio >= 0.99**2, alloc.ratios
+    peaks = _true_peaks(alloc.times, rots, start_velocity=start, end_velocity=end)
+    assert (peaks / [w, a]).max() <= 1.0 + 1e-5
+
+
 def test_result_type_is_small_and_frozen():
     alloc = TimeAllocation(np.array([0.0, 2.0]), 0.5, 3.0, 1.0, 3.0)
     assert alloc.ratios == {"angular_velocity": 0.5, "angular_acceleration": 1.0}
