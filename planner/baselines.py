@@ -46,13 +46,17 @@ from planner.samples import OrientationSample
 from planner.span import TimeSpan
 from planner.timescaling import TimeScaling, get_time_scaling
 
-__all__ = ["GIMBAL_TOLERANCE", "RPYTrajectory", "SlerpTrajectory", "path_angle", "rpy_rate_matrix"]
+__all__ = ["GIMBAL_TOLERANCE", "HALF_TURN_TOLERANCE", "RPYTrajectory", "SlerpTrajectory", "path_angle", "rpy_rate_matrix"]
 
 GIMBAL_TOLERANCE = 1e-3
 """Smallest allowed ``pi/2 - |pitch|`` [rad] of an RPY waypoint."""
 
 _UNSET: Any = object()
 
+
+HALF_TURN_TOLERANCE = 1e-10
+"""``|cos(theta/2)|`` below which a rotation is a half turn and the deterministic axis is used (as in
+:func:`planner.so3.log`)."""
 
 def _span(start_time: Any, duration: Any) -> tuple[float, float]:
     t0 = float(start_time)
@@ -148,6 +152,12 @@ class SlerpTrajectory(_TwoOrientation):
         dot = float(q0 @ qf)
         if (dot < 0.0) != bool(long_way):
             qf, dot = -qf, -dot
+        if abs(dot) < HALF_TURN_TOLERANCE and not long_way:
+            # a half turn: both ways are equally short; take the one so3.log (and AngleAxisTrajectory)
+            # takes, whose axis has its largest component positive
+            v = _quat_mul(_quat_conj(q0), qf)[:3]
+            if v[int(np.argmax(np.abs(v)))] < 0.0:
+                qf, dot = -qf, -dot
         if long_way and dot < -1.0 + 1e-12:
             raise InputError(
                 "long_way between equal orientations is a full turn about an undefined axis",

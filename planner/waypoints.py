@@ -655,6 +655,21 @@ def _as_rotation(value: Any, name: str) -> np.ndarray:
 # ------------------------------------------------------------------------------------------- loading
 
 
+class _DuplicateKey(Exception):
+    def __init__(self, key: str) -> None:
+        super().__init__(key)
+        self.key = key
+
+
+def _json_object_without_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise _DuplicateKey(key)
+        out[key] = value
+    return out
+
+
 def parse_waypoints(text: str, *, format: str = "yaml", source: str = "<string>") -> WaypointSet:
     """Parse waypoint file text (``format`` ``"yaml"`` or ``"json"``) into a :class:`WaypointSet`.
 
@@ -663,10 +678,15 @@ def parse_waypoints(text: str, *, format: str = "yaml", source: str = "<string>"
     """
     if format == "json":
         try:
-            data = json.loads(text)
+            data = json.loads(text, object_pairs_hook=_json_object_without_duplicates)
         except json.JSONDecodeError as exc:
             raise WaypointFileError(
                 f"{source}, line {exc.lineno}: invalid JSON: {exc.msg}", line=exc.lineno, source=source
+            ) from None
+        except _DuplicateKey as exc:
+            raise WaypointFileError(
+                f"{source}: duplicate key '{exc.key}' in a JSON object (JSON would keep the last one)",
+                source=source,
             ) from None
         return WaypointSet.from_dict(data, source=source)
     if format != "yaml":

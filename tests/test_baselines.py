@@ -260,3 +260,18 @@ BAD = [
 def test_bad_input(make, error, match):
     with pytest.raises(error, match=match):
         make()
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_slerp_takes_the_deterministic_axis_at_a_half_turn(seed):
+    """At exactly 180 degrees both ways are shortest; slerp must take the same one as AngleAxisTrajectory
+    (so3.log's axis, largest component positive), so 'same s(t), same path' holds there too."""
+    rng = np.random.default_rng(seed)
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    r0 = Rotation.random(random_state=seed).as_matrix()
+    rf = r0 @ Rotation.from_rotvec(np.pi * axis).as_matrix()
+    slerp, angle_axis = SlerpTrajectory(r0, rf, 1.0), AngleAxisTrajectory(r0, rf, 1.0)
+    np.testing.assert_allclose(slerp.rotation_vector, angle_axis.rotvec, atol=1e-9)
+    t = np.linspace(0.0, 1.0, 11)
+    np.testing.assert_allclose(slerp.sample(t).rotation, angle_axis.sample(t).rotation, atol=1e-9)

@@ -419,3 +419,9 @@ def test_readme_references_example_output(capsys):
     expected = re.search(r"```text\n(.*?)```", section, re.S).group(1)
     exec(compile(code, "README.md", "exec"), {})
     assert capsys.readouterr().out == expected
+
+
+def test_json_duplicate_keys_are_refused_like_yaml():
+    text = '{"waypoints": [{"time": 0, "rpy_deg": [0, 0, 0]}, {"time": 1, "time": 2, "rpy_deg": [0, 0, 0]}]}'
+    with pytest.raises(WaypointFileError, match=r"plan\.json: duplicate key 'time' in a JSON object"):
+        parse_waypoints(text, format="json", source="plan.json")
