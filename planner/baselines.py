@@ -46,7 +46,14 @@ from planner.samples import OrientationSample
 from planner.span import TimeSpan
 from planner.timescaling import TimeScaling, get_time_scaling
 
-__all__ = ["GIMBAL_TOLERANCE", "HALF_TURN_TOLERANCE", "RPYTrajectory", "SlerpTrajectory", "path_angle", "rpy_rate_matrix"]
+__all__ = [
+    "GIMBAL_TOLERANCE",
+    "HALF_TURN_TOLERANCE",
+    "RPYTrajectory",
+    "SlerpTrajectory",
+    "path_angle",
+    "rpy_rate_matrix",
+]
 
 GIMBAL_TOLERANCE = 1e-3
 """Smallest allowed ``pi/2 - |pitch|`` [rad] of an RPY waypoint."""
@@ -57,6 +64,7 @@ _UNSET: Any = object()
 HALF_TURN_TOLERANCE = 1e-10
 """``|cos(theta/2)|`` below which a rotation is a half turn and the deterministic axis is used (as in
 :func:`planner.so3.log`)."""
+
 
 def _span(start_time: Any, duration: Any) -> tuple[float, float]:
     t0 = float(start_time)

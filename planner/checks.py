@@ -16,6 +16,9 @@ from planner.errors import InputError
 
 __all__ = [
     "EXTRAPOLATE",
+    "MAX_SEGMENT_DURATION",
+    "MAX_TIME",
+    "MIN_SEGMENT_DURATION",
     "ROTATION_TOLERANCE",
     "as_float_array",
     "as_rotation",
@@ -27,6 +30,16 @@ __all__ = [
 
 ROTATION_TOLERANCE = 1e-6
 """Largest accepted ``max |R^T R - I|`` of an input rotation matrix (then re-orthonormalized)."""
+
+MIN_SEGMENT_DURATION = 1e-9
+"""Shortest accepted segment [s]: below it the cubic's ``1/dt^3`` coefficients leave double precision."""
+
+MAX_SEGMENT_DURATION = 1e12
+"""Longest accepted segment [s] (``dt^3`` overflows double precision near 1e102 s; far earlier, sampling
+at control rates loses the time's resolution)."""
+
+MAX_TIME = 1e15
+"""Largest accepted ``|t|`` of a knot [s]: beyond it a double resolves the time to worse than 0.1 s."""
 
 
 def as_float_array(value: Any, name: str) -> np.ndarray:
@@ -62,6 +75,12 @@ def check_times(
     bad = np.flatnonzero(~np.isfinite(t))
     if bad.size:
         raise InputError(f"{name}[{bad[0]}] = {float(t[bad[0]])} is not finite", item=f"{name}[{bad[0]}]")
+    big = np.flatnonzero(np.abs(t) > MAX_TIME)
+    if big.size:
+        k = big[0]
+        raise InputError(
+            f"{name}[{k}] = {float(t[k])!r} s is beyond the supported +-{MAX_TIME:g} s", item=f"{name}[{k}]"
+        )
     step = np.flatnonzero(np.diff(t) <= 0.0)
     if step.size:
         k = step[0] + 1
@@ -69,6 +88,16 @@ def check_times(
             f"{name} must be strictly increasing: {name}[{k}] = {float(t[k])!r} "
             f"<= {name}[{k - 1}] = {float(t[k - 1])!r}",
             item=f"{name}[{k}]",
+        )
+    dt = np.diff(t)
+    short = np.flatnonzero((dt < MIN_SEGMENT_DURATION) | (dt > MAX_SEGMENT_DURATION))
+    if short.size:
+        k = short[0]
+        raise InputError(
+            f"segment {k} ({name}[{k}] to {name}[{k + 1}]) lasts {float(dt[k]):.6g} s, outside the supported "
+            f"[{MIN_SEGMENT_DURATION:g}, {MAX_SEGMENT_DURATION:g}] s (the cubic's coefficients scale with "
+            "1/dt^3)",
+            item=f"{name}[{k + 1}]",
         )
     return t
 
@@ -119,7 +148,7 @@ def _check_rotation_stack(m: np.ndarray, label) -> np.ndarray:
     unit quaternion). ``label(i)`` names matrix ``i`` in messages."""
     m = np.ascontiguousarray(m, dtype=float)
     n = m.shape[0]
-    bad = ~np.isfinite(m).reshape(n, -1).all(axis=1)
+    bad = ~np.isfinite(m).all(axis=(1, 2))
     if bad.any():
         i = int(np.argmax(bad))
         raise InputError(f"{label(i)} contains NaN or inf", item=_item(label, i))

@@ -78,7 +78,13 @@ def _as_end_velocity(value, name: str) -> np.ndarray | None:
             f"{name} must be a (3,) angular velocity [rad/s], None (rest) or 'natural', got {value!r}",
             item=name,
         )
-    v = np.asarray(value, dtype=float)
+    try:
+        v = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(
+            f"{name} must be a (3,) angular velocity [rad/s], None (rest) or 'natural', got {value!r}",
+            item=name,
+        ) from None
     if v.shape != (3,):
         raise InputError(f"{name} must have shape (3,), got {v.shape}", item=name)
     if not np.isfinite(v).all():
@@ -100,9 +106,11 @@ def _query_times(t, t0: float, tN: float, hold: bool) -> tuple[np.ndarray, bool]
                 item="t",
             )
         return np.array((tv,)), True
+    if t is None or isinstance(t, (str, bytes, bool, np.bool_)):
+        raise InputError(f"t must be a time [s] or a 1-D array of times, got {t!r}", item="t")
     scalar = np.ndim(t) == 0
     try:
-        tq = np.asarray(t, dtype=float)
+        tq = np.array(t, dtype=float)  # a copy: the sample's times are its own, not the caller's
     except (TypeError, ValueError) as e:
         raise InputError(f"t must be a time [s] or a 1-D array of times: {e}", item="t") from None
     if scalar:

@@ -31,6 +31,7 @@ from __future__ import annotations
 import numpy as np
 
 from planner import _kernels as _k
+from planner.checks import ROTATION_TOLERANCE
 from planner.errors import InputError
 
 __all__ = [
@@ -48,7 +49,10 @@ SERIES_THRESHOLD = _k.SERIES_THRESHOLD
 
 
 def _vectors(v, name: str) -> tuple[np.ndarray, bool]:
-    a = np.asarray(v, dtype=float)
+    try:
+        a = np.asarray(v, dtype=float)
+    except (TypeError, ValueError) as e:
+        raise InputError(f"{name} must be an array of numbers: {e}", item=name) from None
     if a.ndim not in (1, 2) or a.shape[-1] != 3:
         raise InputError(f"{name} must have shape (3,) or (n, 3), got {a.shape}", item=name)
     if not np.all(np.isfinite(a)):
@@ -58,7 +62,10 @@ def _vectors(v, name: str) -> tuple[np.ndarray, bool]:
 
 
 def _matrices(m, name: str) -> tuple[np.ndarray, bool]:
-    a = np.asarray(m, dtype=float)
+    try:
+        a = np.asarray(m, dtype=float)
+    except (TypeError, ValueError) as e:
+        raise InputError(f"{name} must be an array of numbers: {e}", item=name) from None
     if a.ndim not in (2, 3) or a.shape[-2:] != (3, 3):
         raise InputError(f"{name} must have shape (3, 3) or (n, 3, 3), got {a.shape}", item=name)
     if not np.all(np.isfinite(a)):
@@ -105,10 +112,24 @@ def log(R) -> np.ndarray:
     """Rotation vector ``Log(R)`` [rad] of rotation matrices, ``(3, 3)`` -> ``(3,)`` or ``(n, 3, 3)`` ->
     ``(n, 3)``; ``|phi| <= pi`` with the deterministic half-turn axis described in the module docstring.
 
-    The input is assumed to be a rotation matrix (not checked here; a near-rotation gives the Log of its
-    nearest unit quaternion).
+    Raises:
+        InputError: a matrix off orthonormal by more than :data:`planner.checks.ROTATION_TOLERANCE`
+            (``max |R^T R - I|``) or with det < 0, naming it; within the tolerance, the Log of the nearest
+            unit quaternion.
     """
     m, single = _matrices(R, "R")
+    err = np.empty(m.shape[0])
+    det = np.empty(m.shape[0])
+    _k.rotation_check(m, err, det)
+    bad = np.flatnonzero((err > ROTATION_TOLERANCE) | (det < 0.0))
+    if bad.size:
+        i = int(bad[0])
+        which = "R" if single else f"R[{i}]"
+        raise InputError(
+            f"{which} is not a rotation matrix: max |R^T R - I| = {err[i]:.3g}, det = {det[i]:.6g} "
+            f"(tolerance {ROTATION_TOLERANCE:g})",
+            item=which,
+        )
     out = np.empty((m.shape[0], 3))
     _k.log_batch(m, out)
     return out[0] if single else out
