@@ -9,11 +9,14 @@ gets the permissions an ordinary ``open(path, "w")`` would give (``0o666`` less 
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
+
+from planner.errors import InputError
 
 __all__ = ["atomic_write"]
 
@@ -31,13 +34,24 @@ def atomic_write(
 
     Args:
         path: the destination; its folder is created if missing.
+
+    Raises:
+        InputError: the folder cannot be created or written (e.g. a file stands where a folder is
+            needed), naming the path.
         write: the content (``str`` or ``bytes``), or a callable that writes to the open file object.
         binary: open the file in binary mode (implied by ``bytes`` content).
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if path.is_dir():
+            raise IsADirectoryError(errno.EISDIR, "is a folder", str(path))
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise InputError(
+            f"cannot write {path}: {exc.strerror or exc} ({exc.filename or path.parent})", item=str(path)
+        ) from None
     binary = binary or isinstance(write, bytes)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         mode, encoding = ("wb", None) if binary else ("w", "utf-8")
         fh: Any

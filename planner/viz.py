@@ -684,8 +684,9 @@ def show_tracking(
         frames = waypoint_frames(reference, start_position=position[0])
         if frames is not None:
             scene.add_waypoints(*frames)
-    scene.add_path("tool", position)
-    if reference_position is not None:
+    if len(position) >= 2:  # a one-tick run has no path to draw
+        scene.add_path("tool", position)
+    if reference_position is not None and len(reference_position) >= 2:
         reference_position = np.asarray(reference_position, dtype=float)
         if np.ptp(reference_position, axis=0).max() > 1e-6:
             scene.add_path("reference", reference_position)

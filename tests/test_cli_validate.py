@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 
@@ -110,7 +111,7 @@ def test_progress_bar_on_a_terminal(capsys, small, tmp_path, monkeypatch):
          "q0[2] (joint 'elbow_joint') = 4 rad is outside its limits [-3.14159, 3.14159] rad"),
         (["{small}", "--solver", "cplex"], "unknown or uninstalled QP solver 'cplex'; installed qpsolvers"),
         (["{small}", "--robot", "ur3"], "unknown robot 'ur3'; known robots: panda, ur10, ur5"),
-        (["{small}", "--rate", "0"], "--rate must be positive [Hz], got 0.0"),
+        (["{small}", "--rate", "0"], "--rate must be finite and positive [Hz], got 0.0"),
         (["{small}", "--dt", "-1"], "dt must be finite and positive [s], got -1.0"),
         (["{small}", "--latency", "-2"], "latency must be a whole number of ticks >= 0"),
         (["{small}", "--tol-orientation-max", "-1"],
@@ -137,3 +138,21 @@ def test_scene_option_writes_the_meshcat_replay(capsys, small, tmp_path):
     html = (tmp_path / "scene.html").read_text()
     assert str(tmp_path / "scene.html") in out
     assert "<html" in html.lower() and len(html) > 100_000  # the robot's meshes are inlined
+
+
+@pytest.mark.parametrize(
+    ("extra", "match"),
+    [
+        (["--rate", "inf"], r"--rate must be finite and positive \[Hz\], got inf"),
+        (["--out", "FILE"], r"--out .*not-a-folder exists and is not a folder"),
+    ],
+)
+def test_bad_options_exit_2_before_tracking(capsys, small, tmp_path, extra, match):
+    blocker = tmp_path / "not-a-folder"
+    blocker.write_text("x")
+    extra = [str(blocker) if e == "FILE" else e for e in extra]
+    args = [small, "--no-plots", *extra] if "--out" in extra else [small, "--out", tmp_path / "o", *extra]
+    code, _, err = run(capsys, *args)
+    assert code == 2
+    assert re.search(match, err), err
+    assert not (tmp_path / "o" / "report.json").exists()

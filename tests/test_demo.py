@@ -117,6 +117,8 @@ def test_demo_exits_1_when_validation_fails(tmp_path, capsys):
         (["--open"], "--open needs --serve"),
         (["--robot", "r2d2"], "unknown robot 'r2d2'; known robots: panda, ur10, ur5"),
         (["--waypoints", "no-such-file.yaml"], "cannot read waypoint file"),
+        (["--fps", "0"], r"--fps must be finite and positive \[1/s\], got 0\.0"),
+        (["--fps", "nan"], r"--fps must be finite and positive"),
     ],
 )
 def test_demo_bad_input_exits_2_naming_it(tmp_path, capsys, argv, match):

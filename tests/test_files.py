@@ -7,6 +7,7 @@ import stat
 
 import pytest
 
+from planner.errors import InputError
 from planner.files import atomic_write
 
 
@@ -46,3 +47,13 @@ def test_a_failing_writer_leaves_the_old_file_and_no_temporary(tmp_path):
         atomic_write(path, boom)
     assert path.read_text() == "intact"
     assert [p.name for p in tmp_path.iterdir()] == ["keep.txt"]
+
+
+def test_a_file_where_the_folder_should_be_is_an_input_error(tmp_path):
+    blocker = tmp_path / "report"
+    blocker.write_text("a file, not a folder")
+    with pytest.raises(InputError, match=r"cannot write .*report/report\.json") as info:
+        atomic_write(blocker / "report.json", "{}")
+    assert info.value.item == str(blocker / "report.json")
+    with pytest.raises(InputError, match="cannot write"):
+        atomic_write(tmp_path, "a folder is not a file")

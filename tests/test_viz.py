@@ -314,3 +314,12 @@ def test_waypoint_triads_sit_at_the_positions_of_a_pose_reference(ur5):
     np.testing.assert_allclose(scene.recorder.transform("/meshcat/waypoints/2")[:3, 3], positions[2])
     # a reference without waypoint times draws none
     assert viz.waypoint_frames(SimpleNamespace(sample=reference.sample)) is None
+
+
+def test_a_one_tick_run_can_be_shown(ur5, tracked):
+    """track(..., duration=0) gives one tick: the scene has the robot and triads, and no path line."""
+    result, reference = tracked
+    one = SimpleNamespace(**{k: (v[:1] if isinstance(v, np.ndarray) else v) for k, v in vars(result).items()})
+    scene = viz.show_tracking(one, ur5, reference=reference)
+    assert "/meshcat/tool" in scene.recorder.paths()
+    assert not any(p.startswith("/meshcat/paths/tool") for p in scene.recorder.paths())

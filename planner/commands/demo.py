@@ -12,6 +12,7 @@ the dispatcher).
 from __future__ import annotations
 
 import argparse
+import math
 import time
 from importlib import resources
 from pathlib import Path
@@ -55,6 +56,7 @@ def register(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     import robots
+    from planner.commands.validate import check_out_folder
     from planner.errors import InputError
     from planner.report import format_summary, write_report
     from planner.tracking import reference_for_robot, track
@@ -63,6 +65,9 @@ def run(args: argparse.Namespace) -> int:
 
     if args.open and not args.serve:
         raise InputError("--open needs --serve (the headless run writes scene.html instead)", item="--open")
+    if not (args.fps > 0 and math.isfinite(args.fps)):
+        raise InputError(f"--fps must be finite and positive [1/s], got {args.fps}", item="--fps")
+    check_out_folder(args.out)
     path = args.waypoints if args.waypoints is not None else demo_waypoints_path()
     waypoints = load_waypoints(path)
     robot = robots.load(args.robot or waypoints.robot or "ur5")

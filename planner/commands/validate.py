@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -63,6 +64,14 @@ def register(subparsers: Any) -> None:
     p.set_defaults(func=run)
 
 
+def check_out_folder(out: Path) -> None:
+    """Refuse an ``--out`` that exists and is not a folder, before any work is done."""
+    from planner.errors import InputError
+
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out} exists and is not a folder", item="--out")
+
+
 def _parse_q0(text: str | None) -> Any:
     from planner.errors import InputError
 
@@ -81,9 +90,10 @@ def run(args: argparse.Namespace) -> int:
     from planner.tracking import Tolerances, reference_for_robot, reference_horizon, track
     from planner.waypoints import load_waypoints
 
+    check_out_folder(args.out)
     if args.rate is not None:
-        if not args.rate > 0:
-            raise InputError(f"--rate must be positive [Hz], got {args.rate}", item="--rate")
+        if not (args.rate > 0 and math.isfinite(args.rate)):
+            raise InputError(f"--rate must be finite and positive [Hz], got {args.rate}", item="--rate")
         dt = 1.0 / args.rate
     else:
         dt = 0.001 if args.dt is None else args.dt
