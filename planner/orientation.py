@@ -144,6 +144,9 @@ def _query_times(t, t0: float, tN: float, hold: bool) -> tuple[np.ndarray, bool]
 
 
 def _make_sample(t, scalar, R, w, wd, wb, wdb) -> OrientationSample:
+    # the sample's arrays are read-only: its body rates and quaternion derive from them on demand
+    for a in (R, w, wd, wb, wdb):
+        a.flags.writeable = False
     if scalar:
         return OrientationSample(
             time=float(t),
@@ -153,6 +156,7 @@ def _make_sample(t, scalar, R, w, wd, wb, wdb) -> OrientationSample:
             angular_velocity_body=wb[0],
             angular_acceleration_body=wdb[0],
         )
+    t.flags.writeable = False
     return OrientationSample(
         time=t,
         rotation=R,

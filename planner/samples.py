@@ -83,7 +83,9 @@ class OrientationSample:
         raise AttributeError(f"{type(self).__name__} is read-only; cannot delete '{name}'")
 
     def _to_body(self, v: np.ndarray) -> np.ndarray:
-        return np.einsum("...ji,...j->...i", self.rotation, v)
+        out = np.einsum("...ji,...j->...i", self.rotation, v)
+        out.flags.writeable = self.rotation.flags.writeable  # read-only when the sample's arrays are
+        return out
 
     @property
     def angular_velocity_body(self) -> np.ndarray:

@@ -509,3 +509,15 @@ def test_newton_jacobian_against_finite_differences(rng, ends):
         e[i] = eps
         G_fd[:, i] = -(F(W + e.reshape(n, 3))[0] - F(W - e.reshape(n, 3))[0]).reshape(-1) / (2 * eps)
     np.testing.assert_allclose(G, G_fd, atol=1e-7)
+
+
+@pytest.mark.parametrize("t", [0.7, np.array([0.1, 0.7, 1.9])])
+def test_sample_arrays_are_read_only(t):
+    """A sample's body rates and quaternion derive from its arrays: they cannot be edited under them."""
+    rots = Rotation.from_rotvec([[0.0, 0.0, 0.0], [0.4, 0.1, 0.0], [0.0, 0.3, 0.2]]).as_matrix()
+    s = OrientationSpline([0.0, 1.0, 2.0], rots).sample(t)
+    for name in ("rotation", "angular_velocity", "angular_acceleration", "angular_velocity_body"):
+        with pytest.raises(ValueError, match="read-only"):
+            getattr(s, name)[...] = 0.0
+    with pytest.raises(AttributeError, match="read-only"):
+        s.rotation = np.eye(3)
