@@ -412,14 +412,18 @@ class OrientationSpline(TimeSpan):
         tq, scalar = _query_times(t, t0, tN, hold)
         m = tq.shape[0]
         R = np.empty((m, 3, 3))
+        if scalar:  # one block for the four rate vectors: fewer allocations on the 1 kHz path
+            V = np.empty((4, 1, 3))
+            _k.eval_spline(tq, self._times, self._R, self._coef, hold, R, V[0], V[1], V[2], V[3])
+            R.flags.writeable = False
+            V.flags.writeable = False  # views taken from here on are read-only too
+            return OrientationSample(float(tq[0]), R[0], V[0, 0], V[1, 0], V[2, 0], V[3, 0])
+        # a batch derives its body rates lazily (R^T omega) on first access: less memory to fill
         w = np.empty((m, 3))
         wd = np.empty((m, 3))
-        # a batch derives its body rates lazily (R^T omega) on first access: less memory to fill
-        mb = 1 if scalar else 0
-        wb = np.empty((mb, 3))
-        wdb = np.empty((mb, 3))
-        _k.eval_spline(tq, self._times, self._R, self._coef, hold, R, w, wd, wb, wdb)
-        return _make_sample(tq if not scalar else tq[0], scalar, R, w, wd, wb, wdb)
+        none = np.empty((0, 3))
+        _k.eval_spline(tq, self._times, self._R, self._coef, hold, R, w, wd, none, none)
+        return _make_sample(tq, scalar, R, w, wd, none, none)
 
     __call__ = sample
 
