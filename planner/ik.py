@@ -61,6 +61,10 @@ The QP is built separately from being solved: :meth:`DifferentialIK.build` retur
 default) is set up once and updated in place with warm start between ticks; DAQP and quadprog are
 called directly; any other ``qpsolvers`` backend goes through ``qpsolvers.solve_problem``.
 
+The inputs of each tick are checked at the boundary (numbers of the right shapes, finite, ``q`` within
+the joint limits, the reference rotation a rotation) in one compiled pass of well under a microsecond;
+what fails is named in an :class:`~planner.errors.InputError` built only then.
+
 A failed solve (infeasible, iteration limit, non-finite result) never gives NaN: with
 ``on_failure="fallback"`` (default) the command becomes the velocity of the box closest to zero,
 a deceleration within the acceleration limits, and :attr:`DifferentialIK.last_fallback` says so; with
@@ -77,9 +81,15 @@ import numpy as np
 import pinocchio as pin
 import qpsolvers
 
-from planner.errors import ConvergenceError, InputError, QPSolveError
+from planner.checks import ROTATION_TOLERANCE
+from planner.errors import ConvergenceError, InputError, LimitError, QPSolveError
 
-__all__ = ["POSITION_MODES", "DifferentialIK", "IKGains", "StaticSolution"]
+__all__ = ["LIMIT_TOLERANCE", "POSITION_MODES", "DifferentialIK", "IKGains", "StaticSolution"]
+
+#: slack of the input checks of :meth:`DifferentialIK.step`: a ``q`` may exceed its position limits by
+#: this much [rad] (as in :meth:`robots.Robot.check_configuration`), a ``v_prev`` its velocity limit by
+#: this fraction (rounding only: a command of this IK never exceeds its box)
+LIMIT_TOLERANCE = 1e-9
 
 #: how the tool position is treated: follow the reference's position when it has one, else hold
 #: ("auto"); always hold the start position ("hold"); follow ("follow", the reference must have a
@@ -456,6 +466,39 @@ def _accept(x, lb, ub, out, k):
     return ok
 
 
+@numba.njit(cache=True)
+def _tick_ok(q, v_prev, R_ref, w_ff, p_ref, v_ff, lims, check_speed):
+    """The inputs of one tick are usable: every value finite, ``q`` within its position limits (to
+    :data:`LIMIT_TOLERANCE`), ``|v_prev|`` within the velocity limit (to a relative
+    :data:`LIMIT_TOLERANCE`, when ``check_speed``), and ``R_ref`` a rotation (``max |R^T R - I|`` within
+    :data:`ROTATION_TOLERANCE`, ``det R > 0``). Only says yes or no, in a few hundred nanoseconds; the
+    message naming the offending item is built by the caller on the rare no."""
+    tol = LIMIT_TOLERANCE
+    for a in range(q.shape[0]):
+        x = q[a]
+        if not np.isfinite(x) or x < lims[0, a] - tol or x > lims[1, a] + tol:
+            return False
+    for a in range(v_prev.shape[0]):
+        x = v_prev[a]
+        if not np.isfinite(x) or (check_speed and abs(x) > lims[2, a] * (1.0 + tol)):
+            return False
+    for i in range(3):
+        if not (np.isfinite(w_ff[i]) and np.isfinite(p_ref[i]) and np.isfinite(v_ff[i])):
+            return False
+        for j in range(3):
+            if not np.isfinite(R_ref[i, j]):
+                return False
+    for i in range(3):
+        for j in range(i, 3):
+            d = R_ref[0, i] * R_ref[0, j] + R_ref[1, i] * R_ref[1, j] + R_ref[2, i] * R_ref[2, j]
+            if abs(d - (1.0 if i == j else 0.0)) > ROTATION_TOLERANCE:
+                return False
+    det = (R_ref[0, 0] * (R_ref[1, 1] * R_ref[2, 2] - R_ref[1, 2] * R_ref[2, 1])
+           - R_ref[0, 1] * (R_ref[1, 0] * R_ref[2, 2] - R_ref[1, 2] * R_ref[2, 0])
+           + R_ref[0, 2] * (R_ref[1, 0] * R_ref[2, 1] - R_ref[1, 1] * R_ref[2, 0]))  # fmt: skip
+    return det > 0.0
+
+
 # --------------------------------------------------------------------------------------------------
 # QP backends: solve min 1/2 x^T H x + c^T x s.t. lb <= x <= ub, return (x or None, status)
 # --------------------------------------------------------------------------------------------------
@@ -471,7 +514,12 @@ class _OSQPBackend:
     (``polish=True``, the default): OSQP 1.1's own polishing prints to stdout on every solve where no
     bound is active. The method is the same (exact solve on the active set read from OSQP's duals, kept
     only if it satisfies the KKT conditions), and for a box-constrained QP it returns the exact optimum.
-    Override OSQP's settings with ``solver_options`` (plus ``polish=False`` to keep OSQP's iterate as is).
+    Override OSQP's settings with ``solver_options`` (plus ``polish=False`` to keep OSQP's iterate as is);
+    a name OSQP does not know is an InputError listing the ones it does.
+
+    After a failed solve (or :meth:`reset`) the next solve sets up a fresh workspace (about 0.2 ms, on
+    failures only): OSQP refuses every later update once it was handed a matrix it could not factor, so
+    keeping the old workspace would turn one bad tick into failures for good.
     """
 
     name = "osqp"
@@ -486,50 +534,101 @@ class _OSQPBackend:
 
     def __init__(self, n: int, options: dict[str, Any]) -> None:
         import osqp
-        import scipy.sparse as sp
         from osqp.interface import SolverStatus
 
         options = dict(options)
         self.polish = bool(options.pop("polish", True))
+        accepted = _osqp_setting_names()
+        unknown = sorted(k for k in options if k not in accepted)
+        if unknown:
+            raise InputError(
+                f"unknown OSQP setting(s) {', '.join(map(repr, unknown))} in solver_options; OSQP accepts: "
+                f"{', '.join(sorted(accepted))}",
+                item=f"solver_options[{unknown[0]!r}]",
+            )
+        self._osqp = osqp
+        self._n = n
         rows, cols = np.triu_indices(n)
         order = np.lexsort((rows, cols))  # CSC order: by column, then row
         self._rows, self._cols = rows[order], cols[order]
+        self._settings = {**self.defaults, **options}
+        self._ok = (int(SolverStatus.OSQP_SOLVED), int(SolverStatus.OSQP_SOLVED_INACCURATE))
+        self._x = np.zeros(n)
+        self.polished = 0  # solves whose polished solution passed the KKT check
+        self.rebuilds = 0  # workspaces set up again after a failed solve or a reset
+        self._raw: Any = None
+        self._setup(first=True)
+
+    def _setup(self, *, first: bool = False) -> None:
+        """Set up a fresh OSQP workspace (at construction, and after a failure or a reset)."""
+        import scipy.sparse as sp
+
+        n = self._n
         indptr = np.concatenate([[0], np.cumsum(np.arange(1, n + 1))])
         H0 = np.eye(n)
         P = sp.csc_matrix((H0[self._rows, self._cols], self._rows.astype(np.int64), indptr), shape=(n, n))
         A = sp.identity(n, format="csc")
-        settings = {**self.defaults, **options}
-        self._solver = osqp.OSQP()
-        self._solver.setup(P, np.zeros(n), A, -np.ones(n), np.ones(n), **settings)
-        self._ok = (int(SolverStatus.OSQP_SOLVED), int(SolverStatus.OSQP_SOLVED_INACCURATE))
-        self._x = np.zeros(n)
-        self.polished = 0  # solves whose polished solution passed the KKT check
+        solver = self._osqp.OSQP()
+        try:
+            solver.setup(P, np.zeros(n), A, -np.ones(n), np.ones(n), **self._settings)
+        except (TypeError, ValueError, AssertionError) as exc:  # a setting OSQP refuses (bad value)
+            raise InputError(f"OSQP refused solver_options {self._settings}: {exc}",
+                             item="solver_options") from None  # fmt: skip
+        self._solver = solver
+        self._stale = False
         # the compiled binding behind osqp.OSQP (same backend): calling it directly skips the wrapper's
         # per-call bookkeeping (derivative cache, info namespace); fall back to the public API if absent
-        raw = getattr(self._solver, "_solver", None)
-        self._raw = raw if raw is not None and hasattr(raw, "update_data_vec") else None
+        # (or if a caller switched the fast path off by setting ``_raw = None``)
+        if first or self._raw is not None:
+            raw = getattr(solver, "_solver", None)
+            self._raw = raw if raw is not None and hasattr(raw, "update_data_vec") else None
+
+    def reset(self) -> None:
+        """Start over: the next solve sets up a fresh workspace (no warm start, no state of a failure)."""
+        self._stale = True
 
     def solve(self, H, c, lb, ub):
+        if self._stale:
+            # a failed solve can leave the workspace unusable (a non-finite matrix makes OSQP refuse
+            # every later update: "new KKT matrix is not quasidefinite"), so it is rebuilt first
+            self._setup()
+            self.rebuilds += 1
         px = H[self._rows, self._cols]
         raw = self._raw
         if raw is not None:
-            raw.update_data_mat(P_x=px, P_i=None, A_x=None, A_i=None)
+            if raw.update_data_mat(P_x=px, P_i=None, A_x=None, A_i=None):
+                self._stale = True
+                return None, "OSQP refused the cost matrix (not positive semi-definite or not finite)"
             raw.update_data_vec(q=c, l=lb, u=ub)
             raw.solve()
             status = int(raw.info.status_val)
             sol = raw.solution
             x, y = sol.x, sol.y
         else:
-            self._solver.update(Px=px, q=c, l=lb, u=ub)
+            try:
+                self._solver.update(Px=px, q=c, l=lb, u=ub)
+            except (ValueError, RuntimeError) as exc:
+                self._stale = True
+                return None, f"OSQP refused the update: {exc}"
             res = self._solver.solve(raise_error=False)
             status = int(res.info.status_val)
             x, y = res.x, res.y
         if status not in self._ok:
+            self._stale = True
             return None, f"OSQP status {status}"
         if self.polish and _polish_box(H, c, lb, ub, x, y, self._x):
             self.polished += 1
             return self._x, "solved"
         return x, "solved"
+
+
+def _osqp_setting_names() -> set[str]:
+    """Names OSQP's ``setup`` accepts (its settings struct, plus the wrapper's own), and ``polish``."""
+    import osqp
+
+    ext = osqp.OSQP().ext
+    names = {k for k in ext.OSQPSettings.__dict__ if not k.startswith("_")}
+    return names | {"solver_type", "cg_preconditioner", "warm_start", "polish"}
 
 
 class _DAQPBackend:
@@ -544,7 +643,18 @@ class _DAQPBackend:
         self._model = daqp.Model()
         self._model.setup(np.eye(n), np.zeros(n), self._A, np.ones(n), -np.ones(n))
         if options:
-            self._model.settings = {**self._model.settings, **options}
+            known = self._model.settings
+            unknown = sorted(k for k in options if k not in known)
+            if unknown:
+                raise InputError(
+                    f"unknown DAQP setting(s) {', '.join(map(repr, unknown))} in solver_options; DAQP "
+                    f"accepts: {', '.join(sorted(known))}",
+                    item=f"solver_options[{unknown[0]!r}]",
+                )
+            self._model.settings = {**known, **options}
+
+    def reset(self) -> None:
+        """Nothing to forget: DAQP keeps no state between solves that a failure could spoil."""
 
     def solve(self, H, c, lb, ub):
         m = self._model
@@ -570,6 +680,9 @@ class _QuadprogBackend:
         self._b = np.empty(2 * n)
         self._n = n
 
+    def reset(self) -> None:
+        """Nothing to forget: quadprog is stateless."""
+
     def solve(self, H, c, lb, ub):
         n = self._n
         b = self._b
@@ -586,7 +699,10 @@ class _QpsolversBackend:
     """Any ``qpsolvers`` backend through ``qpsolvers.solve_problem`` (rebuilt each call).
 
     OSQP on this path gets ``eps_abs = 1e-9, eps_rel = 1e-6`` unless ``solver_options`` say otherwise
-    (qpsolvers' defaults are looser than a 1 ms step of joint motion needs).
+    (qpsolvers' defaults are looser than a 1 ms step of joint motion needs). The ``solver_options`` are
+    passed to ``qpsolvers.solve_problem`` unchecked: the settings of these backends cannot be listed
+    here, so a misspelt one either is ignored by the backend or makes every solve fail (reported as a
+    failed solve, with the backend's message in :attr:`DifferentialIK.last_status`).
     """
 
     _defaults: dict[str, dict[str, Any]] = {"osqp": {"eps_abs": 1e-9, "eps_rel": 1e-6}}  # noqa: RUF012
@@ -594,6 +710,9 @@ class _QpsolversBackend:
     def __init__(self, name: str, n: int, options: dict[str, Any]) -> None:
         self.name = name
         self._options = {**self._defaults.get(name, {}), **options}
+
+    def reset(self) -> None:
+        """Nothing to forget: the problem is handed to ``qpsolvers`` afresh at each call."""
 
     def solve(self, H, c, lb, ub):
         import warnings
@@ -645,7 +764,27 @@ def make_backend(name: str, n: int, options: dict[str, Any] | None = None, *, di
 
 def _field(sample: Any, name: str) -> Any:
     value = getattr(sample, name, None)
-    return None if value is None else np.asarray(value, dtype=float)
+    if value is None:
+        return None
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(
+            f"reference sample field '{name}' must be numbers, got {type(value).__name__} {value!r:.80}",
+            item=f"sample.{name}",
+        ) from None
+
+
+def _as_numbers(value: Any, name: str) -> np.ndarray:
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be numbers, got {type(value).__name__} {value!r:.80}",
+                         item=name) from None  # fmt: skip
+
+
+_SAMPLE_FIELDS = ("rotation", "angular_velocity", "angular_acceleration", "position", "linear_velocity",
+                  "linear_acceleration")  # fmt: skip
 
 
 class DifferentialIK:
@@ -660,6 +799,10 @@ class DifferentialIK:
         gains: an :class:`IKGains`; keyword overrides (``orientation_gain=...``) are applied on top.
         q_posture: posture target [rad] (default ``robot.q_home``).
         solver_options: passed to the backend (OSQP settings, DAQP settings, qpsolvers keywords).
+            OSQP's and DAQP's names are checked (InputError listing the accepted ones); quadprog takes
+            none; other backends (``direct=False`` or not built in) get them unchecked, as
+            ``qpsolvers.solve_problem`` keywords: a name the backend does not know is ignored or fails
+            every solve there, depending on the backend.
         on_failure: ``"fallback"`` (decelerate, recorded in :attr:`last_fallback`) or ``"raise"``.
         direct: call OSQP/DAQP/quadprog directly (default); False routes every solve through
             ``qpsolvers.solve_problem``.
@@ -775,8 +918,17 @@ class DifferentialIK:
         return par
 
     def reset(self, hold_position: Any = None) -> None:
-        """Forget the held position (or set it [m], world frame) and the fallback flag."""
-        self._hold = None if hold_position is None else np.array(hold_position, dtype=float).reshape(3)
+        """Start over: forget the held position (or set it [m], world frame), the fallback flag and the
+        solver state (OSQP sets up a fresh workspace at the next solve, as a new object would)."""
+        if hold_position is None:
+            self._hold = None
+        else:
+            hold = _as_numbers(hold_position, "hold_position")
+            if hold.shape != (3,) or not np.isfinite(hold).all():
+                raise InputError(f"hold_position must be 3 finite numbers [m], got {hold.tolist()!r}",
+                                 item="hold_position")  # fmt: skip
+            self._hold = hold.copy()
+        self._backend.reset()
         self.last_fallback = False
         self.last_status = ""
 
@@ -786,65 +938,143 @@ class DifferentialIK:
         return None if self._hold is None else self._hold.copy()
 
     def tool_pose(self, q: Any) -> tuple[np.ndarray, np.ndarray]:
-        """Tool rotation (tool to world) ``(3, 3)`` and position [m] ``(3,)`` at configuration ``q``."""
-        q = np.asarray(q, dtype=float)
+        """Tool rotation (tool to world) ``(3, 3)`` and position [m] ``(3,)`` at configuration ``q``.
+
+        ``q`` is not checked against the joint limits (the pose outside them is still defined).
+
+        Raises:
+            InputError: ``q`` is not ``nq`` finite numbers.
+        """
+        q = _as_numbers(q, "q")
+        if q.shape != (self.nq,):
+            raise InputError(f"q must have shape ({self.nq},), got {q.shape}", item="q")
+        if not np.isfinite(q).all():
+            self._raise_joint_value(q, "q")
         pin.framesForwardKinematics(self.model, self.data, q)
         M = self.data.oMf[self.frame_id]
         return np.array(M.rotation), np.array(M.translation)
 
     def _targets(self, sample: Any, dt: float, p_now: np.ndarray):
-        """Reference quantities of one sample: R_ref, omega_ff, p_ref, v_ff, track_pos."""
+        """Reference quantities of one sample: R_ref, omega_ff, p_ref, v_ff, track_pos, and whether
+        ``p_ref`` is the start position to latch as the held one (done once the tick passed its checks,
+        so a refused tick latches nothing)."""
         R_ref = _field(sample, "rotation")
         omega = _field(sample, "angular_velocity")
-        if R_ref is None or omega is None or R_ref.shape != (3, 3) or omega.shape != (3,):
+        if R_ref is None or omega is None:
             raise InputError(
                 "the reference sample must have 'rotation' (3, 3) and 'angular_velocity' (3,) "
                 f"(world frame); got {type(sample).__name__}",
                 item="reference",
             )
         alpha = _field(sample, "angular_acceleration")
-        w_ff = omega if alpha is None else omega + 0.5 * dt * alpha
         pos = _field(sample, "position")
+        lv = _field(sample, "linear_velocity")
+        la = _field(sample, "linear_acceleration")
+        if (R_ref.shape != (3, 3) or omega.shape != (3,) or (alpha is not None and alpha.shape != (3,))
+                or (pos is not None and pos.shape != (3,)) or (lv is not None and lv.shape != (3,))
+                or (la is not None and la.shape != (3,))):  # fmt: skip
+            for name, value in zip(_SAMPLE_FIELDS, (R_ref, omega, alpha, pos, lv, la), strict=True):
+                want = (3, 3) if name == "rotation" else (3,)
+                if value is not None and value.shape != want:
+                    raise InputError(
+                        f"reference sample field '{name}' must have shape {want}, got {value.shape}",
+                        item=f"sample.{name}",
+                    )
+        w_ff = omega if alpha is None else omega + 0.5 * dt * alpha
         mode = self.position_mode
         if mode == "free":
-            return R_ref, w_ff, p_now, self._zero3, False
+            return R_ref, w_ff, p_now, self._zero3, False, False
         if mode == "follow" or (mode == "auto" and pos is not None):
             if pos is None:
                 raise InputError(
                     "position='follow' needs a reference with 'position'; this one has none",
                     item="reference",
                 )
-            lv = _field(sample, "linear_velocity")
-            la = _field(sample, "linear_acceleration")
             v_ff = self._zero3 if lv is None else (lv if la is None else lv + 0.5 * dt * la)
-            return R_ref, w_ff, pos, v_ff, True
+            return R_ref, w_ff, pos, v_ff, True, False
+        # the start position to hold: latched by the caller once the tick's inputs passed the checks
         if self._hold is None:
-            self._hold = p_now.copy()
-        return R_ref, w_ff, self._hold, self._zero3, True
+            return R_ref, w_ff, p_now.copy(), self._zero3, True, True
+        return R_ref, w_ff, self._hold, self._zero3, True, False
 
-    def _assemble(self, q, v_prev, sample, dt, *, par=None, lims=None):
-        q = np.asarray(q, dtype=float)
-        v_prev = np.asarray(v_prev, dtype=float)
+    def _assemble(self, q, v_prev, sample, dt, *, par=None, lims=None, check_speed=False, q_name="q"):
+        q = _as_numbers(q, q_name)
+        v_prev = _as_numbers(v_prev, "v_prev")
         if q.shape != (self.nq,) or v_prev.shape != (self.nv,):
             raise InputError(
                 f"q must have shape ({self.nq},) and v_prev ({self.nv},), got {q.shape} and {v_prev.shape}",
-                item="q",
+                item="q" if q.shape != (self.nq,) else "v_prev",
             )
         dt = _check_positive("dt", dt)
+        lims = self._lims if lims is None else lims
         J = pin.computeFrameJacobian(self.model, self.data, q, self.frame_id, pin.LOCAL_WORLD_ALIGNED)
         M = self.data.oMf[self.frame_id]
         R = M.rotation
         p = M.translation
-        R_ref, w_ff, p_ref, v_ff, track = self._targets(sample, dt, p)
+        R_ref, w_ff, p_ref, v_ff, track, latch = self._targets(sample, dt, p)
+        if not _tick_ok(q, v_prev, R_ref, w_ff, p_ref, v_ff, lims, check_speed):
+            self._raise_bad_tick(q, v_prev, sample, lims, check_speed, q_name)
+        if latch:
+            self._hold = p_ref
         if par is None:
             par = self._par
             par[_DT] = dt
             par[_TRACK_POS] = 1.0 if track else 0.0
         drift = self._drift(q, v_prev)
         _assemble(J, R, p, R_ref[None], w_ff[None], p_ref[None], v_ff[None], 0, drift, q, v_prev,
-                  self.q_posture, self._lims if lims is None else lims, par, self._H, self._c, self._lb,
+                  self.q_posture, lims, par, self._H, self._c, self._lb,
                   self._ub, self._logq, self._logR, self._logp, self._logJ, self._logerr, 0)  # fmt: skip
         return self._logerr[0]
+
+    def _joint(self, i: int) -> str:
+        names = getattr(self.robot, "joint_names", None)
+        return f"joint '{names[i]}'" if names is not None and i < len(names) else f"joint {i}"
+
+    def _raise_joint_value(self, x: np.ndarray, name: str, what: str = "a finite number") -> None:
+        i = int(np.flatnonzero(~np.isfinite(x))[0])
+        raise InputError(f"{name}[{i}] ({self._joint(i)}) is {x[i]}, expected {what}", item=self._joint(i))
+
+    def _raise_bad_tick(self, q, v_prev, sample, lims, check_speed, q_name) -> None:
+        """Raise the InputError naming what :func:`_tick_ok` refused (the slow path, on failure only)."""
+        tol = LIMIT_TOLERANCE
+        if not np.isfinite(q).all():
+            self._raise_joint_value(q, q_name)
+        out = np.flatnonzero((q < lims[0] - tol) | (q > lims[1] + tol))
+        if out.size:
+            i = int(out[0])
+            raise LimitError(
+                f"{q_name}[{i}] ({self._joint(i)}) = {q[i]:.6g} rad is outside its limits "
+                f"[{lims[0, i]:.6g}, {lims[1, i]:.6g}] rad",
+                item=self._joint(i), value=float(q[i]), lower=float(lims[0, i]), upper=float(lims[1, i]),
+            )  # fmt: skip
+        if not np.isfinite(v_prev).all():
+            self._raise_joint_value(v_prev, "v_prev", "a finite number [rad/s]")
+        fast = np.flatnonzero(np.abs(v_prev) > lims[2] * (1.0 + tol)) if check_speed else np.zeros(0, int)
+        if fast.size:
+            i = int(fast[0])
+            raise LimitError(
+                f"v_prev[{i}] ({self._joint(i)}) = {v_prev[i]:.6g} rad/s is beyond its velocity limit "
+                f"{lims[2, i]:.6g} rad/s: v_prev must be the previous command of this IK, which never "
+                "exceeds the limit (a measured velocity or one in other units?)",
+                item=self._joint(i),
+                value=float(v_prev[i]),
+                lower=-float(lims[2, i]),
+                upper=float(lims[2, i]),
+            )
+        for name in _SAMPLE_FIELDS:
+            value = _field(sample, name)
+            if value is not None and not np.isfinite(value).all():
+                raise InputError(f"reference sample field '{name}' is not finite: {value.tolist()}",
+                                 item=f"sample.{name}")  # fmt: skip
+        if self._hold is not None and not np.isfinite(self._hold).all():
+            raise InputError(f"the held position {self._hold.tolist()} is not finite", item="hold_position")
+        R = _field(sample, "rotation")
+        dev = float(np.abs(R.T @ R - np.eye(3)).max())
+        raise InputError(
+            f"reference sample field 'rotation' is not a rotation matrix: max |R^T R - I| = {dev:.3g} "
+            f"(tolerance {ROTATION_TOLERANCE:g}), det = {np.linalg.det(R):.6g} (expected 1)",
+            item="sample.rotation",
+        )
 
     def _drift(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """``Jdot v`` ``(6,)`` [m/s^2, rad/s^2], world frame: the tool's classical acceleration at zero
@@ -857,11 +1087,19 @@ class DifferentialIK:
         """The QP of one tick as a ``qpsolvers.Problem`` (``P, q, lb, ub``; copies, safe to keep).
 
         Args:
-            q: configuration [rad], ``(nq,)``.
-            v_prev: previous joint velocity command [rad/s], ``(nv,)``.
+            q: configuration [rad], ``(nq,)``, within the joint position limits (to
+                :data:`LIMIT_TOLERANCE`).
+            v_prev: previous joint velocity command [rad/s], ``(nv,)``. Here it may exceed the velocity
+                limit, to inspect the box of an overspeed joint (the maximal deceleration); :meth:`step`
+                refuses that.
             sample: reference sample (``rotation``, ``angular_velocity`` world; optional
                 ``angular_acceleration``, ``position``, ``linear_velocity``, ``linear_acceleration``).
             dt: time step [s].
+
+        Raises:
+            InputError: an argument that is not numbers, of the wrong shape or not finite, a rotation
+                that is not one (names the field, expected vs got); :class:`~planner.errors.LimitError`
+                for ``q`` outside the joint limits (names the joint and its bounds).
         """
         self._assemble(q, v_prev, sample, dt)
         return qpsolvers.Problem(P=self._H.copy(), q=self._c.copy(), lb=self._lb.copy(), ub=self._ub.copy())
@@ -870,9 +1108,15 @@ class DifferentialIK:
         """Joint velocity command [rad/s] ``(nv,)`` for one tick (arguments as in :meth:`build`).
 
         The result always lies in the constraint box. A failed solve gives the fallback (see the
-        module docstring) and sets :attr:`last_fallback`, or raises :class:`QPSolveError`.
+        module docstring) and sets :attr:`last_fallback`, or raises :class:`QPSolveError`; either way the
+        next step starts from a fresh solver state, so one bad tick does not spoil the later ones.
+
+        The inputs are checked as in :meth:`build` (a few hundred nanoseconds; the message is built
+        only on failure), and ``v_prev`` must also lie within the velocity limits: a previous command
+        of this IK never exceeds them, so a faster ``v_prev`` (a measured velocity, or other units) is
+        refused with a :class:`~planner.errors.LimitError` naming the joint rather than decelerated from.
         """
-        self._assemble(q, v_prev, sample, dt)
+        self._assemble(q, v_prev, sample, dt, check_speed=True)
         return self._solve_current().copy()
 
     def _solve_current(self) -> np.ndarray:
@@ -881,6 +1125,8 @@ class DifferentialIK:
         x = self._zero_v if x is None else np.asarray(x, dtype=float)
         ok = _accept(x, self._lb, self._ub, self._v, 0) and status == "solved"
         self.last_fallback = not ok
+        if not ok:
+            self._backend.reset()  # the next solve starts from a fresh workspace
         if not ok and self.on_failure == "raise":
             raise QPSolveError(
                 f"QP solver '{self.solver}' failed: {status}",
@@ -910,11 +1156,19 @@ class DifferentialIK:
             q_start: start configuration [rad].
             sample: the target (``rotation``; ``position`` where followed).
             tol: convergence threshold on both the attitude error [rad] and position error [m].
-            max_iterations: iteration cap.
+            max_iterations: iteration cap, a whole number >= 0.
             raise_on_failure: raise :class:`ConvergenceError` instead of returning ``converged=False``.
+
+        Raises:
+            InputError: bad ``q_start`` (names the joint; :class:`~planner.errors.LimitError` outside
+                the limits), ``tol`` or ``max_iterations``, or a target as refused by :meth:`build`.
         """
         q = self.robot.check_configuration(q_start, name="q_start").copy()
         _check_positive("tol", tol)
+        if isinstance(max_iterations, bool) or not isinstance(max_iterations, (int, np.integer)) or (
+                max_iterations < 0):  # fmt: skip
+            raise InputError(f"max_iterations must be a whole number >= 0, got {max_iterations!r}",
+                             item="max_iterations")  # fmt: skip
         static = _StaticSample(sample)
         g = self.gains
         par = self._params(g, dt=1.0, posture_gain=0.0)
@@ -926,7 +1180,7 @@ class DifferentialIK:
         par[_TRACK_POS] = 1.0 if track else 0.0
         history: list[tuple[float, float]] = []
         for it in range(max_iterations + 1):
-            e = self._assemble(q, zero, static, 1.0, par=par, lims=self._lims_static)
+            e = self._assemble(q, zero, static, 1.0, par=par, lims=self._lims_static, q_name="q_start")
             err = (float(e[0]), float(e[1]) if track else 0.0)
             history.append(err)
             if err[0] <= tol and err[1] <= tol:

@@ -116,10 +116,17 @@ class Robot:
         """Return ``q`` as a float array after checking its size, finiteness and joint limits.
 
         Raises:
-            InputError: wrong size or a non-finite entry (names the joint).
+            InputError: not numbers, wrong size or a non-finite entry (names the joint).
             LimitError: a joint outside its position limits (names the joint and its bounds).
         """
-        arr = np.asarray(q, dtype=float)
+        try:
+            arr = np.asarray(q, dtype=float)
+        except (TypeError, ValueError):
+            raise InputError(
+                f"{name} must be {self.nq} joint positions [rad] for robot '{self.name}', got "
+                f"{type(q).__name__} {q!r:.80}",
+                item=name,
+            ) from None
         if arr.shape != (self.nq,):
             raise InputError(
                 f"{name} must have shape ({self.nq},) for robot '{self.name}', got {arr.shape}",
