@@ -379,3 +379,181 @@ def test_static_start_outside_limits_names_the_joint(ur5, home_pose):
     q[1] = 7.0
     with pytest.raises(LimitError, match=r"q_start\[1\] \(joint 'shoulder_lift_joint'\) = 7 rad is outside"):
         DifferentialIK(ur5).solve_static(q, static_target(home_pose[0]))
+
+
+# ------------------------------------------------------------- bad tick input, and recovering from it
+
+
+def good_tick(ur5, home_pose):
+    sample = NS(rotation=pin.exp3(np.array([0.3, 0.0, 0.0])) @ home_pose[0], angular_velocity=np.zeros(3))
+    return np.array(ur5.q_home), np.zeros(6), sample
+
+
+@pytest.mark.parametrize("solver", ["osqp", "daqp", "quadprog"])
+def test_a_refused_non_finite_tick_leaves_the_ik_as_good_as_new(ur5, home_pose, solver):
+    """A NaN q used to reach OSQP, which then refused every later update ("new KKT matrix is not
+    quasidefinite"): zero commands with fallback for good, even after reset()."""
+    q, z, sample = good_tick(ur5, home_pose)
+    fresh = DifferentialIK(ur5, solver=solver).step(q, z, sample, DT)
+    ik = DifferentialIK(ur5, solver=solver)
+    with pytest.raises(InputError, match=r"q\[0\] \(joint 'shoulder_pan_joint'\) is nan, expected a finite"):
+        ik.step(np.r_[np.nan, q[1:]], z, sample, DT)
+    assert ik.hold_position is None  # a refused tick latches nothing
+    np.testing.assert_array_equal(ik.step(q, z, sample, DT), fresh)
+    assert not ik.last_fallback and ik.last_status == "solved"
+    assert ik.solve_static(q, sample).converged
+
+
+def test_osqp_rebuilds_its_workspace_after_a_failed_solve(ur5, home_pose):
+    """A non-finite problem injected behind the input checks: the next tick, and a reset, recover."""
+    q, z, sample = good_tick(ur5, home_pose)
+    fresh = DifferentialIK(ur5).step(q, z, sample, DT)
+    for recover in ("next tick", "reset"):
+        ik = DifferentialIK(ur5)
+        ik.step(q, z, sample, DT)
+        ik._H[0, 0] = np.nan
+        ik._solve_current()
+        assert ik.last_fallback
+        if recover == "reset":
+            ik.reset()
+        np.testing.assert_array_equal(ik.step(q, z, sample, DT), fresh)
+        assert not ik.last_fallback and ik._backend.rebuilds == 1
+    # the backend on its own: a failed solve, then a good one equal to a fresh backend's
+    H, c, lb, ub = np.eye(6), np.ones(6), -np.ones(6), np.ones(6)
+    backend = make_backend("osqp", 6)
+    assert backend.solve(np.full((6, 6), np.nan), c, lb, ub)[0] is None
+    x, status = backend.solve(H, c, lb, ub)
+    assert status == "solved"
+    np.testing.assert_array_equal(x, make_backend("osqp", 6).solve(H, c, lb, ub)[0])
+
+
+def _with(sample, **fields):
+    return NS(**{**vars(sample), **fields})
+
+
+@pytest.mark.parametrize(
+    "change, error, match",
+    [
+        ({"q": "abc"}, InputError, r"q must be numbers, got str 'abc'"),
+        ({"q": [0.0] * 5}, InputError, r"q must have shape \(6,\) and v_prev \(6,\), got \(5,\)"),
+        ({"q_index": (2, np.inf)}, InputError, r"q\[2\] \(joint 'elbow_joint'\) is inf, expected a finite"),
+        ({"q_index": (1, 7.0)}, LimitError,
+         r"q\[1\] \(joint 'shoulder_lift_joint'\) = 7 rad is outside its limits \[-6.28319, 6.28319\] rad"),
+        ({"v_index": (4, np.nan)}, InputError, r"v_prev\[4\] \(joint 'wrist_2_joint'\) is nan, expected"),
+        ({"v_prev": np.full(6, 100.0)}, LimitError,
+         r"v_prev\[0\] \(joint 'shoulder_pan_joint'\) = 100 rad/s is beyond its velocity limit 3.15 rad/s"),
+        ({"rotation": 2 * np.eye(3)}, InputError,
+         r"reference sample field 'rotation' is not a rotation matrix: max \|R\^T R - I\| = 3"),
+        ({"rotation": np.diag([1.0, 1.0, -1.0])}, InputError, r"det = -1 \(expected 1\)"),
+        ({"rotation": np.full((3, 3), np.nan)}, InputError, r"field 'rotation' is not finite"),
+        ({"angular_velocity": [0.0, np.nan, 0.0]}, InputError,
+         r"reference sample field 'angular_velocity' is not finite: \[0.0, nan, 0.0\]"),
+        ({"angular_acceleration": [np.inf, 0.0, 0.0]}, InputError, r"'angular_acceleration' is not finite"),
+        ({"position": np.zeros(2)}, InputError, r"field 'position' must have shape \(3,\), got \(2,\)"),
+        ({"position": [np.nan, 0.0, 0.0]}, InputError, r"field 'position' is not finite"),
+        ({"linear_velocity": np.zeros((3, 1))}, InputError, r"'linear_velocity' must have shape \(3,\)"),
+        ({"angular_velocity": "abc"}, InputError, r"field 'angular_velocity' must be numbers, got str 'abc'"),
+    ],
+)
+def test_step_refuses_bad_input_naming_it(ur5, home_pose, change, error, match):
+    q, v_prev, sample = good_tick(ur5, home_pose)
+    fresh = DifferentialIK(ur5).step(q, v_prev, sample, DT)
+    change = dict(change)
+    if "q_index" in change:
+        i, x = change.pop("q_index")
+        q = q.copy()
+        q[i] = x
+    if "v_index" in change:
+        i, x = change.pop("v_index")
+        v_prev = v_prev.copy()
+        v_prev[i] = x
+    q = change.pop("q", q)
+    v_prev = change.pop("v_prev", v_prev)
+    bad = _with(sample, **change)
+    ik = DifferentialIK(ur5)
+    with pytest.raises(error, match=match):
+        ik.step(q, v_prev, bad, DT)
+    np.testing.assert_array_equal(ik.step(*good_tick(ur5, home_pose), DT), fresh)  # still as good as new
+
+
+def test_limit_errors_carry_the_joint_and_bounds(ur5, home_pose):
+    q, _, sample = good_tick(ur5, home_pose)
+    with pytest.raises(LimitError) as info:
+        DifferentialIK(ur5).step(q, np.r_[0.0, 0.0, -4.0, 0.0, 0.0, 0.0], sample, DT)
+    assert info.value.item == "joint 'elbow_joint'" and info.value.value == -4.0
+    assert info.value.upper == ur5.velocity_limit[2] == -info.value.lower
+
+
+def test_build_still_shows_the_box_of_an_overspeed_joint(ur5, home_pose):
+    """build() accepts a v_prev beyond the velocity limit (the maximal deceleration box); step() does not."""
+    q, _, sample = good_tick(ur5, home_pose)
+    v_prev = np.full(6, 100.0)
+    problem = DifferentialIK(ur5).build(q, v_prev, sample, DT)
+    np.testing.assert_allclose(problem.lb, v_prev - ur5.acceleration_limit * DT)
+
+
+@pytest.mark.parametrize("max_iterations", [-1, 1.5, True, "10"])
+def test_static_iteration_cap_must_be_a_whole_number(ur5, home_pose, max_iterations):
+    q, _, sample = good_tick(ur5, home_pose)
+    match = f"max_iterations must be a whole number >= 0, got {max_iterations!r}$"
+    with pytest.raises(InputError, match=match):
+        DifferentialIK(ur5).solve_static(q, sample, max_iterations=max_iterations)
+
+
+def test_static_target_must_be_a_rotation(ur5, home_pose):
+    with pytest.raises(InputError, match="reference sample field 'rotation' is not a rotation matrix"):
+        DifferentialIK(ur5).solve_static(ur5.q_home, static_target(2 * np.eye(3)))
+    with pytest.raises(InputError, match=r"q_start must be 6 joint positions \[rad\] for robot 'ur5', got s"):
+        DifferentialIK(ur5).solve_static("abc", static_target(home_pose[0]))
+
+
+def test_zero_static_iterations_report_the_start(ur5, home_pose):
+    q, _, sample = good_tick(ur5, home_pose)
+    sol = DifferentialIK(ur5).solve_static(q, sample, max_iterations=0)
+    assert not sol.converged and sol.iterations == 0 and sol.orientation_error == pytest.approx(0.3)
+
+
+@pytest.mark.parametrize(
+    "q, match",
+    [
+        (np.zeros(5), r"q must have shape \(6,\), got \(5,\)"),
+        (np.full(6, np.nan), r"q\[0\] \(joint 'shoulder_pan_joint'\) is nan, expected a finite number"),
+        ("abc", r"q must be numbers, got str 'abc'"),
+    ],
+)
+def test_tool_pose_refuses_bad_q(ur5, q, match):
+    with pytest.raises(InputError, match=match):
+        DifferentialIK(ur5).tool_pose(q)
+
+
+def test_reset_refuses_a_bad_hold_position(ur5):
+    with pytest.raises(InputError, match=r"hold_position must be 3 finite numbers \[m\], got \[1.0, nan\]"):
+        DifferentialIK(ur5).reset(hold_position=[1.0, np.nan])
+
+
+@pytest.mark.parametrize(
+    "solver, match",
+    [
+        ("osqp", r"unknown OSQP setting\(s\) 'bogus_key' in solver_options; OSQP accepts: .*eps_abs.*max_it"),
+        ("daqp", r"unknown DAQP setting\(s\) 'bogus_key' in solver_options; DAQP accepts: .*iter_limit"),
+        ("quadprog", r"quadprog takes no solver_options"),
+    ],
+)
+def test_unknown_solver_options_are_refused(ur5, solver, match):
+    with pytest.raises(InputError, match=match) as info:
+        DifferentialIK(ur5, solver=solver, solver_options={"bogus_key": 1})
+    assert info.value.item in ("solver_options['bogus_key']", "solver_options")
+
+
+def test_input_check_is_cheap(ur5, home_pose):
+    """The boundary check of a tick is one compiled pass: well under the ~20 us of the tick."""
+    import timeit
+
+    from planner.ik import _tick_ok
+
+    ik = DifferentialIK(ur5)
+    q, v, sample = good_tick(ur5, home_pose)
+    args = (q, v, sample.rotation, sample.angular_velocity, np.zeros(3), np.zeros(3), ik._lims, True)
+    assert _tick_ok(*args)
+    per_call = min(timeit.repeat(lambda: _tick_ok(*args), number=2000, repeat=5)) / 2000
+    assert per_call < 5e-6

@@ -130,3 +130,9 @@ def test_check_configuration_outside_limits_names_joint_and_bounds(ur5):
         ur5.check_configuration(q)
     assert info.value.lower == pytest.approx(-np.pi) and info.value.upper == pytest.approx(np.pi)
     assert info.value.value == 3.5
+
+
+@pytest.mark.parametrize("q", ["abc", {"a": 1}, [0.0, "x", 0.0, 0.0, 0.0, 0.0]])
+def test_check_configuration_not_numbers(ur5, q):
+    with pytest.raises(InputError, match=r"q0 must be 6 joint positions \[rad\] for robot 'ur5', got "):
+        ur5.check_configuration(q, name="q0")
