@@ -29,6 +29,7 @@ import math
 import numbers
 import os
 import time
+import zipfile
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
@@ -43,6 +44,7 @@ from planner.files import atomic_write
 from planner.ik import DifferentialIK, IKGains, _accept, _assemble
 
 __all__ = [
+    "MAX_TICKS",
     "Tolerances",
     "TrackingResult",
     "reference_for_robot",
@@ -50,6 +52,12 @@ __all__ = [
     "sample_reference",
     "track",
 ]
+
+_BINDING = 1e-6  # a limit usage within this of 1.0 counts as the limit binding
+
+#: default cap on the ticks of one :func:`track` run: 10 million, 2.8 hours at 1 kHz (a six-joint run
+#: peaks at about 2.6 kB of arrays per tick, so 26 GB at the cap)
+MAX_TICKS = 10_000_000
 
 _ARRAYS = (
     "t",
@@ -84,7 +92,7 @@ class Tolerances:
         position_error_max: maximum position error [m] (default 1e-3); not checked when the
             position is free.
         min_manipulability: lowest allowed Yoshikawa manipulability of the task Jacobian (default
-            1e-3 for the six-row Jacobian in m and rad; the UR5's home posture has about 0.05).
+            1e-3 for the six-row Jacobian in m and rad; the UR5's home posture has about 0.10).
             Below it the run passed close to a singularity.
         max_fallbacks: allowed number of ticks whose QP failed (default 0).
         settle_time: errors before ``t_0 + settle_time`` [s] are left out of the error checks
@@ -209,6 +217,11 @@ class TrackingResult:
         (``*_limit_usage``: 1.0 means at the limit), ``min_manipulability``, ``solve_time_median``,
         ``solve_time_p99`` [s], ``fallbacks`` (count), ``initial_*_error``, ``ticks``, ``duration``,
         ``passed`` and ``reasons`` (empty when passed).
+
+        A violated joint limit's reason names the worst joint, the time and by how much. When an error
+        exceeds its tolerance while a joint ran at its velocity or acceleration limit (usage within 1e-6
+        of 1), a reason says which limit bound, for which joint and from when: the reference asks for
+        more than the limits allow, the controller did not fail.
         """
         tol = tolerances or Tolerances()
         if not isinstance(tol, Tolerances):
@@ -275,13 +288,44 @@ class TrackingResult:
                 f"singular pass: manipulability {s['min_manipulability']:.3g} < "
                 f"{tol.min_manipulability:.3g} at t = {self.t[k]:.4g} s"
             )
-        for key, what in (
-            ("joint_position_limits_ok", "joint position limit"),
-            ("joint_velocity_limits_ok", "joint velocity limit"),
-            ("joint_acceleration_limits_ok", "joint acceleration limit"),
-        ):
+        if not q_ok:
+            scale = lt * np.maximum(1.0, np.maximum(np.abs(lo), np.abs(hi)))
+            excess = np.maximum(lo - self.q, self.q - hi)
+            k, i = (int(x) for x in np.unravel_index(int(np.argmax(excess - scale)), excess.shape))
+            side, bound = ("below its lower", lo[i]) if self.q[k, i] < lo[i] else ("above its upper", hi[i])
+            reasons.append(
+                f"joint position limit violated: joint '{self._joint(i)}' at t = {self.t[k]:.4g} s is "
+                f"{excess[k, i]:.3g} rad {side} limit ({self.q[k, i]:.6g} vs {bound:.6g} rad)"
+            )
+        acc = self.joint_acceleration() if n else np.zeros((0, 0))
+        for key, what, usage, values, limit, unit in (
+            ("joint_velocity_limits_ok", "velocity", vel_usage, self.v, self.velocity_limit, "rad/s"),
+            ("joint_acceleration_limits_ok", "acceleration", acc_usage, acc, self.acceleration_limit,
+             "rad/s^2"),
+        ):  # fmt: skip
             if not s[key]:
-                reasons.append(f"{what} violated")
+                k, i = (int(x) for x in np.unravel_index(int(np.argmax(usage)), usage.shape))
+                reasons.append(
+                    f"joint {what} limit violated: joint '{self._joint(i)}' at t = {self.t[k]:.4g} s: "
+                    f"|{values[k, i]:.6g}| {unit} > limit {limit[i]:.6g} {unit} ({usage[k, i]:.4g} of it)"
+                )
+        missed = any(r.startswith(("orientation error", "position error")) for r in reasons)
+        if missed and n:
+            # errors beyond tolerance while a joint sat at its limit: the reference asks for more than
+            # the arm can give (name the limit, the joint and when it first bound)
+            for what, usage, limit, unit in (
+                ("velocity", vel_usage, self.velocity_limit, "rad/s"),
+                ("acceleration", acc_usage, self.acceleration_limit, "rad/s^2"),
+            ):
+                at = usage >= 1.0 - _BINDING
+                if at.any():
+                    kb = int(np.flatnonzero(at.any(axis=1))[0])
+                    ib = int(np.argmax(usage[kb]))
+                    reasons.append(
+                        f"joint {what} limit binding: joint '{self._joint(ib)}' reached its limit "
+                        f"{limit[ib]:.6g} {unit} at t = {self.t[kb]:.4g} s ({int(at.any(axis=1).sum())} "
+                        "ticks at a limit): the reference asks for more than the joint limits allow"
+                    )
         if s["fallbacks"] > tol.max_fallbacks:
             reasons.append(f"{s['fallbacks']} QP failures (fallback) > allowed {tol.max_fallbacks}")
         reasons.extend(self.notes)
@@ -289,6 +333,9 @@ class TrackingResult:
         s["reasons"] = reasons
         s["tolerances"] = asdict(tol)
         return s
+
+    def _joint(self, i: int) -> str:
+        return self.joint_names[i] if i < len(self.joint_names) else str(i)
 
     @property
     def passed(self) -> bool:
@@ -331,16 +378,28 @@ class TrackingResult:
         path = p if p.suffix == ".npz" else p / "timeseries.npz"
         if not path.is_file():
             raise InputError(f"no saved tracking result at {path}", item=str(path))
-        with np.load(path, allow_pickle=False) as z:
+        if not zipfile.is_zipfile(path):  # np.load would try it as a pickle and say so, misleadingly
+            raise InputError(f"{path} is not a saved tracking result: not an .npz (zip) archive, as "
+                             "TrackingResult.save writes", item=str(path))  # fmt: skip
+        try:
+            z = np.load(path, allow_pickle=False)
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+            raise InputError(f"{path} is not a saved tracking result: unreadable .npz archive ({exc})",
+                             item=str(path)) from None  # fmt: skip
+        with z:
             missing = [n for n in (*_ARRAYS, "meta_json") if n not in z.files]
             if missing:
                 raise InputError(f"{path} is not a saved tracking result: missing {', '.join(missing)}",
                                  item=str(path))
-            arrays: dict[str, Any] = {n: np.array(z[n]) for n in _ARRAYS}
-            meta = json.loads(str(z["meta_json"]))
-        meta["joint_names"] = tuple(meta["joint_names"])
-        meta["notes"] = tuple(meta["notes"])
-        return cls(**arrays, **meta)
+            try:
+                arrays: dict[str, Any] = {n: np.array(z[n]) for n in _ARRAYS}
+                meta = json.loads(str(z["meta_json"]))
+                meta["joint_names"] = tuple(meta["joint_names"])
+                meta["notes"] = tuple(meta["notes"])
+                return cls(**arrays, **meta)
+            except (OSError, ValueError, EOFError, KeyError, TypeError, zipfile.BadZipFile) as exc:
+                raise InputError(f"{path} is not a saved tracking result (unreadable or damaged: "
+                                 f"{type(exc).__name__}: {exc})", item=str(path)) from None  # fmt: skip
 
 
 # --------------------------------------------------------------------------------------------------
@@ -514,6 +573,7 @@ def track(
     on_failure: str = "fallback",
     progress: Callable[[int, int], None] | None = None,
     clock: Callable[[], float] = time.perf_counter,
+    max_ticks: int = MAX_TICKS,
     **gain_overrides: float,
 ) -> TrackingResult:
     """Track ``reference`` with the QP differential IK in closed loop and record the run.
@@ -525,7 +585,12 @@ def track(
             IK run statically (:meth:`DifferentialIK.solve_static`) so the run starts on the
             reference; its residual is the result's ``initial_*_error``, and a start that does not
             converge is recorded in ``notes`` (the run still happens, and fails).
-        dt: control period [s] (control rate ``1/dt``).
+        dt: control period [s] (control rate ``1/dt``). ``gain * dt`` must not exceed 1 for the
+            orientation and position gains, so the default gains (50 1/s) support control rates of
+            50 Hz and above (dt <= 0.02 s); a slower rate needs lower gains. On the tests' spline
+            (attitudes 17-29 degrees apart, one second each) the default :class:`Tolerances` hold
+            at every supported rate, the attitude error max growing from 3e-8 rad at 1 kHz (the rate
+            tested and benchmarked) to 1.2e-5 rad at 50 Hz.
         solver: ``qpsolvers`` backend name.
         position: "auto" (follow the reference position if it has one, else hold the start),
             "hold", "follow" or "free" (orientation only).
@@ -535,15 +600,21 @@ def track(
         duration: cap on the run's length [s] (needed when the reference has no horizon).
         frame: tracked frame (default ``robot.tool_frame``).
         gains: :class:`~planner.ik.IKGains`; keyword overrides such as ``orientation_gain=80`` too.
-        solver_options: passed to the QP backend.
+        solver_options: passed to the QP backend. OSQP and DAQP check the names (an unknown one is
+            an InputError listing the accepted settings); other ``qpsolvers`` backends get them
+            unchecked (see :class:`~planner.ik.DifferentialIK`); quadprog takes none.
         on_failure: "fallback" (decelerate, recorded) or "raise" (:class:`~planner.errors.QPSolveError`).
         progress: called as ``progress(ticks_done, ticks_total)`` every 1000 ticks and at the end.
         clock: the clock of ``solve_time`` [s] (``time.perf_counter``, wall time, by default;
             ``time.thread_time`` gives the CPU time of each tick).
+        max_ticks: cap on the run's ticks ``(t_end - t_0) / dt + 1`` (default :data:`MAX_TICKS`, 10
+            million: 2.8 hours at 1 kHz; a six-joint run peaks at about 2.6 kB of arrays per tick): a
+            longer run is refused before anything is allocated.
 
     Raises:
-        InputError: bad ``q0`` (names the joint and bounds), unknown frame or solver, non-positive
-            ``dt`` or gains, a reference without the needed fields.
+        InputError: bad ``q0`` (names the joint and bounds), unknown frame, solver or solver option,
+            non-positive ``dt`` or gains, ``gain * dt > 1``, more ticks than ``max_ticks``, a
+            reference without the needed fields.
     """
     try:
         dt = float(dt)
@@ -561,13 +632,26 @@ def track(
     ik = DifferentialIK(robot, solver=solver, frame=frame, position=position, gains=gains,
                         solver_options=solver_options, on_failure=on_failure, **overrides)  # fmt: skip
     for name in ("orientation_gain", "position_gain"):
-        kdt = getattr(ik.gains, name) * dt
+        gain = getattr(ik.gains, name)
+        kdt = gain * dt
         if kdt > 1.0:
             raise InputError(
-                f"{name} * dt = {kdt:.3g} > 1: the discrete feedback would overshoot; lower the gain or dt",
+                f"{name} * dt = {kdt:.3g} > 1: the discrete feedback would overshoot; lower the gain or dt "
+                f"(dt = {dt:.6g} s, {name} = {gain:.6g} 1/s: dt must be <= {1.0 / gain:.6g} s, a control "
+                f"rate >= {gain:.6g} Hz)",
                 item=name,
             )
+    if isinstance(max_ticks, bool) or not isinstance(max_ticks, (int, np.integer)) or max_ticks < 1:
+        raise InputError(f"max_ticks must be a whole number >= 1, got {max_ticks!r}", item="max_ticks")
     t0, t1 = reference_horizon(reference, duration)
+    ticks = (t1 - t0) / dt + 1.0
+    if ticks > max_ticks:
+        raise InputError(
+            f"dt = {dt:.6g} s over the {t1 - t0:.6g} s horizon makes {ticks:.4g} ticks, more than "
+            f"max_ticks = {max_ticks} (some {ticks * 2.6e-6:.3g} GB of arrays); raise dt, shorten the run "
+            "with duration=, or pass a larger max_ticks=",
+            item="dt",
+        )
     n = math.floor((t1 - t0) / dt + 1e-9) + 1
     ts = np.minimum(t0 + dt * np.arange(n), t1)
     ref = sample_reference(reference, ts)
@@ -619,6 +703,7 @@ def track(
     q_post = ik.q_posture
     H, c, lb, ub = ik._H, ik._c, ik._lb, ik._ub
     backend_solve = ik._backend.solve
+    backend_reset = ik._backend.reset
     log_R = np.zeros((n, 3, 3))
     log_p = np.zeros((n, 3))
     log_J = np.zeros((n, 6, nv))
@@ -654,6 +739,7 @@ def track(
                 if x is None:
                     _accept(zero_v, lb, ub, cmd, k)
                 fallback[k] = True
+                backend_reset()  # the next tick starts from a fresh solver state
                 if raise_on_fail:
                     raise QPSolveError(
                         f"QP solver '{ik.solver}' failed at t = {ts[k]:.6g} s: {status}",
