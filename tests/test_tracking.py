@@ -412,3 +412,91 @@ def test_readme_example(capsys, tmp_path, monkeypatch):
     exec(compile(code, "README.md", "exec"), {})
     assert capsys.readouterr().out == expected
     assert (tmp_path / "tracking-report" / "report.json").is_file()
+
+
+# ------------------------------------------------------------------ more bad input, clearer reasons
+
+
+def test_too_many_ticks_are_refused_before_allocating(ur5, spline):
+    with pytest.raises(InputError, match=r"dt = 1e-07 s over the 3 s horizon makes 3e\+07 ticks, more than "
+                       r"max_ticks = 10000000") as info:  # fmt: skip
+        track(ur5, spline, dt=1e-7)
+    assert info.value.item == "dt"
+    with pytest.raises(InputError, match=r"makes 101 ticks, more than max_ticks = 100"):
+        track(ur5, spline, duration=0.1, max_ticks=100)
+    assert len(track(ur5, spline, duration=0.1, max_ticks=101)) == 101
+    with pytest.raises(InputError, match="max_ticks must be a whole number >= 1, got 0"):
+        track(ur5, spline, max_ticks=0)
+
+
+@pytest.mark.parametrize("q0", ["abc", {"a": 1}])
+def test_q0_not_numbers(ur5, spline, q0):
+    with pytest.raises(InputError, match=r"q0 must be 6 joint positions \[rad\] for robot 'ur5', got "):
+        track(ur5, spline, q0=q0)
+
+
+@pytest.mark.parametrize(
+    "solver, match",
+    [
+        ("osqp", r"unknown OSQP setting\(s\) 'bogus_key' in solver_options; OSQP accepts: .*eps_rel"),
+        ("daqp", r"unknown DAQP setting\(s\) 'bogus_key' in solver_options; DAQP accepts: .*primal_tol"),
+    ],
+)
+def test_unknown_solver_option(ur5, spline, solver, match):
+    with pytest.raises(InputError, match=match):
+        track(ur5, spline, solver=solver, solver_options={"bogus_key": 1})
+
+
+def test_load_of_a_file_that_is_not_an_archive(tmp_path):
+    (tmp_path / "garbage.npz").write_text("not a zip")
+    with pytest.raises(InputError, match=r"garbage.npz is not a saved tracking result: not an \.npz \(zip\)"):
+        TrackingResult.load(tmp_path / "garbage.npz")
+    with open(tmp_path / "single.npz", "wb") as fh:  # one .npy array under an .npz name
+        np.save(fh, np.zeros(3))
+    with pytest.raises(InputError, match=r"single.npz is not a saved tracking result: not an \.npz"):
+        TrackingResult.load(tmp_path / "single.npz")
+
+
+def test_gain_too_high_names_dt_and_the_supported_rate(ur5, spline):
+    with pytest.raises(InputError, match=r"lower the gain or dt \(dt = 0.05 s, orientation_gain = 50 1/s: dt "
+                       r"must be <= 0.02 s, a control rate >= 50 Hz\)"):  # fmt: skip
+        track(ur5, spline, dt=0.05)
+    assert "50 Hz and above" in " ".join(track.__doc__.split())
+    assert track(ur5, spline, dt=0.02).passed  # the slowest supported rate with the default gains
+
+
+def test_limit_violations_name_the_joint_the_time_and_the_excess(tracked):
+    i = 3
+    upper = np.array(tracked.position_upper)
+    upper[i] = tracked.q[:, i].max() - 0.01  # the wrist 1 limit 0.01 rad below the run's highest point
+    k = int(np.argmax(tracked.q[:, i]))
+    s = dataclasses.replace(tracked, position_upper=upper).summary()
+    assert not s["joint_position_limits_ok"]
+    assert (f"joint position limit violated: joint 'wrist_1_joint' at t = {tracked.t[k]:.4g} s is 0.01 rad "
+            "above its upper limit") in s["reasons"][0]  # fmt: skip
+    vlim = np.array(tracked.velocity_limit)
+    vlim[0] = 0.5 * np.abs(tracked.v[:, 0]).max()
+    s = dataclasses.replace(tracked, velocity_limit=vlim).summary()
+    k = int(np.argmax(np.abs(tracked.v[:, 0])))
+    assert any(r.startswith(f"joint velocity limit violated: joint 'shoulder_pan_joint' at t = "
+                            f"{tracked.t[k]:.4g} s: ") and r.endswith("(2 of it)") for r in s["reasons"])
+
+
+def test_a_binding_limit_is_named_when_errors_exceed_the_tolerances(ur5, home_pose, tracked):
+    R0, _ = home_pose
+    fast = OrientationSpline([0.0, 0.15], np.array([R0, pin.exp3(np.array([0.0, 0.0, 1.0])) @ R0]))
+    s = track(ur5, fast, q0=ur5.q_home).summary()
+    binding = [r for r in s["reasons"] if r.startswith("joint acceleration limit binding: joint '")]
+    assert len(binding) == 1, s["reasons"]
+    assert "rad/s^2 at t = " in binding[0] and binding[0].endswith(
+        "the reference asks for more than the joint limits allow")
+    strict = tracked.summary(Tolerances(orientation_error_max=1e-12))["reasons"]
+    assert not any("binding" in r for r in strict)  # no limit ran at 1.0 there
+
+
+def test_manipulability_figure_in_the_tolerances_docstring(tracked, ur5):
+    J = pin.computeFrameJacobian(ur5.model, ur5.model.createData(), ur5.q_home, ur5.tool_frame_id,
+                                 pin.LOCAL_WORLD_ALIGNED)  # fmt: skip
+    w = np.sqrt(np.linalg.det(J @ J.T))
+    assert w == pytest.approx(0.10, abs=0.005)
+    assert "home posture has about 0.10" in " ".join(Tolerances.__doc__.split())
