@@ -31,8 +31,11 @@ import atexit
 import base64
 import contextlib
 import io
+import os
 import subprocess
 import sys
+import threading
+import time
 import warnings
 import webbrowser
 from collections.abc import Iterator
@@ -386,6 +389,15 @@ def _serve_local() -> None:  # pragma: no cover - runs in the server subprocess
                 ]
             )
 
+    # die with the parent: a parent killed by a signal runs no atexit handler to stop this server
+    parent = os.getppid()
+
+    def _watch_parent() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(0)
+
+    threading.Thread(target=_watch_parent, daemon=True).start()
     bridge = _LocalBridge(host="127.0.0.1")
     print(f"zmq_url={bridge.zmq_url}")
     print(f"web_url={bridge.web_url}")

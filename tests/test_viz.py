@@ -323,3 +323,38 @@ def test_a_one_tick_run_can_be_shown(ur5, tracked):
     scene = viz.show_tracking(one, ur5, reference=reference)
     assert "/meshcat/tool" in scene.recorder.paths()
     assert not any(p.startswith("/meshcat/paths/tool") for p in scene.recorder.paths())
+
+
+def test_live_server_dies_with_a_killed_parent(tmp_path):
+    """SIGKILL runs no atexit handler: the Meshcat server must notice its parent is gone and stop."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    script = (
+        "import robots, planner.viz as v, time\n"
+        "s = v.RobotScene(robots.load('ur5'), serve=True)\n"
+        "print('URL', s.url, flush=True)\n"
+        "time.sleep(60)\n"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    try:
+        line = ""
+        while not line.startswith("URL "):  # the scene prints its own URL line first
+            line = proc.stdout.readline()
+            assert line, "the script ended before printing the URL"
+        url = line.split()[1]
+        port = int(url.split(":")[2].split("/")[0])
+        socket.create_connection(("127.0.0.1", port), timeout=2).close()  # the server is up
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=10)
+    deadline = time.monotonic() + 10.0
+    while time.monotonic() < deadline:
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
+        except OSError:
+            return  # stopped
+        time.sleep(0.2)
+    pytest.fail(f"the Meshcat server on port {port} outlived its killed parent")
