@@ -79,36 +79,36 @@ def _joint_grid(n: int) -> tuple[Figure, Any]:
     return fig, axs
 
 
-def plot_joint_positions(result: TrackingResult) -> Figure:
-    """Each joint position [rad] over time, with its lower and upper limits as red lines."""
-    n = result.q.shape[1]
+def _plot_joints(result: TrackingResult, values, lower, upper, ylabel: str, title: str) -> Figure:
+    """One panel per joint: ``values[:, j]`` over time with its bounds as red dashed lines."""
+    n = values.shape[1]
     fig, axs = _joint_grid(n)
     for j in range(n):
         ax = axs[j]
-        ax.plot(result.t, result.q[:, j], lw=1.2)
-        for bound in (result.position_lower[j], result.position_upper[j]):
+        ax.plot(result.t, values[:, j], lw=1.2)
+        for bound in (lower[j], upper[j]):
             ax.axhline(bound, color="tab:red", lw=0.8, ls="--")
         ax.set_title(result.joint_names[j], fontsize=9)
-        ax.set_ylabel("q [rad]")
+        ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
-    fig.suptitle("joint positions against limits")
+    fig.suptitle(title)
     return fig
+
+
+def plot_joint_positions(result: TrackingResult) -> Figure:
+    """Each joint position [rad] over time, with its lower and upper limits as red lines."""
+    return _plot_joints(
+        result, result.q, result.position_lower, result.position_upper, "q [rad]",
+        "joint positions against limits",
+    )  # fmt: skip
 
 
 def plot_joint_velocities(result: TrackingResult) -> Figure:
     """Each joint velocity [rad/s] over time, with its limits as red lines."""
-    n = result.v.shape[1]
-    fig, axs = _joint_grid(n)
-    for j in range(n):
-        ax = axs[j]
-        ax.plot(result.t, result.v[:, j], lw=1.2)
-        for bound in (-result.velocity_limit[j], result.velocity_limit[j]):
-            ax.axhline(bound, color="tab:red", lw=0.8, ls="--")
-        ax.set_title(result.joint_names[j], fontsize=9)
-        ax.set_ylabel("v [rad/s]")
-        ax.grid(True, alpha=0.3)
-    fig.suptitle("joint velocities against limits")
-    return fig
+    return _plot_joints(
+        result, result.v, -result.velocity_limit, result.velocity_limit, "v [rad/s]",
+        "joint velocities against limits",
+    )  # fmt: skip
 
 
 _PLOTS = {

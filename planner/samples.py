@@ -87,32 +87,29 @@ class OrientationSample:
         out.flags.writeable = self.rotation.flags.writeable  # read-only when the sample's arrays are
         return out
 
+    def _cached(self, slot: str, compute: Any) -> np.ndarray:
+        value = getattr(self, slot)
+        if value is None:
+            value = compute()
+            object.__setattr__(self, slot, value)
+        return value
+
     @property
     def angular_velocity_body(self) -> np.ndarray:
         """Body-frame angular velocity ``R^T omega`` [rad/s], ``(3,)`` or ``(m, 3)``."""
-        w = self._w_body
-        if w is None:
-            w = self._to_body(self.angular_velocity)
-            object.__setattr__(self, "_w_body", w)
-        return w
+        return self._cached("_w_body", lambda: self._to_body(self.angular_velocity))
 
     @property
     def angular_acceleration_body(self) -> np.ndarray:
         """Body-frame angular acceleration ``R^T d omega/dt`` [rad/s^2], ``(3,)`` or ``(m, 3)``."""
-        wd = self._wd_body
-        if wd is None:
-            wd = self._to_body(self.angular_acceleration)
-            object.__setattr__(self, "_wd_body", wd)
-        return wd
+        return self._cached("_wd_body", lambda: self._to_body(self.angular_acceleration))
 
     @property
     def quaternion(self) -> np.ndarray:
         """Unit quaternion ``(x, y, z, w)`` with ``w >= 0``, ``(4,)`` or ``(m, 4)``."""
-        q = self._quaternion
-        if q is None:
-            q = np.asarray(Rotation.from_matrix(self.rotation).as_quat(canonical=True))
-            object.__setattr__(self, "_quaternion", q)
-        return q
+        return self._cached(
+            "_quaternion", lambda: np.asarray(Rotation.from_matrix(self.rotation).as_quat(canonical=True))
+        )
 
     def quaternion_wxyz(self) -> np.ndarray:
         """The same unit quaternion in ``(w, x, y, z)`` order."""
