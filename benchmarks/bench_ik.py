@@ -34,7 +34,7 @@ import pinocchio as pin
 import planner
 import robots
 from planner.ik import DifferentialIK
-from planner.orientation import OrientationSpline
+from planner.trajectories.orientation import OrientationSpline
 
 DT = 1e-3
 SOLVERS = ("osqp", "daqp", "quadprog")

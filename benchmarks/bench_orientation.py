@@ -30,7 +30,7 @@ import warnings
 import numpy as np
 from scipy.spatial.transform import Rotation, RotationSpline
 
-from planner.orientation import OrientationSpline
+from planner.trajectories.orientation import OrientationSpline
 
 
 def best_time(fn, repeat: int) -> float:
@@ -127,7 +127,7 @@ FIRST_CALL = textwrap.dedent(
     import time
     t0 = time.perf_counter()
     import numpy as np
-    from planner.orientation import OrientationSpline
+    from planner.trajectories.orientation import OrientationSpline
     t1 = time.perf_counter()
     sp = OrientationSpline([0.0, 1.0, 2.0], np.stack([np.eye(3)] * 3))
     t2 = time.perf_counter()

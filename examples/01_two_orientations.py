@@ -10,7 +10,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 import planner
-from planner.baselines import path_angle
+from planner.trajectories.baselines import path_angle
 
 
 def main(argv: list[str] | None = None) -> int:

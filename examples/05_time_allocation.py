@@ -10,7 +10,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 import planner
-from planner.timing import allocate_times, two_orientation_times
+from planner.trajectories.timing import allocate_times, two_orientation_times
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,4 +1,5 @@
-"""Compiled (numba) kernels behind :mod:`planner.so3` and :mod:`planner.orientation`.
+"""Compiled (numba) kernels behind :mod:`planner.trajectories.so3` and
+:mod:`planner.trajectories.orientation`.
 
 Private: the public, validated API is in those modules. Every kernel is compiled with ``cache=True``
 (the compiled code is written next to this file, so only the very first call on a machine compiles),

@@ -11,15 +11,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation, Slerp
 
-from planner.baselines import (
+from planner.errors import InputError, LimitError, SingularityError
+from planner.trajectories.baselines import (
     GIMBAL_TOLERANCE,
     RPYTrajectory,
     SlerpTrajectory,
     path_angle,
     rpy_rate_matrix,
 )
-from planner.errors import InputError, LimitError, SingularityError
-from planner.orientation import AngleAxisTrajectory
+from planner.trajectories.orientation import AngleAxisTrajectory
 
 SCALINGS = ["cubic", "quintic", "linear"]
 seeds = st.integers(0, 2**32 - 1)

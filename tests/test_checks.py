@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from planner import so3
 from planner.checks import (
     MAX_SEGMENT_DURATION,
     MIN_SEGMENT_DURATION,
@@ -15,7 +14,8 @@ from planner.checks import (
     check_times,
 )
 from planner.errors import InputError
-from planner.orientation import OrientationSpline
+from planner.trajectories import so3
+from planner.trajectories.orientation import OrientationSpline
 
 R3 = Rotation.from_rotvec([[0.0, 0.0, 0.0], [0.3, 0.0, 0.1], [0.0, 0.2, -0.4]]).as_matrix()
 

@@ -10,7 +10,7 @@ import sys
 import pytest
 
 from planner import cli
-from planner.commands import validate
+from planner.cli import validate
 
 SMALL = """\
 version: 1

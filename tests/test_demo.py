@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 
 from planner.cli import main
-from planner.commands.demo import demo_waypoints_path
-from planner.waypoints import load_waypoints
+from planner.cli.demo import demo_waypoints_path
+from planner.io.waypoints import load_waypoints
 
 REPO = Path(__file__).resolve().parents[1]
 EXPECTED_FILES = {

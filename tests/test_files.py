@@ -8,7 +8,7 @@ import stat
 import pytest
 
 from planner.errors import InputError
-from planner.files import atomic_write
+from planner.io.files import atomic_write
 
 
 @pytest.mark.parametrize("content", ["text é\n", b"\x00\x01binary"])

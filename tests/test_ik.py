@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from planner.errors import InputError, LimitError, QPSolveError
-from planner.ik import DifferentialIK, IKGains, _log3, make_backend
+from planner.ik.solver import DifferentialIK, IKGains, _log3, make_backend
 
 DT = 1e-3
 
@@ -549,7 +549,7 @@ def test_input_check_is_cheap(ur5, home_pose):
     """The boundary check of a tick is one compiled pass: well under the ~20 us of the tick."""
     import timeit
 
-    from planner.ik import _tick_ok
+    from planner.ik.solver import _tick_ok
 
     ik = DifferentialIK(ur5)
     q, v, sample = good_tick(ur5, home_pose)

@@ -13,10 +13,10 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 import planner
-from planner import so3
 from planner.errors import ConvergenceError, InputError
-from planner.orientation import AngleAxisTrajectory, OrientationSpline
-from planner.timescaling import CUBIC, QUINTIC
+from planner.trajectories import so3
+from planner.trajectories.orientation import AngleAxisTrajectory, OrientationSpline
+from planner.trajectories.timescaling import CUBIC, QUINTIC
 
 METHODS = ["exact", "linear"]
 ENDS = [(None, None), ("natural", "natural"), ([0.3, -0.2, 0.5], [-0.4, 0.1, 0.2]), ("natural", None)]
@@ -438,7 +438,7 @@ def test_bad_two_orientation_input(args, kwargs, match):
 def test_block_solvers_agree(rng):
     """The compiled block-Thomas solve and its pivoted banded fallback give the same solution."""
     from planner import _kernels
-    from planner.orientation import _solve_block_banded
+    from planner.trajectories.orientation import _solve_block_banded
 
     n = 7
     L, D, U = rng.normal(size=(3, n, 3, 3))

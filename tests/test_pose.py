@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from planner.baselines import SlerpTrajectory
 from planner.errors import InputError
-from planner.orientation import OrientationSpline
-from planner.pose import SPAN_TOLERANCE, PoseTrajectory
-from planner.position import PositionSpline
+from planner.trajectories.baselines import SlerpTrajectory
+from planner.trajectories.orientation import OrientationSpline
+from planner.trajectories.pose import SPAN_TOLERANCE, PoseTrajectory
+from planner.trajectories.position import PositionSpline
 
 
 def _waypoints(rng, n: int = 5):

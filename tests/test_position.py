@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from planner.errors import InputError
-from planner.position import PositionSpline, check_times
+from planner.trajectories.position import PositionSpline, check_times
 
 
 def _random(rng, n: int = 7):

@@ -10,9 +10,10 @@ import pinocchio as pin
 import pytest
 
 from planner.ik import DifferentialIK
-from planner.orientation import OrientationSpline
-from planner.report import format_summary, write_report
-from planner.tracking import Tolerances, TrackingResult, track
+from planner.trajectories.orientation import OrientationSpline
+from planner.validation.report import format_summary, write_report
+from planner.validation.result import Tolerances, TrackingResult
+from planner.validation.tracking import track
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 

@@ -7,7 +7,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from planner.errors import ConvergenceError, InputError, LimitError, PlannerError, QPSolveError
-from planner.samples import OrientationSample
+from planner.trajectories.samples import OrientationSample
 
 
 def _sample(rot: np.ndarray, t) -> OrientationSample:

@@ -12,8 +12,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from planner import _kernels, so3
+from planner import _kernels
 from planner.errors import InputError
+from planner.trajectories import so3
 
 # random unit quaternions from hypothesis: 4 floats, normalized, away from zero
 quaternions = (

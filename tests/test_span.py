@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from planner.baselines import RPYTrajectory, SlerpTrajectory
-from planner.orientation import AngleAxisTrajectory, OrientationSpline
-from planner.position import PositionSpline
+from planner.trajectories.baselines import RPYTrajectory, SlerpTrajectory
+from planner.trajectories.orientation import AngleAxisTrajectory, OrientationSpline
+from planner.trajectories.position import PositionSpline
 
 R = Rotation.from_euler("xyz", [[0, 0, 0], [0.3, 0.1, 0.2], [0.1, 0.4, -0.2]]).as_matrix()
 

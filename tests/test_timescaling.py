@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from planner.errors import InputError, LimitError
-from planner.timescaling import CUBIC, LINEAR, QUINTIC, get_time_scaling
+from planner.trajectories.timescaling import CUBIC, LINEAR, QUINTIC, get_time_scaling
 
 TAU = np.linspace(0.0, 1.0, 200_001)
 

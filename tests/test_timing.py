@@ -12,11 +12,11 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from planner.errors import InputError, LimitError
-from planner.orientation import AngleAxisTrajectory, OrientationSpline
-from planner.pose import PoseTrajectory
-from planner.position import PositionSpline
-from planner.timescaling import get_time_scaling
-from planner.timing import (
+from planner.trajectories.orientation import AngleAxisTrajectory, OrientationSpline
+from planner.trajectories.pose import PoseTrajectory
+from planner.trajectories.position import PositionSpline
+from planner.trajectories.timescaling import get_time_scaling
+from planner.trajectories.timing import (
     DEFAULT_DWELL,
     TimeAllocation,
     allocate_times,

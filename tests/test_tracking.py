@@ -14,9 +14,10 @@ from hypothesis import strategies as st
 
 from planner.errors import InputError, LimitError, QPSolveError
 from planner.ik import DifferentialIK
-from planner.orientation import OrientationSpline
-from planner.pose import PoseTrajectory
-from planner.tracking import Tolerances, TrackingResult, track
+from planner.trajectories.orientation import OrientationSpline
+from planner.trajectories.pose import PoseTrajectory
+from planner.validation.result import Tolerances, TrackingResult
+from planner.validation.tracking import track
 
 
 class JointPathReference:

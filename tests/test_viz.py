@@ -17,7 +17,7 @@ from scipy.spatial.transform import Rotation
 
 import planner.viz as viz
 from planner.errors import InputError
-from planner.samples import OrientationSample
+from planner.trajectories.samples import OrientationSample
 
 
 def _swing(robot, duration=2.0, dt=1e-3):

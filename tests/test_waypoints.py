@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from planner.errors import InputError
-from planner.waypoints import (
+from planner.io.waypoints import (
     UNIT_TOLERANCE,
     WaypointFileError,
     WaypointSet,
@@ -358,7 +358,7 @@ def test_unit_tolerance_is_the_stated_one():
 
 
 def test_timed_file_to_pose_trajectory():
-    from planner.pose import PoseTrajectory
+    from planner.trajectories.pose import PoseTrajectory
 
     w = parse_waypoints(TIMED)
     traj = w.to_trajectory()
@@ -372,7 +372,7 @@ def test_timed_file_to_pose_trajectory():
 
 
 def test_untimed_file_allocates_times_within_limits():
-    from planner.orientation import OrientationSpline
+    from planner.trajectories.orientation import OrientationSpline
 
     w = parse_waypoints(UNTIMED)
     traj = w.to_trajectory(start_time=1.0)

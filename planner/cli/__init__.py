@@ -1,6 +1,6 @@
 """The command line: ``python -m planner <command> ...``.
 
-Each command lives in its own module under :mod:`planner.commands` and exposes
+Each command lives in its own module of this package (:mod:`planner.cli.demo`, ...) and exposes
 ``register(subparsers)``, which adds its parser and sets ``func(args) -> int`` (the exit code).
 """
 
@@ -24,7 +24,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name in COMMANDS:
-        importlib.import_module(f"planner.commands.{name}").register(sub)
+        importlib.import_module(f"planner.cli.{name}").register(sub)
     return parser
 
 

@@ -1,7 +1,7 @@
 """Time allocation: choose waypoint times from an angular speed and acceleration limit.
 
 **Two orientations** (closed form): a rotation of angle ``theta = |Log(R0^T Rf)|`` along a time scaling
-with peaks ``s'_max``, ``s''_max`` (:mod:`planner.timescaling`) needs
+with peaks ``s'_max``, ``s''_max`` (:mod:`planner.trajectories.timescaling`) needs
 
     T = max(s'_max theta / w_max, sqrt(s''_max theta / a_max))
 
@@ -42,7 +42,7 @@ from scipy.spatial.transform import Rotation
 
 from planner.checks import as_float_array, as_rotation, as_rotations
 from planner.errors import ConvergenceError, InputError, LimitError
-from planner.timescaling import CUBIC, TimeScaling, get_time_scaling
+from planner.trajectories.timescaling import CUBIC, TimeScaling, get_time_scaling
 
 __all__ = [
     "DEFAULT_DWELL",
@@ -209,8 +209,8 @@ class _Measure:
         return self.start_time + np.concatenate([[0.0], np.cumsum(durations)])
 
     def build(self, durations: np.ndarray):
-        from planner.orientation import OrientationSpline
-        from planner.position import PositionSpline
+        from planner.trajectories.orientation import OrientationSpline
+        from planner.trajectories.position import PositionSpline
 
         times = self.times(durations)
         o = self.options
@@ -507,7 +507,7 @@ def spline_from_limits(
     **allocation_options: Any,
 ):
     """An ``OrientationSpline`` through ``rotations`` with times from :func:`allocate_times`."""
-    from planner.orientation import OrientationSpline
+    from planner.trajectories.orientation import OrientationSpline
 
     alloc = allocate_times(
         rotations,
@@ -539,7 +539,7 @@ def pose_from_limits(
     **allocation_options: Any,
 ):
     """A ``PoseTrajectory`` through pose waypoints with times from :func:`allocate_times`."""
-    from planner.pose import PoseTrajectory
+    from planner.trajectories.pose import PoseTrajectory
 
     ends = {
         "start_velocity": start_velocity,

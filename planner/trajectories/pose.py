@@ -1,14 +1,14 @@
 """Tool pose trajectory: an orientation trajectory paired with an optional position trajectory.
 
 ``PoseTrajectory(orientation, position)`` samples both at the same times into a
-:class:`~planner.samples.PoseSample`: rotation (tool to world), position [m], and, in the world frame at
+:class:`~.samples.PoseSample`: rotation (tool to world), position [m], and, in the world frame at
 the tool origin, angular and linear velocity and acceleration; ``spatial_velocity`` is ``[v; omega]``
 (Pinocchio's ``LOCAL_WORLD_ALIGNED`` ordering, linear first) and ``spatial_acceleration`` its time
 derivative (Pinocchio's classical acceleration in that frame).
 
 The orientation is any trajectory with ``times`` and ``sample(t)`` returning an
-:class:`~planner.samples.OrientationSample` (``OrientationSpline``, the baselines); the position any with
-``times`` and ``sample(t)`` returning a :class:`~planner.samples.PositionSample` (``PositionSpline``).
+:class:`~.samples.OrientationSample` (``OrientationSpline``, the baselines); the position any with
+``times`` and ``sample(t)`` returning a :class:`~.samples.PositionSample` (``PositionSpline``).
 Both must span the same time interval (checked to :data:`SPAN_TOLERANCE`).
 
 **Orientation only**: ``position=None`` is allowed and explicit: ``has_position`` is False, samples have
@@ -25,8 +25,8 @@ import numpy as np
 
 from planner.checks import check_extrapolate
 from planner.errors import InputError
-from planner.position import PositionSpline
-from planner.samples import PoseSample
+from planner.trajectories.position import PositionSpline
+from planner.trajectories.samples import PoseSample
 
 __all__ = ["SPAN_TOLERANCE", "PoseTrajectory"]
 
@@ -101,7 +101,7 @@ class PoseTrajectory:
             start_linear_velocity, end_linear_velocity: the position's ([m/s], ``"natural"`` or None).
             orientation_options: further keywords for ``OrientationSpline``.
         """
-        from planner.orientation import OrientationSpline
+        from planner.trajectories.orientation import OrientationSpline
 
         orientation = OrientationSpline(
             times,

@@ -27,8 +27,8 @@ import matplotlib
 matplotlib.use("Agg")
 from matplotlib.figure import Figure
 
-from planner.files import atomic_write
-from planner.tracking import Tolerances, TrackingResult
+from planner.io.files import atomic_write
+from planner.validation.result import Tolerances, TrackingResult
 
 __all__ = ["format_summary", "plot_angular_velocity", "plot_joint_positions", "plot_joint_velocities",
            "plot_orientation_error", "write_report"]  # fmt: skip

@@ -3,7 +3,7 @@
 A file is a mapping with a ``waypoints`` list and a few top-level options. Every waypoint gives exactly
 one orientation and, optionally, a position; either every waypoint has a ``time`` or none has, and then
 the top-level limits are required and the times are allocated from them
-(:func:`planner.timing.allocate_times`).
+(:func:`planner.trajectories.timing.allocate_times`).
 
 Example (YAML; JSON with the same keys works too)::
 
@@ -74,8 +74,8 @@ from scipy.spatial.transform import Rotation
 
 from planner.checks import as_float_array
 from planner.errors import InputError
-from planner.files import atomic_write
-from planner.timing import DEFAULT_DWELL
+from planner.io.files import atomic_write
+from planner.trajectories.timing import DEFAULT_DWELL
 
 __all__ = [
     "FRAMES",
@@ -495,7 +495,7 @@ class WaypointSet:
         """
         rotations, positions, ends = self._in_world(base_rotation, base_position)
         if self.times is None:
-            from planner.timing import allocate_times
+            from planner.trajectories.timing import allocate_times
 
             # None (a set built without limits) reaches allocate_times' own check, which raises LimitError.
             alloc = allocate_times(
@@ -514,7 +514,7 @@ class WaypointSet:
         else:
             times = self.times
         if positions is None:
-            from planner.orientation import OrientationSpline
+            from planner.trajectories.orientation import OrientationSpline
 
             return OrientationSpline(
                 times,
@@ -523,7 +523,7 @@ class WaypointSet:
                 start_velocity=ends["start_velocity"],
                 end_velocity=ends["end_velocity"],
             )
-        from planner.pose import PoseTrajectory
+        from planner.trajectories.pose import PoseTrajectory
 
         return PoseTrajectory.from_waypoints(times, rotations, positions, method=self.method, **ends)
 

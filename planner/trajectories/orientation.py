@@ -1,10 +1,10 @@
 """Orientation trajectories with exact angular velocity and acceleration: the design note's planner.
 
-Two classes, both with ``sample(t) -> OrientationSample`` (``planner.samples``):
+Two classes, both with ``sample(t) -> OrientationSample`` (``planner.trajectories.samples``):
 
 - :class:`AngleAxisTrajectory`: between two orientations (the note, part 1),
   ``R(t) = R0 Exp(s(t) dx)``, ``dx = Log(R0^T Rf)`` (the shortest way), with a cubic (the note's),
-  quintic or linear time scaling ``s`` from :mod:`planner.timescaling`. The axis is fixed, so the
+  quintic or linear time scaling ``s`` from :mod:`planner.trajectories.timescaling`. The axis is fixed, so the
   rates are exact in closed form: ``omega_body = sdot dx``, ``omegadot_body = sddot dx``.
 - :class:`OrientationSpline`: through many orientations (the note, part 2). Segment ``j`` is
   ``R(t) = R_j Exp(x_j(t))`` with ``x_j`` the note's Hermite cubic (its eqs. 3a-3d) from ``x_j(t_j) = 0``
@@ -49,9 +49,9 @@ from scipy.spatial.transform import Rotation
 from planner import _kernels as _k
 from planner.checks import ROTATION_TOLERANCE, as_rotation, as_rotations, check_extrapolate, check_times
 from planner.errors import ConvergenceError, InputError
-from planner.samples import OrientationSample
-from planner.span import TimeSpan
-from planner.timescaling import TimeScaling, get_time_scaling
+from planner.trajectories.samples import OrientationSample
+from planner.trajectories.span import TimeSpan
+from planner.trajectories.timescaling import TimeScaling, get_time_scaling
 
 __all__ = ["ROTATION_TOLERANCE", "UNIT_QUATERNION_TOLERANCE", "AngleAxisTrajectory", "OrientationSpline"]
 
@@ -509,8 +509,9 @@ class AngleAxisTrajectory(TimeSpan):
     """Between two orientations along a fixed axis (the design note, part 1), with exact rates.
 
     ``R(t) = R0 Exp(s(tau) dx)``, ``tau = (t - start_time) / duration``, ``dx = Log(R0^T Rf)`` (the
-    shortest way; at exactly 180 degrees the deterministic axis of :func:`planner.so3.log`). The axis
-    ``dx / |dx|`` is constant, so ``omega_body = sdot dx`` and ``omegadot_body = sddot dx`` exactly, and
+    shortest way; at exactly 180 degrees the deterministic axis of :func:`~planner.trajectories.so3.log`).
+    The axis ``dx / |dx|`` is constant, so ``omega_body = sdot dx`` and ``omegadot_body = sddot dx``
+    exactly, and
     in the world frame ``omega = R0 dx sdot``, ``omegadot = R0 dx sddot``. For end rates other than zero,
     use ``OrientationSpline([t0, tf], [R0, Rf], start_velocity=..., end_velocity=...)`` (whose ``n = 2``
     rest-to-rest case equals this class with the cubic scaling).
@@ -521,7 +522,7 @@ class AngleAxisTrajectory(TimeSpan):
         duration: ``T`` [s], finite and > 0.
         start_time: time of ``start_rotation`` [s].
         time_scaling: ``"cubic"`` (default, the note's ``3 tau^2 - 2 tau^3``), ``"quintic"`` (zero end
-            accelerations too), ``"linear"``, or a :class:`planner.timescaling.TimeScaling`.
+            accelerations too), ``"linear"``, or a :class:`planner.trajectories.timescaling.TimeScaling`.
         extrapolate: None (default: times outside ``[start_time, start_time + T]`` raise InputError) or
             ``"hold"`` (the end attitude, zero rates).
 

@@ -56,12 +56,12 @@ def register(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     import robots
-    from planner.commands.validate import check_out_folder
+    from planner.cli.validate import check_out_folder
     from planner.errors import InputError
-    from planner.report import format_summary, write_report
-    from planner.tracking import reference_for_robot, track
+    from planner.io.waypoints import load_waypoints
+    from planner.validation.report import format_summary, write_report
+    from planner.validation.tracking import reference_for_robot, track
     from planner.viz import show_tracking
-    from planner.waypoints import load_waypoints
 
     if args.open and not args.serve:
         raise InputError("--open needs --serve (the headless run writes scene.html instead)", item="--open")

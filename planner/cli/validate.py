@@ -22,7 +22,7 @@ PROGRESS_MIN_TICKS = 5000  # shorter runs finish too fast for a progress bar to 
 
 def register(subparsers: Any) -> None:
     from planner.ik import POSITION_MODES
-    from planner.tracking import Tolerances
+    from planner.validation.result import Tolerances
 
     tol = Tolerances()
     p = subparsers.add_parser(
@@ -86,9 +86,10 @@ def _parse_q0(text: str | None) -> Any:
 def run(args: argparse.Namespace) -> int:
     import robots
     from planner.errors import InputError
-    from planner.report import format_summary, write_report
-    from planner.tracking import Tolerances, reference_for_robot, reference_horizon, track
-    from planner.waypoints import load_waypoints
+    from planner.io.waypoints import load_waypoints
+    from planner.validation.report import format_summary, write_report
+    from planner.validation.result import Tolerances
+    from planner.validation.tracking import reference_for_robot, reference_horizon, track
 
     check_out_folder(args.out)
     if args.rate is not None:

@@ -1,7 +1,7 @@
 """Baseline two-orientation trajectories for comparison: slerp and roll-pitch-yaw interpolation.
 
 Both move from ``R0`` at ``t0`` to ``Rf`` at ``t0 + T`` along a scalar time scaling ``s(t)``
-(:mod:`planner.timescaling`: ``"cubic"`` (default), ``"quintic"``, ``"linear"``), with
+(:mod:`planner.trajectories.timescaling`: ``"cubic"`` (default), ``"quintic"``, ``"linear"``), with
 ``sdot = s'(tau) / T`` and ``sddot = s''(tau) / T^2``, ``tau = (t - t0) / T``, and report **exact**
 angular rates (world frame; body frame under ``_body`` names).
 
@@ -42,9 +42,9 @@ from scipy.spatial.transform import Rotation
 
 from planner.checks import as_float_array, as_rotation, check_extrapolate, check_sample_times
 from planner.errors import InputError, LimitError, SingularityError
-from planner.samples import OrientationSample
-from planner.span import TimeSpan
-from planner.timescaling import TimeScaling, get_time_scaling
+from planner.trajectories.samples import OrientationSample
+from planner.trajectories.span import TimeSpan
+from planner.trajectories.timescaling import TimeScaling, get_time_scaling
 
 __all__ = [
     "GIMBAL_TOLERANCE",
@@ -63,7 +63,7 @@ _UNSET: Any = object()
 
 HALF_TURN_TOLERANCE = 1e-10
 """``|cos(theta/2)|`` below which a rotation is a half turn and the deterministic axis is used (as in
-:func:`planner.so3.log`)."""
+:func:`planner.trajectories.so3.log`)."""
 
 
 def _span(start_time: Any, duration: Any) -> tuple[float, float]:

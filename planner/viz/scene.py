@@ -56,7 +56,7 @@ with warnings.catch_warnings():  # meshcat 0.3.2 imports pyzmq's deprecated zmq.
     from pinocchio.visualize import MeshcatVisualizer
 
 from planner.errors import InputError, PlannerError
-from planner.files import atomic_write
+from planner.io.files import atomic_write
 
 __all__ = [
     "NODE_PATHS",
@@ -339,7 +339,7 @@ def _js_quaternion(rotation: np.ndarray) -> list[float]:
 def _start_local_server() -> tuple[subprocess.Popen, str, str]:
     """Start Meshcat's server in a subprocess listening on 127.0.0.1 only; returns (proc, zmq, web)."""
     proc = subprocess.Popen(
-        [sys.executable, "-u", "-c", "import planner.viz as v; v._serve_local()"],
+        [sys.executable, "-u", "-c", "import planner.viz.scene as v; v._serve_local()"],
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
         start_new_session=True,

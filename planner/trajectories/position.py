@@ -24,8 +24,8 @@ from scipy.interpolate import CubicSpline
 
 from planner.checks import as_float_array, check_extrapolate, check_sample_times, check_times
 from planner.errors import InputError
-from planner.samples import PositionSample
-from planner.span import TimeSpan
+from planner.trajectories.samples import PositionSample
+from planner.trajectories.span import TimeSpan
 
 _UNSET: Any = object()
 

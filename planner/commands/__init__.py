@@ -1,1 +1,0 @@
-"""Command modules of ``python -m planner``; each exposes ``register(subparsers)``."""
