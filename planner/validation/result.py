@@ -188,6 +188,8 @@ class TrackingResult:
         ``joint_velocity_limits_ok``, ``joint_acceleration_limits_ok`` (bool), the worst limit ratios
         (``*_limit_usage``: 1.0 means at the limit), ``min_manipulability``, ``solve_time_median``,
         ``solve_time_p99`` [s], ``fallbacks`` (count), ``initial_*_error``, ``ticks``, ``duration``,
+        how the run ends (``final_joint_speed_max`` [rad/s], ``final_velocity_usage``,
+        ``final_stop_time`` [s] to brake at the acceleration limits, ``stops_within_position_limits``),
         ``passed`` and ``reasons`` (empty when passed).
 
         A violated joint limit's reason names the worst joint, the time and by how much. When an error
@@ -235,6 +237,7 @@ class TrackingResult:
         s["solve_time_p99"] = float(np.percentile(self.solve_time, 99)) if n else 0.0
         s["fallbacks"] = int(np.count_nonzero(self.fallback))
         reasons: list[str] = []
+        s.update(self._final_motion(reasons))
         if n == 0:
             reasons.append("empty run")
         if oe.size and s["orientation_error_rms"] > tol.orientation_error_rms:
@@ -305,6 +308,43 @@ class TrackingResult:
         s["reasons"] = reasons
         s["tolerances"] = asdict(tol)
         return s
+
+    def _final_motion(self, reasons: list[str]) -> dict[str, Any]:
+        """How the run ends: the last command's speed, and whether the arm can still stop.
+
+        After the last tick the joints move at ``v_N`` from ``q_end = q_N (+) v_N dt``. Braking at the
+        acceleration limit ``a`` takes ``|v_N| / a`` [s] and ``v_N^2 / (2 a)`` [rad]; the run fails when
+        that stopping distance leaves a joint's position limits (a reference that ends at speed is
+        otherwise fine: its end rates may be given on purpose).
+        """
+        if not len(self):
+            return {"final_joint_speed_max": 0.0, "final_velocity_usage": 0.0, "final_stop_time": 0.0,
+                    "stops_within_position_limits": True}  # fmt: skip
+        v = self.v[-1]
+        if self.q.shape[1] != v.shape[0]:  # joints whose configuration is not one angle (continuous)
+            return {"final_joint_speed_max": float(np.max(np.abs(v))),
+                    "final_velocity_usage": float(np.max(np.abs(v) / self.velocity_limit)),
+                    "final_stop_time": float(np.max(np.abs(v) / self.acceleration_limit)),
+                    "stops_within_position_limits": True}  # fmt: skip
+        q_end = self.q[-1] + v * self.dt
+        brake = v * v / (2.0 * self.acceleration_limit)
+        stop = q_end + np.sign(v) * brake
+        room = np.where(v >= 0, self.position_upper - q_end, q_end - self.position_lower)
+        short = brake - np.maximum(room, 0.0)
+        ok = bool(np.all((stop >= self.position_lower) & (stop <= self.position_upper)))
+        if not ok:
+            i = int(np.argmax(short))
+            reasons.append(
+                f"the arm cannot stop within its position limits after the run: joint '{self._joint(i)}' "
+                f"ends at {v[i]:.6g} rad/s and needs {brake[i]:.6g} rad to stop at "
+                f"{self.acceleration_limit[i]:.6g} rad/s^2, but has {max(room[i], 0.0):.6g} rad"
+            )
+        return {
+            "final_joint_speed_max": float(np.max(np.abs(v))),
+            "final_velocity_usage": float(np.max(np.abs(v) / self.velocity_limit)),
+            "final_stop_time": float(np.max(np.abs(v) / self.acceleration_limit)),
+            "stops_within_position_limits": ok,
+        }
 
     def _joint(self, i: int) -> str:
         return self.joint_names[i] if i < len(self.joint_names) else str(i)
