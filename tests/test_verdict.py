@@ -325,3 +325,128 @@ def test_a_run_ending_at_rest_reports_zero_final_speed(ur5, spline):
     assert s["final_joint_speed_max"] < 1e-2  # a rest-to-rest spline: the arm ends (nearly) at rest
     assert s["stops_within_position_limits"] and s["passed"]
     assert s["stops_within_position_limits"]
+
+
+# --------------------------------------------------------------------------------------------------
+# exactly at a limit, the limit slack, infinite limits, the reasons' figures
+# --------------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("kind", ["position_lower", "position_upper", "velocity", "acceleration"])
+def test_exactly_at_each_limit_passes(kind):
+    base = _crafted()
+    j = 2
+    q, v = np.zeros((N, NQ)), np.zeros((N, NQ))
+    over: dict = {}
+    if kind == "position_lower":
+        q[5:, j] = base.position_lower[j]
+    elif kind == "position_upper":
+        q[5:, j] = base.position_upper[j]
+    elif kind == "velocity":
+        v[1:, j] = base.velocity_limit[j]
+        over["acceleration_limit"] = np.full(NQ, 1e6)
+    else:
+        v[10:, j] = 0.5  # a step of exactly a_max dt: dv/dt = a_max (to rounding)
+        over["acceleration_limit"] = np.full(NQ, 0.5 / DT)
+    s = _crafted(q=q, v=v, **over).summary()
+    assert s["passed"], s["reasons"]
+    usage = {"velocity": "velocity_limit_usage", "acceleration": "acceleration_limit_usage"}.get(kind)
+    if usage:
+        assert s[usage] == pytest.approx(1.0, rel=1e-12)
+    else:
+        assert s["position_limit_margin_min"] == 0.0
+
+
+@pytest.mark.parametrize("bound", [0.5, 6.0])
+def test_the_position_slack_is_relative_to_max_one_and_the_bound(bound):
+    lt = Tolerances().limit_tolerance
+    slack = lt * max(1.0, bound)
+    lo, hi = np.full(NQ, -bound), np.full(NQ, bound)
+    for extra, ok in ((0.5 * slack, True), (1.5 * slack, False)):
+        for side in (-1.0, 1.0):
+            q = np.zeros((N, NQ))
+            q[-1, 4] = side * (bound + extra)
+            s = _crafted(q=q, position_lower=lo, position_upper=hi).summary()
+            assert s["joint_position_limits_ok"] is ok, (bound, extra, side)
+
+
+def test_infinite_position_limits_are_left_out_of_the_margin():
+    base = _crafted()
+    lo, hi = base.position_lower.copy(), base.position_upper.copy()
+    lo[0], hi[0] = -np.inf, np.inf  # a continuous joint
+    q = np.zeros((N, NQ))
+    q[:, 0] = 1e3
+    q[:, 1] = 0.5 * hi[1]  # margin of joint 1: (hi - q) / span
+    s = _crafted(q=q, position_lower=lo, position_upper=hi).summary()
+    assert s["passed"], s["reasons"]
+    expected = min((0.5 * hi[1]) / (hi[1] - lo[1]), 3.0 / 6.0)
+    assert s["position_limit_margin_min"] == pytest.approx(expected, rel=1e-12)
+
+
+def test_the_summary_describes_the_run():
+    r = _crafted(initial_orientation_error=2e-9, initial_position_error=3e-9)
+    s = r.summary()
+    described = (s["robot"], s["tool_frame"], s["solver"], s["position_mode"])
+    assert described == ("crafted", "tool", "osqp", "hold")
+    assert s["ticks"] == N and s["dt"] == DT
+    assert s["duration"] == pytest.approx((N - 1) * DT, rel=1e-15)
+    assert s["initial_orientation_error"] == 2e-9 and s["initial_position_error"] == 3e-9
+    assert s["tolerances"] == dataclasses.asdict(Tolerances())
+
+
+def test_an_empty_run_fails_and_reports_zeros():
+    e3 = np.zeros((0, 3))
+    r = _crafted(t=np.zeros(0), q=np.zeros((0, NQ)), v=np.zeros((0, NQ)), rotation=np.zeros((0, 3, 3)),
+                 position=e3, reference_rotation=np.zeros((0, 3, 3)), reference_position=e3,
+                 reference_angular_velocity=e3, angular_velocity=e3, orientation_error=np.zeros(0),
+                 position_error=np.zeros(0), angular_velocity_error=np.zeros(0), manipulability=np.zeros(0),
+                 solve_time=np.zeros(0), fallback=np.zeros(0, bool))  # fmt: skip
+    s = r.summary()
+    assert not s["passed"] and s["reasons"][0] == "empty run"
+    for key in ("orientation_error_rms", "orientation_error_max", "position_error_max",
+                "angular_velocity_error_max", "velocity_limit_usage", "acceleration_limit_usage",
+                "position_limit_margin_min", "min_manipulability", "solve_time_median",
+                "duration"):  # fmt: skip
+        assert s[key] == 0.0, key
+    assert s["joint_velocity_limits_ok"] and s["joint_acceleration_limits_ok"] and s["ticks"] == 0
+
+
+def test_reasons_name_the_joint_the_time_and_the_figures():
+    base = _crafted()
+    q, v = np.zeros((N, NQ)), np.zeros((N, NQ))
+    q[17, 1] = base.position_upper[1] + 0.25
+    v[23:, 4] = 1.1 * base.velocity_limit[4]
+    oe, w = np.zeros(N), np.full(N, 0.1)
+    oe[31] = 0.01
+    w[29] = 1e-4
+    acc = np.full(NQ, 1e6)
+    s = _crafted(q=q, v=v, orientation_error=oe, manipulability=w, acceleration_limit=acc).summary()
+    text = "\n".join(s["reasons"])
+    assert "joint 'j1' at t = 0.17 s is 0.25 rad above its upper limit (5.25 vs 5 rad)" in text
+    assert "joint velocity limit violated: joint 'j4' at t = 0.23 s: |3.52| rad/s > limit 3.2 rad/s" in text
+    assert "orientation error max 0.01 rad > tolerance 0.005 rad at t = 0.31 s" in text
+    assert "singular pass: manipulability 0.0001 < 0.001 at t = 0.29 s" in text
+
+
+def test_reasons_fall_back_to_the_joint_index_without_names():
+    q = np.zeros((N, NQ))
+    q[3, 5] = -7.0
+    s = _crafted(q=q, joint_names=()).summary()
+    assert any("joint '5'" in r and "below its lower limit" in r for r in s["reasons"]), s["reasons"]
+
+
+@pytest.mark.parametrize("field", [f.name for f in dataclasses.fields(Tolerances)])
+@pytest.mark.parametrize("bad", [-1e-3, float("nan"), float("inf"), True, "0.1", None])
+def test_every_tolerance_refuses_what_is_not_a_finite_number_at_least_zero(field, bad):
+    from planner.errors import InputError
+
+    with pytest.raises(InputError, match=f"tolerance {field} must be a finite number >= 0"):
+        Tolerances(**{field: bad})
+    Tolerances(**{field: 0})  # zero is allowed for every field
+
+
+def test_summary_refuses_what_is_not_tolerances():
+    from planner.errors import InputError
+
+    with pytest.raises(InputError, match="tolerances must be a Tolerances, got dict"):
+        _crafted().summary({"orientation_error_max": 1.0})

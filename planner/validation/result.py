@@ -230,7 +230,9 @@ class TrackingResult:
         s["velocity_limit_usage"] = float(vel_usage.max()) if n else 0.0
         s["acceleration_limit_usage"] = float(acc_usage.max()) if n else 0.0
         span = hi - lo
-        margin = np.minimum(self.q - lo, hi - self.q) / np.where(np.isfinite(span), span, np.inf)
+        bounded = np.isfinite(span)  # joints without finite limits (continuous) have no margin
+        room = np.minimum(self.q - lo, hi - self.q)
+        margin = np.where(bounded, room / np.where(bounded, span, 1.0), np.inf)
         s["position_limit_margin_min"] = float(margin.min()) if n else 0.0
         s["min_manipulability"] = float(self.manipulability.min()) if n else 0.0
         s["solve_time_median"] = float(np.median(self.solve_time)) if n else 0.0
