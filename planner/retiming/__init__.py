@@ -1,0 +1,8 @@
+"""Time-optimal retiming of a reference under joint and task-space limits (TOPP-RA), certified by
+tracking. Needs Pinocchio and ``toppra`` (the ``[retime]`` extra); see :func:`retime`."""
+
+from planner.retiming.reference import RetimedReference
+from planner.retiming.retime import retime
+from planner.retiming.usage import LimitUsage
+
+__all__ = ["LimitUsage", "RetimedReference", "retime"]

@@ -1,0 +1,226 @@
+"""``planner.retime``: time-optimal retiming of a reference under joint and task-space limits.
+
+The steps (math in the modules named):
+
+1. the geometric path in the path parameter ``s`` = the reference's own time, with its exact
+   derivatives (:mod:`planner.retiming.path`);
+2. the joint path ``q(s)`` by static IK along the grid and its exact derivatives ``q_s``, ``q_ss``
+   from differential kinematics (:mod:`planner.retiming.joint_path`);
+3. the time-optimal law by TOPP-RA with the robot's joint velocity and acceleration limits and the
+   given tool limits as second-order rows (:mod:`planner.retiming.constraints`,
+   :mod:`planner.retiming.topp`);
+4. with ``max_jerk``, the TOPP-RA law smoothed by a moving average and slowed down uniformly, the
+   window chosen to minimize the duration with every limit and the jerk bound held
+   (:mod:`planner.retiming.timelaw`);
+5. a :class:`~planner.retiming.reference.RetimedReference` with exact rates on the new law, and the
+   usage of every limit along it (:mod:`planner.retiming.usage`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from planner.errors import InputError
+from planner.retiming.constraints import Limits, build_rows
+from planner.retiming.joint_path import JointPath, solve_joint_path
+from planner.retiming.path import GeometricPath, path_grid, sample_path
+from planner.retiming.reference import RetimedReference
+from planner.retiming.timelaw import SmoothedLaw, TOPPLaw
+from planner.retiming.topp import solve_topp
+from planner.retiming.usage import LimitUsage, limit_usage
+
+__all__ = ["DEFAULT_GRID_POINTS", "retime"]
+
+#: default number of grid points along the path
+DEFAULT_GRID_POINTS = 150
+#: samples of the law for the usage figures (and the jerk-window search)
+USAGE_SAMPLES = 2000
+_JERK_WINDOWS = 40  # windows tried by the jerk-limited search (log-spaced)
+_REST = 1e-9  # relative path speed below which an end is at rest whatever sdot is
+
+
+def _check_limit(name: str, value: Any) -> float | None:
+    if value is None:
+        return None
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be a positive number or None, got {value!r}", item=name) from None
+    if not (math.isfinite(v) and v > 0):
+        raise InputError(f"{name} must be finite and positive, got {value!r}", item=name)
+    return v
+
+
+def _check_speed(name: str, value: Any) -> float | None:
+    if value is None:
+        return None
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be a number >= 0 or None, got {value!r}", item=name) from None
+    if not (math.isfinite(v) and v >= 0):
+        raise InputError(f"{name} must be finite and >= 0 (path speed, 1 = the original pace), got "
+                         f"{value!r}", item=name)  # fmt: skip
+    return v
+
+
+def _start_configuration(robot: Any, reference: Any, s0: float, q0: Any, frame: str | None, follow: bool):
+    """The start configuration, the held position or None, and the frame id (as :func:`planner.track`
+    finds them)."""
+    from planner.ik import DifferentialIK
+    from planner.validation.tracking import _Sample, sample_reference
+
+    ik = DifferentialIK(robot, frame=frame, position="auto" if follow else "hold")
+    first = sample_reference(reference, np.array([s0]))
+    sample = _Sample(first, 0)
+    if q0 is None:
+        static = ik.solve_static(robot.q_home, sample)
+        if not static.converged:
+            raise InputError(
+                f"the start pose is out of reach at s = {s0:.6g} (t = {s0:.6g} s on the original "
+                f"reference): the static IK from the home posture stopped at {static.orientation_error:.3g} "
+                f"rad, {static.position_error:.3g} m",
+                item=f"s = {s0:.6g}",
+            )
+        q = static.q
+    else:
+        q = robot.check_configuration(q0, name="q0")
+    held = None if (follow and first.position is not None) else ik.tool_pose(q)[1]
+    return np.array(q, dtype=float), held, ik.frame_id
+
+
+def _end_speeds(joints: JointPath, given: tuple[float | None, float | None], jerk: bool):
+    """``x`` at the ends: given, free (None) at a rest end where the path speed vanishes, else 0."""
+    scale = max(1.0, float(np.abs(joints.q_s).max()))
+    out: list[float | None] = []
+    for k, speed in zip((0, -1), given, strict=True):
+        if speed is not None:
+            out.append(speed * speed)
+        elif float(np.abs(joints.q_s[k]).max()) <= _REST * scale and not jerk:
+            out.append(None)
+        else:
+            out.append(0.0)
+    return out[0], out[1]
+
+
+def _peaks(usage: LimitUsage) -> tuple[float, float, float]:
+    """Peak usage of the velocity-type, acceleration-type and jerk limits."""
+    groups: list[float] = [0.0, 0.0, 0.0]
+    for name, u in usage.usage.items():
+        g = 2 if name.endswith("jerk") else 1 if name.endswith("acceleration") else 0
+        groups[g] = max(groups[g], float(u.max()))
+    return groups[0], groups[1], groups[2]
+
+
+def _jerk_limited(base: TOPPLaw, path: GeometricPath, joints: JointPath, limits: Limits, names):
+    """The moving average of ``base`` with the window and slow-down that minimize the duration."""
+    T = base.duration
+    best: tuple[float, float, float] | None = None
+    for w in np.geomspace(1e-3 * T, 0.5 * T, _JERK_WINDOWS):
+        law = SmoothedLaw(base, w, 1.0)
+        t = np.linspace(0.0, law.duration, USAGE_SAMPLES)
+        pv, pa, pj = _peaks(limit_usage(law, path, joints, limits, t, names, 0.0))
+        lam = max(1.0, pv, math.sqrt(pa), pj ** (1.0 / 3.0))
+        if best is None or lam * (T + w) < best[0]:
+            best = (lam * (T + w), float(w), lam)
+    assert best is not None  # the loop runs at least once
+    return SmoothedLaw(base, best[1], best[2])
+
+
+def retime(
+    robot: Any,
+    reference: Any,
+    *,
+    max_angular_velocity: float | None = None,
+    max_angular_acceleration: float | None = None,
+    max_linear_velocity: float | None = None,
+    max_linear_acceleration: float | None = None,
+    max_jerk: float | None = None,
+    joint_limit_scale: float = 1.0,
+    grid_points: int = DEFAULT_GRID_POINTS,
+    start_speed: float | None = None,
+    end_speed: float | None = None,
+    q0: Any = None,
+    frame: str | None = None,
+    follow_position: bool = True,
+    min_manipulability: float = 1e-3,
+) -> RetimedReference:
+    """Retime ``reference`` as fast as the robot's joint limits and the given tool limits allow.
+
+    Args:
+        robot: a :class:`robots.Robot` with 6 joints (joint velocity and acceleration limits always
+            imposed).
+        reference: a trackable reference with exact rates (``sample(t)`` with ``rotation``,
+            ``angular_velocity``, ``angular_acceleration``; optionally the position and its rates).
+        max_angular_velocity: tool angular speed bound ``|omega|`` [rad/s], world frame, or None.
+        max_angular_acceleration: ``|alpha|`` [rad/s^2] (imposed within 0.995, see
+            :mod:`planner.retiming.constraints`), or None.
+        max_linear_velocity, max_linear_acceleration: tool origin ``|v|`` [m/s], ``|a|`` [m/s^2].
+        max_jerk: bound [rad/s^3] on every joint's jerk and the tool's angular jerk; None: the TOPP-RA
+            law (bang-bang path acceleration, unbounded jerk at its switches).
+        joint_limit_scale: fraction in (0, 1] of the robot's joint velocity limits used (acceleration
+            limits: its square), a margin for the tracker.
+        grid_points: points of the path grid (about; each waypoint is one).
+        start_speed, end_speed: path speed ``sdot`` at the ends (1 = the original reference's pace
+            there), or None: rest (where the reference is at rest there, the tool is at rest whatever
+            ``sdot`` is, and the end speed is left to the optimum).
+        q0: start configuration [rad]; None: solved from ``robot.q_home`` as :func:`planner.track` does.
+        frame: the tool frame (default ``robot.tool_frame``).
+        follow_position: follow the reference's positions where it has them (False: hold the start).
+        min_manipulability: lowest manipulability ``sqrt(det(J J^T))`` accepted along the path.
+
+    Returns:
+        a :class:`~planner.retiming.reference.RetimedReference`.
+
+    Raises:
+        InputError: a limit not finite and positive (names it); a path leaving the reachable set,
+            the joint range (:class:`~planner.errors.LimitError`) or crossing a singularity
+            (:class:`~planner.errors.SingularityError`), naming ``s`` (the time on the original
+            reference) and the joint; a reference without exact rates.
+        PlannerError: no time law satisfies the limits (names ``s``).
+    """
+    scale = _check_limit("joint_limit_scale", joint_limit_scale)
+    assert scale is not None  # not None: checked positive above
+    if scale > 1.0:
+        raise InputError(f"joint_limit_scale must be in (0, 1], got {joint_limit_scale!r}",
+                         item="joint_limit_scale")  # fmt: skip
+    limits = Limits(
+        joint_velocity=np.asarray(robot.velocity_limit, dtype=float) * scale,
+        joint_acceleration=np.asarray(robot.acceleration_limit, dtype=float) * scale**2,
+        angular_velocity=_check_limit("max_angular_velocity", max_angular_velocity),
+        angular_acceleration=_check_limit("max_angular_acceleration", max_angular_acceleration),
+        linear_velocity=_check_limit("max_linear_velocity", max_linear_velocity),
+        linear_acceleration=_check_limit("max_linear_acceleration", max_linear_acceleration),
+        jerk=_check_limit("max_jerk", max_jerk),
+    )
+    speeds = (_check_speed("start_speed", start_speed), _check_speed("end_speed", end_speed))
+    _check_limit("min_manipulability", min_manipulability)
+    s = path_grid(reference, grid_points)
+    q_start, held, frame_id = _start_configuration(robot, reference, float(s[0]), q0, frame,
+                                                   bool(follow_position))  # fmt: skip
+    path = sample_path(reference, s, held)
+    joints = solve_joint_path(robot, frame_id, path, q_start, min_manipulability=min_manipulability)
+    rows = build_rows(path, joints, limits)
+    x_start, x_end = _end_speeds(joints, speeds, jerk=limits.jerk is not None)
+    x, _ = solve_topp(s, rows, x_start=x_start, x_end=x_end)
+    law: TOPPLaw | SmoothedLaw = TOPPLaw(s, x)
+    names = tuple(robot.joint_names)
+    if limits.jerk is not None:
+        law = _jerk_limited(law, path, joints, limits, names)
+    t = np.linspace(0.0, law.duration, USAGE_SAMPLES)
+    usage = limit_usage(law, path, joints, limits, t, names, float(s[0]))
+    return RetimedReference(
+        reference,
+        law,
+        start_time=float(s[0]),
+        original_duration=float(s[-1] - s[0]),
+        joint_path=joints,
+        limits=limits,
+        usage=usage,
+        has_position=path.follows_position,
+        jerk_window=getattr(law, "w", 0.0),
+        slowdown=getattr(law, "lam", 1.0),
+    )
