@@ -21,9 +21,11 @@ range, or where the arm is singular (manipulability ``sqrt(det(J J^T))`` below t
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
+import numba as nb
 import numpy as np
 import pinocchio as pin
 
@@ -61,6 +63,37 @@ def _where(path: GeometricPath, i: int) -> str:
     return f"s = {path.s[i]:.6g} (t = {path.s[i]:.6g} s on the original reference, grid point {i})"
 
 
+@nb.njit(cache=True, nogil=True)
+def _solve(A, b):  # pragma: no cover - compiled
+    """``A x = b`` for a small square ``A`` by Gaussian elimination with partial pivoting; a zero
+    pivot gives a zero row of ``x`` (the caller checks the manipulability)."""
+    n = A.shape[0]
+    M = A.copy()
+    x = b.copy()
+    for k in range(n):
+        p = k
+        for i in range(k + 1, n):
+            if abs(M[i, k]) > abs(M[p, k]):
+                p = i
+        if p != k:
+            for j in range(n):
+                M[k, j], M[p, j] = M[p, j], M[k, j]
+            x[k], x[p] = x[p], x[k]
+        if M[k, k] == 0.0:
+            continue
+        for i in range(k + 1, n):
+            f = M[i, k] / M[k, k]
+            for j in range(k, n):
+                M[i, j] -= f * M[k, j]
+            x[i] -= f * x[k]
+    for k in range(n - 1, -1, -1):
+        acc = x[k]
+        for j in range(k + 1, n):
+            acc -= M[k, j] * x[j]
+        x[k] = acc / M[k, k] if M[k, k] != 0.0 else 0.0
+    return x
+
+
 def _newton(model, data, fid, q, R_ref, p_ref):
     """Newton's method on the pose; returns q, J, error norms, iterations."""
     LWA = pin.LOCAL_WORLD_ALIGNED
@@ -70,16 +103,12 @@ def _newton(model, data, fid, q, R_ref, p_ref):
         M = data.oMf[fid]
         e[:3] = p_ref - M.translation
         e[3:] = pin.log3(R_ref @ M.rotation.T)
-        ep, eo = float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:]))
+        ep, eo = math.sqrt(e[:3] @ e[:3]), math.sqrt(e[3:] @ e[3:])
         if ep <= _NEWTON_TOL and eo <= _NEWTON_TOL:
             return q, J, eo, ep, it
         if it == _NEWTON_ITERATIONS:
             break
-        try:
-            dq = np.linalg.solve(J, e)
-        except np.linalg.LinAlgError:
-            dq = np.linalg.lstsq(J, e, rcond=None)[0]
-        q = pin.integrate(model, q, dq)
+        q = pin.integrate(model, q, _solve(J, e))
     return q, J, eo, ep, _NEWTON_ITERATIONS
 
 
@@ -134,7 +163,7 @@ def solve_joint_path(
                 f"{eo:.3g} rad, {ep:.3g} m from the pose after {it} iterations",
                 item=f"s = {path.s[i]:.6g}",
             )
-        w = float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
+        w = abs(float(np.linalg.det(J)))  # sqrt(det(J J^T)) for a square J
         if w < min_manipulability:
             raise SingularityError(
                 f"the path crosses a singularity at {_where(path, i)}: manipulability {w:.3g} < "
@@ -160,9 +189,9 @@ def solve_joint_path(
                     "from the prediction (another IK branch); refine the grid (grid_points)",
                     item=f"s = {path.s[i]:.6g}",
                 )
-        qs = np.linalg.solve(J, twist_s[i])
+        qs = _solve(J, twist_s[i])
         pin.forwardKinematics(model, data, qi, qs, zero)
         drift = pin.getFrameClassicalAcceleration(model, data, frame_id, LWA).vector
         q[i], q_s[i], manip[i], iters[i] = qi, qs, w, it
-        q_ss[i] = np.linalg.solve(J, twist_ss[i] - drift)
+        q_ss[i] = _solve(J, twist_ss[i] - drift)
     return JointPath(s=path.s, q=q, q_s=q_s, q_ss=q_ss, manipulability=manip, iterations=iters)

@@ -18,6 +18,7 @@ import numpy as np
 from planner.checks import check_sample_times
 from planner.retiming.constraints import Limits
 from planner.retiming.joint_path import JointPath
+from planner.retiming.path import GeometricPath
 from planner.retiming.usage import LimitUsage
 from planner.trajectories.samples import PoseSample
 from planner.validation.tracking import sample_reference
@@ -36,6 +37,7 @@ class RetimedReference:
         law: the time law (``evaluate(t - start_time) -> s, sdot, sddot, sdddot``).
         original_duration: the original reference's duration [s].
         joint_path: the joint path ``q(s)`` on the grid (:class:`~planner.retiming.joint_path.JointPath`).
+        geometric_path: the tool path on the grid (:class:`~planner.retiming.path.GeometricPath`).
         limits: the limits imposed (:class:`~planner.retiming.constraints.Limits`).
         usage: :class:`~planner.retiming.usage.LimitUsage` along the retimed reference.
         jerk_window: the smoothing window [s] of a jerk-limited law (0 for the TOPP-RA law), and
@@ -52,6 +54,7 @@ class RetimedReference:
         start_time: float,
         original_duration: float,
         joint_path: JointPath,
+        geometric_path: GeometricPath,
         limits: Limits,
         usage: LimitUsage,
         has_position: bool,
@@ -63,6 +66,7 @@ class RetimedReference:
         self._t0 = float(start_time)
         self.original_duration = float(original_duration)
         self.joint_path = joint_path
+        self.geometric_path = geometric_path
         self.limits = limits
         self.usage = usage
         self.has_position = bool(has_position)

@@ -38,7 +38,8 @@ __all__ = ["DEFAULT_GRID_POINTS", "retime"]
 DEFAULT_GRID_POINTS = 150
 #: samples of the law for the usage figures (and the jerk-window search)
 USAGE_SAMPLES = 2000
-_JERK_WINDOWS = 40  # windows tried by the jerk-limited search (log-spaced)
+_JERK_WINDOWS = 25  # windows tried by the jerk-limited search (log-spaced), then 10 around the best
+_SEARCH_SAMPLES = 1000  # samples of each candidate law in that search
 _REST = 1e-9  # relative path speed below which an end is at rest whatever sdot is
 
 
@@ -118,15 +119,18 @@ def _peaks(usage: LimitUsage) -> tuple[float, float, float]:
 def _jerk_limited(base: TOPPLaw, path: GeometricPath, joints: JointPath, limits: Limits, names):
     """The moving average of ``base`` with the window and slow-down that minimize the duration."""
     T = base.duration
-    best: tuple[float, float, float] | None = None
-    for w in np.geomspace(1e-3 * T, 0.5 * T, _JERK_WINDOWS):
+
+    def cost(w: float) -> tuple[float, float, float]:
         law = SmoothedLaw(base, w, 1.0)
-        t = np.linspace(0.0, law.duration, USAGE_SAMPLES)
+        t = np.linspace(0.0, law.duration, _SEARCH_SAMPLES)
         pv, pa, pj = _peaks(limit_usage(law, path, joints, limits, t, names, 0.0))
         lam = max(1.0, pv, math.sqrt(pa), pj ** (1.0 / 3.0))
-        if best is None or lam * (T + w) < best[0]:
-            best = (lam * (T + w), float(w), lam)
-    assert best is not None  # the loop runs at least once
+        return lam * (T + w), w, lam
+
+    windows = np.geomspace(1e-3 * T, 0.5 * T, _JERK_WINDOWS)
+    best = min(cost(float(w)) for w in windows)
+    ratio = windows[1] / windows[0]
+    best = min([best, *(cost(float(w)) for w in np.geomspace(best[1] / ratio, best[1] * ratio, 10))])
     return SmoothedLaw(base, best[1], best[2])
 
 
@@ -218,6 +222,7 @@ def retime(
         start_time=float(s[0]),
         original_duration=float(s[-1] - s[0]),
         joint_path=joints,
+        geometric_path=path,
         limits=limits,
         usage=usage,
         has_position=path.follows_position,
