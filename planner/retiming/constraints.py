@@ -29,7 +29,7 @@ import numpy as np
 from planner.retiming.joint_path import JointPath
 from planner.retiming.path import MAX_PATH_SPEED, GeometricPath
 
-__all__ = ["POLYGON_SIDES", "Limits", "LimitRows", "build_rows"]
+__all__ = ["POLYGON_SIDES", "LimitRows", "Limits", "build_rows"]
 
 #: sides of the polygon replacing a norm bound on an acceleration (inside the disc, >= 0.995 of it)
 POLYGON_SIDES = 32

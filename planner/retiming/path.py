@@ -22,6 +22,7 @@ squared.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 from typing import Any
 
@@ -136,7 +137,7 @@ def path_grid(reference: Any, points: int) -> np.ndarray:
     knots = np.asarray([t0, t1] if given is None else given, dtype=float).ravel()
     knots = np.unique(np.concatenate([[t0, t1], knots[(knots > t0) & (knots < t1)]]))
     parts = [np.array([t0])]
-    for a, b in zip(knots[:-1], knots[1:], strict=True):
+    for a, b in itertools.pairwise(knots):
         m = max(1, round((int(points) - 1) * (b - a) / (t1 - t0)))
         parts.append(np.linspace(a, b, m + 1)[1:])
     return np.concatenate(parts)

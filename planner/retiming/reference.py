@@ -129,7 +129,7 @@ class RetimedReference:
             la = ref.linear_acceleration if ref.linear_acceleration is not None else np.zeros_like(lv)
             pos, lin, acc = ref.position, lv * sd1, la * sd1**2 + lv * sdd1
         if scalar:
-            pick = (lambda a: None if a is None else a[0])  # noqa: E731
+            pick = lambda a: None if a is None else a[0]  # noqa: E731
             return PoseSample(float(times[0]), ref.rotation[0], omega[0], domega[0], position=pick(pos),
                               linear_velocity=pick(lin), linear_acceleration=pick(acc))  # fmt: skip
         return PoseSample(times, ref.rotation, omega, domega, position=pos, linear_velocity=lin,

@@ -210,10 +210,9 @@ def retime(
     rows = build_rows(path, joints, limits)
     x_start, x_end = _end_speeds(joints, speeds, jerk=limits.jerk is not None)
     x, _ = solve_topp(s, rows, x_start=x_start, x_end=x_end)
-    law: TOPPLaw | SmoothedLaw = TOPPLaw(s, x)
+    topp = TOPPLaw(s, x)
     names = tuple(robot.joint_names)
-    if limits.jerk is not None:
-        law = _jerk_limited(law, path, joints, limits, names)
+    law = topp if limits.jerk is None else _jerk_limited(topp, path, joints, limits, names)
     t = np.linspace(0.0, law.duration, USAGE_SAMPLES)
     usage = limit_usage(law, path, joints, limits, t, names, float(s[0]))
     return RetimedReference(

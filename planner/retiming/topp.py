@@ -90,6 +90,18 @@ class _TOPPRA(toppra.algorithm.TOPPRA):
         return super().compute_controllable_sets(np.sqrt(lo), np.sqrt(hi))
 
 
+def _end_cap(rows: LimitRows) -> float:
+    """The largest ``x`` at the last point: its velocity bound and, for the rows without ``u`` there
+    (``a = 0``: a rest end, where ``u`` moves nothing), ``|b| x <= hi`` (a tight end set keeps toppra's
+    LPs well conditioned)."""
+    cap = float(rows.x_max[-1])
+    a, b = np.abs(rows.a[-1]), np.abs(rows.b[-1])
+    only_x = (a <= 1e-12 * max(1.0, float(a.max(initial=0.0)))) & (b > 0)
+    if only_x.any():
+        cap = min(cap, float(np.min(rows.hi[only_x] / b[only_x])))
+    return cap
+
+
 def solve_topp(
     s: np.ndarray, rows: LimitRows, *, x_start: float | None, x_end: float | None
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -110,7 +122,7 @@ def solve_topp(
     if rows.hi.shape[0]:
         constraints.append(_AccelerationRows(rows))
     algo = _TOPPRA(constraints, _GridPath(s, 1), gridpoints=s, solver_wrapper="seidel")
-    x_hi_end = float(rows.x_max[-1])
+    x_hi_end = _end_cap(rows)
     algo.end_set = (0.0, x_hi_end) if x_end is None else (x_end, x_end)
     K = algo.compute_controllable_sets(0.0, 0.0)
     bad = np.flatnonzero(np.isnan(K).any(axis=1) | (K[:, 1] < K[:, 0] - 1e-12))
@@ -124,7 +136,7 @@ def solve_topp(
     if x0 > K[0, 1] + 1e-9 * max(1.0, K[0, 1]):
         raise PlannerError(
             f"start speed sdot = {np.sqrt(x0):.6g} is too fast to stay within the limits; at most "
-            f"{np.sqrt(K[0, 1]):.6g} at s = {s[0]:.6g}"
+            f"{np.sqrt(K[0, 1]):.6g} at s = {s[0]:.6g} (t = {s[0]:.6g} s on the original reference)"
         )
     algo.compute_controllable_sets = lambda sdmin, sdmax: K  # type: ignore[method-assign]
     _, sd, _ = algo.compute_parameterization(np.sqrt(min(x0, K[0, 1])), 0.0)

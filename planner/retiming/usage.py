@@ -80,7 +80,8 @@ class LimitUsage:
         for name in self.usage:
             u, t, s, joint = self.peak(name)
             where = f" (joint '{joint}')" if joint else ""
-            lines.append(f"{name}: peak usage {u:.3f} at t = {t:.3f} s (s = {s:.3f} s on the original){where}")
+            lines.append(f"{name}: peak usage {u:.3f} at t = {t:.3f} s (s = {s:.3f} s on the original)"
+                         f"{where}")  # fmt: skip
         return lines
 
 
@@ -134,4 +135,5 @@ def limit_usage(
             value = w_sss * sd**3 + 3 * w_ss * sd * sdd + w_s * sddd
             usage[f"{prefix}_jerk"] = np.linalg.norm(value, axis=1) / jerk
     ordered = {n: usage[n] for n in LIMIT_NAMES if n in usage}
-    return LimitUsage(t=start_time + np.asarray(t, dtype=float), s=s, usage=ordered, joint=joint, joint_names=joint_names)
+    t_out = start_time + np.asarray(t, dtype=float)
+    return LimitUsage(t=t_out, s=s, usage=ordered, joint=joint, joint_names=joint_names)
