@@ -132,7 +132,7 @@ def section_optimal(robot, demo, rng, count):
         rest = toppra_direct(robot, jp, 0.0, 0.0)
         ends = toppra_direct(robot, jp, fine.law.sdot[0], fine.law.sdot[-1])
         ratios.append(ours.duration / ends)
-        print(f"   {name:10s} ours {ours.duration:.4f} s | toppra 1000 pts: given our end speeds {ends:.4f} s "
+        print(f"   {name:10s} ours {ours.duration:.4f} s | toppra 1000 pts: our end speeds {ends:.4f} s "
               f"(ours/toppra {ours.duration / ends:.4f}), rest ends sd=0 {rest:.4f} s")  # fmt: skip
     print(f"   => ours / toppra-1000 worst {max(ratios):.4f}, best {min(ratios):.4f} (goal: within 1.02)")
 
@@ -174,8 +174,8 @@ def section_fast(robot, demo, repeats):
     for _ in range(repeats):
         tic = time.perf_counter()
         path = toppra.SplineInterpolator(jp.s, jp.q)
-        cons = [toppra.constraint.JointVelocityConstraint(np.asarray(robot.velocity_limit)),
-                toppra.constraint.JointAccelerationConstraint(np.asarray(robot.acceleration_limit))]  # fmt: skip
+        vlim, alim = np.asarray(robot.velocity_limit), np.asarray(robot.acceleration_limit)
+        cons = [toppra.constraint.JointVelocityConstraint(vlim), toppra.constraint.JointAccelerationConstraint(alim)]
         traj = toppra.algorithm.TOPPRA(
             cons, path, gridpoints=jp.s, solver_wrapper="seidel"
         ).compute_trajectory()
@@ -191,14 +191,14 @@ def section_fast(robot, demo, repeats):
             pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
             pin.forwardKinematics(model, data, q, qs, np.zeros(6))
             pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
-        t_mid = time.perf_counter()
         rows = build_rows(gp, jp, out.limits)
         xs, xe = _end_speeds(jp, (None, None), jerk=False)
         solve_topp(jp.s, rows, x_start=xs, x_end=xe)
         floor.append(time.perf_counter() - tic)
     m_ours, m_peer, m_floor = (statistics.median(x) * 1e3 for x in (ours, peer, floor))
     print(f"   ours (IK + TOPP-RA + law + usage) median {m_ours:.1f} ms over {repeats} runs (goal <= 50 ms)")
-    print(f"   peer toppra SplineInterpolator + joint constraints + compute_trajectory (no IK): {m_peer:.1f} ms "
+    print(f"   peer toppra SplineInterpolator + joint constraints + compute_trajectory (no IK): {m_peer:.1f} "
+          f"ms "
           f"(duration {traj.duration:.4f} s, rest ends), ours / peer {m_ours / m_peer:.2f}")  # fmt: skip
     print(f"   floor (reference sampling + Jacobian and drift per point + toppra passes on our rows): "
           f"{m_floor:.1f} ms, ours / floor {m_ours / m_floor:.2f}")  # fmt: skip
