@@ -175,7 +175,8 @@ def section_fast(robot, demo, repeats):
         tic = time.perf_counter()
         path = toppra.SplineInterpolator(jp.s, jp.q)
         vlim, alim = np.asarray(robot.velocity_limit), np.asarray(robot.acceleration_limit)
-        cons = [toppra.constraint.JointVelocityConstraint(vlim), toppra.constraint.JointAccelerationConstraint(alim)]
+        tc = toppra.constraint
+        cons = [tc.JointVelocityConstraint(vlim), tc.JointAccelerationConstraint(alim)]
         traj = toppra.algorithm.TOPPRA(
             cons, path, gridpoints=jp.s, solver_wrapper="seidel"
         ).compute_trajectory()
