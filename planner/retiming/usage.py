@@ -68,6 +68,12 @@ class LimitUsage:
         """The limit with the highest peak usage."""
         return max(self.usage, key=lambda n: float(self.usage[n].max()))
 
+    @property
+    def binding_limits(self) -> tuple[str, ...]:
+        """Every limit whose peak usage reaches 0.97 (the ones the law runs into), most used first."""
+        hit = [n for n in self.usage if float(self.usage[n].max()) >= 0.97]
+        return tuple(sorted(hit, key=lambda n: -float(self.usage[n].max())))
+
     def binding_along(self) -> np.ndarray:
         """The name of the most used limit at each sample ``(m,)``."""
         names = list(self.usage)
