@@ -61,6 +61,9 @@ def register(subparsers: Any) -> None:
                    help="also write scene.html, the Meshcat replay of the run (self-contained)")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print the summary as JSON instead of a table")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--retime", action="store_true",
+                   help="retime the file time-optimally (joint limits and the file's tool limits) first; "
+                        "also writes retiming.json and limit_usage.png")  # fmt: skip
     p.set_defaults(func=run)
 
 
@@ -81,6 +84,15 @@ def _parse_q0(text: str | None) -> Any:
         return [float(x) for x in text.replace(",", " ").split()]
     except ValueError:
         raise InputError(f"--q0 must be numbers separated by commas, got {text!r}", item="--q0") from None
+
+
+def _retime(robot: Any, reference: Any, waypoints: Any) -> Any:
+    """``--retime``: the reference retimed under the robot's joint limits and the file's tool limits."""
+    from planner.retiming import retime
+
+    names = ("max_angular_velocity", "max_angular_acceleration", "max_linear_velocity",
+             "max_linear_acceleration")  # fmt: skip
+    return retime(robot, reference, **{n: getattr(waypoints, n) for n in names})
 
 
 def run(args: argparse.Namespace) -> int:
@@ -107,6 +119,9 @@ def run(args: argparse.Namespace) -> int:
     waypoints = load_waypoints(args.waypoints)
     robot = robots.load(args.robot or waypoints.robot or "ur5")
     reference = reference_for_robot(waypoints, robot)
+    retimed = _retime(robot, reference, waypoints) if args.retime else None
+    if retimed is not None:
+        reference = retimed
 
     t0, t1 = reference_horizon(reference)
     ticks = int((t1 - t0) / dt) + 1 if dt > 0 else 0
@@ -135,10 +150,17 @@ def run(args: argparse.Namespace) -> int:
         scene = show_tracking(result, robot, reference=reference)
         files = {**files, "scene": scene.save_html(Path(args.out) / "scene.html")}
     summary = result.summary(tolerances)
+    if retimed is not None:
+        from planner.retiming.report import format_retiming, retiming_summary, write_retiming_report
+
+        files = {**files, **write_retiming_report(retimed, args.out, plots=not args.no_plots)}
     if args.json:
-        print(json.dumps(summary, indent=2))
+        print(json.dumps(summary if retimed is None else {**summary, "retiming": retiming_summary(retimed)},
+                         indent=2))  # fmt: skip
     else:
         print(f"{args.waypoints}: {len(waypoints)} waypoints, {result.duration:.3g} s, robot {robot.name}")
+        if retimed is not None:
+            print(format_retiming(retimed))
         print(format_summary(summary))
         print("wrote:")
         for name in files:

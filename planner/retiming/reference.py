@@ -89,6 +89,17 @@ class RetimedReference:
         return self._t0 + self.duration
 
     @property
+    def times(self) -> np.ndarray:
+        """The times [s] at which it passes the original reference's knots (its ``times``), or
+        ``[start_time, end_time]`` for a reference without knots."""
+        knots = getattr(self.reference, "times", None)
+        if knots is None:
+            return np.array([self.start_time, self.end_time])
+        out = self.time_at(np.asarray(knots, dtype=float))
+        out[0], out[-1] = self.start_time, self.end_time
+        return out
+
+    @property
     def speedup(self) -> float:
         """``original_duration / duration``."""
         return self.original_duration / self.duration

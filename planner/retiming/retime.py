@@ -32,7 +32,7 @@ from planner.retiming.timelaw import SmoothedLaw, TOPPLaw
 from planner.retiming.topp import solve_topp
 from planner.retiming.usage import LimitUsage, limit_usage
 
-__all__ = ["DEFAULT_GRID_POINTS", "retime"]
+__all__ = ["DEFAULT_GRID_POINTS", "limit_usage_of", "retime", "stretch_factor"]
 
 #: default number of grid points along the path
 DEFAULT_GRID_POINTS = 150
@@ -134,6 +134,80 @@ def _jerk_limited(base: TOPPLaw, path: GeometricPath, joints: JointPath, limits:
     return SmoothedLaw(base, best[1], best[2])
 
 
+def _limits(robot: Any, scale: Any, w: Any, a: Any, v: Any, la: Any, jerk: Any) -> Limits:
+    k = _check_limit("joint_limit_scale", scale)
+    if k is None or k > 1.0:
+        raise InputError(f"joint_limit_scale must be in (0, 1], got {scale!r}", item="joint_limit_scale")
+    return Limits(
+        joint_velocity=np.asarray(robot.velocity_limit, dtype=float) * k,
+        joint_acceleration=np.asarray(robot.acceleration_limit, dtype=float) * k**2,
+        angular_velocity=_check_limit("max_angular_velocity", w),
+        angular_acceleration=_check_limit("max_angular_acceleration", a),
+        linear_velocity=_check_limit("max_linear_velocity", v),
+        linear_acceleration=_check_limit("max_linear_acceleration", la),
+        jerk=_check_limit("max_jerk", jerk),
+    )
+
+
+def _joint_path(robot, reference, grid_points, q0, frame, follow_position, min_manipulability):
+    """The grid, the geometric path and the joint path of ``reference``."""
+    _check_limit("min_manipulability", min_manipulability)
+    s = path_grid(reference, grid_points)
+    q_start, held, frame_id = _start_configuration(robot, reference, float(s[0]), q0, frame,
+                                                   bool(follow_position))  # fmt: skip
+    path = sample_path(reference, s, held)
+    joints = solve_joint_path(robot, frame_id, path, q_start, min_manipulability=min_manipulability)
+    return s, path, joints
+
+
+class _AsTimed:
+    """The identity law ``s = s_0 + t`` (the reference as it is timed)."""
+
+    def __init__(self, s0: float, duration: float) -> None:
+        self.s0, self.duration = s0, duration
+
+    def evaluate(self, t: np.ndarray):
+        t = np.asarray(t, dtype=float)
+        return self.s0 + t, np.ones_like(t), np.zeros_like(t), np.zeros_like(t)
+
+
+def limit_usage_of(
+    robot: Any,
+    reference: Any,
+    *,
+    max_angular_velocity: float | None = None,
+    max_angular_acceleration: float | None = None,
+    max_linear_velocity: float | None = None,
+    max_linear_acceleration: float | None = None,
+    max_jerk: float | None = None,
+    grid_points: int = DEFAULT_GRID_POINTS,
+    q0: Any = None,
+    frame: str | None = None,
+    follow_position: bool = True,
+    min_manipulability: float = 1e-3,
+) -> LimitUsage:
+    """The usage of the robot's joint limits and the given tool limits by ``reference`` as it is
+    timed (its joint path on the same grid as :func:`retime`'s; same arguments and errors).
+
+    A reference slowed down uniformly ``f`` times uses velocity limits ``1/f``, accelerations
+    ``1/f^2`` and jerks ``1/f^3`` as much, so ``f = max(1, u_vel, sqrt(u_acc), cbrt(u_jerk))`` of the
+    peaks makes it feasible.
+    """
+    limits = _limits(robot, 1.0, max_angular_velocity, max_angular_acceleration, max_linear_velocity,
+                     max_linear_acceleration, max_jerk)  # fmt: skip
+    s, path, joints = _joint_path(robot, reference, grid_points, q0, frame, follow_position,
+                                  min_manipulability)  # fmt: skip
+    law = _AsTimed(float(s[0]), float(s[-1] - s[0]))
+    t = np.linspace(0.0, law.duration, USAGE_SAMPLES)
+    return limit_usage(law, path, joints, limits, t, tuple(robot.joint_names), float(s[0]))
+
+
+def stretch_factor(usage: LimitUsage) -> float:
+    """The uniform slow-down ``f >= 1`` that brings every limit of ``usage`` within 1."""
+    pv, pa, pj = _peaks(usage)
+    return max(1.0, pv, math.sqrt(pa), pj ** (1.0 / 3.0))
+
+
 def retime(
     robot: Any,
     reference: Any,
@@ -186,27 +260,11 @@ def retime(
             reference) and the joint; a reference without exact rates.
         PlannerError: no time law satisfies the limits (names ``s``).
     """
-    scale = _check_limit("joint_limit_scale", joint_limit_scale)
-    assert scale is not None  # not None: checked positive above
-    if scale > 1.0:
-        raise InputError(f"joint_limit_scale must be in (0, 1], got {joint_limit_scale!r}",
-                         item="joint_limit_scale")  # fmt: skip
-    limits = Limits(
-        joint_velocity=np.asarray(robot.velocity_limit, dtype=float) * scale,
-        joint_acceleration=np.asarray(robot.acceleration_limit, dtype=float) * scale**2,
-        angular_velocity=_check_limit("max_angular_velocity", max_angular_velocity),
-        angular_acceleration=_check_limit("max_angular_acceleration", max_angular_acceleration),
-        linear_velocity=_check_limit("max_linear_velocity", max_linear_velocity),
-        linear_acceleration=_check_limit("max_linear_acceleration", max_linear_acceleration),
-        jerk=_check_limit("max_jerk", max_jerk),
-    )
+    limits = _limits(robot, joint_limit_scale, max_angular_velocity, max_angular_acceleration,
+                     max_linear_velocity, max_linear_acceleration, max_jerk)  # fmt: skip
     speeds = (_check_speed("start_speed", start_speed), _check_speed("end_speed", end_speed))
-    _check_limit("min_manipulability", min_manipulability)
-    s = path_grid(reference, grid_points)
-    q_start, held, frame_id = _start_configuration(robot, reference, float(s[0]), q0, frame,
-                                                   bool(follow_position))  # fmt: skip
-    path = sample_path(reference, s, held)
-    joints = solve_joint_path(robot, frame_id, path, q_start, min_manipulability=min_manipulability)
+    s, path, joints = _joint_path(robot, reference, grid_points, q0, frame, follow_position,
+                                  min_manipulability)  # fmt: skip
     rows = build_rows(path, joints, limits)
     x_start, x_end = _end_speeds(joints, speeds, jerk=limits.jerk is not None)
     x, _ = solve_topp(s, rows, x_start=x_start, x_end=x_end)

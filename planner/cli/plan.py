@@ -1,0 +1,94 @@
+"""``python -m planner plan WAYPOINTS.yaml --robot ur5 --out RETIMED.yaml``: retime a waypoint file.
+
+Plans the file's trajectory (``frame: home_tool`` files composed with the tool pose at home; untimed
+files get their times from their limits), retimes it time-optimally under the robot's joint limits and
+the tool limits (the file's ``max_*`` keys, or the options), prints the duration before and after and
+which limit binds where, and writes the file back with new waypoint times: the times at which the
+retimed reference passes the waypoints, stretched uniformly by the factor that keeps the spline
+through them within every limit (the optimal law is not a spline through its passing times; with
+``--exact-times`` they are written unstretched). ``--report DIR`` writes ``retiming.json`` and
+``limit_usage.png``. Exit code 0, or 2 for bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any
+
+from planner.retiming.retime import DEFAULT_GRID_POINTS
+
+_LIMITS = ("max_angular_velocity", "max_angular_acceleration", "max_linear_velocity",
+           "max_linear_acceleration")  # fmt: skip
+
+
+def register(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "plan",
+        help="retime a waypoint file time-optimally on a robot and write the new times back",
+        description=__doc__.split("\n\n", 1)[1],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument("waypoints", type=Path, help="waypoint file (YAML or JSON)")
+    p.add_argument("--robot", default=None, help="robot name; default: the file's 'robot', else ur5")
+    p.add_argument("--out", type=Path, default=None,
+                   help="the retimed waypoint file (default: <name>.retimed<suffix> beside the input)")  # fmt: skip
+    p.add_argument("--report", type=Path, default=None, help="folder for retiming.json and limit_usage.png")
+    for name in _LIMITS:
+        unit = "m/s" if "linear" in name else "rad/s"
+        unit += "^2" if name.endswith("acceleration") else ""
+        p.add_argument(f"--{name.replace('_', '-')}", type=float, default=None,
+                       help=f"tool limit [{unit}] (default: the file's)")  # fmt: skip
+    p.add_argument("--max-jerk", type=float, default=None, help="joint and tool angular jerk bound [rad/s^3]")
+    p.add_argument("--grid-points", type=int, default=DEFAULT_GRID_POINTS, help="path grid points")
+    p.add_argument("--exact-times", action="store_true",
+                   help="write the optimal law's passing times, not stretched for the spline")  # fmt: skip
+    p.add_argument("--json", action="store_true", help="print the retiming summary as JSON")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    import robots
+    from planner.errors import InputError
+    from planner.io.waypoints import load_waypoints
+    from planner.retiming.report import format_retiming, retiming_summary, write_retiming_report
+    from planner.retiming.retime import limit_usage_of, retime, stretch_factor
+    from planner.validation.tracking import reference_for_robot
+
+    out = args.out or args.waypoints.with_name(f"{args.waypoints.stem}.retimed{args.waypoints.suffix}")
+    if out.exists() and out.is_dir():
+        raise InputError(f"--out {out} is a folder; expected a waypoint file name", item="--out")
+    waypoints = load_waypoints(args.waypoints)
+    robot = robots.load(args.robot or waypoints.robot or "ur5")
+    reference = reference_for_robot(waypoints, robot)
+    limits = {n: getattr(args, n) if getattr(args, n) is not None else getattr(waypoints, n) for n in _LIMITS}
+    retimed = retime(robot, reference, max_jerk=args.max_jerk, grid_points=args.grid_points, **limits)
+    passing = retimed.time_at(np.asarray(reference.times)) - retimed.start_time
+    factor = 1.0
+    if not args.exact_times:
+        planned = dataclasses.replace(waypoints, times=passing)
+        usage = limit_usage_of(robot, reference_for_robot(planned, robot), max_jerk=args.max_jerk,
+                               grid_points=args.grid_points, **limits)  # fmt: skip
+        factor = stretch_factor(usage)
+    new = dataclasses.replace(waypoints, times=passing * factor)
+    new.save(out)
+    files = write_retiming_report(retimed, args.report) if args.report is not None else {}
+    if args.json:
+        summary = {**retiming_summary(retimed), "stretch": factor, "file_duration": float(passing[-1] * factor),
+                   "out": str(out)}  # fmt: skip
+        print(json.dumps(summary, indent=2))
+        return 0
+    print(f"planned: {len(waypoints)} waypoints from {args.waypoints}, {reference.duration:.4g} s, "
+          f"robot {robot.name}")  # fmt: skip
+    print(format_retiming(retimed))
+    how = "the optimal law's passing times" if args.exact_times else (
+        f"the optimal passing times stretched {factor:.4g}x so the spline through them holds every limit")  # fmt: skip
+    print(f"written times: {how}: {passing[-1] * factor:.4g} s")
+    print("wrote:")
+    for path in (out, *files.values()):
+        print(f"  {path}")
+    return 0
