@@ -34,7 +34,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("waypoints", type=Path, help="waypoint file (YAML or JSON)")
     p.add_argument("--robot", default=None, help="robot name; default: the file's 'robot', else ur5")
     p.add_argument("--out", type=Path, default=None,
-                   help="the retimed waypoint file (default: <name>.retimed<suffix> beside the input)")  # fmt: skip
+                   help="the retimed waypoint file (default: <name>.retimed<suffix> beside the "
+                        "input)")  # fmt: skip
     p.add_argument("--report", type=Path, default=None, help="folder for retiming.json and limit_usage.png")
     for name in _LIMITS:
         unit = "m/s" if "linear" in name else "rad/s"
@@ -78,15 +79,16 @@ def run(args: argparse.Namespace) -> int:
     new.save(out)
     files = write_retiming_report(retimed, args.report) if args.report is not None else {}
     if args.json:
-        summary = {**retiming_summary(retimed), "stretch": factor, "file_duration": float(passing[-1] * factor),
-                   "out": str(out)}  # fmt: skip
+        summary = {**retiming_summary(retimed), "stretch": factor,
+                   "file_duration": float(passing[-1] * factor), "out": str(out)}  # fmt: skip
         print(json.dumps(summary, indent=2))
         return 0
     print(f"planned: {len(waypoints)} waypoints from {args.waypoints}, {reference.duration:.4g} s, "
           f"robot {robot.name}")  # fmt: skip
     print(format_retiming(retimed))
     how = "the optimal law's passing times" if args.exact_times else (
-        f"the optimal passing times stretched {factor:.4g}x so the spline through them holds every limit")  # fmt: skip
+        f"the optimal passing times stretched {factor:.4g}x so the spline through them holds every "
+        "limit")  # fmt: skip
     print(f"written times: {how}: {passing[-1] * factor:.4g} s")
     print("wrote:")
     for path in (out, *files.values()):
