@@ -1,0 +1,74 @@
+"""``python -m planner plan`` (retimed waypoint times written back) and ``validate --retime``."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import planner
+import robots
+from planner import cli
+from planner.retiming.retime import limit_usage_of
+
+DEMO = "planner/data/ur5_demo.yaml"
+
+
+def run(capsys, *args):
+    code = cli.main([*map(str, args)])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.fixture(scope="module")
+def ur5_robot():
+    return robots.load("ur5")
+
+
+def test_plan_writes_times_the_spline_through_which_holds_every_limit(capsys, tmp_path, ur5_robot):
+    out = tmp_path / "retimed.yaml"
+    code, text, err = run(capsys, "plan", DEMO, "--out", out, "--report", tmp_path / "rep")
+    assert code == 0, text + err
+    assert "retimed: 6 s -> 2.027 s" in text and "binding: joint_acceleration" in text
+    assert "joint_acceleration: peak usage 1.00" in text and "(joint 'wrist_1_joint')" in text
+    assert (tmp_path / "rep" / "retiming.json").is_file() and (tmp_path / "rep" / "limit_usage.png").is_file()
+    before, after = planner.load_waypoints(DEMO), planner.load_waypoints(out)
+    assert np.allclose(after.rotations, before.rotations, atol=1e-12)
+    assert after.times[0] == 0.0 and 2.027 < after.times[-1] < before.times[-1]
+    reference = planner.reference_for_robot(after, ur5_robot)
+    usage = limit_usage_of(ur5_robot, reference)
+    assert max(float(u.max()) for u in usage.usage.values()) == pytest.approx(1.0, abs=0.01)
+    summary = planner.track(ur5_robot, reference).summary()
+    assert summary["passed"] and summary["acceleration_limit_usage"] >= 0.97
+
+
+def test_plan_exact_times_are_the_passing_times(capsys, tmp_path, ur5_robot):
+    out = tmp_path / "exact.json"
+    code, text, _ = run(capsys, "plan", DEMO, "--out", out, "--exact-times", "--json")
+    assert code == 0
+    summary = json.loads(text)
+    assert summary["stretch"] == 1.0 and summary["binding"] == "joint_acceleration"
+    assert summary["original_duration"] == 6.0 and summary["duration"] == pytest.approx(2.027, abs=1e-3)
+    times = planner.load_waypoints(out).times
+    assert times[-1] == pytest.approx(summary["duration"], rel=1e-9)
+    retimed = planner.retime(ur5_robot, planner.reference_for_robot(planner.load_waypoints(DEMO), ur5_robot))
+    assert np.allclose(times, retimed.times - retimed.start_time, atol=1e-9)
+
+
+def test_plan_refuses_bad_limits_and_folders(capsys, tmp_path):
+    code, _, err = run(capsys, "plan", DEMO, "--max-angular-velocity", "0", "--out", tmp_path / "x.yaml")
+    assert code == 2 and "max_angular_velocity must be finite and positive, got 0.0" in err
+    code, _, err = run(capsys, "plan", DEMO, "--out", tmp_path)
+    assert code == 2 and "is a folder" in err
+
+
+def test_validate_retime_reports_before_and_after(capsys, tmp_path):
+    code, text, err = run(capsys, "validate", DEMO, "--retime", "--out", tmp_path / "v", "--json")
+    assert code == 0, text + err
+    summary = json.loads(text)
+    assert summary["passed"] and summary["retiming"]["original_duration"] == 6.0
+    assert summary["retiming"]["duration"] == pytest.approx(2.027, abs=1e-3)
+    assert summary["acceleration_limit_usage"] >= 0.97
+    for name in ("report.json", "retiming.json", "limit_usage.png"):
+        assert (tmp_path / "v" / name).is_file(), name
