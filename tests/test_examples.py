@@ -26,6 +26,15 @@ RUNS = {
     "03_track_ur5.py": (["--no-serve"], ["scene.html"], [r"result: PASSED"]),
     "04_validate_waypoint_file.py": (["--no-viz"], ["validate/report.json"], [r"exit code 0 \(passed\)"]),
     "05_time_allocation.py": ([], ["time_allocation.png"], [r"measured here: max \|w\| = [\d.]+ <= "]),
+    "06_retime.py": (
+        [],
+        ["retime_before_after.png", "retime_limit_usage.png"],
+        [
+            r"retimed: 6 s -> [\d.]+ s",
+            r"tracked time-optimal: passed True",
+            r"tracked jerk-limited: passed True",
+        ],
+    ),
 }
 
 
