@@ -22,7 +22,8 @@ One run prints, each against its figure in issue #11:
 5. jerk: the demo with ``max_jerk`` in 50-400 rad/s^3, duration against the jerk-free optimum, tracked,
    with the tracked joint jerk (second differences of the joint velocity).
 
-Wall times (``time.perf_counter``); the machine is shared, so ratios vary.
+CPU times (``time.thread_time``: the machine is shared, and wall times there swing 3x with the load);
+ratios vary.
 Run: ``python benchmarks/bench_retime.py`` (about a minute).
 """
 
@@ -166,13 +167,13 @@ def section_fast(robot, demo, repeats):
     retime(robot, demo)  # compile/load the kernels
     ours = []
     for _ in range(repeats):
-        tic = time.perf_counter()
+        tic = time.thread_time()
         out = retime(robot, demo)
-        ours.append(time.perf_counter() - tic)
+        ours.append(time.thread_time() - tic)
     jp = out.joint_path
     peer = []
     for _ in range(repeats):
-        tic = time.perf_counter()
+        tic = time.thread_time()
         path = toppra.SplineInterpolator(jp.s, jp.q)
         vlim, alim = np.asarray(robot.velocity_limit), np.asarray(robot.acceleration_limit)
         tc = toppra.constraint
@@ -180,13 +181,13 @@ def section_fast(robot, demo, repeats):
         traj = toppra.algorithm.TOPPRA(
             cons, path, gridpoints=jp.s, solver_wrapper="seidel"
         ).compute_trajectory()
-        peer.append(time.perf_counter() - tic)
+        peer.append(time.thread_time() - tic)
     # the floor: sampling the reference, one Jacobian + drift per grid point, toppra's passes on our rows
     model, data, fid = robot.model, robot.model.createData(), robot.tool_frame_id
     s = path_grid(demo, 150)
     floor = []
     for _ in range(repeats):
-        tic = time.perf_counter()
+        tic = time.thread_time()
         gp = sample_path(demo, s, np.zeros(3))
         for q, qs in zip(jp.q, jp.q_s, strict=True):
             pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
@@ -195,7 +196,7 @@ def section_fast(robot, demo, repeats):
         rows = build_rows(gp, jp, out.limits)
         xs, xe = _end_speeds(jp, (None, None), jerk=False)
         solve_topp(jp.s, rows, x_start=xs, x_end=xe)
-        floor.append(time.perf_counter() - tic)
+        floor.append(time.thread_time() - tic)
     m_ours, m_peer, m_floor = (statistics.median(x) * 1e3 for x in (ours, peer, floor))
     print(f"   ours (IK + TOPP-RA + law + usage) median {m_ours:.1f} ms over {repeats} runs (goal <= 50 ms)")
     print(f"   peer toppra SplineInterpolator + joint constraints + compute_trajectory (no IK): {m_peer:.1f} "
@@ -209,9 +210,9 @@ def section_jerk(robot, demo):
     print("5. jerk: the demo with max_jerk (joint and tool angular jerk), vs the jerk-free optimum")
     free = retime(robot, demo)
     for J in (50.0, 100.0, 150.0, 200.0, 400.0):
-        tic = time.perf_counter()
+        tic = time.thread_time()
         out = retime(robot, demo, max_jerk=J)
-        el = time.perf_counter() - tic
+        el = time.thread_time() - tic
         res = planner.track(robot, out)
         jerk = np.abs(np.diff(res.v[5:], 2, axis=0)).max() / res.dt**2
         print(f"   max_jerk {J:5.0f} rad/s^3: {out.duration:.3f} s = {out.duration / free.duration:.3f} x "
