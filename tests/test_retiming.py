@@ -281,3 +281,16 @@ def test_a_redundant_arm_is_refused():
 def test_samples_outside_the_retimed_span_are_refused(retimed):
     with pytest.raises(InputError, match="outside the trajectory"):
         retimed.sample(retimed.end_time + 0.1)
+
+
+def test_readme_retiming_example_output(capsys):
+    """The README's example in the 'retiming' section prints what the README says."""
+    import pathlib
+    import re
+
+    readme = (pathlib.Path(__file__).resolve().parents[1] / "README.md").read_text()
+    section = readme.split("<!-- section: retiming -->")[1].split("<!-- /section: retiming -->")[0]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    expected = re.search(r"```text\n(.*?)```", section, re.S).group(1)
+    exec(compile(code, "README.md", "exec"), {})
+    assert capsys.readouterr().out == expected
