@@ -294,3 +294,15 @@ def test_readme_retiming_example_output(capsys):
     expected = re.search(r"```text\n(.*?)```", section, re.S).group(1)
     exec(compile(code, "README.md", "exec"), {})
     assert capsys.readouterr().out == expected
+
+
+def test_the_grid_has_every_waypoint_and_enough_points_per_segment(home_pose):
+    from planner.retiming.path import MIN_SEGMENT_POINTS, path_grid
+
+    R0, _ = home_pose
+    times = np.concatenate([[0.0], np.cumsum(np.r_[0.05, np.full(30, 0.4)])])  # one short segment
+    ref = OrientationSpline(times, np.array([pin.exp3(np.array([0.01 * k, 0, 0])) @ R0 for k in range(32)]))
+    s = path_grid(ref, 150)
+    assert np.all(np.isin(times, s)) and np.all(np.diff(s) > 0)
+    per_segment = np.diff(np.searchsorted(s, times))
+    assert per_segment.min() >= MIN_SEGMENT_POINTS

@@ -86,13 +86,13 @@ def _parse_q0(text: str | None) -> Any:
         raise InputError(f"--q0 must be numbers separated by commas, got {text!r}", item="--q0") from None
 
 
-def _retime(robot: Any, reference: Any, waypoints: Any) -> Any:
+def _retime(robot: Any, reference: Any, waypoints: Any, q0: Any) -> Any:
     """``--retime``: the reference retimed under the robot's joint limits and the file's tool limits."""
     from planner.retiming import retime
 
     names = ("max_angular_velocity", "max_angular_acceleration", "max_linear_velocity",
              "max_linear_acceleration")  # fmt: skip
-    return retime(robot, reference, **{n: getattr(waypoints, n) for n in names})
+    return retime(robot, reference, q0=q0, **{n: getattr(waypoints, n) for n in names})
 
 
 def run(args: argparse.Namespace) -> int:
@@ -119,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
     waypoints = load_waypoints(args.waypoints)
     robot = robots.load(args.robot or waypoints.robot or "ur5")
     reference = reference_for_robot(waypoints, robot)
-    retimed = _retime(robot, reference, waypoints) if args.retime else None
+    retimed = _retime(robot, reference, waypoints, _parse_q0(args.q0)) if args.retime else None
     if retimed is not None:
         reference = retimed
 

@@ -31,7 +31,10 @@ import numpy as np
 from planner.errors import InputError
 from planner.validation.tracking import reference_horizon, sample_reference
 
-__all__ = ["MAX_PATH_SPEED", "GeometricPath", "path_grid", "sample_path"]
+__all__ = ["MAX_PATH_SPEED", "MIN_SEGMENT_POINTS", "GeometricPath", "path_grid", "sample_path"]
+
+#: fewest grid intervals in one segment between two knots
+MIN_SEGMENT_POINTS = 8
 
 #: cap on the path speed ``sdot`` [1: the original reference's pace], used only where no limit bounds it
 MAX_PATH_SPEED = 1e3
@@ -123,7 +126,8 @@ def sample_path(reference: Any, s: np.ndarray, hold_position: np.ndarray | None)
 def path_grid(reference: Any, points: int) -> np.ndarray:
     """A grid of about ``points`` values of ``s`` over the reference's horizon, uniform within each
     segment between the reference's knot times (``times``, where it has them), so each waypoint is a
-    grid point and no interval is much shorter than the others.
+    grid point, with at least :data:`MIN_SEGMENT_POINTS` intervals per segment (more points than
+    ``points`` on a path of many short segments).
 
     Raises:
         InputError: ``points`` is not a whole number >= 2, or the horizon is empty.
@@ -138,6 +142,6 @@ def path_grid(reference: Any, points: int) -> np.ndarray:
     knots = np.unique(np.concatenate([[t0, t1], knots[(knots > t0) & (knots < t1)]]))
     parts = [np.array([t0])]
     for a, b in itertools.pairwise(knots):
-        m = max(1, round((int(points) - 1) * (b - a) / (t1 - t0)))
+        m = max(MIN_SEGMENT_POINTS, round((int(points) - 1) * (b - a) / (t1 - t0)))
         parts.append(np.linspace(a, b, m + 1)[1:])
     return np.concatenate(parts)
