@@ -19,6 +19,7 @@ The steps (math in the modules named):
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -72,11 +73,11 @@ def _start_configuration(robot: Any, reference: Any, s0: float, q0: Any, frame: 
     """The start configuration, the held position or None, and the frame id (as :func:`planner.track`
     finds them)."""
     from planner.ik import DifferentialIK
-    from planner.validation.tracking import _Sample, sample_reference
+    from planner.validation.tracking import sample_reference
 
     ik = DifferentialIK(robot, frame=frame, position="auto" if follow else "hold")
     first = sample_reference(reference, np.array([s0]))
-    sample = _Sample(first, 0)
+    sample = SimpleNamespace(**{k: None if v is None else v[0] for k, v in vars(first).items()})
     if q0 is None:
         static = ik.solve_static(robot.q_home, sample)
         if not static.converged:
