@@ -306,3 +306,28 @@ def test_the_grid_has_every_waypoint_and_enough_points_per_segment(home_pose):
     assert np.all(np.isin(times, s)) and np.all(np.diff(s) > 0)
     per_segment = np.diff(np.searchsorted(s, times))
     assert per_segment.min() >= MIN_SEGMENT_POINTS
+
+
+def test_joint_limit_scale_leaves_a_margin(ur5, demo, retimed):
+    out = retime(ur5, demo, joint_limit_scale=0.8)
+    s = planner.track(ur5, out).summary()
+    assert s["passed"]
+    assert np.allclose(out.limits.joint_acceleration, 0.64 * np.asarray(ur5.acceleration_limit))
+    full = planner.track(ur5, retimed).summary()
+    assert s["velocity_limit_usage"] == pytest.approx(0.8 * full["velocity_limit_usage"], rel=2e-3)
+    # below the limit with a margin (one tick at a bang-bang switch overshoots the law's 0.64 by 0.07)
+    assert s["acceleration_limit_usage"] < 0.75
+    assert out.duration == pytest.approx(retimed.duration / 0.8, rel=1e-3)  # the same law, slower
+
+
+def test_given_end_speeds_and_a_held_position(ur5, home_pose, pose_reference):
+    R0, _ = home_pose
+    R1 = pin.exp3(np.array([0.3, -0.2, 0.1])) @ R0
+    moving = OrientationSpline([0.0, 1.0], np.array([R0, R1]), start_velocity=[0.1, 0.0, 0.0])
+    out = retime(ur5, moving, start_speed=0.5)
+    w0 = moving.sample(0.0).angular_velocity
+    assert np.allclose(out.sample(out.start_time).angular_velocity, 0.5 * w0, atol=1e-9)
+    assert np.abs(out.sample(out.end_time).angular_velocity).max() < 1e-9
+    held = retime(ur5, pose_reference, follow_position=False)
+    assert not held.has_position and held.sample(1.0).position is None
+    assert np.abs(held.geometric_path.v_s).max() == 0.0
