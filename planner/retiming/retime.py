@@ -124,8 +124,7 @@ def _jerk_limited(base: TOPPLaw, path: GeometricPath, joints: JointPath, limits:
     def cost(w: float) -> tuple[float, float, float]:
         law = SmoothedLaw(base, w, 1.0)
         t = np.linspace(0.0, law.duration, _SEARCH_SAMPLES)
-        pv, pa, pj = _peaks(limit_usage(law, path, joints, limits, t, names, 0.0))
-        lam = max(1.0, pv, math.sqrt(pa), pj ** (1.0 / 3.0))
+        lam = stretch_factor(limit_usage(law, path, joints, limits, t, names, 0.0))
         return lam * (T + w), w, lam
 
     windows = np.geomspace(1e-3 * T, 0.5 * T, _JERK_WINDOWS)

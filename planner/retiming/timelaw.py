@@ -17,6 +17,8 @@ unbounded. The moving average over a window ``w`` (the law held at ``s_0`` befor
 has ``sdot_w = (s(t + w/2) - s(t - w/2)) / w``, ``sddot_w = (sdot(.+) - sdot(.-)) / w`` and a bounded
 ``sdddot_w = (sddot(.+) - sddot(.-)) / w``; slowed down ``lam >= 1`` times (``s(t / lam)``) its velocity
 terms scale by ``1/lam``, accelerations ``1/lam^2``, jerks ``1/lam^3``. It lasts ``lam (T + w)``.
+The law smoothed starts and ends with ``sdot = 0`` (a free end's jump of ``sdot`` from the held ``s_0``
+would enter the window as a jump of ``sddot_w``, a jerk spike, where the path speed no longer vanishes).
 """
 
 from __future__ import annotations
