@@ -20,7 +20,10 @@ One run prints, each against its figure in issue #11:
    reference sampled on the grid, one Jacobian and one drift term per grid point (Pinocchio), and
    toppra's two passes on our precomputed rows;
 5. jerk: the demo with ``max_jerk`` in 50-400 rad/s^3, duration against the jerk-free optimum, tracked,
-   with the tracked joint jerk (second differences of the joint velocity).
+   with the tracked joint jerk (second differences of the joint velocity);
+6. the jerk-limited law against a Ruckig profile on ``s`` (``ruckig``, the ``[bench]`` extra): rest to
+   rest with constant bounds on ``sdot``, ``sddot``, ``sdddot``, the bounds that minimize its duration
+   (grid, then Nelder-Mead), each slowed down uniformly until every limit holds (the same check as ours).
 
 CPU times (``time.thread_time``: the machine is shared, and wall times there swing 3x with the load);
 ratios vary.
@@ -224,6 +227,62 @@ def section_jerk(robot, demo):
     print(f"   jerk-free TOPP-RA law, tracked: joint jerk max {jerk:.0f} rad/s^3 (bang-bang switches)")
 
 
+class RuckigLaw:
+    """A rest-to-rest Ruckig profile on ``s`` (1 DoF, constant bounds), as a time law."""
+
+    def __init__(self, s0, s1, v, a, j):
+        from ruckig import InputParameter, Result, Ruckig, Trajectory
+
+        inp = InputParameter(1)
+        inp.current_position, inp.target_position = [s0], [s1]
+        inp.max_velocity, inp.max_acceleration, inp.max_jerk = [v], [a], [j]
+        self.traj = Trajectory(1)
+        if Ruckig(1).calculate(inp, self.traj) not in (Result.Working, Result.Finished):
+            raise RuntimeError("ruckig failed")
+        self.duration = float(self.traj.duration)
+
+    def evaluate(self, t):
+        t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
+        out = np.array([[x[0] for x in self.traj.at_time(float(tk))] for tk in t])
+        h = 1e-6
+        up = np.array([self.traj.at_time(min(float(tk) + h, self.duration))[2][0] for tk in t])
+        dn = np.array([self.traj.at_time(max(float(tk) - h, 0.0))[2][0] for tk in t])
+        return out[:, 0], out[:, 1], out[:, 2], (up - dn) / (2 * h)
+
+
+def section_ruckig(robot, demo, jerks=(100.0, 200.0)):
+    print("6. the jerk-limited law against Ruckig on s (rest to rest, constant bounds on sdot, sddot, "
+          "sdddot), its fairest setup: the bounds minimizing its duration (a 5x5x5 grid, then Nelder-Mead), "
+          "each candidate slowed down uniformly until every limit holds")  # fmt: skip
+    from scipy.optimize import minimize
+
+    from planner.retiming.retime import stretch_factor
+    from planner.retiming.usage import limit_usage
+
+    names = tuple(robot.joint_names)
+    for J in jerks:
+        ours = retime(robot, demo, max_jerk=J)
+        path, jp, lim = ours.geometric_path, ours.joint_path, ours.limits
+        free = retime(robot, demo)
+        scale = np.array([float(free.law.sdot.max()), float(np.abs(free.law.u).max()), J])
+
+        def cost(z, scale=scale, path=path, jp=jp, lim=lim):
+            v, a, j = scale * np.exp(z)
+            law = RuckigLaw(jp.s[0], jp.s[-1], v, a, j)
+            t = np.linspace(0.0, law.duration, 400)
+            return stretch_factor(limit_usage(law, path, jp, lim, t, names, 0.0)) * law.duration
+
+        tic = time.thread_time()
+        grid = np.log(np.geomspace(0.1, 10.0, 5))
+        z0 = min((np.array([x, y, w]) for x in grid for y in grid for w in grid), key=cost)
+        res = minimize(cost, z0, method="Nelder-Mead", options={"maxfev": 300, "xatol": 1e-3, "fatol": 1e-4})
+        el = time.thread_time() - tic
+        v, a, j = scale * np.exp(res.x)
+        print(f"   max_jerk {J:.0f}: ours {ours.duration:.3f} s; Ruckig on s best {res.fun:.3f} s "
+              f"(bounds sdot {v:.3g}, sddot {a:.3g}, sdddot {j:.3g} before the slow-down; search "
+              f"{el:.1f} s CPU), Ruckig / ours {res.fun / ours.duration:.3f}")  # fmt: skip
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--random", type=int, default=6, help="random paths per section")
@@ -237,6 +296,7 @@ def main() -> None:
     section_allocate(robot, 2 * args.random)
     section_fast(robot, demo, args.repeats)
     section_jerk(robot, demo)
+    section_ruckig(robot, demo)
 
 
 if __name__ == "__main__":
