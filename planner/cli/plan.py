@@ -18,8 +18,6 @@ import json
 from pathlib import Path
 from typing import Any
 
-from planner.retiming.retime import DEFAULT_GRID_POINTS
-
 _LIMITS = ("max_angular_velocity", "max_angular_acceleration", "max_linear_velocity",
            "max_linear_acceleration")  # fmt: skip
 
@@ -43,7 +41,8 @@ def register(subparsers: Any) -> None:
         p.add_argument(f"--{name.replace('_', '-')}", type=float, default=None,
                        help=f"tool limit [{unit}] (default: the file's)")  # fmt: skip
     p.add_argument("--max-jerk", type=float, default=None, help="joint and tool angular jerk bound [rad/s^3]")
-    p.add_argument("--grid-points", type=int, default=DEFAULT_GRID_POINTS, help="path grid points")
+    p.add_argument("--grid-points", type=int, default=None,
+                   help="path grid points (default: planner.retime's, 150)")  # fmt: skip
     p.add_argument("--exact-times", action="store_true",
                    help="write the optimal law's passing times, not stretched for the spline")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print the retiming summary as JSON")
@@ -57,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
     from planner.errors import InputError
     from planner.io.waypoints import load_waypoints
     from planner.retiming.report import format_retiming, retiming_summary, write_retiming_report
-    from planner.retiming.retime import limit_usage_of, retime, stretch_factor
+    from planner.retiming.retime import DEFAULT_GRID_POINTS, limit_usage_of, retime, stretch_factor
     from planner.validation.tracking import reference_for_robot
 
     out = args.out or args.waypoints.with_name(f"{args.waypoints.stem}.retimed{args.waypoints.suffix}")
@@ -67,13 +66,14 @@ def run(args: argparse.Namespace) -> int:
     robot = robots.load(args.robot or waypoints.robot or "ur5")
     reference = reference_for_robot(waypoints, robot)
     limits = {n: getattr(args, n) if getattr(args, n) is not None else getattr(waypoints, n) for n in _LIMITS}
-    retimed = retime(robot, reference, max_jerk=args.max_jerk, grid_points=args.grid_points, **limits)
+    grid = DEFAULT_GRID_POINTS if args.grid_points is None else args.grid_points
+    retimed = retime(robot, reference, max_jerk=args.max_jerk, grid_points=grid, **limits)
     passing = retimed.time_at(np.asarray(reference.times)) - retimed.start_time
     factor = 1.0
     if not args.exact_times:
         planned = dataclasses.replace(waypoints, times=passing)
         usage = limit_usage_of(robot, reference_for_robot(planned, robot), max_jerk=args.max_jerk,
-                               grid_points=args.grid_points, **limits)  # fmt: skip
+                               grid_points=grid, **limits)  # fmt: skip
         factor = stretch_factor(usage)
     new = dataclasses.replace(waypoints, times=passing * factor)
     new.save(out)
