@@ -13,7 +13,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from planner.errors import InputError, LimitError, QPSolveError
-from planner.ik.solver import DifferentialIK, IKGains, _log3, make_backend
+from planner.ik import DifferentialIK, IKGains, make_backend
+from planner.ik._kernels import log3 as _log3
 
 DT = 1e-3
 
@@ -160,7 +161,7 @@ def test_osqp_public_api_path_gives_the_same_command(ur5, home_pose):
     R0, _ = home_pose
     sample = NS(rotation=pin.exp3(np.array([0.3, 0.2, -0.1])) @ R0, angular_velocity=np.array([1.0, 0, 2]))
     q, v_prev = np.array(ur5.q_home), np.array([0.5, -0.2, 0.1, 0.0, 0.3, -0.4])
-    fast, public = DifferentialIK(ur5), DifferentialIK(ur5)
+    fast, public = DifferentialIK(ur5, solver="osqp"), DifferentialIK(ur5, solver="osqp")
     public._backend._raw = None
     v_public, v_fast = public.step(q, v_prev, sample, DT), fast.step(q, v_prev, sample, DT)
     np.testing.assert_allclose(v_public, v_fast, atol=1e-12)
@@ -273,7 +274,7 @@ def test_failed_solve_falls_back_to_a_deceleration(ur5, home_pose):
     """OSQP stopped after one iteration: the command is the box point nearest zero, recorded."""
     R0, _ = home_pose
     sample = NS(rotation=pin.exp3(np.array([0.5, 0.3, 0.2])) @ R0, angular_velocity=np.zeros(3))
-    ik = DifferentialIK(ur5, solver_options={"max_iter": 1, "check_termination": 1})
+    ik = DifferentialIK(ur5, solver="osqp", solver_options={"max_iter": 1, "check_termination": 1})
     v_prev = np.array([1.0, -1.0, 0.5, 0.0, 0.2, -0.3])
     v = ik.step(ur5.q_home, v_prev, sample, DT)
     assert ik.last_fallback and "OSQP status" in ik.last_status
@@ -286,7 +287,8 @@ def test_failed_solve_falls_back_to_a_deceleration(ur5, home_pose):
 def test_failed_solve_can_raise_with_the_problem(ur5, home_pose):
     R0, _ = home_pose
     sample = NS(rotation=pin.exp3(np.array([0.5, 0.3, 0.2])) @ R0, angular_velocity=np.zeros(3))
-    ik = DifferentialIK(ur5, solver_options={"max_iter": 1, "check_termination": 1}, on_failure="raise")
+    ik = DifferentialIK(ur5, solver="osqp", solver_options={"max_iter": 1, "check_termination": 1},
+                         on_failure="raise")
     with pytest.raises(QPSolveError, match="QP solver 'osqp' failed") as info:
         ik.step(ur5.q_home, np.array([1.0, -1.0, 0.5, 0.0, 0.2, -0.3]), sample, DT)
     assert isinstance(info.value.problem, qpsolvers.Problem)
@@ -407,9 +409,9 @@ def test_a_refused_non_finite_tick_leaves_the_ik_as_good_as_new(ur5, home_pose, 
 def test_osqp_rebuilds_its_workspace_after_a_failed_solve(ur5, home_pose):
     """A non-finite problem injected behind the input checks: the next tick, and a reset, recover."""
     q, z, sample = good_tick(ur5, home_pose)
-    fresh = DifferentialIK(ur5).step(q, z, sample, DT)
+    fresh = DifferentialIK(ur5, solver="osqp").step(q, z, sample, DT)
     for recover in ("next tick", "reset"):
-        ik = DifferentialIK(ur5)
+        ik = DifferentialIK(ur5, solver="osqp")
         ik.step(q, z, sample, DT)
         ik._H[0, 0] = np.nan
         ik._solve_current()
@@ -549,7 +551,7 @@ def test_input_check_is_cheap(ur5, home_pose):
     """The boundary check of a tick is one compiled pass: well under the ~20 us of the tick."""
     import timeit
 
-    from planner.ik.solver import _tick_ok
+    from planner.ik._kernels import tick_ok as _tick_ok
 
     ik = DifferentialIK(ur5)
     q, v, sample = good_tick(ur5, home_pose)

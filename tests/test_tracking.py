@@ -95,7 +95,7 @@ def test_result_arrays_and_names(tracked, ur5):
     for name, shape in shapes.items():
         assert getattr(tracked, name).shape == shape, name
         assert not getattr(tracked, name).flags.writeable, name
-    assert (tracked.robot_name, tracked.tool_frame, tracked.solver) == ("ur5", "tool0", "osqp")
+    assert (tracked.robot_name, tracked.tool_frame, tracked.solver) == ("ur5", "tool0", "box")
     assert tracked.position_mode == "hold"
     # the recorded attitude error is the geodesic angle between the recorded rotations
     k = 1234
@@ -107,7 +107,7 @@ def test_result_arrays_and_names(tracked, ur5):
     np.testing.assert_allclose(tracked.position[k], p_fk, atol=1e-14)
 
 
-@pytest.mark.parametrize("solver", ["daqp", "quadprog"])
+@pytest.mark.parametrize("solver", ["osqp", "daqp", "quadprog"])
 def test_backends_agree(ur5, spline, tracked, solver):
     other = track(ur5, spline, solver=solver, duration=0.5)
     n = len(other)
@@ -252,12 +252,12 @@ def test_noise_is_seeded(ur5, spline):
 
 def test_failed_solves_are_recorded_or_raised(ur5, spline):
     opts = {"max_iter": 1, "check_termination": 1}
-    result = track(ur5, spline, solver_options=opts, duration=0.05)
+    result = track(ur5, spline, solver="osqp", solver_options=opts, duration=0.05)
     s = result.summary()
     assert s["fallbacks"] > 0 and not s["passed"]
     assert np.all(np.isfinite(result.v)) and s["joint_acceleration_limits_ok"]
     with pytest.raises(QPSolveError, match=r"QP solver 'osqp' failed at t = 0 s") as info:
-        track(ur5, spline, solver_options=opts, duration=0.05, on_failure="raise")
+        track(ur5, spline, solver="osqp", solver_options=opts, duration=0.05, on_failure="raise")
     assert info.value.problem is not None
 
 

@@ -45,7 +45,7 @@ tracking a full pose the posture term has no free direction to act in: it biases
 about ``w_q k_q |q_post - q| / (w_o k_o)`` times ``|J^-1|`` (below 1e-7 rad with the defaults); a
 seven-joint arm uses it in its null space.
 
-Constraints are boxes on ``v``, intersected in a fixed order of priority so that the box is never empty:
+Constraints (the default limits) are boxes on ``v``, intersected in a fixed order of priority so that the box is never empty:
 
 1. acceleration: ``|v - v_prev| <= a_max dt``;
 2. velocity: ``|v| <= v_max`` (if ``v_prev`` is so far outside that the two do not meet, the box
@@ -56,10 +56,21 @@ Constraints are boxes on ``v``, intersected in a fixed order of priority so that
    ``q + v dt <= q_max``; where it does not meet the box from 1-2, the velocity closest to it is used
    (again a deceleration within the acceleration limit).
 
+The terms are composed from task objects (:mod:`planner.ik.tasks`: orientation, position, posture,
+with their weights and gains) and limit objects (:mod:`planner.ik.limits`: the three boxes above, and
+general linear inequality rows ``G v <= h`` such as collision limits), and fused into one compiled call
+per tick (:mod:`planner.ik._kernels`).
+
 The QP is built separately from being solved: :meth:`DifferentialIK.build` returns a
-``qpsolvers.Problem`` to inspect or replay; :meth:`DifferentialIK.step` builds and solves. OSQP (the
-default) is set up once and updated in place with warm start between ticks; DAQP and quadprog are
-called directly; any other ``qpsolvers`` backend goes through ``qpsolvers.solve_problem``.
+``qpsolvers.Problem`` to inspect or replay; :meth:`DifferentialIK.step` builds and solves. The default
+solver, ``"box"``, solves the box QP exactly inside the same compiled call as the assembly: a primal
+active-set method warm-started from the previous tick's active set, whose result is accepted only
+with a KKT certificate (on the tracking benchmark no bound is active on most ticks and the solve is
+one Cholesky factorisation of the ``nv x nv`` cost). It is the default because it is exact (OSQP's
+iterate needs a polish to be) and close to the floor of the Pinocchio calls themselves. A tick with
+general rows is solved by DAQP (exact, dual active set). Named backends: OSQP is set up once and
+updated in place with warm start between ticks; DAQP and quadprog are called directly; any other
+``qpsolvers`` backend goes through ``qpsolvers.solve_problem``.
 
 The inputs of each tick are checked at the boundary (numbers of the right shapes, finite, ``q`` within
 the joint limits, the reference rotation a rotation) in one compiled pass of well under a microsecond;
@@ -76,29 +87,25 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-import numba
 import numpy as np
 import pinocchio as pin
 import qpsolvers
 
 from planner.checks import ROTATION_TOLERANCE
 from planner.errors import ConvergenceError, InputError, LimitError, QPSolveError
+from planner.ik import _kernels as K
+from planner.ik._kernels import LIMIT_TOLERANCE
+from planner.ik.backends import BOX, GENERAL_DEFAULT, make_backend
+from planner.ik.limits import AccelerationLimit, ConfigurationLimit, VelocityLimit
+from planner.ik.tasks import FrameTask, OrientationTask, PositionTask, PostureTask
 
-__all__ = ["LIMIT_TOLERANCE", "POSITION_MODES", "DifferentialIK", "IKGains", "StaticSolution"]
-
-#: slack of the input checks of :meth:`DifferentialIK.step`: a ``q`` may exceed its position limits by
-#: this much [rad] (as in :meth:`robots.Robot.check_configuration`), a ``v_prev`` its velocity limit by
-#: this fraction (rounding only: a command of this IK never exceeds its box)
-LIMIT_TOLERANCE = 1e-9
+__all__ = ["LIMIT_TOLERANCE", "NEW_RUN_JUMP", "POSITION_MODES", "Binding", "DifferentialIK", "IKGains",
+           "StaticSolution", "make_backend"]  # fmt: skip
 
 #: how the tool position is treated: follow the reference's position when it has one, else hold
 #: ("auto"); always hold the start position ("hold"); follow ("follow", the reference must have a
 #: position); or leave it free (orientation only, "free").
 POSITION_MODES = ("auto", "hold", "follow", "free")
-
-# indices into the float parameter vector handed to the compiled kernel
-_W_O, _W_P, _W_Q, _K_O, _K_P, _K_Q, _DAMP, _LM, _DT, _TRACK_POS, _A_O, _A_P, _SD, _ST = range(14)
-_NPAR = 14
 
 
 @dataclass(frozen=True)
@@ -191,576 +198,6 @@ def _check_nonnegative(name: str, value: Any) -> float:
     return x
 
 
-# --------------------------------------------------------------------------------------------------
-# the compiled kernel: cost and bounds of one tick, written into preallocated buffers
-# --------------------------------------------------------------------------------------------------
-
-
-@numba.njit(cache=True)
-def _log3(M, out):
-    """``out = Log(M)`` ``(3,)`` [rad], the rotation vector of a rotation matrix ``M``, angle in [0, pi].
-
-    ``theta = atan2(|w|, (tr M - 1)/2)`` with ``w = vee(M - M^T)/2 = sin(theta) u`` is accurate over the
-    whole range; the axis is ``w / sin(theta)`` except within 8 degrees of a half turn, where ``w``
-    vanishes and the axis comes from the symmetric part ``(M + M^T)/2 - cos(theta) I = (1 - cos
-    theta) u u^T`` (its largest column), signed like ``w``. Returns ``theta``. Checked against
-    ``pinocchio.log3`` in the tests.
-    """
-    wx = 0.5 * (M[2, 1] - M[1, 2])
-    wy = 0.5 * (M[0, 2] - M[2, 0])
-    wz = 0.5 * (M[1, 0] - M[0, 1])
-    c = 0.5 * (M[0, 0] + M[1, 1] + M[2, 2] - 1.0)
-    c = min(1.0, max(-1.0, c))
-    s = np.sqrt(wx * wx + wy * wy + wz * wz)
-    theta = np.arctan2(s, c)
-    if c > -0.99:
-        f = theta / s if s > 0.0 else 1.0
-        out[0] = f * wx
-        out[1] = f * wy
-        out[2] = f * wz
-        return theta
-    one_c = 1.0 - c
-    i = 0
-    if M[1, 1] > M[i, i]:
-        i = 1
-    if M[2, 2] > M[i, i]:
-        i = 2
-    ui = np.sqrt(max(M[i, i] - c, 0.0) / one_c)
-    u = np.empty(3)
-    for j in range(3):
-        u[j] = 0.5 * (M[i, j] + M[j, i]) / (one_c * ui) if j != i else ui
-    if u[0] * wx + u[1] * wy + u[2] * wz < 0.0:
-        for j in range(3):
-            u[j] = -u[j]
-    n = np.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
-    for j in range(3):
-        out[j] = theta * u[j] / n
-    return theta
-
-
-@numba.njit(cache=True)
-def _assemble(J, R, p, R_ref, w_ff, p_ref, v_ff, kr, drift, q, v_prev, q_post, lims, par, H, c, lb, ub,
-              log_q, log_R, log_p, log_J, log_err, k):  # fmt: skip
-    """Fill ``H, c, lb, ub`` for one tick and log ``q, R, p, J`` and the errors at index ``k``.
-
-    The reference of the tick is row ``kr`` of ``R_ref`` ``(n, 3, 3)``, ``w_ff``, ``p_ref``, ``v_ff``
-    ``(n, 3)``. ``drift = Jdot v_prev`` ``(6,)`` (linear, angular; world frame): the tool acceleration
-    at zero joint acceleration. ``lims`` rows: position lower, position upper, velocity limit,
-    acceleration limit (``inf`` disables the last two). ``log_err[k] = (orientation error angle
-    [rad], position error [m])``.
-    """
-    nv = J.shape[1]
-    w_o = par[_W_O]
-    w_p = par[_W_P]
-    w_q = par[_W_Q]
-    dt = par[_DT]
-    track_pos = par[_TRACK_POS] > 0.5
-    # attitude error Log(R^T R_ref) in the tool frame, then in the world frame, and the task targets
-    Rerr = np.empty((3, 3))
-    for i in range(3):
-        for j in range(3):
-            Rerr[i, j] = R[0, i] * R_ref[kr, 0, j] + R[1, i] * R_ref[kr, 1, j] + R[2, i] * R_ref[kr, 2, j]
-    e_body = np.empty(3)
-    ang = _log3(Rerr, e_body)
-    tw = np.empty(3)
-    tp = np.empty(3)
-    ew = np.empty(3)
-    for i in range(3):
-        ew[i] = R[i, 0] * e_body[0] + R[i, 1] * e_body[1] + R[i, 2] * e_body[2]
-    e2 = ang * ang
-    # feedback gain, capped by the square-root law: the closing speed k |e| never exceeds
-    # sqrt(2 a |e|), the speed from which a deceleration a still stops at the target
-    k_o = par[_K_O]
-    if ang > 0.0 and k_o * k_o * ang > 2.0 * par[_A_O]:
-        k_o = np.sqrt(2.0 * par[_A_O] / ang)
-    for i in range(3):
-        tw[i] = w_ff[kr, i] - 0.5 * dt * drift[3 + i] + k_o * ew[i]
-    ep2 = 0.0
-    for i in range(3):
-        d = p_ref[kr, i] - p[i]
-        ep2 += d * d
-    dist = np.sqrt(ep2)
-    k_p = par[_K_P]
-    if dist > 0.0 and k_p * k_p * dist > 2.0 * par[_A_P]:
-        k_p = np.sqrt(2.0 * par[_A_P] / dist)
-    for i in range(3):
-        tp[i] = v_ff[kr, i] - 0.5 * dt * drift[i] + k_p * (p_ref[kr, i] - p[i])
-    lam = par[_DAMP] + par[_LM] * (e2 + (ep2 if track_pos else 0.0))
-    # singularity-robust damping: grows as the manipulability of the task rows falls below a threshold
-    r0 = 0 if track_pos else 3
-    m = 6 - r0
-    JJ = np.empty((m, m))
-    for i in range(m):
-        for j in range(i, m):
-            s = 0.0
-            for a in range(nv):
-                s += J[r0 + i, a] * J[r0 + j, a]
-            JJ[i, j] = s
-            JJ[j, i] = s
-    # det(JJ^T) as the squared product of the Cholesky pivots (JJ^T is positive semi-definite)
-    det = 1.0
-    for j in range(m):
-        d = JJ[j, j]
-        for t in range(j):
-            d -= JJ[j, t] * JJ[j, t]
-        if d <= 0.0:
-            det = 0.0
-            break
-        det *= d
-        r = np.sqrt(d)
-        JJ[j, j] = r
-        for i in range(j + 1, m):
-            s = JJ[i, j]
-            for t in range(j):
-                s -= JJ[i, t] * JJ[j, t]
-            JJ[i, j] = s / r
-    w = np.sqrt(det)
-    if w < par[_ST]:
-        u = 1.0 - w / par[_ST]
-        lam += par[_SD] * u * u
-    wp = w_p if track_pos else 0.0
-    for a in range(nv):
-        for b in range(a, nv):
-            s = 0.0
-            for i in range(3):
-                s += w_o * J[3 + i, a] * J[3 + i, b] + wp * J[i, a] * J[i, b]
-            H[a, b] = s
-            H[b, a] = s
-        H[a, a] += w_q + lam
-        g = 0.0
-        for i in range(3):
-            g += w_o * J[3 + i, a] * tw[i] + wp * J[i, a] * tp[i]
-        c[a] = -g - w_q * par[_K_Q] * (q_post[a] - q[a])
-    # boxes: acceleration, then velocity, then braking-aware position limits
-    for a in range(nv):
-        vmax = lims[2, a]
-        amax = lims[3, a]
-        da = amax * dt
-        lo = v_prev[a] - da
-        hi = v_prev[a] + da
-        if lo < -vmax:
-            lo = -vmax
-        if hi > vmax:
-            hi = vmax
-        if lo > hi:  # v_prev beyond the velocity limit by more than one step of deceleration
-            if v_prev[a] > 0.0:
-                lo = v_prev[a] - da
-            else:
-                lo = v_prev[a] + da
-            hi = lo
-        d_up = lims[1, a] - q[a]
-        d_lo = q[a] - lims[0, a]
-        if d_up <= 0.0 or not np.isfinite(amax):
-            p_hi = d_up / dt
-        else:
-            p_hi = -da + np.sqrt(da * da + 2.0 * amax * d_up)
-        if d_lo <= 0.0 or not np.isfinite(amax):
-            p_lo = -d_lo / dt
-        else:
-            p_lo = da - np.sqrt(da * da + 2.0 * amax * d_lo)
-        lo2 = max(lo, p_lo)
-        hi2 = min(hi, p_hi)
-        if lo2 > hi2:  # the position box misses the reachable box: take its nearest end
-            if p_hi < lo:
-                lo2 = lo
-                hi2 = lo
-            else:
-                lo2 = hi
-                hi2 = hi
-        lb[a] = lo2
-        ub[a] = hi2
-    # logging
-    for a in range(q.shape[0]):
-        log_q[k, a] = q[a]
-    for i in range(3):
-        log_p[k, i] = p[i]
-        for j in range(3):
-            log_R[k, i, j] = R[i, j]
-    for i in range(6):
-        for a in range(nv):
-            log_J[k, i, a] = J[i, a]
-    log_err[k, 0] = ang
-    log_err[k, 1] = dist
-
-
-@numba.njit(cache=True)
-def _polish_box(H, c, lb, ub, x, y, out):
-    """Exact solution of the box QP on the active set guessed from an approximate primal-dual pair.
-
-    The active set follows OSQP's polishing rule: bound ``a`` is lower-active when
-    ``x_a - lb_a < -y_a``, upper-active when ``ub_a - x_a < y_a``. The free variables then solve
-    ``H_ff x_f = -(c_f + H_fa x_a)`` exactly. The result is written to ``out`` and True returned only
-    if it satisfies the KKT conditions (primal bounds and dual signs, to 1e-9); otherwise ``out`` is
-    left untouched and False returned.
-    """
-    n = lb.shape[0]
-    state = np.zeros(n, dtype=np.int64)  # 0 free, -1 at lower, +1 at upper
-    nf = 0
-    for a in range(n):
-        if lb[a] == ub[a] or x[a] - lb[a] < -y[a]:
-            state[a] = -1
-        elif ub[a] - x[a] < y[a]:
-            state[a] = 1
-        else:
-            nf += 1
-    z = np.empty(n)
-    for a in range(n):
-        z[a] = lb[a] if state[a] < 0 else (ub[a] if state[a] > 0 else 0.0)
-    if nf > 0:
-        free = np.empty(nf, dtype=np.int64)
-        m = 0
-        for a in range(n):
-            if state[a] == 0:
-                free[m] = a
-                m += 1
-        Hf = np.empty((nf, nf))
-        rhs = np.empty(nf)
-        for i in range(nf):
-            a = free[i]
-            s = -c[a]
-            for b in range(n):
-                if state[b] != 0:
-                    s -= H[a, b] * z[b]
-            rhs[i] = s
-            for j in range(nf):
-                Hf[i, j] = H[a, free[j]]
-        xf = np.linalg.solve(Hf, rhs)
-        for i in range(nf):
-            z[free[i]] = xf[i]
-    tol = 1e-9
-    for a in range(n):
-        if not np.isfinite(z[a]) or z[a] < lb[a] - tol or z[a] > ub[a] + tol:
-            return False
-        if state[a] != 0 and lb[a] != ub[a]:
-            g = c[a]
-            for b in range(n):
-                g += H[a, b] * z[b]
-            # at the lower bound the gradient must push down (g >= 0), at the upper bound up (g <= 0)
-            if (state[a] < 0 and g < -tol) or (state[a] > 0 and g > tol):
-                return False
-    for a in range(n):
-        out[a] = z[a]
-    return True
-
-
-@numba.njit(cache=True)
-def _accept(x, lb, ub, out, k):
-    """Copy the solution ``x`` clipped to ``[lb, ub]`` into ``out[k]``; False if ``x`` is not finite.
-
-    On failure ``out[k]`` gets the fallback: the velocity of the box closest to zero.
-    """
-    n = lb.shape[0]
-    ok = x.shape[0] == n
-    if ok:
-        for a in range(n):
-            if not np.isfinite(x[a]):
-                ok = False
-                break
-    for a in range(n):
-        y = x[a] if ok else 0.0
-        if y < lb[a]:
-            y = lb[a]
-        elif y > ub[a]:
-            y = ub[a]
-        out[k, a] = y
-    return ok
-
-
-@numba.njit(cache=True)
-def _tick_ok(q, v_prev, R_ref, w_ff, p_ref, v_ff, lims, check_speed):
-    """The inputs of one tick are usable: every value finite, ``q`` within its position limits (to
-    :data:`LIMIT_TOLERANCE`), ``|v_prev|`` within the velocity limit (to a relative
-    :data:`LIMIT_TOLERANCE`, when ``check_speed``), and ``R_ref`` a rotation (``max |R^T R - I|`` within
-    :data:`ROTATION_TOLERANCE`, ``det R > 0``). Only says yes or no, in a few hundred nanoseconds; the
-    message naming the offending item is built by the caller on the rare no."""
-    tol = LIMIT_TOLERANCE
-    for a in range(q.shape[0]):
-        x = q[a]
-        if not np.isfinite(x) or x < lims[0, a] - tol or x > lims[1, a] + tol:
-            return False
-    for a in range(v_prev.shape[0]):
-        x = v_prev[a]
-        if not np.isfinite(x) or (check_speed and abs(x) > lims[2, a] * (1.0 + tol)):
-            return False
-    for i in range(3):
-        if not (np.isfinite(w_ff[i]) and np.isfinite(p_ref[i]) and np.isfinite(v_ff[i])):
-            return False
-        for j in range(3):
-            if not np.isfinite(R_ref[i, j]):
-                return False
-    for i in range(3):
-        for j in range(i, 3):
-            d = R_ref[0, i] * R_ref[0, j] + R_ref[1, i] * R_ref[1, j] + R_ref[2, i] * R_ref[2, j]
-            if abs(d - (1.0 if i == j else 0.0)) > ROTATION_TOLERANCE:
-                return False
-    det = (R_ref[0, 0] * (R_ref[1, 1] * R_ref[2, 2] - R_ref[1, 2] * R_ref[2, 1])
-           - R_ref[0, 1] * (R_ref[1, 0] * R_ref[2, 2] - R_ref[1, 2] * R_ref[2, 0])
-           + R_ref[0, 2] * (R_ref[1, 0] * R_ref[2, 1] - R_ref[1, 1] * R_ref[2, 0]))  # fmt: skip
-    return det > 0.0
-
-
-# --------------------------------------------------------------------------------------------------
-# QP backends: solve min 1/2 x^T H x + c^T x s.t. lb <= x <= ub, return (x or None, status)
-# --------------------------------------------------------------------------------------------------
-
-
-class _OSQPBackend:
-    """OSQP set up once, then updated in place each tick (cost matrix values, vectors) with warm start.
-
-    Default settings: ``eps_rel = 1e-6`` (OSQP's default 1e-3 is as large as a whole 1 ms step of joint
-    motion) and ``eps_abs = 1e-9``, so the relative test decides: the cost's scale can be tiny (a
-    seven-joint arm holding its tool still is driven only by the 1e-6 posture weight, and with ``eps_abs =
-    1e-6`` OSQP stopped at ``v = 0`` there); warm start on. Polishing is done here rather than by OSQP
-    (``polish=True``, the default): OSQP 1.1's own polishing prints to stdout on every solve where no
-    bound is active. The method is the same (exact solve on the active set read from OSQP's duals, kept
-    only if it satisfies the KKT conditions), and for a box-constrained QP it returns the exact optimum.
-    Override OSQP's settings with ``solver_options`` (plus ``polish=False`` to keep OSQP's iterate as is);
-    a name OSQP does not know is an InputError listing the ones it does.
-
-    After a failed solve (or :meth:`reset`) the next solve sets up a fresh workspace (about 0.2 ms, on
-    failures only): OSQP refuses every later update once it was handed a matrix it could not factor, so
-    keeping the old workspace would turn one bad tick into failures for good.
-    """
-
-    name = "osqp"
-    defaults: dict[str, Any] = {  # noqa: RUF012
-        "eps_abs": 1e-9,
-        "eps_rel": 1e-6,
-        "polishing": False,
-        "warm_starting": True,
-        "verbose": False,
-        "max_iter": 4000,
-    }
-
-    def __init__(self, n: int, options: dict[str, Any]) -> None:
-        import osqp
-        from osqp.interface import SolverStatus
-
-        options = dict(options)
-        self.polish = bool(options.pop("polish", True))
-        accepted = _osqp_setting_names()
-        unknown = sorted(k for k in options if k not in accepted)
-        if unknown:
-            raise InputError(
-                f"unknown OSQP setting(s) {', '.join(map(repr, unknown))} in solver_options; OSQP accepts: "
-                f"{', '.join(sorted(accepted))}",
-                item=f"solver_options[{unknown[0]!r}]",
-            )
-        self._osqp = osqp
-        self._n = n
-        rows, cols = np.triu_indices(n)
-        order = np.lexsort((rows, cols))  # CSC order: by column, then row
-        self._rows, self._cols = rows[order], cols[order]
-        self._settings = {**self.defaults, **options}
-        self._ok = (int(SolverStatus.OSQP_SOLVED), int(SolverStatus.OSQP_SOLVED_INACCURATE))
-        self._x = np.zeros(n)
-        self.polished = 0  # solves whose polished solution passed the KKT check
-        self.rebuilds = 0  # workspaces set up again after a failed solve or a reset
-        self._raw: Any = None
-        self._setup(first=True)
-
-    def _setup(self, *, first: bool = False) -> None:
-        """Set up a fresh OSQP workspace (at construction, and after a failure or a reset)."""
-        import scipy.sparse as sp
-
-        n = self._n
-        indptr = np.concatenate([[0], np.cumsum(np.arange(1, n + 1))])
-        H0 = np.eye(n)
-        P = sp.csc_matrix((H0[self._rows, self._cols], self._rows.astype(np.int64), indptr), shape=(n, n))
-        A = sp.identity(n, format="csc")
-        solver = self._osqp.OSQP()
-        try:
-            solver.setup(P, np.zeros(n), A, -np.ones(n), np.ones(n), **self._settings)
-        except (TypeError, ValueError, AssertionError) as exc:  # a setting OSQP refuses (bad value)
-            raise InputError(f"OSQP refused solver_options {self._settings}: {exc}",
-                             item="solver_options") from None  # fmt: skip
-        self._solver = solver
-        self._stale = False
-        # the compiled binding behind osqp.OSQP (same backend): calling it directly skips the wrapper's
-        # per-call bookkeeping (derivative cache, info namespace); fall back to the public API if absent
-        # (or if a caller switched the fast path off by setting ``_raw = None``)
-        if first or self._raw is not None:
-            raw = getattr(solver, "_solver", None)
-            self._raw = raw if raw is not None and hasattr(raw, "update_data_vec") else None
-
-    def reset(self) -> None:
-        """Start over: the next solve sets up a fresh workspace (no warm start, no state of a failure)."""
-        self._stale = True
-
-    def solve(self, H, c, lb, ub):
-        if self._stale:
-            # a failed solve can leave the workspace unusable (a non-finite matrix makes OSQP refuse
-            # every later update: "new KKT matrix is not quasidefinite"), so it is rebuilt first
-            self._setup()
-            self.rebuilds += 1
-        px = H[self._rows, self._cols]
-        raw = self._raw
-        if raw is not None:
-            if raw.update_data_mat(P_x=px, P_i=None, A_x=None, A_i=None):
-                self._stale = True
-                return None, "OSQP refused the cost matrix (not positive semi-definite or not finite)"
-            raw.update_data_vec(q=c, l=lb, u=ub)
-            raw.solve()
-            status = int(raw.info.status_val)
-            sol = raw.solution
-            x, y = sol.x, sol.y
-        else:
-            try:
-                self._solver.update(Px=px, q=c, l=lb, u=ub)
-            except (ValueError, RuntimeError) as exc:
-                self._stale = True
-                return None, f"OSQP refused the update: {exc}"
-            res = self._solver.solve(raise_error=False)
-            status = int(res.info.status_val)
-            x, y = res.x, res.y
-        if status not in self._ok:
-            self._stale = True
-            return None, f"OSQP status {status}"
-        if self.polish and _polish_box(H, c, lb, ub, x, y, self._x):
-            self.polished += 1
-            return self._x, "solved"
-        return x, "solved"
-
-
-def _osqp_setting_names() -> set[str]:
-    """Names OSQP's ``setup`` accepts (its settings struct, plus the wrapper's own), and ``polish``."""
-    import osqp
-
-    ext = osqp.OSQP().ext
-    names = {k for k in ext.OSQPSettings.__dict__ if not k.startswith("_")}
-    return names | {"solver_type", "cg_preconditioner", "warm_start", "polish"}
-
-
-class _DAQPBackend:
-    """DAQP's reusable workspace (``daqp.Model``): variable bounds only, no constraint matrix."""
-
-    name = "daqp"
-
-    def __init__(self, n: int, options: dict[str, Any]) -> None:
-        import daqp
-
-        self._A = np.zeros((0, n))
-        self._model = daqp.Model()
-        self._model.setup(np.eye(n), np.zeros(n), self._A, np.ones(n), -np.ones(n))
-        if options:
-            known = self._model.settings
-            unknown = sorted(k for k in options if k not in known)
-            if unknown:
-                raise InputError(
-                    f"unknown DAQP setting(s) {', '.join(map(repr, unknown))} in solver_options; DAQP "
-                    f"accepts: {', '.join(sorted(known))}",
-                    item=f"solver_options[{unknown[0]!r}]",
-                )
-            self._model.settings = {**known, **options}
-
-    def reset(self) -> None:
-        """Nothing to forget: DAQP keeps no state between solves that a failure could spoil."""
-
-    def solve(self, H, c, lb, ub):
-        m = self._model
-        m.update(H=H, f=c, bupper=ub, blower=lb)
-        x, _, flag, _ = m.solve()
-        if flag < 1:
-            return None, f"exitflag {flag}"
-        return x, "solved"
-
-
-class _QuadprogBackend:
-    """quadprog's Goldfarb-Idnani dual active set: bounds as ``C^T x >= b`` with ``C = [I, -I]``."""
-
-    name = "quadprog"
-
-    def __init__(self, n: int, options: dict[str, Any]) -> None:
-        import quadprog
-
-        if options:
-            raise InputError("quadprog takes no solver_options", item="solver_options")
-        self._solve = quadprog.solve_qp
-        self._C = np.hstack([np.eye(n), -np.eye(n)])
-        self._b = np.empty(2 * n)
-        self._n = n
-
-    def reset(self) -> None:
-        """Nothing to forget: quadprog is stateless."""
-
-    def solve(self, H, c, lb, ub):
-        n = self._n
-        b = self._b
-        b[:n] = lb
-        b[n:] = -ub
-        try:
-            x = self._solve(H, -c, self._C, b, 0)[0]
-        except ValueError as exc:
-            return None, str(exc)
-        return x, "solved"
-
-
-class _QpsolversBackend:
-    """Any ``qpsolvers`` backend through ``qpsolvers.solve_problem`` (rebuilt each call).
-
-    OSQP on this path gets ``eps_abs = 1e-9, eps_rel = 1e-6`` unless ``solver_options`` say otherwise
-    (qpsolvers' defaults are looser than a 1 ms step of joint motion needs). The ``solver_options`` are
-    passed to ``qpsolvers.solve_problem`` unchecked: the settings of these backends cannot be listed
-    here, so a misspelt one either is ignored by the backend or makes every solve fail (reported as a
-    failed solve, with the backend's message in :attr:`DifferentialIK.last_status`).
-    """
-
-    _defaults: dict[str, dict[str, Any]] = {"osqp": {"eps_abs": 1e-9, "eps_rel": 1e-6}}  # noqa: RUF012
-
-    def __init__(self, name: str, n: int, options: dict[str, Any]) -> None:
-        self.name = name
-        self._options = {**self._defaults.get(name, {}), **options}
-
-    def reset(self) -> None:
-        """Nothing to forget: the problem is handed to ``qpsolvers`` afresh at each call."""
-
-    def solve(self, H, c, lb, ub):
-        import warnings
-
-        from qpsolvers.warnings import SparseConversionWarning
-
-        problem = qpsolvers.Problem(P=H.copy(), q=c.copy(), lb=lb.copy(), ub=ub.copy())
-        with warnings.catch_warnings():
-            # the dense P built for inspection, converted by qpsolvers for sparse backends; and
-            # warnings that backends raise about their own future defaults
-            warnings.simplefilter("ignore", SparseConversionWarning)
-            warnings.simplefilter("ignore", PendingDeprecationWarning)
-            try:
-                sol = qpsolvers.solve_problem(problem, solver=self.name, **self._options)
-            except Exception as exc:  # a backend failing in its own way: reported as a failed solve
-                return None, f"{type(exc).__name__}: {exc}"
-        if not sol.found or sol.x is None:
-            return None, "not found"
-        return sol.x, "solved"
-
-
-_DIRECT = {"osqp": _OSQPBackend, "daqp": _DAQPBackend, "quadprog": _QuadprogBackend}
-
-
-def make_backend(name: str, n: int, options: dict[str, Any] | None = None, *, direct: bool = True):
-    """A QP backend for ``n`` variables; ``direct=False`` forces the generic ``qpsolvers`` path.
-
-    Raises:
-        InputError: ``name`` is not an installed ``qpsolvers`` backend (lists the installed ones).
-    """
-    key = str(name).lower()
-    installed = list(qpsolvers.available_solvers)
-    if key not in installed:
-        raise InputError(
-            f"unknown or uninstalled QP solver '{name}'; installed qpsolvers backends: "
-            f"{', '.join(sorted(installed))}",
-            item="solver",
-        )
-    opts = dict(options or {})
-    if direct and key in _DIRECT:
-        return _DIRECT[key](n, opts)
-    return _QpsolversBackend(key, n, opts)
-
-
-# --------------------------------------------------------------------------------------------------
-# the IK object
-# --------------------------------------------------------------------------------------------------
-
 
 def _field(sample: Any, name: str) -> Any:
     value = getattr(sample, name, None)
@@ -785,37 +222,84 @@ def _as_numbers(value: Any, name: str) -> np.ndarray:
 
 _SAMPLE_FIELDS = ("rotation", "angular_velocity", "angular_acceleration", "position", "linear_velocity",
                   "linear_acceleration")  # fmt: skip
+_SOURCES = {K.SRC_ACCELERATION: "acceleration", K.SRC_VELOCITY: "velocity", K.SRC_POSITION: "position"}
+#: a step whose ``q`` is further than this [rad] from where the previous step's command led starts a
+#: new run (see :meth:`DifferentialIK.step`)
+NEW_RUN_JUMP = 0.05
+
+
+@dataclass(frozen=True)
+class Binding:
+    """What bound one tick's command (from the solver's active set), returned by ``step(explain=True)``.
+
+    Attributes:
+        joints: ``(joint name, limit, side)`` for each joint at a bound of its box: ``limit`` is
+            ``"acceleration"``, ``"velocity"`` or ``"position"`` (the box limit that set that bound),
+            ``side`` ``"lower"`` or ``"upper"``.
+        rows: ``(limit name, row index)`` of each general inequality row at equality (to 1e-9).
+        task_residuals: ``{"orientation": |J_omega v - omega*| [rad/s], "position": |J_p v - pdot*|
+            [m/s]}`` (position absent when free): how far the command falls short of each task's
+            target rate (about 0 when nothing binds).
+        fallback: whether the solve failed and the command is the fallback.
+    """
+
+    joints: tuple[tuple[str, str, str], ...]
+    rows: tuple[tuple[str, int], ...]
+    task_residuals: dict[str, float]
+    fallback: bool
+
+
+def decode_binding(code: float, nv: int) -> list[tuple[int, int]]:
+    """``(joint index, source)`` pairs of a binding record (2 bits per joint; source ``SRC_*``)."""
+    c = int(code)
+    return [(a, (c >> (2 * a)) & 3) for a in range(min(nv, K.BINDING_MAX_JOINTS)) if (c >> (2 * a)) & 3]
 
 
 class DifferentialIK:
-    """QP differential IK of one robot's tool frame (see the module docstring for the math).
+    """QP differential IK of one robot (see the module docstring for the math), composed of tasks
+    (:mod:`planner.ik.tasks`) and limits (:mod:`planner.ik.limits`).
 
     Args:
         robot: a :class:`robots.Robot` (or any object with ``model``, ``tool_frame``, ``q_home``,
             ``position_lower/upper``, ``velocity_limit``, ``acceleration_limit``, ``joint_names``).
-        solver: a ``qpsolvers`` backend name (``"osqp"`` default; ``"daqp"``, ``"quadprog"``, ...).
+        tasks: task objects (:class:`~planner.ik.tasks.OrientationTask`, ``PositionTask``,
+            ``PostureTask``, ``FrameTask``); None: an orientation task, a position task (unless
+            ``position="free"``) and a posture task, with the numbers of ``gains``. When given, the
+            tasks' weights and gains replace those of ``gains`` (damping stays there), the position
+            mode is the position task's ``target`` ("free" without one), and an orientation task is
+            required. All frame tasks act on one frame (the fused kernel tracks one frame).
+        limits: limit objects: any of ``ConfigurationLimit``, ``VelocityLimit``,
+            ``AccelerationLimit`` (each at most once; one left out is not applied) and any number of
+            general limits (the ``constraint`` protocol of :mod:`planner.ik.limits`); None: the three
+            box limits with the robot's numbers.
+        solver: ``"box"`` (default: the compiled exact box-QP active-set solver, one compiled call per
+            tick; ticks with general rows go to DAQP) or a ``qpsolvers`` backend name (``"osqp"``,
+            ``"daqp"``, ``"quadprog"``, ...), used for every tick.
         frame: tracked frame (default ``robot.tool_frame``).
-        position: one of :data:`POSITION_MODES`.
+        position: one of :data:`POSITION_MODES` (without ``tasks``).
         gains: an :class:`IKGains`; keyword overrides (``orientation_gain=...``) are applied on top.
         q_posture: posture target [rad] (default ``robot.q_home``).
-        solver_options: passed to the backend (OSQP settings, DAQP settings, qpsolvers keywords).
+        solver_options: passed to the backend (OSQP settings, DAQP settings, qpsolvers keywords; for
+            ``"box"`` only ``max_iter``, the active-set iteration cap, default ``10 nv + 10``).
             OSQP's and DAQP's names are checked (InputError listing the accepted ones); quadprog takes
             none; other backends (``direct=False`` or not built in) get them unchecked, as
-            ``qpsolvers.solve_problem`` keywords: a name the backend does not know is ignored or fails
-            every solve there, depending on the backend.
+            ``qpsolvers.solve_problem`` keywords.
         on_failure: ``"fallback"`` (decelerate, recorded in :attr:`last_fallback`) or ``"raise"``.
         direct: call OSQP/DAQP/quadprog directly (default); False routes every solve through
             ``qpsolvers.solve_problem``.
 
-    The object keeps solver state (OSQP's workspace and warm start) and the held position between
-    calls of :meth:`step`; use one object per closed loop, and :meth:`reset` to start over.
+    State between calls of :meth:`step`: the solver's warm start and the held position, both tied to
+    one run; a step that does not continue the previous one starts a new run (see :meth:`step`), and
+    :meth:`reset` starts one explicitly. :func:`~planner.validation.tracking.track` uses its own object.
     """
 
     def __init__(
         self,
         robot: Any,
         *,
-        solver: str = "osqp",
+        tasks: Any = None,
+        limits: Any = None,
+        solver: str = BOX,
         frame: str | None = None,
         position: str = "auto",
         gains: IKGains | None = None,
@@ -829,20 +313,10 @@ class DifferentialIK:
         model = robot.model
         self.model = model
         self.data = model.createData()
-        self.frame = robot.tool_frame if frame is None else str(frame)
-        if not model.existFrame(self.frame):
-            names = ", ".join(f.name for f in model.frames)
-            raise InputError(
-                f"unknown frame '{self.frame}' for robot '{getattr(robot, 'name', '?')}'; "
-                f"its frames are: {names}",
-                item="frame",
-            )
-        self.frame_id = int(model.getFrameId(self.frame))
         if position not in POSITION_MODES:
             raise InputError(
                 f"position must be one of {', '.join(POSITION_MODES)}, got {position!r}", item="position"
             )
-        self.position_mode = position
         if on_failure not in ("fallback", "raise"):
             raise InputError(f"on_failure must be 'fallback' or 'raise', got {on_failure!r}",
                              item="on_failure")
@@ -858,68 +332,108 @@ class DifferentialIK:
                     item=unknown[0],
                 )
             base = IKGains(**{**base.__dict__, **gain_overrides})
-        self.gains = base
-        nv = int(model.nv)
-        self.nv = nv
-        self.nq = int(model.nq)
+        self.nv = nv = int(model.nv)
+        self.nq = nq = int(model.nq)
+        self.tasks, self.gains, self.position_mode, task_frame, task_posture = _resolve_tasks(
+            tasks, base, position, q_posture)
+        self.frame = robot.tool_frame if (frame if task_frame is None else task_frame) is None else str(
+            frame if task_frame is None else task_frame)  # fmt: skip
+        if not model.existFrame(self.frame):
+            names = ", ".join(f.name for f in model.frames)
+            raise InputError(
+                f"unknown frame '{self.frame}' for robot '{getattr(robot, 'name', '?')}'; "
+                f"its frames are: {names}",
+                item="frame",
+            )
+        self.frame_id = int(model.getFrameId(self.frame))
         self.q_posture = (
             np.array(robot.q_home, dtype=float)
-            if q_posture is None
-            else robot.check_configuration(q_posture, name="q_posture").copy()
+            if task_posture is None
+            else robot.check_configuration(task_posture, name="q_posture").copy()
         )
+        self.limits, self._general, lims = _resolve_limits(limits, robot, nv)
         self.solver = str(solver).lower()
         self.solver_options = dict(solver_options or {})
-        self._backend = make_backend(self.solver, nv, self.solver_options, direct=direct)
-        self._lims = np.vstack(
-            [
-                np.asarray(robot.position_lower, dtype=float),
-                np.asarray(robot.position_upper, dtype=float),
-                np.asarray(robot.velocity_limit, dtype=float),
-                np.asarray(robot.acceleration_limit, dtype=float),
-            ]
-        )
-        self._lims_static = self._lims.copy()
+        self._maxit = 10 * nv + 10
+        if self.solver == BOX:
+            self._maxit = _box_options(self.solver_options, nv)
+            self._backend: Any = None
+            self._general_backend = make_backend(GENERAL_DEFAULT, nv) if self._general else None
+        else:
+            self._backend = make_backend(self.solver, nv, self.solver_options, direct=direct)
+            self._general_backend = self._backend
+        # vector-space joints only (nq == nv, e.g. revolute joints with limits): q + v dt is exact and
+        # integrated in the kernel; other models go through pinocchio.integrate
+        self.euclidean = nq == nv
+        self._lay = K.layout(1, nq, nv)
+        self._buf = np.zeros(int(self._lay[K.O_END]))
+        self._init_buffer(self._buf, self._lay, lims, self.q_posture)
+        self._lims = self._view(K.O_LIMS, (4, nv))
+        self._par = self._view(K.O_PAR, (K.NPAR,))
+        self._H = self._view(K.O_H, (nv, nv))
+        self._c, self._lb, self._ub = (self._view(o, (nv,)) for o in (K.O_C, K.O_LB, K.O_UB))
+        self._x = self._view(K.O_X, (nv,))
+        self._st = self._view(K.O_STATE, (nv,))
+        self._q = self._view(K.O_Q, (nq,))
+        self._vprev = self._view(K.O_VPREV, (nv,))
+        self._cmd = self._view(K.O_CMD, (nv,))
+        self._lims_static = lims.copy()
         self._lims_static[2:] = np.inf
-        self._par = self._params(base, dt=1e-3)
-        # preallocated buffers of one tick
-        self._H = np.zeros((nv, nv))
-        self._c = np.zeros(nv)
-        self._lb = np.zeros(nv)
-        self._ub = np.zeros(nv)
-        self._v = np.zeros((1, nv))
-        self._logq = np.zeros((1, self.nq))
-        self._logR = np.zeros((1, 3, 3))
-        self._logp = np.zeros((1, 3))
-        self._logJ = np.zeros((1, 6, nv))
-        self._logerr = np.zeros((1, 2))
         self._zero3 = np.zeros(3)
         self._zero_v = np.zeros(nv)
+        self._J = np.zeros((6, nv))
         self._hold: np.ndarray | None = None
+        self._last: tuple[np.ndarray, np.ndarray, float] | None = None  # q, command, dt of the last step
+        self._rows: tuple[np.ndarray, np.ndarray, list[tuple[str, int]]] | None = None
         self.last_fallback = False
         self.last_status = ""
 
-    # ----------------------------------------------------------------------------------------------
+    # ---------------------------------------------------------------------------------- buffers
+    def _view(self, slot: int, shape: tuple[int, ...], buf: np.ndarray | None = None,
+              lay: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
+        buf = self._buf if buf is None else buf
+        lay = self._lay if lay is None else lay
+        o = int(lay[slot])
+        return buf[o : o + int(np.prod(shape))].reshape(shape)
+
+    def _init_buffer(self, buf: np.ndarray, lay: np.ndarray, lims: np.ndarray, q_post: np.ndarray,
+                     *, dt: float = 1e-3, track_pos: bool | None = None) -> None:  # fmt: skip
+        """Write the constants of a run into a (fresh) buffer."""
+        nv = self.nv
+        self._view(K.O_LIMS, (4, nv), buf, lay)[:] = lims
+        self._view(K.O_QPOST, (self.nq,), buf, lay)[:] = q_post
+        self._view(K.O_PAR, (K.NPAR,), buf, lay)[:] = self._params(
+            self.gains, dt=dt, track_pos=self.position_mode != "free" if track_pos is None else track_pos)
+
     def _params(self, g: IKGains, *, dt: float, track_pos: bool = True, posture_gain: float | None = None):
-        par = np.zeros(_NPAR)
-        par[_W_O] = g.orientation_weight
-        par[_W_P] = g.position_weight
-        par[_W_Q] = g.posture_weight
-        par[_K_O] = g.orientation_gain
-        par[_K_P] = g.position_gain
-        par[_K_Q] = g.posture_gain if posture_gain is None else posture_gain
-        par[_DAMP] = g.damping
-        par[_LM] = g.lm_damping
-        par[_DT] = dt
-        par[_TRACK_POS] = 1.0 if track_pos else 0.0
-        par[_A_O] = g.recovery_angular_acceleration
-        par[_A_P] = g.recovery_linear_acceleration
-        par[_SD] = g.singularity_damping
-        par[_ST] = g.singularity_threshold
+        par = np.zeros(K.NPAR)
+        par[K.P_WO] = g.orientation_weight
+        par[K.P_WP] = g.position_weight
+        par[K.P_WQ] = g.posture_weight
+        par[K.P_KO] = g.orientation_gain
+        par[K.P_KP] = g.position_gain
+        par[K.P_KQ] = g.posture_gain if posture_gain is None else posture_gain
+        par[K.P_DAMP] = g.damping
+        par[K.P_LM] = g.lm_damping
+        par[K.P_DT] = dt
+        par[K.P_TRACKPOS] = 1.0 if track_pos else 0.0
+        par[K.P_AO] = g.recovery_angular_acceleration
+        par[K.P_AP] = g.recovery_linear_acceleration
+        par[K.P_SD] = g.singularity_damping
+        par[K.P_ST] = g.singularity_threshold
+        par[K.P_MAXIT] = self._maxit
         return par
 
+    @property
+    def _logerr(self) -> np.ndarray:
+        """``[[attitude error [rad], position error [m]]]`` of the last assembled tick."""
+        b, lay = self._buf, self._lay
+        return np.array([[b[lay[K.O_OE]], b[lay[K.O_PE]]]])
+
     def reset(self, hold_position: Any = None) -> None:
-        """Start over: forget the held position (or set it [m], world frame), the fallback flag and the
-        solver state (OSQP sets up a fresh workspace at the next solve, as a new object would)."""
+        """Start a new run: forget the held position (or set it [m], world frame), the warm start, the
+        fallback flag and the solver state (OSQP sets up a fresh workspace at the next solve, as a new
+        object would)."""
         if hold_position is None:
             self._hold = None
         else:
@@ -928,13 +442,20 @@ class DifferentialIK:
                 raise InputError(f"hold_position must be 3 finite numbers [m], got {hold.tolist()!r}",
                                  item="hold_position")  # fmt: skip
             self._hold = hold.copy()
-        self._backend.reset()
+        self._new_run()
+
+    def _new_run(self) -> None:
+        self._st[:] = 0.0
+        self._last = None
+        for backend in (self._backend, self._general_backend):
+            if backend is not None:
+                backend.reset()
         self.last_fallback = False
         self.last_status = ""
 
     @property
     def hold_position(self) -> np.ndarray | None:
-        """The position [m] held when the reference has none (latched at the first step), or None."""
+        """The position [m] held when the reference has none (latched at a run's first step), or None."""
         return None if self._hold is None else self._hold.copy()
 
     def tool_pose(self, q: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -953,6 +474,48 @@ class DifferentialIK:
         pin.framesForwardKinematics(self.model, self.data, q)
         M = self.data.oMf[self.frame_id]
         return np.array(M.rotation), np.array(M.translation)
+
+    # ---------------------------------------------------------------------------------- one tick
+    def kinematics(self, q: np.ndarray, v_prev: np.ndarray):
+        """The tick's Pinocchio calls at ``q`` [rad]: frame Jacobian ``J`` ``(6, nv)``
+        (``LOCAL_WORLD_ALIGNED``), placement ``T`` ``(4, 4)`` and drift ``Jdot v_prev`` ``(6,)``
+        [m/s^2, rad/s^2] (the frame's classical acceleration at zero joint acceleration).
+
+        One forward pass with velocity, the joint Jacobians, the frame placement (all frames when a
+        general limit is present, as its protocol promises) and the frame Jacobian: the floor of
+        ``benchmarks/bench_ik.py``."""
+        model, data, fid = self.model, self.data, self.frame_id
+        pin.forwardKinematics(model, data, q, v_prev, self._zero_v)
+        pin.computeJointJacobians(model, data)
+        if self._general:
+            pin.updateFramePlacements(model, data)
+            M = data.oMf[fid]
+        else:
+            M = pin.updateFramePlacement(model, data, fid)
+        J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        drift = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED).vector
+        return J, M.homogeneous, drift
+
+    def general_rows(self, q: np.ndarray, v_prev: np.ndarray, dt: float):
+        """The stacked rows ``(G, h)`` of the general limits for this tick (after :meth:`kinematics`),
+        and the ``(limit name, row)`` of each; None when no row is active."""
+        Gs, hs, names = [], [], []
+        for lim in self._general:
+            out = lim.constraint(self.model, self.data, q, v_prev, dt)
+            if out is None:
+                continue
+            G, h = (np.asarray(x, dtype=float) for x in out)
+            if G.ndim != 2 or G.shape[1] != self.nv or h.shape != (G.shape[0],):
+                raise InputError(f"limit '{lim.name}' returned G {G.shape} and h {h.shape}; expected "
+                                 f"(m, {self.nv}) and (m,)", item=str(lim.name))  # fmt: skip
+            if not (np.isfinite(G).all() and np.isfinite(h).all()):
+                raise InputError(f"limit '{lim.name}' returned non-finite rows", item=str(lim.name))
+            Gs.append(G)
+            hs.append(h)
+            names += [(str(lim.name), i) for i in range(G.shape[0])]
+        if not Gs:
+            return None
+        return np.ascontiguousarray(np.vstack(Gs)), np.concatenate(hs), names
 
     def _targets(self, sample: Any, dt: float, p_now: np.ndarray):
         """Reference quantities of one sample: R_ref, omega_ff, p_ref, v_ff, track_pos, and whether
@@ -997,7 +560,9 @@ class DifferentialIK:
             return R_ref, w_ff, p_now.copy(), self._zero3, True, True
         return R_ref, w_ff, self._hold, self._zero3, True, False
 
-    def _assemble(self, q, v_prev, sample, dt, *, par=None, lims=None, check_speed=False, q_name="q"):
+    def _prepare(self, q, v_prev, sample, dt, *, check_speed=False, q_name="q", static=False):
+        """Check one tick's inputs, run its kinematics and write it into the one-tick buffer (or the
+        static one); returns ``(q, v_prev, dt, J, T, drift)``."""
         q = _as_numbers(q, q_name)
         v_prev = _as_numbers(v_prev, "v_prev")
         if q.shape != (self.nq,) or v_prev.shape != (self.nv,):
@@ -1006,26 +571,192 @@ class DifferentialIK:
                 item="q" if q.shape != (self.nq,) else "v_prev",
             )
         dt = _check_positive("dt", dt)
-        lims = self._lims if lims is None else lims
-        J = pin.computeFrameJacobian(self.model, self.data, q, self.frame_id, pin.LOCAL_WORLD_ALIGNED)
-        M = self.data.oMf[self.frame_id]
-        R = M.rotation
-        p = M.translation
-        R_ref, w_ff, p_ref, v_ff, track, latch = self._targets(sample, dt, p)
-        if not _tick_ok(q, v_prev, R_ref, w_ff, p_ref, v_ff, lims, check_speed):
+        buf, lay = (self._sbuf, self._slay) if static else (self._buf, self._lay)
+        lims = self._view(K.O_LIMS, (4, self.nv), buf, lay)
+        if not (np.isfinite(q).all() and np.isfinite(v_prev).all()):
+            self._raise_bad_tick(q, v_prev, sample, lims, check_speed, q_name)
+        q = np.ascontiguousarray(q)
+        v_prev = np.ascontiguousarray(v_prev)
+        J, T, drift = self.kinematics(q, v_prev)
+        R_ref, w_ff, p_ref, v_ff, track, latch = self._targets(sample, dt, T[:3, 3])
+        if not K.tick_ok(q, v_prev, R_ref, w_ff, p_ref, v_ff, lims, check_speed):
             self._raise_bad_tick(q, v_prev, sample, lims, check_speed, q_name)
         if latch:
-            self._hold = p_ref
-        if par is None:
-            par = self._par
-            par[_DT] = dt
-            par[_TRACK_POS] = 1.0 if track else 0.0
-        drift = self._drift(q, v_prev)
-        _assemble(J, R, p, R_ref[None], w_ff[None], p_ref[None], v_ff[None], 0, drift, q, v_prev,
-                  self.q_posture, lims, par, self._H, self._c, self._lb,
-                  self._ub, self._logq, self._logR, self._logp, self._logJ, self._logerr, 0)  # fmt: skip
-        return self._logerr[0]
+            self._hold = np.array(p_ref)
+        par = self._view(K.O_PAR, (K.NPAR,), buf, lay)
+        if not static:
+            par[K.P_DT] = dt
+            par[K.P_TRACKPOS] = 1.0 if track else 0.0
+        self._view(K.O_RREF, (3, 3), buf, lay)[:] = R_ref
+        self._view(K.O_WFF, (3,), buf, lay)[:] = w_ff
+        self._view(K.O_PREF, (3,), buf, lay)[:] = p_ref
+        self._view(K.O_VFF, (3,), buf, lay)[:] = v_ff
+        self._view(K.O_Q, (self.nq,), buf, lay)[:] = q
+        self._view(K.O_VPREV, (self.nv,), buf, lay)[:] = v_prev
+        self._J = J
+        return q, v_prev, dt, J, T, drift
 
+    def _run_tick(self, buf, lay, J, T, drift, q, rows=None, mode=None) -> bool:
+        """Assemble and solve the prepared tick; True if solved (else the fallback was recorded)."""
+        par = self._view(K.O_PAR, (K.NPAR,), buf, lay)
+        par[K.P_INTEG] = 0.0
+        if rows is None and self.solver == BOX:
+            par[K.P_MODE] = K.MODE_BOX if mode is None else mode
+            ok = K.tick(buf, lay, 0, J, T, drift, q) == 0
+            self.last_status = "solved" if ok else "box QP: no KKT point within the iteration cap"
+            return ok
+        if mode is None:
+            par[K.P_MODE] = K.MODE_ASSEMBLE
+            K.tick(buf, lay, 0, J, T, drift, q)
+        return self._solve_backend(buf, lay, J, T, drift, q, rows)
+
+    def _solve_backend(self, buf, lay, J, T, drift, q, rows, k: int = 0) -> bool:
+        nv = self.nv
+        H = self._view(K.O_H, (nv, nv), buf, lay)
+        c, lb, ub, x = (self._view(o, (nv,), buf, lay) for o in (K.O_C, K.O_LB, K.O_UB, K.O_X))
+        backend = self._backend if rows is None else self._general_backend
+        G, h = (None, None) if rows is None else rows[:2]
+        xs, status = backend.solve(H, c, lb, ub, G, h)
+        ok = xs is not None and status == "solved" and np.shape(xs) == (nv,)
+        x[:] = np.asarray(xs, dtype=float) if ok else np.nan
+        par = self._view(K.O_PAR, (K.NPAR,), buf, lay)
+        par[K.P_MODE] = K.MODE_ACCEPT
+        ok = K.tick(buf, lay, k, J, T, drift, q) == 0 and ok
+        self.last_status = status if status != "solved" or ok else "non-finite solution"
+        if not ok:
+            backend.reset()  # the next solve starts from a fresh workspace
+        return ok
+
+    def _problem(self, rows=None, buf=None, lay=None) -> qpsolvers.Problem:
+        """The QP now in the buffer (the one-tick buffer by default) as a ``qpsolvers.Problem`` (copies)."""
+        nv = self.nv
+        H = self._view(K.O_H, (nv, nv), buf, lay)
+        c, lb, ub = (self._view(o, (nv,), buf, lay) for o in (K.O_C, K.O_LB, K.O_UB))
+        G, h = (None, None) if rows is None else (rows[0].copy(), rows[1].copy())
+        return qpsolvers.Problem(P=H.copy(), q=c.copy(), lb=lb.copy(), ub=ub.copy(), G=G, h=h)
+
+    def build(self, q: Any, v_prev: Any, sample: Any, dt: float) -> qpsolvers.Problem:
+        """The QP of one tick as a ``qpsolvers.Problem`` (``P, q, lb, ub``, and ``G, h`` when a general
+        limit has rows this tick; copies, safe to keep).
+
+        Args:
+            q: configuration [rad], ``(nq,)``, within the joint position limits (to
+                :data:`LIMIT_TOLERANCE`).
+            v_prev: previous joint velocity command [rad/s], ``(nv,)``. Here it may exceed the velocity
+                limit, to inspect the box of an overspeed joint (the maximal deceleration); :meth:`step`
+                refuses that.
+            sample: reference sample (``rotation``, ``angular_velocity`` world; optional
+                ``angular_acceleration``, ``position``, ``linear_velocity``, ``linear_acceleration``).
+            dt: time step [s].
+
+        Raises:
+            InputError: an argument that is not numbers, of the wrong shape or not finite, a rotation
+                that is not one (names the field, expected vs got); :class:`~planner.errors.LimitError`
+                for ``q`` outside the joint limits (names the joint and its bounds).
+        """
+        q, v_prev, dt, J, T, drift = self._prepare(q, v_prev, sample, dt)
+        self._par[K.P_MODE] = K.MODE_ASSEMBLE
+        K.tick(self._buf, self._lay, 0, J, T, drift, q)
+        rows = self.general_rows(q, v_prev, dt) if self._general else None
+        return self._problem(rows)
+
+    def step(self, q: Any, v_prev: Any, sample: Any, dt: float, *, explain: bool = False) -> Any:
+        """Joint velocity command [rad/s] ``(nv,)`` for one tick (arguments as in :meth:`build`);
+        with ``explain=True`` the pair ``(command, Binding)``: what bound it (see :class:`Binding`).
+
+        The result always lies in the constraint box (and within the general rows, to the backend's
+        tolerance: exact for DAQP and quadprog). Whatever ``dt``, ``q + v dt`` stays within the joint
+        position limits whenever the joint can still brake (the position bound never exceeds ``(q_max
+        - q) / dt``); a joint already moving toward its limit faster than it can stop gets the maximal
+        deceleration instead, stated in the module docstring. A failed solve gives the fallback and
+        sets :attr:`last_fallback`, or raises :class:`QPSolveError`; either way the next step starts
+        from a fresh solver state, so one bad tick does not spoil the later ones.
+
+        Runs: consecutive steps form one run when each ``v_prev`` is the command the previous step
+        returned and ``q`` is within :data:`NEW_RUN_JUMP` (0.05 rad) of where that command led. A step
+        that does not continue the previous one starts a new run, as :meth:`reset` does: the held
+        position is latched again there and the warm start is dropped, so a second run on the same
+        object does not drift toward the first run's point.
+
+        The inputs are checked as in :meth:`build`, and ``v_prev`` must also lie within the velocity
+        limits: a previous command of this IK never exceeds them, so a faster ``v_prev`` (a measured
+        velocity, or other units) is refused with a :class:`~planner.errors.LimitError` naming the
+        joint rather than decelerated from.
+        """
+        self._check_continuation(q, v_prev)
+        q, v_prev, dt, J, T, drift = self._prepare(q, v_prev, sample, dt, check_speed=True)
+        rows = self.general_rows(q, v_prev, dt) if self._general else None
+        ok = self._run_tick(self._buf, self._lay, J, T, drift, q, rows)
+        self._rows = rows
+        v = self._finish(ok, rows)
+        self._last = (q.copy(), v.copy(), dt)
+        return (v, self._explain(v, rows)) if explain else v
+
+    def _check_continuation(self, q: Any, v_prev: Any) -> None:
+        """Start a new run unless this step continues the last one (see :meth:`step`)."""
+        if self._last is None:
+            return
+        q_last, v_last, dt_last = self._last
+        try:
+            q = np.asarray(q, dtype=float)
+            v_prev = np.asarray(v_prev, dtype=float)
+            same = (v_prev.shape == v_last.shape and q.shape == q_last.shape
+                    and np.array_equal(v_prev, v_last)
+                    and float(np.max(np.abs(q - q_last - v_last * dt_last))) <= NEW_RUN_JUMP)  # fmt: skip
+        except (TypeError, ValueError):
+            return  # bad input: refused with its message by the checks
+        if not same:
+            self._hold = None
+            self._new_run()
+
+    def _finish(self, ok: bool, rows) -> np.ndarray:
+        self.last_fallback = not ok
+        if not ok:
+            self._st[:] = 0.0
+        if not ok and self.on_failure == "raise":
+            raise QPSolveError(
+                f"QP solver '{self.solver}' failed: {self.last_status}",
+                problem=self._problem(rows),
+                solver=self.solver,
+                status=self.last_status,
+            )
+        return self._cmd.copy()
+
+    def _solve_current(self) -> np.ndarray:
+        """Solve the problem now in the buffers (as last assembled) again; the command (for tests)."""
+        q = self._q.copy()
+        J = self._J
+        T = np.eye(4)
+        if self.solver == BOX and self._rows is None:
+            ok = self._run_tick(self._buf, self._lay, J, T, np.zeros(6), q, mode=K.MODE_SOLVE)
+        else:
+            ok = self._solve_backend(self._buf, self._lay, J, T, np.zeros(6), q, self._rows)
+        return self._finish(ok, self._rows)
+
+    def _explain(self, v: np.ndarray, rows) -> Binding:
+        names = getattr(self.robot, "joint_names", None) or [str(i) for i in range(self.nv)]
+        src = self._view(K.O_SRC, (2 * self.nv,))
+        joints = []
+        for a in range(self.nv):
+            s = self._st[a]
+            if s != 0.0:
+                code = int(src[a] if s < 0 else src[self.nv + a])
+                joints.append((str(names[a]), _SOURCES.get(code, "box"), "lower" if s < 0 else "upper"))
+        bound_rows: list[tuple[str, int]] = []
+        if rows is not None:
+            G, h, rnames = rows
+            slack = h - G @ v
+            scale = 1e-9 * np.maximum(1.0, np.abs(h))
+            bound_rows = [rnames[i] for i in np.flatnonzero(slack <= scale)]
+        wk = int(self._lay[K.O_WORK]) + self.nv * self.nv + 2 * self.nv
+        tw, tp = self._buf[wk : wk + 3], self._buf[wk + 3 : wk + 6]
+        J = self._J
+        res = {"orientation": float(np.linalg.norm(J[3:] @ v - tw))}
+        if self.position_mode != "free":
+            res["position"] = float(np.linalg.norm(J[:3] @ v - tp))
+        return Binding(tuple(joints), tuple(bound_rows), res, self.last_fallback)
+
+    # ---------------------------------------------------------------------------------- errors
     def _joint(self, i: int) -> str:
         names = getattr(self.robot, "joint_names", None)
         return f"joint '{names[i]}'" if names is not None and i < len(names) else f"joint {i}"
@@ -1035,7 +766,7 @@ class DifferentialIK:
         raise InputError(f"{name}[{i}] ({self._joint(i)}) is {x[i]}, expected {what}", item=self._joint(i))
 
     def _raise_bad_tick(self, q, v_prev, sample, lims, check_speed, q_name) -> None:
-        """Raise the InputError naming what :func:`_tick_ok` refused (the slow path, on failure only)."""
+        """Raise the InputError naming what :func:`tick_ok` refused (the slow path, on failure only)."""
         tol = LIMIT_TOLERANCE
         if not np.isfinite(q).all():
             self._raise_joint_value(q, q_name)
@@ -1076,67 +807,7 @@ class DifferentialIK:
             item="sample.rotation",
         )
 
-    def _drift(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """``Jdot v`` ``(6,)`` [m/s^2, rad/s^2], world frame: the tool's classical acceleration at zero
-        joint acceleration (Pinocchio's ``getFrameClassicalAcceleration``, ``LOCAL_WORLD_ALIGNED``)."""
-        pin.forwardKinematics(self.model, self.data, q, v, self._zero_v)
-        return pin.getFrameClassicalAcceleration(self.model, self.data, self.frame_id,
-                                                 pin.LOCAL_WORLD_ALIGNED).vector  # fmt: skip
-
-    def build(self, q: Any, v_prev: Any, sample: Any, dt: float) -> qpsolvers.Problem:
-        """The QP of one tick as a ``qpsolvers.Problem`` (``P, q, lb, ub``; copies, safe to keep).
-
-        Args:
-            q: configuration [rad], ``(nq,)``, within the joint position limits (to
-                :data:`LIMIT_TOLERANCE`).
-            v_prev: previous joint velocity command [rad/s], ``(nv,)``. Here it may exceed the velocity
-                limit, to inspect the box of an overspeed joint (the maximal deceleration); :meth:`step`
-                refuses that.
-            sample: reference sample (``rotation``, ``angular_velocity`` world; optional
-                ``angular_acceleration``, ``position``, ``linear_velocity``, ``linear_acceleration``).
-            dt: time step [s].
-
-        Raises:
-            InputError: an argument that is not numbers, of the wrong shape or not finite, a rotation
-                that is not one (names the field, expected vs got); :class:`~planner.errors.LimitError`
-                for ``q`` outside the joint limits (names the joint and its bounds).
-        """
-        self._assemble(q, v_prev, sample, dt)
-        return qpsolvers.Problem(P=self._H.copy(), q=self._c.copy(), lb=self._lb.copy(), ub=self._ub.copy())
-
-    def step(self, q: Any, v_prev: Any, sample: Any, dt: float) -> np.ndarray:
-        """Joint velocity command [rad/s] ``(nv,)`` for one tick (arguments as in :meth:`build`).
-
-        The result always lies in the constraint box. A failed solve gives the fallback (see the
-        module docstring) and sets :attr:`last_fallback`, or raises :class:`QPSolveError`; either way the
-        next step starts from a fresh solver state, so one bad tick does not spoil the later ones.
-
-        The inputs are checked as in :meth:`build` (a few hundred nanoseconds; the message is built
-        only on failure), and ``v_prev`` must also lie within the velocity limits: a previous command
-        of this IK never exceeds them, so a faster ``v_prev`` (a measured velocity, or other units) is
-        refused with a :class:`~planner.errors.LimitError` naming the joint rather than decelerated from.
-        """
-        self._assemble(q, v_prev, sample, dt, check_speed=True)
-        return self._solve_current().copy()
-
-    def _solve_current(self) -> np.ndarray:
-        x, status = self._backend.solve(self._H, self._c, self._lb, self._ub)
-        self.last_status = status
-        x = self._zero_v if x is None else np.asarray(x, dtype=float)
-        ok = _accept(x, self._lb, self._ub, self._v, 0) and status == "solved"
-        self.last_fallback = not ok
-        if not ok:
-            self._backend.reset()  # the next solve starts from a fresh workspace
-        if not ok and self.on_failure == "raise":
-            raise QPSolveError(
-                f"QP solver '{self.solver}' failed: {status}",
-                problem=qpsolvers.Problem(P=self._H.copy(), q=self._c.copy(), lb=self._lb.copy(),
-                                          ub=self._ub.copy()),
-                solver=self.solver,
-                status=status,
-            )
-        return self._v[0]
-
+    # ---------------------------------------------------------------------------------- static IK
     def solve_static(
         self,
         q_start: Any,
@@ -1151,6 +822,7 @@ class DifferentialIK:
         Each iteration is one QP with unit gain over a unit step (``k dt = 1``, a full Newton step),
         zero feed-forward, joint position limits only, and no pull toward the posture (the posture
         weight stays as damping). The held position (position mode "hold") is the start position.
+        General limits are not applied (they constrain velocities of a run, not a static pose).
 
         Args:
             q_start: start configuration [rad].
@@ -1170,25 +842,39 @@ class DifferentialIK:
             raise InputError(f"max_iterations must be a whole number >= 0, got {max_iterations!r}",
                              item="max_iterations")  # fmt: skip
         static = _StaticSample(sample)
-        g = self.gains
-        par = self._params(g, dt=1.0, posture_gain=0.0)
-        par[_K_O] = 1.0
-        par[_K_P] = 1.0
-        par[_A_O] = par[_A_P] = np.inf  # full Newton steps: no square-root cap
-        zero = np.zeros(self.nv)
+        self._slay = K.layout(1, self.nq, self.nv)
+        self._sbuf = np.zeros(int(self._slay[K.O_END]))
         track = self.position_mode != "free"
-        par[_TRACK_POS] = 1.0 if track else 0.0
+        self._init_buffer(self._sbuf, self._slay, self._lims_static, self.q_posture, dt=1.0, track_pos=track)
+        par = self._view(K.O_PAR, (K.NPAR,), self._sbuf, self._slay)
+        par[K.P_KQ] = 0.0
+        par[K.P_KO] = par[K.P_KP] = 1.0
+        par[K.P_AO] = par[K.P_AP] = np.inf  # full Newton steps: no square-root cap
+        zero = np.zeros(self.nv)
+        hold, general = self._hold, self._general
+        self._general = []
         history: list[tuple[float, float]] = []
-        for it in range(max_iterations + 1):
-            e = self._assemble(q, zero, static, 1.0, par=par, lims=self._lims_static, q_name="q_start")
-            err = (float(e[0]), float(e[1]) if track else 0.0)
-            history.append(err)
-            if err[0] <= tol and err[1] <= tol:
-                return StaticSolution(q, it, err[0], err[1], True, tuple(history))
-            if it == max_iterations:
-                break
-            v = self._solve_current()
-            q = pin.integrate(self.model, q, v)
+        try:
+            for it in range(max_iterations + 1):
+                q, _, _, J, T, drift = self._prepare(q, zero, static, 1.0, q_name="q_start", static=True)
+                par[K.P_MODE] = K.MODE_ASSEMBLE
+                K.tick(self._sbuf, self._slay, 0, J, T, drift, q)
+                lay = self._slay
+                err = (float(self._sbuf[lay[K.O_OE]]), float(self._sbuf[lay[K.O_PE]]) if track else 0.0)
+                history.append(err)
+                if err[0] <= tol and err[1] <= tol:
+                    return StaticSolution(q, it, err[0], err[1], True, tuple(history))
+                if it == max_iterations:
+                    break
+                ok = self._run_tick(self._sbuf, self._slay, J, T, drift, q, None, mode=K.MODE_SOLVE)
+                v = self._view(K.O_CMD, (self.nv,), self._sbuf, self._slay).copy()
+                if not ok:
+                    self.last_fallback = True
+                q = pin.integrate(self.model, q, v)
+        finally:
+            self._general = general
+            if self.position_mode in ("hold", "auto"):
+                self._hold = hold
         if raise_on_failure:
             raise ConvergenceError(
                 f"static IK did not converge in {max_iterations} iterations: attitude error "
@@ -1197,6 +883,88 @@ class DifferentialIK:
                 residual=max(err),
             )
         return StaticSolution(q, max_iterations, err[0], err[1], False, tuple(history))
+
+
+def _box_options(options: dict[str, Any], nv: int) -> int:
+    unknown = sorted(k for k in options if k != "max_iter")
+    if unknown:
+        raise InputError(f"unknown box-QP setting(s) {', '.join(map(repr, unknown))} in solver_options; "
+                         "the box solver accepts: max_iter", item=f"solver_options[{unknown[0]!r}]")  # fmt: skip
+    it = options.get("max_iter", 10 * nv + 10)
+    if isinstance(it, bool) or not isinstance(it, (int, np.integer)) or it < 1:
+        raise InputError(f"solver_options['max_iter'] must be a whole number >= 1, got {it!r}",
+                         item="solver_options['max_iter']")  # fmt: skip
+    return int(it)
+
+
+def _resolve_tasks(tasks: Any, g: IKGains, position: str, q_posture: Any):
+    """``(tasks, gains, position mode, frame, posture target)`` from the task list (or the defaults)."""
+    if tasks is None:
+        defaults: list[Any] = [OrientationTask(None, g.orientation_weight, g.orientation_gain,
+                                               g.recovery_angular_acceleration)]  # fmt: skip
+        if position != "free":
+            defaults.append(PositionTask(None, g.position_weight, g.position_gain,
+                                         g.recovery_linear_acceleration, target=position))  # fmt: skip
+        defaults.append(PostureTask(g.posture_weight, g.posture_gain, q_posture))
+        return tuple(defaults), g, position, None, q_posture
+    flat: list[Any] = []
+    for t in tasks:
+        flat.extend(t.parts() if isinstance(t, FrameTask) else [t])
+    kinds: dict[type, Any] = {}
+    for t in flat:
+        if not isinstance(t, (OrientationTask, PositionTask, PostureTask)):
+            raise InputError(f"unknown task {t!r}: tasks are OrientationTask, PositionTask, PostureTask, "
+                             "FrameTask", item="tasks")  # fmt: skip
+        if type(t) in kinds:
+            raise InputError(f"two {type(t).__name__}s: the fused kernel takes one of each (one frame)",
+                             item="tasks")  # fmt: skip
+        kinds[type(t)] = t
+    o, p, q = kinds.get(OrientationTask), kinds.get(PositionTask), kinds.get(PostureTask)
+    if o is None:
+        raise InputError("tasks need an OrientationTask (or a FrameTask): the IK tracks an attitude",
+                         item="tasks")  # fmt: skip
+    frames = {t.frame for t in (o, p) if t is not None}
+    if len(frames) > 1:
+        raise InputError(f"the frame tasks name different frames {sorted(map(str, frames))}: the fused "
+                         "kernel tracks one frame", item="tasks")  # fmt: skip
+    fields = {"orientation_weight": o.weight, "orientation_gain": o.gain,
+              "recovery_angular_acceleration": o.recovery_acceleration,
+              "posture_weight": 0.0 if q is None else q.weight,
+              "posture_gain": 1.0 if q is None else q.gain}  # fmt: skip
+    if p is not None:
+        fields.update(position_weight=p.weight, position_gain=p.gain,
+                      recovery_linear_acceleration=p.recovery_acceleration)  # fmt: skip
+    gains = IKGains(**{**g.__dict__, **fields})
+    posture = q_posture if q is None or q.target is None else q.target
+    return tuple(flat), gains, "free" if p is None else p.target, frames.pop(), posture
+
+
+def _resolve_limits(limits: Any, robot: Any, nv: int):
+    """``(limits, general limits, lims (4, nv))``: the box rows (inf where a limit is left out)."""
+    if limits is None:
+        limits = (ConfigurationLimit(), VelocityLimit(), AccelerationLimit())
+    lims = np.full((4, nv), np.inf)
+    lims[0] = -np.inf
+    seen: set[type] = set()
+    general = []
+    for lim in limits:
+        if isinstance(lim, (ConfigurationLimit, VelocityLimit, AccelerationLimit)):
+            if type(lim) in seen:
+                raise InputError(f"two {type(lim).__name__}s: give each box limit once", item="limits")
+            seen.add(type(lim))
+            if isinstance(lim, ConfigurationLimit):
+                lims[0], lims[1] = lim.bounds(robot, nv)
+            elif isinstance(lim, VelocityLimit):
+                lims[2] = lim.bound(robot, nv)
+            else:
+                lims[3] = lim.bound(robot, nv)
+        elif callable(getattr(lim, "constraint", None)) and isinstance(getattr(lim, "name", None), str):
+            general.append(lim)
+        else:
+            raise InputError(f"unknown limit {lim!r}: limits are ConfigurationLimit, VelocityLimit, "
+                             "AccelerationLimit, or objects with a str 'name' and "
+                             "constraint(model, data, q, v_prev, dt) -> (G, h) | None", item="limits")  # fmt: skip
+    return tuple(limits), general, lims
 
 
 class _StaticSample:

@@ -30,6 +30,7 @@ from planner.io.files import atomic_write
 __all__ = ["Tolerances", "TrackingResult"]
 
 _BINDING = 1e-6  # a limit usage within this of 1.0 counts as the limit binding
+_BINDING_MAX_JOINTS = 26  # joints recorded in the binding code (2 bits each in a float64)
 
 _ARRAYS = (
     "t",
@@ -125,6 +126,10 @@ class TrackingResult:
             residual of the initial static solve when ``q0`` was not given).
         notes: what happened besides the numbers (e.g. the initial solve did not converge).
         options: the run's settings (gains, latency, noise, seed), JSON-serializable.
+        binding: what bound each tick's command, from the solver's active set, ``(N,)`` (None when
+            not recorded, e.g. a result saved by an older version): 2 bits per joint ``a`` at
+            ``(code >> 2a) & 3``, 0 free, 1 acceleration, 2 velocity, 3 position limit (see
+            :meth:`binding_ticks`).
     """
 
     t: np.ndarray
@@ -156,10 +161,29 @@ class TrackingResult:
     initial_position_error: float
     notes: tuple[str, ...] = ()
     options: dict[str, Any] = field(default_factory=dict)
+    binding: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         for name in _ARRAYS:
             object.__setattr__(self, name, _readonly(np.asarray(getattr(self, name))))
+        if self.binding is not None:
+            object.__setattr__(self, "binding", _readonly(np.asarray(self.binding, dtype=float)))
+
+    def binding_ticks(self) -> dict[tuple[str, str], np.ndarray]:
+        """``{(joint name, limit): tick indices}`` of the ticks where that joint's command sat at the
+        bound set by that limit (``"acceleration"``, ``"velocity"``, ``"position"``), from the
+        solver's active set; empty when not recorded."""
+        if self.binding is None or not len(self):
+            return {}
+        code = self.binding.astype(np.int64)
+        out: dict[tuple[str, str], np.ndarray] = {}
+        for a in range(min(self.v.shape[1], _BINDING_MAX_JOINTS)):
+            src = (code >> (2 * a)) & 3
+            for s, what in ((1, "acceleration"), (2, "velocity"), (3, "position")):
+                ticks = np.flatnonzero(src == s)
+                if ticks.size:
+                    out[(self._joint(a), what)] = ticks
+        return out
 
     def __len__(self) -> int:
         return int(self.t.shape[0])
@@ -283,21 +307,7 @@ class TrackingResult:
                 )
         missed = any(r.startswith(("orientation error", "position error")) for r in reasons)
         if missed and n:
-            # errors beyond tolerance while a joint sat at its limit: the reference asks for more than
-            # the arm can give (name the limit, the joint and when it first bound)
-            for what, usage, limit, unit in (
-                ("velocity", vel_usage, self.velocity_limit, "rad/s"),
-                ("acceleration", acc_usage, self.acceleration_limit, "rad/s^2"),
-            ):
-                at = usage >= 1.0 - _BINDING
-                if at.any():
-                    kb = int(np.flatnonzero(at.any(axis=1))[0])
-                    ib = int(np.argmax(usage[kb]))
-                    reasons.append(
-                        f"joint {what} limit binding: joint '{self._joint(ib)}' reached its limit "
-                        f"{limit[ib]:.6g} {unit} at t = {self.t[kb]:.4g} s ({int(at.any(axis=1).sum())} "
-                        "ticks at a limit): the reference asks for more than the joint limits allow"
-                    )
+            reasons.extend(self._binding_reasons(vel_usage, acc_usage))
         if s["fallbacks"] > tol.max_fallbacks:
             reasons.append(f"{s['fallbacks']} QP failures (fallback) > allowed {tol.max_fallbacks}")
         reasons.extend(self.notes)
@@ -308,6 +318,44 @@ class TrackingResult:
 
     def _joint(self, i: int) -> str:
         return self.joint_names[i] if i < len(self.joint_names) else str(i)
+
+    def _binding_reasons(self, vel_usage: np.ndarray, acc_usage: np.ndarray) -> list[str]:
+        """Why the errors were missed while a limit held the command: from the solver's active set
+        (:meth:`binding_ticks`: the limit bound longest per kind, position limits included), or, for a
+        result without it, from the joints whose usage reached 1 (within 1e-6)."""
+        n = len(self)
+        out: list[str] = []
+        bound = self.binding_ticks()
+        if self.binding is not None:
+            for what in ("position", "velocity", "acceleration"):
+                cands = [(ticks.size, joint, ticks) for (joint, w), ticks in bound.items() if w == what]
+                if not cands:
+                    continue
+                count, joint, ticks = max(cands, key=lambda c: c[0])
+                i = self.joint_names.index(joint) if joint in self.joint_names else int(joint)
+                limit = {"position": f"[{self.position_lower[i]:.6g}, {self.position_upper[i]:.6g}] rad",
+                         "velocity": f"{self.velocity_limit[i]:.6g} rad/s",
+                         "acceleration": f"{self.acceleration_limit[i]:.6g} rad/s^2"}[what]  # fmt: skip
+                out.append(
+                    f"joint {what} limit binding: joint '{joint}' held at its {what} limit {limit} at t = "
+                    f"{self.t[ticks[0]]:.4g} s and on {count} of {n} ticks ({count / n:.0%}, from the "
+                    "solver's active set): the reference asks for more than the joint limits allow"
+                )
+            return out
+        for what, usage, limit, unit in (
+            ("velocity", vel_usage, self.velocity_limit, "rad/s"),
+            ("acceleration", acc_usage, self.acceleration_limit, "rad/s^2"),
+        ):
+            at = usage >= 1.0 - _BINDING
+            if at.any():
+                kb = int(np.flatnonzero(at.any(axis=1))[0])
+                ib = int(np.argmax(usage[kb]))
+                out.append(
+                    f"joint {what} limit binding: joint '{self._joint(ib)}' reached its limit "
+                    f"{limit[ib]:.6g} {unit} at t = {self.t[kb]:.4g} s ({int(at.any(axis=1).sum())} "
+                    "ticks at a limit): the reference asks for more than the joint limits allow"
+                )
+        return out
 
     @property
     def passed(self) -> bool:
@@ -334,6 +382,8 @@ class TrackingResult:
         d = Path(directory)
         d.mkdir(parents=True, exist_ok=True)
         arrays = {name: np.asarray(getattr(self, name)) for name in _ARRAYS}
+        if self.binding is not None:
+            arrays["binding"] = np.asarray(self.binding)
         arrays["meta_json"] = np.array(json.dumps(self._meta()))
         path = d / "timeseries.npz"
 
@@ -365,6 +415,8 @@ class TrackingResult:
                                  item=str(path))
             try:
                 arrays: dict[str, Any] = {n: np.array(z[n]) for n in _ARRAYS}
+                if "binding" in z.files:
+                    arrays["binding"] = np.array(z["binding"])
                 meta = json.loads(str(z["meta_json"]))
                 meta["joint_names"] = tuple(meta["joint_names"])
                 meta["notes"] = tuple(meta["notes"])

@@ -29,10 +29,11 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
-import qpsolvers
 
 from planner.errors import InputError, QPSolveError
-from planner.ik.solver import DifferentialIK, IKGains, _accept, _assemble
+from planner.ik import _kernels as K
+from planner.ik.limits import AccelerationLimit, ConfigurationLimit, VelocityLimit
+from planner.ik.solver import DifferentialIK, IKGains
 from planner.validation.result import TrackingResult
 
 __all__ = [
@@ -40,11 +41,11 @@ __all__ = [
     "reference_for_robot",
     "reference_horizon",
     "sample_reference",
+    "tick_times",
     "track",
 ]
 
-#: default cap on the ticks of one :func:`track` run: 10 million, 2.8 hours at 1 kHz (a six-joint run
-#: peaks at about 2.6 kB of arrays per tick, so 26 GB at the cap)
+#: default cap on the ticks of one :func:`track` run: 10 million, 2.8 hours at 1 kHz
 MAX_TICKS = 10_000_000
 
 # --------------------------------------------------------------------------------------------------
@@ -205,8 +206,10 @@ def track(
     reference: Any,
     q0: Any = None,
     dt: float = 0.001,
-    solver: str = "osqp",
+    solver: str = "box",
     *,
+    tasks: Any = None,
+    limits: Any = None,
     position: str = "auto",
     latency: int = 0,
     noise_std: float = 0.0,
@@ -236,7 +239,12 @@ def track(
             (attitudes 17-29 degrees apart, one second each) the default :class:`Tolerances` hold
             at every supported rate, the attitude error max growing from 3e-8 rad at 1 kHz (the rate
             tested and benchmarked) to 1.2e-5 rad at 50 Hz.
-        solver: ``qpsolvers`` backend name.
+        solver: ``"box"`` (the compiled exact box-QP solver, default) or a ``qpsolvers`` backend name.
+        tasks: task objects for :class:`~planner.ik.DifferentialIK` (None: from ``gains`` and
+            ``position``).
+        limits: extra limits, added to the default box limits (configuration, velocity, acceleration
+            with the robot's numbers); a box limit given here replaces the default of its kind;
+            general limits (the ``constraint`` protocol) add rows to every tick.
         position: "auto" (follow the reference position if it has one, else hold the start),
             "hold", "follow" or "free" (orientation only).
         latency: command latency in whole ticks (0: applied at once; 1: one tick late).
@@ -253,13 +261,18 @@ def track(
         clock: the clock of ``solve_time`` [s] (``time.perf_counter``, wall time, by default;
             ``time.thread_time`` gives the CPU time of each tick).
         max_ticks: cap on the run's ticks ``(t_end - t_0) / dt + 1`` (default :data:`MAX_TICKS`, 10
-            million: 2.8 hours at 1 kHz; a six-joint run peaks at about 2.6 kB of arrays per tick): a
-            longer run is refused before anything is allocated.
+            million: 2.8 hours at 1 kHz): a longer run is refused before anything is allocated.
+
+    Ticks: the loop runs in time relative to the start, ``tau_k = k dt``, and samples the reference at
+    ``t_0 + tau_k``; when the horizon is not a whole number of ticks, a last, shorter tick ends exactly
+    at ``t_end`` (the command before it is applied for the remainder only), so the run covers the whole
+    reference. A start time so large that ``t_0 + tau_k`` cannot be represented to 1e-3 of a tick
+    (float64 spacing there) is refused.
 
     Raises:
         InputError: bad ``q0`` (names the joint and bounds), unknown frame, solver or solver option,
             non-positive ``dt`` or gains, ``gain * dt > 1``, more ticks than ``max_ticks``, a
-            reference without the needed fields.
+            reference without the needed fields, a start time too large for ``dt``.
     """
     try:
         dt = float(dt)
@@ -274,8 +287,9 @@ def track(
     if not np.isfinite(noise_std) or noise_std < 0:
         raise InputError(f"noise_std must be finite and >= 0 [rad], got {noise_std!r}", item="noise_std")
     overrides: dict[str, Any] = gain_overrides  # passed through as given; DifferentialIK checks them
-    ik = DifferentialIK(robot, solver=solver, frame=frame, position=position, gains=gains,
-                        solver_options=solver_options, on_failure=on_failure, **overrides)  # fmt: skip
+    ik = DifferentialIK(robot, tasks=tasks, limits=_with_default_limits(limits), solver=solver, frame=frame,
+                        position=position, gains=gains, solver_options=solver_options,
+                        on_failure=on_failure, **overrides)  # fmt: skip
     for name in ("orientation_gain", "position_gain"):
         gain = getattr(ik.gains, name)
         kdt = gain * dt
@@ -293,21 +307,14 @@ def track(
     if ticks > max_ticks:
         raise InputError(
             f"dt = {dt:.6g} s over the {t1 - t0:.6g} s horizon makes {ticks:.4g} ticks, more than "
-            f"max_ticks = {max_ticks} (some {ticks * 2.6e-6:.3g} GB of arrays); raise dt, shorten the run "
+            f"max_ticks = {max_ticks} (some {ticks * 0.5e-6:.3g} GB of arrays); raise dt, shorten the run "
             "with duration=, or pass a larger max_ticks=",
             item="dt",
         )
-    n = math.floor((t1 - t0) / dt + 1e-9) + 1
-    ts = np.minimum(t0 + dt * np.arange(n), t1)
-    ref = sample_reference(reference, ts)
-    if position == "follow" and ref.position is None:
-        raise InputError("position='follow' needs a reference with 'position'; this one has none",
-                         item="reference")
-    follow = ref.position is not None and position in ("auto", "follow")
-    track_pos = position != "free"
-
+    tau = tick_times(t0, t1, dt)
+    run = _Run(ik, reference, t0, tau, dt, latency)
     notes: list[str] = []
-    first = _Sample(ref, 0)
+    first = run.first_sample()
     if q0 is None:
         static = ik.solve_static(robot.q_home, first)
         q = static.q.copy()
@@ -320,102 +327,8 @@ def track(
     else:
         q = robot.check_configuration(q0, name="q0").copy()
     ik.reset()
-    p_start = ik.tool_pose(q)[1]
-    hold = p_start.copy()
-
-    # per-tick reference arrays, with the mid-step feed-forward folded in
-    R_ref = ref.rotation
-    w_ff = ref.angular_velocity if ref.angular_acceleration is None else (
-        ref.angular_velocity + 0.5 * dt * ref.angular_acceleration)  # fmt: skip
-    if follow:
-        p_ref = ref.position
-        lv = np.zeros((n, 3)) if ref.linear_velocity is None else ref.linear_velocity
-        v_ff = lv if ref.linear_acceleration is None else lv + 0.5 * dt * ref.linear_acceleration
-    else:
-        p_ref = np.broadcast_to(hold, (n, 3)).copy()
-        v_ff = np.zeros((n, 3))
-    p_ref = np.ascontiguousarray(p_ref)
-    v_ff = np.ascontiguousarray(v_ff)
-    if not track_pos:
-        mode = "free"
-    else:
-        mode = "follow" if follow else "hold"
-
-    nv, nq = ik.nv, ik.nq
-    model, data, fid = ik.model, ik.data, ik.frame_id
-    par = ik._params(ik.gains, dt=dt, track_pos=track_pos)
-    lims = ik._lims
-    q_post = ik.q_posture
-    H, c, lb, ub = ik._H, ik._c, ik._lb, ik._ub
-    backend_solve = ik._backend.solve
-    backend_reset = ik._backend.reset
-    log_R = np.zeros((n, 3, 3))
-    log_p = np.zeros((n, 3))
-    log_J = np.zeros((n, 6, nv))
-    log_err = np.zeros((n, 2))
-    log_q = np.zeros((n, nq))
-    cmd = np.zeros((n, nv))  # commands computed at each tick
-    solve_time = np.zeros(n)
-    fallback = np.zeros(n, dtype=bool)
-    noise = (np.random.default_rng(seed).normal(0.0, noise_std, size=(n, nq)) if noise_std > 0 else None)
-    zero_v = np.zeros(nv)
-    v_prev = zero_v
-    raise_on_fail = on_failure == "raise"
-    LWA = pin.LOCAL_WORLD_ALIGNED
-    computeFrameJacobian = pin.computeFrameJacobian
-    forwardKinematics = pin.forwardKinematics
-    getFrameClassicalAcceleration = pin.getFrameClassicalAcceleration
-    integrate = pin.integrate
-    chunk = 1000
-    for start in range(0, n, chunk):
-        for k in range(start, min(n, start + chunk)):
-            tic = clock()
-            qm = q if noise is None else q + noise[k]
-            J = computeFrameJacobian(model, data, qm, fid, LWA)
-            M = data.oMf[fid]
-            forwardKinematics(model, data, qm, v_prev, zero_v)
-            drift = getFrameClassicalAcceleration(model, data, fid, LWA).vector
-            _assemble(J, M.rotation, M.translation, R_ref, w_ff, p_ref, v_ff, k, drift, qm, v_prev, q_post,
-                      lims, par, H, c, lb, ub, log_q, log_R, log_p, log_J, log_err, k)  # fmt: skip
-            if noise is not None:
-                log_q[k] = q  # the true configuration (the kernel logged the measured one)
-            x, status = backend_solve(H, c, lb, ub)
-            if x is None or not _accept(x, lb, ub, cmd, k):
-                if x is None:
-                    _accept(zero_v, lb, ub, cmd, k)
-                fallback[k] = True
-                backend_reset()  # the next tick starts from a fresh solver state
-                if raise_on_fail:
-                    raise QPSolveError(
-                        f"QP solver '{ik.solver}' failed at t = {ts[k]:.6g} s: {status}",
-                        problem=qpsolvers.Problem(P=H.copy(), q=c.copy(), lb=lb.copy(), ub=ub.copy()),
-                        solver=ik.solver,
-                        status=status,
-                    )
-            v_prev = cmd[k]
-            if k >= latency:
-                q = integrate(model, q, cmd[k - latency] * dt)
-            solve_time[k] = clock() - tic
-        if progress is not None:
-            progress(min(n, start + chunk), n)
-
-    applied = np.zeros((n, nv))
-    applied[latency:] = cmd[: n - latency] if latency else cmd
-    if noise is not None:  # the logs above hold the measured pose: recompute the true one
-        for k in range(n):
-            log_J[k] = computeFrameJacobian(model, data, log_q[k], fid, LWA)
-            M = data.oMf[fid]
-            log_R[k] = M.rotation
-            log_p[k] = M.translation
-        err_R = np.einsum("nji,njk->nik", log_R, R_ref)
-        log_err[:, 0] = [np.linalg.norm(pin.log3(E)) for E in err_R]
-        log_err[:, 1] = np.linalg.norm(p_ref - log_p, axis=1)
-    if not track_pos:
-        log_err[:, 1] = np.linalg.norm(p_ref - log_p, axis=1)
-    omega = np.einsum("nij,nj->ni", log_J[:, 3:, :], applied)
-    rows = log_J if track_pos else log_J[:, 3:, :]
-    JJt = np.einsum("nia,nja->nij", rows, rows)
-    manip = np.sqrt(np.maximum(np.linalg.det(JJt), 0.0))
+    run.fill(q)
+    run.loop(noise_std, seed, clock, progress)
     options = {
         "latency": latency,
         "noise_std": noise_std,
@@ -424,37 +337,261 @@ def track(
         "solver_options": {k: v for k, v in ik.solver_options.items() if _jsonable(v)},
         "q0": None if q0 is None else [float(x) for x in np.asarray(q0, dtype=float)],
     }
-    return TrackingResult(
-        t=ts,
-        q=log_q,
-        v=applied,
-        rotation=log_R,
-        position=log_p,
-        reference_rotation=R_ref,
-        reference_position=p_ref,
-        reference_angular_velocity=ref.angular_velocity,
-        angular_velocity=omega,
-        orientation_error=log_err[:, 0].copy(),
-        position_error=log_err[:, 1].copy(),
-        angular_velocity_error=np.linalg.norm(omega - ref.angular_velocity, axis=1),
-        manipulability=manip,
-        solve_time=solve_time,
-        fallback=fallback,
-        position_lower=np.asarray(robot.position_lower, dtype=float),
-        position_upper=np.asarray(robot.position_upper, dtype=float),
-        velocity_limit=np.asarray(robot.velocity_limit, dtype=float),
-        acceleration_limit=np.asarray(robot.acceleration_limit, dtype=float),
-        robot_name=str(getattr(robot, "name", "")),
-        tool_frame=ik.frame,
-        solver=ik.solver,
-        position_mode=mode,
-        dt=dt,
-        joint_names=tuple(robot.joint_names),
-        initial_orientation_error=float(log_err[0, 0]),
-        initial_position_error=float(log_err[0, 1]) if track_pos else 0.0,
-        notes=tuple(notes),
-        options=options,
-    )
+    return run.result(robot, notes, options)
+
+
+def tick_times(t0: float, t1: float, dt: float) -> np.ndarray:
+    """Tick times relative to the start [s]: ``k dt`` up to ``t1 - t0``, plus a last, shorter tick at
+    ``t1 - t0`` when the horizon is not a whole number of ticks (beyond 1e-9 of a tick).
+
+    Raises:
+        InputError: ``t0 + tau`` cannot be represented to 1e-3 of a tick (``t0`` too large for ``dt``).
+    """
+    span = t1 - t0
+    n = math.floor(span / dt + 1e-9) + 1
+    tau = dt * np.arange(n)
+    if span - tau[-1] > 1e-9 * dt:
+        tau = np.append(tau, span)
+    tau[-1] = min(tau[-1], span)
+    err = float(np.max(np.abs((t0 + tau) - t0 - tau))) if tau.size else 0.0
+    ulp = float(np.spacing(max(abs(t0), abs(t1))))
+    if max(err, ulp) > 1e-3 * dt:
+        raise InputError(
+            f"the reference starts at t = {t0:.6g} s, where float64 times are {ulp:.3g} s apart: ticks of "
+            f"dt = {dt:.6g} s cannot be told apart there (more than 1e-3 of a tick off); shift the "
+            "reference's time origin closer to 0",
+            item="reference",
+        )
+    return tau
+
+
+def _with_default_limits(limits: Any) -> Any:
+    """The default box limits, with those of ``limits`` replacing their kind, and its general ones added."""
+    if limits is None:
+        return None
+    extra = list(limits)
+    kinds = {type(lim) for lim in extra}
+    defaults = [lim for lim in (ConfigurationLimit(), VelocityLimit(), AccelerationLimit()) if type(lim) not in kinds]
+    return (*defaults, *extra)
+
+
+_CHUNK = 1 << 15  # ticks sampled (and noise drawn) per batch: bounds the temporaries of a long run
+
+
+class _Run:
+    """One run's flat buffer (:func:`planner.ik._kernels.layout`) and the loop over its ticks."""
+
+    def __init__(self, ik: DifferentialIK, reference: Any, t0: float, tau: np.ndarray, dt: float,
+                 latency: int) -> None:  # fmt: skip
+        self.ik, self.reference, self.t0, self.dt, self.latency = ik, reference, t0, dt, latency
+        n = tau.shape[0]
+        self.n = n
+        self.lay = K.layout(n, ik.nq, ik.nv)
+        self.buf = np.zeros(int(self.lay[K.O_END]))
+        ik._init_buffer(self.buf, self.lay, ik._lims, ik.q_posture, dt=dt)
+        self.view(K.O_TAU, (n,))[:] = tau
+        self.ref_w = np.zeros((n, 3))
+        self._chunk0: _RefArrays | None = None
+
+    def view(self, slot: int, shape: tuple[int, ...]) -> np.ndarray:
+        return self.ik._view(slot, shape, self.buf, self.lay)
+
+    def times(self, a: int, b: int) -> np.ndarray:
+        return self.t0 + self.view(K.O_TAU, (self.n,))[a:b]
+
+    def first_sample(self) -> _Sample:
+        self._chunk0 = sample_reference(self.reference, self.times(0, min(self.n, _CHUNK)))
+        self.follow = self._chunk0.position is not None and self.ik.position_mode in ("auto", "follow")
+        if self.ik.position_mode == "follow" and self._chunk0.position is None:
+            raise InputError("position='follow' needs a reference with 'position'; this one has none",
+                             item="reference")
+        return _Sample(self._chunk0, 0)
+
+    def fill(self, q: np.ndarray) -> None:
+        """Write the start configuration and the sampled reference (in chunks) into the buffer."""
+        ik, n, dt = self.ik, self.n, self.dt
+        self.view(K.O_Q, (ik.nq,))[:] = q
+        self.hold = ik.tool_pose(q)[1]
+        R, W, P, V = (self.view(s, sh) for s, sh in ((K.O_RREF, (n, 3, 3)), (K.O_WFF, (n, 3)),
+                                                       (K.O_PREF, (n, 3)), (K.O_VFF, (n, 3))))  # fmt: skip
+        for a in range(0, n, _CHUNK):
+            b = min(n, a + _CHUNK)
+            ref = self._chunk0 if a == 0 else sample_reference(self.reference, self.times(a, b))
+            assert ref is not None  # sampled by first_sample()
+            if (ref.position is None) != (self._chunk0 is None or self._chunk0.position is None):
+                raise InputError("the reference's samples give 'position' at some times only",
+                                 item="reference")  # fmt: skip
+            R[a:b] = ref.rotation
+            self.ref_w[a:b] = ref.angular_velocity
+            W[a:b] = ref.angular_velocity
+            if ref.angular_acceleration is not None:
+                W[a:b] += 0.5 * dt * ref.angular_acceleration
+            if self.follow:
+                P[a:b] = ref.position
+                if ref.linear_velocity is not None:
+                    V[a:b] = ref.linear_velocity
+                    if ref.linear_acceleration is not None:
+                        V[a:b] += 0.5 * dt * ref.linear_acceleration
+            else:
+                P[a:b] = self.hold
+        self._chunk0 = None
+
+    def loop(self, noise_std: float, seed: Any, clock: Callable[[], float],
+             progress: Callable[[int, int], None] | None) -> None:  # fmt: skip
+        """The closed loop: the Pinocchio calls of the tick, then one compiled call."""
+        ik, n = self.ik, self.n
+        model, data, fid = ik.model, ik.data, ik.frame_id
+        buf, lay = self.buf, self.lay
+        par = self.view(K.O_PAR, (K.NPAR,))
+        box = ik.solver == "box"
+        par[K.P_MODE] = K.MODE_BOX if box else K.MODE_ASSEMBLE
+        par[K.P_INTEG] = 1.0 if ik.euclidean else 0.0
+        par[K.P_LAT] = self.latency
+        qv = self.view(K.O_Q, (ik.nq,))
+        vprev = self.view(K.O_VPREV, (ik.nv,))
+        tau = self.view(K.O_TAU, (n,))
+        cmd = self.view(K.O_CMD, (n, ik.nv))
+        fallback = self.view(K.O_FALLBACK, (n,))
+        self.solve_time = solve_time = np.zeros(n)
+        rng = np.random.default_rng(seed) if noise_std > 0 else None
+        qm = np.zeros(ik.nq) if rng is not None else qv
+        zero_v = np.zeros(ik.nv)
+        LWA = pin.LOCAL_WORLD_ALIGNED
+        forwardKinematics, computeJointJacobians = pin.forwardKinematics, pin.computeJointJacobians
+        updateFramePlacement, getFrameJacobian = pin.updateFramePlacement, pin.getFrameJacobian
+        getFrameClassicalAcceleration, integrate = pin.getFrameClassicalAcceleration, pin.integrate
+        tick = K.tick
+        general = bool(ik._general)
+        for start in range(0, n, _CHUNK):
+            stop = min(n, start + _CHUNK)
+            noise = rng.normal(0.0, noise_std, size=(stop - start, ik.nq)) if rng is not None else None
+            for k in range(start, stop):
+                tic = clock()
+                if noise is not None:
+                    np.add(qv, noise[k - start], out=qm)
+                if general:
+                    J, T, drift = ik.kinematics(qm, vprev)
+                    status = self._general_tick(k, J, T, drift, qm, par)
+                else:
+                    forwardKinematics(model, data, qm, vprev, zero_v)
+                    computeJointJacobians(model, data)
+                    T = updateFramePlacement(model, data, fid).homogeneous
+                    J = getFrameJacobian(model, data, fid, LWA)
+                    drift = getFrameClassicalAcceleration(model, data, fid, LWA).vector
+                    if box:
+                        status = tick(buf, lay, k, J, T, drift, qm)
+                    else:
+                        tick(buf, lay, k, J, T, drift, qm)
+                        status = self._backend_tick(k, J, T, drift, qm, par, None)
+                if status:
+                    self._failed(k)
+                if not ik.euclidean and k >= self.latency:
+                    h = tau[k + 1] - tau[k] if k + 1 < n else self.dt
+                    qv[:] = integrate(model, qv, cmd[k - self.latency] * h)
+                solve_time[k] = clock() - tic
+                if progress is not None and (k + 1) % 1000 == 0 and k + 1 < n:
+                    progress(k + 1, n)
+        if progress is not None:
+            progress(n, n)
+        self.noisy = rng is not None
+        del fallback
+
+    def _general_tick(self, k: int, J, T, drift, qm, par) -> int:
+        ik = self.ik
+        vprev = self.view(K.O_VPREV, (ik.nv,))
+        rows = ik.general_rows(qm, vprev, self.dt)
+        if rows is None and ik.solver == "box":
+            par[K.P_MODE] = K.MODE_BOX
+            return int(K.tick(self.buf, self.lay, k, J, T, drift, qm))
+        par[K.P_MODE] = K.MODE_ASSEMBLE
+        K.tick(self.buf, self.lay, k, J, T, drift, qm)
+        return self._backend_tick(k, J, T, drift, qm, par, rows)
+
+    def _backend_tick(self, k: int, J, T, drift, qm, par, rows) -> int:
+        ik = self.ik
+        ok = ik._solve_backend(self.buf, self.lay, J, T, drift, qm, rows, k=k)
+        self._rows = rows
+        par[K.P_MODE] = K.MODE_BOX if ik.solver == "box" else K.MODE_ASSEMBLE
+        return 0 if ok else 1
+
+    def _failed(self, k: int) -> None:
+        ik = self.ik
+        if ik.on_failure == "raise":
+            rows = getattr(self, "_rows", None)
+            raise QPSolveError(
+                f"QP solver '{ik.solver}' failed at t = {self.t0 + self.view(K.O_TAU, (self.n,))[k]:.6g} s: "
+                f"{ik.last_status}",
+                problem=ik._problem(rows, buf=self.buf, lay=self.lay),
+                solver=ik.solver,
+                status=ik.last_status,
+            )
+
+    def result(self, robot: Any, notes: list[str], options: dict[str, Any]) -> TrackingResult:
+        ik, n, nv = self.ik, self.n, self.ik.nv
+        q = self.view(K.O_LOGQ, (n, ik.nq))
+        rotation = self.view(K.O_LOGR, (n, 3, 3))
+        position = self.view(K.O_LOGP, (n, 3))
+        omega = self.view(K.O_OMEGA, (n, 3))
+        oe, pe, manip = (self.view(s, (n,)) for s in (K.O_OE, K.O_PE, K.O_MANIP))
+        p_ref = self.view(K.O_PREF, (n, 3))
+        cmd = self.view(K.O_CMD, (n, nv))
+        if self.latency:
+            applied = np.zeros((n, nv))
+            applied[self.latency :] = cmd[: n - self.latency]
+        else:
+            applied = cmd
+        track_pos = ik.position_mode != "free"
+        if self.noisy:  # the kernel logged the pose of the measured q: recompute the true one
+            _true_pose(ik, q, applied, self.view(K.O_RREF, (n, 3, 3)), p_ref, rotation, position, oe, pe, omega,
+                       manip, track_pos)  # fmt: skip
+        mode = "free" if not track_pos else ("follow" if self.follow else "hold")
+        return TrackingResult(
+            t=self.times(0, n),
+            q=q,
+            v=applied,
+            rotation=rotation,
+            position=position,
+            reference_rotation=self.view(K.O_RREF, (n, 3, 3)),
+            reference_position=p_ref,
+            reference_angular_velocity=self.ref_w,
+            angular_velocity=omega,
+            orientation_error=oe,
+            position_error=pe,
+            angular_velocity_error=np.linalg.norm(omega - self.ref_w, axis=1),
+            manipulability=manip,
+            solve_time=self.solve_time,
+            fallback=self.view(K.O_FALLBACK, (n,)) > 0.5,
+            position_lower=np.asarray(robot.position_lower, dtype=float),
+            position_upper=np.asarray(robot.position_upper, dtype=float),
+            velocity_limit=np.asarray(robot.velocity_limit, dtype=float),
+            acceleration_limit=np.asarray(robot.acceleration_limit, dtype=float),
+            robot_name=str(getattr(robot, "name", "")),
+            tool_frame=ik.frame,
+            solver=ik.solver,
+            position_mode=mode,
+            dt=self.dt,
+            joint_names=tuple(robot.joint_names),
+            initial_orientation_error=float(oe[0]),
+            initial_position_error=float(pe[0]) if track_pos else 0.0,
+            notes=tuple(notes),
+            options=options,
+            binding=self.view(K.O_BIND, (n,)),
+        )
+
+
+def _true_pose(ik, q, applied, R_ref, p_ref, rotation, position, oe, pe, omega, manip, track_pos) -> None:
+    """Recompute the logged pose, errors, rate and manipulability at the true configurations."""
+    model, data, fid = ik.model, ik.data, ik.frame_id
+    for k in range(q.shape[0]):
+        J = pin.computeFrameJacobian(model, data, q[k], fid, pin.LOCAL_WORLD_ALIGNED)
+        M = data.oMf[fid]
+        rotation[k] = M.rotation
+        position[k] = M.translation
+        oe[k] = np.linalg.norm(pin.log3(M.rotation.T @ R_ref[k]))
+        pe[k] = np.linalg.norm(p_ref[k] - M.translation)
+        omega[k] = J[3:] @ applied[k]
+        rows = J if track_pos else J[3:]
+        manip[k] = math.sqrt(max(np.linalg.det(rows @ rows.T), 0.0))
 
 
 def _jsonable(value: Any) -> bool:
