@@ -58,7 +58,7 @@ def layout(n: int, nq: int, nv: int) -> np.ndarray:
         (O_UB, nv), (O_X, nv), (O_SRC, 2 * nv), (O_STATE, nv), (O_Q, nq), (O_VPREV, nv), (O_V0, nv),
         (O_TAU, n), (O_RREF, 9 * n), (O_WFF, 3 * n), (O_PREF, 3 * n), (O_VFF, 3 * n), (O_LOGQ, n * nq),
         (O_LOGR, 9 * n), (O_LOGP, 3 * n), (O_OE, n), (O_PE, n), (O_MANIP, n), (O_OMEGA, 3 * n),
-        (O_CMD, n * nv), (O_FALLBACK, n), (O_BIND, n), (O_WORK, nv * nv + 2 * nv + 6),
+        (O_CMD, n * nv), (O_FALLBACK, n), (O_BIND, n), (O_WORK, nv * nv + 3 * nv + 54),
     ]  # fmt: skip
     lay = np.zeros(NLAY, dtype=np.int64)
     lay[L_N], lay[L_NQ], lay[L_NV] = n, nq, nv
@@ -153,7 +153,7 @@ def _chol_solve(L, b, m):
 @_jit
 def _eqp(H, c, lb, ub, st, z, F, rhs, idx):
     """Minimise the cost with the variables of ``st != 0`` fixed at their bound: ``z`` gets the
-    minimiser. ``F`` ``(n, n)``, ``rhs``, ``idx`` are work arrays. False if the free block is not
+    minimiser. ``F`` ``(n, n)``, ``rhs``, ``idx`` (indices held as floats) are work arrays. False if the free block is not
     positive definite."""
     n = lb.shape[0]
     m = 0
@@ -166,19 +166,19 @@ def _eqp(H, c, lb, ub, st, z, F, rhs, idx):
             idx[m] = a
             m += 1
     for i in range(m):
-        a = idx[i]
+        a = int(idx[i])
         s = -c[a]
         for b in range(n):
             if st[b] != 0.0:
                 s -= H[a, b] * z[b]
         rhs[i] = s
         for j in range(m):
-            F[i, j] = H[a, idx[j]]
+            F[i, j] = H[a, int(idx[j])]
     if not _cholesky(F, m):
         return False
     _chol_solve(F, rhs, m)
     for i in range(m):
-        z[idx[i]] = rhs[i]
+        z[int(idx[i])] = rhs[i]
     return True
 
 
@@ -297,25 +297,26 @@ def _box_qp(H, c, lb, ub, x, st, F, z, rhs, idx, maxit):
 
 
 @_jit
-def _assemble(J, T, drift, q, v_prev, R_ref, w_ff, p_ref, v_ff, lims, par, q_post, H, c, lb, ub, src, tgt):
+def _assemble(J, T, drift, q, v_prev, R_ref, w_ff, p_ref, v_ff, lims, par, q_post, H, c, lb, ub, src, tgt,
+              scratch):  # fmt: skip
     """Fill ``H, c, lb, ub`` for one tick (see :mod:`planner.ik.solver` for the math), the source of
     each bound (``src[a]`` lower, ``src[nv + a]`` upper: :data:`SRC_ACCELERATION` ...) and the task
     targets ``tgt = (omega*, pdot*)``. Returns the attitude error angle [rad], the position error [m]
-    and the task manipulability."""
+    and the task manipulability. ``scratch`` (48 values) is work space."""
     nv = J.shape[1]
     w_o = par[P_WO]
     w_p = par[P_WP]
     w_q = par[P_WQ]
     dt = par[P_DT]
     track_pos = par[P_TRACKPOS] > 0.5
-    Rerr = np.empty((3, 3))
+    Rerr = scratch[0:9].reshape((3, 3))
     for i in range(3):
         for j in range(3):
             Rerr[i, j] = T[0, i] * R_ref[0, j] + T[1, i] * R_ref[1, j] + T[2, i] * R_ref[2, j]
-    e_body = np.empty(3)
+    e_body = scratch[9:12]
     ang = log3(Rerr, e_body)
-    tw = np.empty(3)
-    tp = np.empty(3)
+    tw = tgt[0:3]
+    tp = tgt[3:6]
     # feedback gain, capped by the square-root law: the closing speed k |e| never exceeds
     # sqrt(2 a |e|), the speed from which a deceleration a still stops at the target
     k_o = par[P_KO]
@@ -334,14 +335,11 @@ def _assemble(J, T, drift, q, v_prev, R_ref, w_ff, p_ref, v_ff, lims, par, q_pos
         k_p = np.sqrt(2.0 * par[P_AP] / dist)
     for i in range(3):
         tp[i] = v_ff[i] - 0.5 * dt * drift[i] + k_p * (p_ref[i] - T[i, 3])
-    for i in range(3):
-        tgt[i] = tw[i]
-        tgt[3 + i] = tp[i]
     lam = par[P_DAMP] + par[P_LM] * (ang * ang + (ep2 if track_pos else 0.0))
     # singularity-robust damping from the manipulability of the task rows
     r0 = 0 if track_pos else 3
     m = 6 - r0
-    JJ = np.empty((m, m))
+    JJ = scratch[12 : 12 + m * m].reshape((m, m))
     for i in range(m):
         for j in range(i, m):
             s = 0.0
@@ -456,7 +454,8 @@ def tick(buf, lay, k, J, T, drift, qm):
         v_ff = buf[lay[O_VFF] + 3 * k : lay[O_VFF] + 3 * k + 3]
         q_post = buf[lay[O_QPOST] : lay[O_QPOST] + nq]
         ang, dist, w = _assemble(J, T, drift, qm, vprev, R_ref, w_ff, p_ref, v_ff, lims, par, q_post, H,
-                                 c, lb, ub, src, buf[wk + nv * nv + 2 * nv : wk + nv * nv + 2 * nv + 6])  # fmt: skip
+                                 c, lb, ub, src, buf[wk + nv * nv + 2 * nv : wk + nv * nv + 2 * nv + 6],
+                                 buf[wk + nv * nv + 2 * nv + 6 : wk + nv * nv + 2 * nv + 54])  # fmt: skip
         buf[lay[O_OE] + k] = ang
         buf[lay[O_PE] + k] = dist
         buf[lay[O_MANIP] + k] = w
@@ -475,7 +474,7 @@ def tick(buf, lay, k, J, T, drift, qm):
         F = buf[wk : wk + nv * nv].reshape((nv, nv))
         z = buf[wk + nv * nv : wk + nv * nv + nv]
         rhs = buf[wk + nv * nv + nv : wk + nv * nv + 2 * nv]
-        idx = np.empty(nv, dtype=np.int64)
+        idx = buf[wk + nv * nv + 2 * nv + 54 : wk + nv * nv + 3 * nv + 54]
         ok = _box_qp(H, c, lb, ub, x, st, F, z, rhs, idx, int(par[P_MAXIT])) >= 0
     else:
         for a in range(nv):
@@ -483,6 +482,7 @@ def tick(buf, lay, k, J, T, drift, qm):
                 ok = False
     # accept: clip to the box (rounding of an outside solver), or the fallback nearest zero
     code = 0.0
+    weight = 1.0
     for a in range(nv):
         y = x[a] if ok else 0.0
         if y <= lb[a]:
@@ -495,7 +495,8 @@ def tick(buf, lay, k, J, T, drift, qm):
             st[a] = -1.0 if y <= lb[a] else (1.0 if y >= ub[a] else 0.0)
         if st[a] != 0.0 and a < BINDING_MAX_JOINTS:
             s = src[a] if st[a] < 0.0 else src[nv + a]
-            code += s * 4.0**a
+            code += s * weight
+        weight *= 4.0
     if not ok:
         for a in range(nv):
             st[a] = 0.0
@@ -537,7 +538,7 @@ def polish_box(H, c, lb, ub, x, y, out):
         elif ub[a] - x[a] < y[a]:
             st[a] = 1.0
     z = np.empty(n)
-    if not _eqp(H, c, lb, ub, st, z, np.empty((n, n)), np.empty(n), np.empty(n, dtype=np.int64)):
+    if not _eqp(H, c, lb, ub, st, z, np.empty((n, n)), np.empty(n), np.empty(n)):
         return False
     tol = 1e-9
     for a in range(n):

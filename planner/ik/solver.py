@@ -610,21 +610,34 @@ class DifferentialIK:
             K.tick(buf, lay, 0, J, T, drift, q)
         return self._solve_backend(buf, lay, J, T, drift, q, rows)
 
-    def _solve_backend(self, buf, lay, J, T, drift, q, rows, k: int = 0) -> bool:
+    def _backend_views(self, buf: np.ndarray, lay: np.ndarray) -> tuple[np.ndarray, ...]:
+        """``(H, c, lb, ub, x, par)``: the views of a buffer a backend solve reads and writes."""
         nv = self.nv
-        H = self._view(K.O_H, (nv, nv), buf, lay)
-        c, lb, ub, x = (self._view(o, (nv,), buf, lay) for o in (K.O_C, K.O_LB, K.O_UB, K.O_X))
+        return (self._view(K.O_H, (nv, nv), buf, lay),
+                *(self._view(o, (nv,), buf, lay) for o in (K.O_C, K.O_LB, K.O_UB, K.O_X)),
+                self._view(K.O_PAR, (K.NPAR,), buf, lay))  # fmt: skip
+
+    def _solve_backend(self, buf, lay, J, T, drift, q, rows, k: int = 0, views=None) -> bool:
+        """Solve the assembled tick ``k`` with the backend (the general one when ``rows``), then let
+        the kernel accept the result (or record the fallback)."""
+        H, c, lb, ub, x, par = self._backend_views(buf, lay) if views is None else views
         backend = self._backend if rows is None else self._general_backend
-        G, h = (None, None) if rows is None else rows[:2]
-        xs, status = backend.solve(H, c, lb, ub, G, h)
-        ok = xs is not None and status == "solved" and np.shape(xs) == (nv,)
-        x[:] = np.asarray(xs, dtype=float) if ok else np.nan
-        par = self._view(K.O_PAR, (K.NPAR,), buf, lay)
+        if rows is None:
+            xs, status = backend.solve(H, c, lb, ub)
+        else:
+            xs, status = backend.solve(H, c, lb, ub, rows[0], rows[1])
+        ok = xs is not None and status == "solved" and len(xs) == self.nv
+        if ok:
+            x[:] = xs
+        else:
+            x[:] = np.nan
         par[K.P_MODE] = K.MODE_ACCEPT
         ok = K.tick(buf, lay, k, J, T, drift, q) == 0 and ok
-        self.last_status = status if status != "solved" or ok else "non-finite solution"
         if not ok:
+            self.last_status = status if status != "solved" else "non-finite solution"
             backend.reset()  # the next solve starts from a fresh workspace
+        else:
+            self.last_status = status
         return ok
 
     def _problem(self, rows=None, buf=None, lay=None) -> qpsolvers.Problem:

@@ -392,6 +392,7 @@ class _Run:
         self.view(K.O_TAU, (n,))[:] = tau
         self.ref_w = np.zeros((n, 3))
         self._chunk0: _RefArrays | None = None
+        self.views = ik._backend_views(self.buf, self.lay)
 
     def view(self, slot: int, shape: tuple[int, ...]) -> np.ndarray:
         return self.ik._view(slot, shape, self.buf, self.lay)
@@ -509,7 +510,7 @@ class _Run:
 
     def _backend_tick(self, k: int, J, T, drift, qm, par, rows) -> int:
         ik = self.ik
-        ok = ik._solve_backend(self.buf, self.lay, J, T, drift, qm, rows, k=k)
+        ok = ik._solve_backend(self.buf, self.lay, J, T, drift, qm, rows, k=k, views=self.views)
         self._rows = rows
         par[K.P_MODE] = K.MODE_BOX if ik.solver == "box" else K.MODE_ASSEMBLE
         return 0 if ok else 1
