@@ -36,9 +36,9 @@ class OSQPBackend:
     1e-6`` OSQP stopped at ``v = 0`` there); warm start on. Polishing is done here rather than by OSQP
     (``polish=True``, the default): OSQP 1.1's own polishing prints to stdout on every solve where no
     bound is active. The method is the same (exact solve on the active set read from OSQP's duals, kept
-    only if it satisfies the KKT conditions), and for a box-constrained QP it returns the exact optimum;
-    with general rows ``G x <= h`` the iterate is returned as OSQP gives it (rows hold to OSQP's
-    tolerances). Override OSQP's settings with ``solver_options`` (plus ``polish=False`` to keep OSQP's
+    only if it satisfies the KKT conditions), and it returns the exact optimum, also with general rows
+    ``G x <= h`` (there the free variables and the active rows solve their KKT system; when the
+    polished point fails the check, OSQP's iterate is returned, rows holding to OSQP's tolerances). Override OSQP's settings with ``solver_options`` (plus ``polish=False`` to keep OSQP's
     iterate as is); a name OSQP does not know is an InputError listing the ones it does.
 
     After a failed solve (or :meth:`reset`) the next solve sets up a fresh workspace (about 0.2 ms, on
@@ -128,6 +128,7 @@ class OSQPBackend:
             self._setup(m=m)
         px = H[self._rows, self._cols]
         if m:
+            self._H_last = H
             return self._solve_general(px, c, lb, ub, G, h)
         raw = self._raw
         if raw is not None:
@@ -171,7 +172,46 @@ class OSQPBackend:
         if status not in self._ok:
             self._stale = True
             return None, f"OSQP status {status}"
+        if self.polish:
+            x = _polish_general(self._H_last, c, lb, ub, G, h, res.x, res.y)
+            if x is not None:
+                self.polished += 1
+                return x, "solved"
         return res.x, "solved"
+
+
+def _polish_general(H, c, lb, ub, G, h, x, y, tol: float = 1e-9):
+    """The exact solution on the active set read from OSQP's duals ``y`` (bounds, then rows), with
+    general rows: the KKT system of the free variables and the active rows, kept only if it is
+    feasible and its multipliers have the right signs (to ``tol``); else None."""
+    n = len(c)
+    yb, yr = y[:n], y[n:]
+    st = np.where((lb == ub) | (x - lb < -yb), -1, np.where(ub - x < yb, 1, 0))
+    act = yr > np.maximum(h - G @ x, 0.0)
+    xb = np.where(st < 0, lb, np.where(st > 0, ub, 0.0))
+    f = st == 0
+    Ga = G[act]
+    k = int(f.sum())
+    K = np.zeros((k + len(Ga), k + len(Ga)))
+    K[:k, :k] = H[np.ix_(f, f)]
+    K[:k, k:] = Ga[:, f].T
+    K[k:, :k] = Ga[:, f]
+    rhs = np.concatenate([-(c[f] + H[np.ix_(f, ~f)] @ xb[~f]), h[act] - Ga[:, ~f] @ xb[~f]])
+    try:
+        sol = np.linalg.solve(K, rhs)
+    except np.linalg.LinAlgError:
+        return None
+    z = xb.copy()
+    z[f] = sol[:k]
+    mu = sol[k:]
+    g = H @ z + c + Ga.T @ mu
+    scale = tol * max(1.0, float(np.abs(h).max(initial=0.0)))
+    if not (np.all(np.isfinite(z)) and np.all(z >= lb - tol) and np.all(z <= ub + tol)
+            and np.all(G @ z <= h + scale) and np.all(mu >= -tol)):  # fmt: skip
+        return None
+    if np.any(g[(st < 0) & (lb < ub)] < -tol) or np.any(g[(st > 0) & (lb < ub)] > tol):
+        return None
+    return z
 
 
 def _osqp_setting_names() -> set[str]:
