@@ -233,7 +233,7 @@ def test_damping_is_the_stated_sum(ur5, home_pose, q5, position):
     J = pin.computeFrameJacobian(ur5.model, ur5.model.createData(), q, ur5.tool_frame_id,
                                  pin.LOCAL_WORLD_ALIGNED)  # fmt: skip
     g = ik.gains
-    wp = 0.0 if position == "free" else g.position_weight
+    wp = 0.0 if position == "free" else g.position_weight * g.hold_priority  # a held position
     rows = J if position == "hold" else J[3:]
     w = np.sqrt(max(np.linalg.det(rows @ rows.T), 0.0))
     e_o, e_p = ik._logerr[0]

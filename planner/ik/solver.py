@@ -127,6 +127,12 @@ class IKGains:
         singularity_damping: ``lambda_s`` [(rad/s)^-2], the extra damping at a singularity.
         singularity_threshold: ``w_0``, the manipulability below which it starts (see the module
             docstring).
+        hold_priority: factor on ``w_p`` while the position is *held* (the reference has none, or
+            ``position="hold"``): the held position then outweighs the attitude, so under saturation
+            the tool stays in place and the attitude falls behind (measured on the benchmark's
+            attitudes squeezed into 2 s, 1 s, 0.5 s: position error max 0.28 / 0.23 / 0.14 m with
+            factor 1, 1.5e-5 / 2.6e-5 / 4.1e-5 m with 1e4, attitude error max 0.31 / 1.05 / 0.75 rad
+            and 0.65 / 0.98 / 0.64 rad). A followed position keeps ``w_p``.
     """
 
     orientation_gain: float = 50.0
@@ -141,10 +147,11 @@ class IKGains:
     recovery_linear_acceleration: float = 1.0
     singularity_damping: float = 1e-3
     singularity_threshold: float = 1e-2
+    hold_priority: float = 1e4
 
     def __post_init__(self) -> None:
         for name in ("orientation_gain", "position_gain", "posture_gain", "orientation_weight",
-                     "recovery_angular_acceleration", "recovery_linear_acceleration"):  # fmt: skip
+                     "recovery_angular_acceleration", "recovery_linear_acceleration", "hold_priority"):  # fmt: skip
             _check_positive(name, getattr(self, name))
         for name in ("position_weight", "posture_weight", "damping", "lm_damping", "singularity_damping",
                      "singularity_threshold"):  # fmt: skip
@@ -424,6 +431,10 @@ class DifferentialIK:
         par[K.P_MAXIT] = self._maxit
         return par
 
+    def position_weight(self, held: bool) -> float:
+        """``w_p`` [(m/s)^-2] of a followed position, times ``hold_priority`` for a held one."""
+        return self.gains.position_weight * (self.gains.hold_priority if held else 1.0)
+
     @property
     def _logerr(self) -> np.ndarray:
         """``[[attitude error [rad], position error [m]]]`` of the last assembled tick."""
@@ -518,9 +529,9 @@ class DifferentialIK:
         return np.ascontiguousarray(np.vstack(Gs)), np.concatenate(hs), names
 
     def _targets(self, sample: Any, dt: float, p_now: np.ndarray):
-        """Reference quantities of one sample: R_ref, omega_ff, p_ref, v_ff, track_pos, and whether
+        """Reference quantities of one sample: R_ref, omega_ff, p_ref, v_ff, track_pos, whether
         ``p_ref`` is the start position to latch as the held one (done once the tick passed its checks,
-        so a refused tick latches nothing)."""
+        so a refused tick latches nothing), and whether the position is held."""
         R_ref = _field(sample, "rotation")
         omega = _field(sample, "angular_velocity")
         if R_ref is None or omega is None:
@@ -546,7 +557,7 @@ class DifferentialIK:
         w_ff = omega if alpha is None else omega + 0.5 * dt * alpha
         mode = self.position_mode
         if mode == "free":
-            return R_ref, w_ff, p_now, self._zero3, False, False
+            return R_ref, w_ff, p_now, self._zero3, False, False, False
         if mode == "follow" or (mode == "auto" and pos is not None):
             if pos is None:
                 raise InputError(
@@ -554,11 +565,11 @@ class DifferentialIK:
                     item="reference",
                 )
             v_ff = self._zero3 if lv is None else (lv if la is None else lv + 0.5 * dt * la)
-            return R_ref, w_ff, pos, v_ff, True, False
+            return R_ref, w_ff, pos, v_ff, True, False, False
         # the start position to hold: latched by the caller once the tick's inputs passed the checks
         if self._hold is None:
-            return R_ref, w_ff, p_now.copy(), self._zero3, True, True
-        return R_ref, w_ff, self._hold, self._zero3, True, False
+            return R_ref, w_ff, p_now.copy(), self._zero3, True, True, True
+        return R_ref, w_ff, self._hold, self._zero3, True, False, True
 
     def _prepare(self, q, v_prev, sample, dt, *, check_speed=False, q_name="q", static=False):
         """Check one tick's inputs, run its kinematics and write it into the one-tick buffer (or the
@@ -578,12 +589,13 @@ class DifferentialIK:
         q = np.ascontiguousarray(q)
         v_prev = np.ascontiguousarray(v_prev)
         J, T, drift = self.kinematics(q, v_prev)
-        R_ref, w_ff, p_ref, v_ff, track, latch = self._targets(sample, dt, T[:3, 3])
+        R_ref, w_ff, p_ref, v_ff, track, latch, held = self._targets(sample, dt, T[:3, 3])
         if not K.tick_ok(q, v_prev, R_ref, w_ff, p_ref, v_ff, lims, check_speed):
             self._raise_bad_tick(q, v_prev, sample, lims, check_speed, q_name)
         if latch:
             self._hold = np.array(p_ref)
         par = self._view(K.O_PAR, (K.NPAR,), buf, lay)
+        par[K.P_WP] = self.position_weight(held)
         if not static:
             par[K.P_DT] = dt
             par[K.P_TRACKPOS] = 1.0 if track else 0.0
@@ -916,8 +928,8 @@ def _resolve_tasks(tasks: Any, g: IKGains, position: str, q_posture: Any):
         defaults: list[Any] = [OrientationTask(None, g.orientation_weight, g.orientation_gain,
                                                g.recovery_angular_acceleration)]  # fmt: skip
         if position != "free":
-            defaults.append(PositionTask(None, g.position_weight, g.position_gain,
-                                         g.recovery_linear_acceleration, target=position))  # fmt: skip
+            defaults.append(PositionTask(None, g.position_weight, g.position_gain, g.recovery_linear_acceleration,
+                                         target=position, hold_priority=g.hold_priority))  # fmt: skip
         defaults.append(PostureTask(g.posture_weight, g.posture_gain, q_posture))
         return tuple(defaults), g, position, None, q_posture
     flat: list[Any] = []
@@ -946,7 +958,7 @@ def _resolve_tasks(tasks: Any, g: IKGains, position: str, q_posture: Any):
               "posture_gain": 1.0 if q is None else q.gain}  # fmt: skip
     if p is not None:
         fields.update(position_weight=p.weight, position_gain=p.gain,
-                      recovery_linear_acceleration=p.recovery_acceleration)  # fmt: skip
+                      recovery_linear_acceleration=p.recovery_acceleration, hold_priority=p.hold_priority)  # fmt: skip
     gains = IKGains(**{**g.__dict__, **fields})
     posture = q_posture if q is None or q.target is None else q.target
     return tuple(flat), gains, "free" if p is None else p.target, frames.pop(), posture

@@ -7,7 +7,7 @@ Each task states its frame, its weight (cost) and its gain, and the term it adds
 | task | rows ``A`` | target ``b`` | weight unit |
 | --- | --- | --- | --- |
 | :class:`OrientationTask` | ``J_omega`` (3) | ``omega_ff - dt/2 (Jdot v_prev)_omega + k R Log(R^T R_ref)`` | (rad/s)^-2 |
-| :class:`PositionTask` | ``J_p`` (3) | ``pdot_ff - dt/2 (Jdot v_prev)_p + k (p_ref - p)`` | (m/s)^-2 |
+| :class:`PositionTask` | ``J_p`` (3) | ``pdot_ff - dt/2 (Jdot v_prev)_p + k (p_ref - p)`` (weight times ``hold_priority`` when held) | (m/s)^-2 |
 | :class:`PostureTask` | ``I`` (nv) | ``k_q (q_posture - q)`` | (rad/s)^-2 |
 | :class:`FrameTask` | both frame tasks | both | both |
 
@@ -75,6 +75,9 @@ class PositionTask:
         recovery_acceleration: ``a_p`` [m/s^2] of the square-root cap on the feedback.
         target: one of ``"auto"`` (follow the reference's position when it has one, else hold the
             position at the start of the run), ``"hold"``, ``"follow"``.
+        hold_priority: factor on ``weight`` while the position is held: the held position outweighs
+            the attitude (1e4: under saturation the tool stays within about 4e-5 m of it and the
+            attitude falls behind; see :class:`~planner.ik.IKGains`).
     """
 
     frame: str | None = None
@@ -82,10 +85,11 @@ class PositionTask:
     gain: float = 50.0
     recovery_acceleration: float = 1.0
     target: str = "auto"
+    hold_priority: float = 1e4
 
     def __post_init__(self) -> None:
         _positive("PositionTask", "weight", self.weight, zero=True)
-        for name in ("gain", "recovery_acceleration"):
+        for name in ("gain", "recovery_acceleration", "hold_priority"):
             _positive("PositionTask", name, getattr(self, name))
         if self.target not in POSITION_TARGETS:
             raise InputError(f"PositionTask.target must be one of {', '.join(POSITION_TARGETS)}, got "

@@ -448,6 +448,7 @@ class _Run:
         par[K.P_MODE] = K.MODE_BOX if box else K.MODE_ASSEMBLE
         par[K.P_INTEG] = 1.0 if ik.euclidean else 0.0
         par[K.P_LAT] = self.latency
+        par[K.P_WP] = ik.position_weight(held=not self.follow)
         qv = self.view(K.O_Q, (ik.nq,))
         vprev = self.view(K.O_VPREV, (ik.nv,))
         tau = self.view(K.O_TAU, (n,))
