@@ -303,7 +303,8 @@ def track(
     if isinstance(max_ticks, bool) or not isinstance(max_ticks, (int, np.integer)) or max_ticks < 1:
         raise InputError(f"max_ticks must be a whole number >= 1, got {max_ticks!r}", item="max_ticks")
     t0, t1 = reference_horizon(reference, duration)
-    ticks = (t1 - t0) / dt + 1.0
+    whole = math.floor((t1 - t0) / dt + 1e-9)
+    ticks = whole + 1 + (1 if (t1 - t0) - whole * dt > 1e-9 * dt else 0)  # with a last, shorter tick
     if ticks > max_ticks:
         raise InputError(
             f"dt = {dt:.6g} s over the {t1 - t0:.6g} s horizon makes {ticks:.4g} ticks, more than "
@@ -375,7 +376,7 @@ def _with_default_limits(limits: Any) -> Any:
     return (*defaults, *extra)
 
 
-_CHUNK = 1 << 15  # ticks sampled (and noise drawn) per batch: bounds the temporaries of a long run
+_CHUNK = 1 << 13  # ticks sampled (and noise drawn) per batch: bounds the temporaries of a long run
 
 
 class _Run:
