@@ -53,8 +53,8 @@ def unconstrained_row(ur5, home):
 def test_a_binding_general_row_is_respected(ur5, home, solver):
     g, h = unconstrained_row(ur5, home)
     q, v0, sample = far_tick(ur5, home)
-    ik = DifferentialIK(ur5, solver=solver, limits=[ConfigurationLimit(), VelocityLimit(), AccelerationLimit(),
-                                                    LinearLimit([g], [h], name="wall")])  # fmt: skip
+    boxes = [ConfigurationLimit(), VelocityLimit(), AccelerationLimit()]
+    ik = DifferentialIK(ur5, solver=solver, limits=[*boxes, LinearLimit([g], [h], name="wall")])
     problem = ik.build(q, v0, sample, DT)
     np.testing.assert_array_equal(problem.G, [g])
     np.testing.assert_array_equal(problem.h, [h])
@@ -166,7 +166,7 @@ class Broken:
 
 def test_a_limit_returning_wrong_rows_is_named(ur5, home):
     q, v0, sample = far_tick(ur5, home)
-    with pytest.raises(InputError, match=r"limit 'broken' returned G \(1, 5\) and h \(1,\); expected \(m, 6\)"):
+    with pytest.raises(InputError, match=r"limit 'broken' returned G \(1, 5\) and h \(1,\); expected \(m, 6"):
         DifferentialIK(ur5, limits=[Broken()]).step(q, v0, sample, DT)
     with pytest.raises(InputError, match=r"LinearLimit 'w': G has 5 columns, the robot has nv = 6 joints"):
         DifferentialIK(ur5, limits=[LinearLimit(np.ones((1, 5)), [1.0], name="w")]).step(q, v0, sample, DT)

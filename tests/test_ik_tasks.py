@@ -65,8 +65,9 @@ def test_each_task_adds_its_weighted_rows(ur5, home, w_o, w_p, w_q):
     R0, p0 = home
     q = np.array(ur5.q_home)
     target = np.array(ur5.q_home) + 0.1
-    ik = DifferentialIK(ur5, tasks=[OrientationTask(weight=w_o), PositionTask(weight=w_p),
-                                    PostureTask(weight=w_q, gain=2.0, target=target)], damping=1e-8)  # fmt: skip
+    posture = PostureTask(weight=w_q, gain=2.0, target=target)
+    tasks = [OrientationTask(weight=w_o), PositionTask(weight=w_p), posture]
+    ik = DifferentialIK(ur5, tasks=tasks, damping=1e-8)
     problem = ik.build(q, np.zeros(6), NS(rotation=R0, angular_velocity=np.zeros(3), position=p0), DT)
     J = jacobian(ur5, q)
     H = w_o * J[3:].T @ J[3:] + w_p * J[:3].T @ J[:3] + (w_q + 1e-8) * np.eye(6)
@@ -191,6 +192,22 @@ def test_explain_names_the_binding_acceleration_limits(ur5, home):
         assert abs(v[i]) == pytest.approx(a_dt[i], rel=1e-12) and side == ("upper" if v[i] > 0 else "lower")
     assert info.task_residuals["orientation"] > 1e-3 and not info.fallback
     ik.reset()
-    _, calm = ik.step(ur5.q_home, np.zeros(6), NS(rotation=R0, angular_velocity=np.zeros(3)), DT, explain=True)
+    still = NS(rotation=R0, angular_velocity=np.zeros(3))
+    _, calm = ik.step(ur5.q_home, np.zeros(6), still, DT, explain=True)
     assert calm.joints == () and calm.rows == ()
     assert calm.task_residuals["orientation"] < 1e-9 and calm.task_residuals["position"] < 1e-9
+
+
+def test_readme_composing_example(capsys, tmp_path, monkeypatch):
+    """The README's tasks-and-limits example (second block of the tracking section) prints what it says."""
+    import pathlib
+    import re
+
+    readme = (pathlib.Path(__file__).resolve().parents[1] / "README.md").read_text()
+    section = readme.split("<!-- section: tracking -->")[1].split("<!-- /section: tracking -->")[0]
+    section = section.split("**Tasks and limits**", 1)[1]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    expected = re.search(r"```text\n(.*?)```", section, re.S).group(1)
+    monkeypatch.chdir(tmp_path)
+    exec(compile(code, "README.md", "exec"), {})
+    assert capsys.readouterr().out == expected

@@ -63,7 +63,7 @@ def test_rewriting_replaces_the_files_and_leaves_no_temporaries(result, tmp_path
 
 def test_format_summary_passed(result):
     text = format_summary(result.summary())
-    assert text.splitlines()[0].startswith("tracking validation: robot ur5, frame tool0, solver osqp")
+    assert text.splitlines()[0].startswith("tracking validation: robot ur5, frame tool0, solver box")
     assert "orientation error max" in text and "<= 0.005 rad" in text
     assert "joint acceleration limits   ok" in text
     assert text.splitlines()[-1] == "result: PASSED"

@@ -137,7 +137,7 @@ def _cholesky(A, m):
 
 @_jit
 def _chol_solve(L, b, m):
-    """Solve ``L L^T x = b`` in place in ``b`` (leading ``m`` entries) with the factor of :func:`_cholesky`."""
+    """Solve ``L L^T x = b`` in place in ``b`` (leading ``m`` entries), ``L`` from :func:`_cholesky`."""
     for i in range(m):
         s = b[i]
         for t in range(i):
@@ -153,8 +153,8 @@ def _chol_solve(L, b, m):
 @_jit
 def _eqp(H, c, lb, ub, st, z, F, rhs, idx):
     """Minimise the cost with the variables of ``st != 0`` fixed at their bound: ``z`` gets the
-    minimiser. ``F`` ``(n, n)``, ``rhs``, ``idx`` (indices held as floats) are work arrays. False if the free block is not
-    positive definite."""
+    minimiser. ``F`` ``(n, n)``, ``rhs``, ``idx`` (indices held as floats) are work arrays. False if
+    the free block is not positive definite."""
     n = lb.shape[0]
     m = 0
     for a in range(n):

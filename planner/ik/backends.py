@@ -38,7 +38,8 @@ class OSQPBackend:
     bound is active. The method is the same (exact solve on the active set read from OSQP's duals, kept
     only if it satisfies the KKT conditions), and it returns the exact optimum, also with general rows
     ``G x <= h`` (there the free variables and the active rows solve their KKT system; when the
-    polished point fails the check, OSQP's iterate is returned, rows holding to OSQP's tolerances). Override OSQP's settings with ``solver_options`` (plus ``polish=False`` to keep OSQP's
+    polished point fails the check, OSQP's iterate is returned, rows holding to OSQP's tolerances).
+    Override OSQP's settings with ``solver_options`` (plus ``polish=False`` to keep OSQP's
     iterate as is); a name OSQP does not know is an InputError listing the ones it does.
 
     After a failed solve (or :meth:`reset`) the next solve sets up a fresh workspace (about 0.2 ms, on

@@ -3,11 +3,11 @@
 Box limits (fused into the compiled tick, intersected in this order of priority so the box is never
 empty; a limit left out of ``limits=`` is not applied):
 
-| limit | box on ``v`` |
-| --- | --- |
-| :class:`AccelerationLimit` | ``|v - v_prev| <= a_max dt`` |
-| :class:`VelocityLimit` | ``|v| <= v_max`` (beyond it: the maximal deceleration) |
-| :class:`ConfigurationLimit` | braking-aware ``v <= -a dt + sqrt((a dt)^2 + 2 a (q_max - q))`` (and the lower side), so ``q + v dt`` stays within ``[q_min, q_max]``; ``(q_max - q)/dt`` without an acceleration limit |
+- :class:`AccelerationLimit`: ``|v - v_prev| <= a_max dt``;
+- :class:`VelocityLimit`: ``|v| <= v_max`` (beyond it: the maximal deceleration);
+- :class:`ConfigurationLimit`: braking-aware ``v <= -a dt + sqrt((a dt)^2 + 2 a (q_max - q))`` (and
+  the lower side), so ``q + v dt`` stays within ``[q_min, q_max]``; ``(q_max - q)/dt`` without an
+  acceleration limit.
 
 General linear inequality limits (collision, clearance, anything else) follow one duck-typed
 protocol::

@@ -45,7 +45,8 @@ tracking a full pose the posture term has no free direction to act in: it biases
 about ``w_q k_q |q_post - q| / (w_o k_o)`` times ``|J^-1|`` (below 1e-7 rad with the defaults); a
 seven-joint arm uses it in its null space.
 
-Constraints (the default limits) are boxes on ``v``, intersected in a fixed order of priority so that the box is never empty:
+Constraints (the default limits) are boxes on ``v``, intersected in a fixed order of priority so that
+the box is never empty:
 
 1. acceleration: ``|v - v_prev| <= a_max dt``;
 2. velocity: ``|v| <= v_max`` (if ``v_prev`` is so far outside that the two do not meet, the box
@@ -151,7 +152,8 @@ class IKGains:
 
     def __post_init__(self) -> None:
         for name in ("orientation_gain", "position_gain", "posture_gain", "orientation_weight",
-                     "recovery_angular_acceleration", "recovery_linear_acceleration", "hold_priority"):  # fmt: skip
+                     "hold_priority", "recovery_angular_acceleration",
+                     "recovery_linear_acceleration"):  # fmt: skip
             _check_positive(name, getattr(self, name))
         for name in ("position_weight", "posture_weight", "damping", "lm_damping", "singularity_damping",
                      "singularity_threshold"):  # fmt: skip
@@ -365,7 +367,7 @@ class DifferentialIK:
         if self.solver == BOX:
             self._maxit = _box_options(self.solver_options, nv)
             self._backend: Any = None
-            self._general_backend = make_backend(GENERAL_DEFAULT, nv) if self._general else None
+            self._general_backend: Any = make_backend(GENERAL_DEFAULT, nv) if self._general else None
         else:
             self._backend = make_backend(self.solver, nv, self.solver_options, direct=direct)
             self._general_backend = self._backend
@@ -914,7 +916,8 @@ def _box_options(options: dict[str, Any], nv: int) -> int:
     unknown = sorted(k for k in options if k != "max_iter")
     if unknown:
         raise InputError(f"unknown box-QP setting(s) {', '.join(map(repr, unknown))} in solver_options; "
-                         "the box solver accepts: max_iter", item=f"solver_options[{unknown[0]!r}]")  # fmt: skip
+                         "the box solver accepts: max_iter",
+                         item=f"solver_options[{unknown[0]!r}]")  # fmt: skip
     it = options.get("max_iter", 10 * nv + 10)
     if isinstance(it, bool) or not isinstance(it, (int, np.integer)) or it < 1:
         raise InputError(f"solver_options['max_iter'] must be a whole number >= 1, got {it!r}",
@@ -928,8 +931,9 @@ def _resolve_tasks(tasks: Any, g: IKGains, position: str, q_posture: Any):
         defaults: list[Any] = [OrientationTask(None, g.orientation_weight, g.orientation_gain,
                                                g.recovery_angular_acceleration)]  # fmt: skip
         if position != "free":
-            defaults.append(PositionTask(None, g.position_weight, g.position_gain, g.recovery_linear_acceleration,
-                                         target=position, hold_priority=g.hold_priority))  # fmt: skip
+            defaults.append(PositionTask(None, g.position_weight, g.position_gain,
+                                         g.recovery_linear_acceleration, target=position,
+                                         hold_priority=g.hold_priority))  # fmt: skip
         defaults.append(PostureTask(g.posture_weight, g.posture_gain, q_posture))
         return tuple(defaults), g, position, None, q_posture
     flat: list[Any] = []
@@ -957,8 +961,8 @@ def _resolve_tasks(tasks: Any, g: IKGains, position: str, q_posture: Any):
               "posture_weight": 0.0 if q is None else q.weight,
               "posture_gain": 1.0 if q is None else q.gain}  # fmt: skip
     if p is not None:
-        fields.update(position_weight=p.weight, position_gain=p.gain,
-                      recovery_linear_acceleration=p.recovery_acceleration, hold_priority=p.hold_priority)  # fmt: skip
+        fields.update(position_weight=p.weight, position_gain=p.gain, hold_priority=p.hold_priority,
+                      recovery_linear_acceleration=p.recovery_acceleration)  # fmt: skip
     gains = IKGains(**{**g.__dict__, **fields})
     posture = q_posture if q is None or q.target is None else q.target
     return tuple(flat), gains, "free" if p is None else p.target, frames.pop(), posture
@@ -988,7 +992,8 @@ def _resolve_limits(limits: Any, robot: Any, nv: int):
         else:
             raise InputError(f"unknown limit {lim!r}: limits are ConfigurationLimit, VelocityLimit, "
                              "AccelerationLimit, or objects with a str 'name' and "
-                             "constraint(model, data, q, v_prev, dt) -> (G, h) | None", item="limits")  # fmt: skip
+                             "constraint(model, data, q, v_prev, dt) -> (G, h) | None",
+                             item="limits")  # fmt: skip
     return tuple(limits), general, lims
 
 

@@ -4,12 +4,12 @@ Each task states its frame, its weight (cost) and its gain, and the term it adds
 ``1/2 sum_tasks w ||A v - b||^2`` (world frame, Pinocchio's ``LOCAL_WORLD_ALIGNED`` Jacobian
 ``J = [J_p; J_omega]`` of the frame):
 
-| task | rows ``A`` | target ``b`` | weight unit |
-| --- | --- | --- | --- |
-| :class:`OrientationTask` | ``J_omega`` (3) | ``omega_ff - dt/2 (Jdot v_prev)_omega + k R Log(R^T R_ref)`` | (rad/s)^-2 |
-| :class:`PositionTask` | ``J_p`` (3) | ``pdot_ff - dt/2 (Jdot v_prev)_p + k (p_ref - p)`` (weight times ``hold_priority`` when held) | (m/s)^-2 |
-| :class:`PostureTask` | ``I`` (nv) | ``k_q (q_posture - q)`` | (rad/s)^-2 |
-| :class:`FrameTask` | both frame tasks | both | both |
+- :class:`OrientationTask`: rows ``J_omega`` (3), target ``omega_ff - dt/2 (Jdot v_prev)_omega +
+  k R Log(R^T R_ref)``, weight in (rad/s)^-2;
+- :class:`PositionTask`: rows ``J_p`` (3), target ``pdot_ff - dt/2 (Jdot v_prev)_p + k (p_ref - p)``,
+  weight in (m/s)^-2 (times ``hold_priority`` while the position is held);
+- :class:`PostureTask`: rows ``I`` (nv), target ``k_q (q_posture - q)``, weight in (rad/s)^-2;
+- :class:`FrameTask`: both frame tasks on one frame.
 
 ``k = min(gain, sqrt(2 a / |e|))`` with ``a`` the task's ``recovery_acceleration`` (see
 :mod:`planner.ik.solver`). The tasks are declarations: :class:`~planner.ik.DifferentialIK` reads their
@@ -128,8 +128,9 @@ class FrameTask:
 
     def parts(self) -> tuple[OrientationTask, PositionTask]:
         """The two tasks it stands for."""
-        return (OrientationTask(self.frame, self.orientation_weight, self.orientation_gain),
-                PositionTask(self.frame, self.position_weight, self.position_gain, target=self.target))  # fmt: skip
+        orientation = OrientationTask(self.frame, self.orientation_weight, self.orientation_gain)
+        position = PositionTask(self.frame, self.position_weight, self.position_gain, target=self.target)
+        return orientation, position
 
     def __post_init__(self) -> None:
         self.parts()  # checks the numbers

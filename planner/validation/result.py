@@ -333,11 +333,11 @@ class TrackingResult:
                     continue
                 count, joint, ticks = max(cands, key=lambda c: c[0])
                 i = self.joint_names.index(joint) if joint in self.joint_names else int(joint)
-                limit = {"position": f"[{self.position_lower[i]:.6g}, {self.position_upper[i]:.6g}] rad",
+                text = {"position": f"[{self.position_lower[i]:.6g}, {self.position_upper[i]:.6g}] rad",
                          "velocity": f"{self.velocity_limit[i]:.6g} rad/s",
                          "acceleration": f"{self.acceleration_limit[i]:.6g} rad/s^2"}[what]  # fmt: skip
                 out.append(
-                    f"joint {what} limit binding: joint '{joint}' held at its {what} limit {limit} at t = "
+                    f"joint {what} limit binding: joint '{joint}' held at its {what} limit {text} at t = "
                     f"{self.t[ticks[0]]:.4g} s and on {count} of {n} ticks ({count / n:.0%}, from the "
                     "solver's active set): the reference asks for more than the joint limits allow"
                 )

@@ -372,7 +372,8 @@ def _with_default_limits(limits: Any) -> Any:
         return None
     extra = list(limits)
     kinds = {type(lim) for lim in extra}
-    defaults = [lim for lim in (ConfigurationLimit(), VelocityLimit(), AccelerationLimit()) if type(lim) not in kinds]
+    boxes = (ConfigurationLimit(), VelocityLimit(), AccelerationLimit())
+    defaults = [lim for lim in boxes if type(lim) not in kinds]
     return (*defaults, *extra)
 
 
@@ -545,8 +546,8 @@ class _Run:
             applied = cmd
         track_pos = ik.position_mode != "free"
         if self.noisy:  # the kernel logged the pose of the measured q: recompute the true one
-            _true_pose(ik, q, applied, self.view(K.O_RREF, (n, 3, 3)), p_ref, rotation, position, oe, pe, omega,
-                       manip, track_pos)  # fmt: skip
+            R_ref = self.view(K.O_RREF, (n, 3, 3))
+            _true_pose(ik, q, applied, R_ref, p_ref, rotation, position, oe, pe, omega, manip, track_pos)
         mode = "free" if not track_pos else ("follow" if self.follow else "hold")
         return TrackingResult(
             t=self.times(0, n),
