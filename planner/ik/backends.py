@@ -64,14 +64,7 @@ class OSQPBackend:
 
         options = dict(options)
         self.polish = bool(options.pop("polish", True))
-        accepted = _osqp_setting_names()
-        unknown = sorted(k for k in options if k not in accepted)
-        if unknown:
-            raise InputError(
-                f"unknown OSQP setting(s) {', '.join(map(repr, unknown))} in solver_options; OSQP accepts: "
-                f"{', '.join(sorted(accepted))}",
-                item=f"solver_options[{unknown[0]!r}]",
-            )
+        _check_setting_names("OSQP", options, _osqp_setting_names())
         self._osqp = osqp
         self._n = n
         rows, cols = np.triu_indices(n)
@@ -181,6 +174,17 @@ class OSQPBackend:
         return res.x, "solved"
 
 
+def _check_setting_names(solver: str, options: dict[str, Any], accepted: set[str]) -> None:
+    """Refuse ``solver_options`` names the backend does not know, listing the ones it does."""
+    unknown = sorted(k for k in options if k not in accepted)
+    if unknown:
+        raise InputError(
+            f"unknown {solver} setting(s) {', '.join(map(repr, unknown))} in solver_options; {solver} "
+            f"accepts: {', '.join(sorted(accepted))}",
+            item=f"solver_options[{unknown[0]!r}]",
+        )
+
+
 def _polish_general(H, c, lb, ub, G, h, x, y, tol: float = 1e-9):
     """The exact solution on the active set read from OSQP's duals ``y`` (bounds, then rows), with
     general rows: the KKT system of the free variables and the active rows, kept only if it is
@@ -239,13 +243,7 @@ class DAQPBackend:
         self._model = self._setup(0)
         if options:
             known = self._model.settings
-            unknown = sorted(k for k in options if k not in known)
-            if unknown:
-                raise InputError(
-                    f"unknown DAQP setting(s) {', '.join(map(repr, unknown))} in solver_options; DAQP "
-                    f"accepts: {', '.join(sorted(known))}",
-                    item=f"solver_options[{unknown[0]!r}]",
-                )
+            _check_setting_names("DAQP", options, set(known))
             self._settings = {**known, **options}
             self._model.settings = self._settings
 
