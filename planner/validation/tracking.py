@@ -1,10 +1,11 @@
 """Closed-loop tracking of an attitude (or pose) reference by the QP differential IK, and its validation.
 
 :func:`track` runs the controller of :mod:`planner.ik` in a loop on a kinematic arm model: at each
-control tick ``t_k = t_0 + k dt`` it reads the (optionally noisy) configuration, solves one QP for the
-joint velocity, and integrates ``q_{k+1} = q_k (+) v_k dt`` with ``pinocchio.integrate`` (the command
-is held constant over the tick, so the integration of the kinematic arm is exact: a finer plant step
-would change nothing). The control rate is ``1/dt``. Options make it a validation rather than a demo:
+control tick ``t_k = t_0 + k dt`` (computed relative to ``t_0``) it reads the (optionally noisy)
+configuration, runs the tick's Pinocchio kinematics, solves one QP for the joint velocity and
+integrates ``q_{k+1} = q_k (+) v_k dt`` in one compiled call (``q + v dt`` for joints with
+``nq = nv``, else ``pinocchio.integrate``; the command is held constant over the tick, so the
+integration of the kinematic arm is exact: a finer plant step would change nothing). The control rate is ``1/dt``. Options make it a validation rather than a demo:
 a command latency of whole ticks, seeded measurement noise on ``q``, gains and weights.
 
 The run is recorded in a :class:`~planner.validation.result.TrackingResult` whose
@@ -466,6 +467,10 @@ class _Run:
         getFrameClassicalAcceleration, integrate = pin.getFrameClassicalAcceleration, pin.integrate
         tick = K.tick
         general = bool(ik._general)
+        if box and not general and rng is None and ik.euclidean:
+            self._loop_plain(clock, progress)
+            self.noisy = False
+            return
         for start in range(0, n, _CHUNK):
             stop = min(n, start + _CHUNK)
             noise = rng.normal(0.0, noise_std, size=(stop - start, ik.nq)) if rng is not None else None
@@ -500,6 +505,35 @@ class _Run:
         self.noisy = rng is not None
         del fallback
 
+    def _loop_plain(self, clock: Callable[[], float], progress: Callable[[int, int], None] | None) -> None:
+        """The loop of the common case (box solver, no general rows, no noise, ``nq = nv``): the five
+        Pinocchio calls and the one compiled call, nothing else per tick."""
+        ik, n = self.ik, self.n
+        model, data, fid = ik.model, ik.data, ik.frame_id
+        buf, lay = self.buf, self.lay
+        qv = self.view(K.O_Q, (ik.nq,))
+        vprev = self.view(K.O_VPREV, (ik.nv,))
+        solve_time = self.solve_time
+        zero_v = np.zeros(ik.nv)
+        LWA = pin.LOCAL_WORLD_ALIGNED
+        forwardKinematics, computeJointJacobians = pin.forwardKinematics, pin.computeJointJacobians
+        updateFramePlacement, getFrameJacobian = pin.updateFramePlacement, pin.getFrameJacobian
+        getFrameClassicalAcceleration, tick = pin.getFrameClassicalAcceleration, K.tick
+        step = 1000 if progress is not None else n
+        for start in range(0, n, step):
+            for k in range(start, min(n, start + step)):
+                tic = clock()
+                forwardKinematics(model, data, qv, vprev, zero_v)
+                computeJointJacobians(model, data)
+                T = updateFramePlacement(model, data, fid).homogeneous
+                J = getFrameJacobian(model, data, fid, LWA)
+                drift = getFrameClassicalAcceleration(model, data, fid, LWA).vector
+                if tick(buf, lay, k, J, T, drift, qv):
+                    self._failed(k)
+                solve_time[k] = clock() - tic
+            if progress is not None:
+                progress(min(n, start + step), n)
+
     def _general_tick(self, k: int, J, T, drift, qm, par) -> int:
         ik = self.ik
         vprev = self.view(K.O_VPREV, (ik.nv,))
@@ -520,6 +554,8 @@ class _Run:
 
     def _failed(self, k: int) -> None:
         ik = self.ik
+        if ik.solver == "box" and not getattr(self, "_rows", None):
+            ik.last_status = "box QP: no KKT point within the iteration cap"
         if ik.on_failure == "raise":
             rows = getattr(self, "_rows", None)
             raise QPSolveError(
