@@ -185,3 +185,18 @@ def test_a_large_dt_never_steps_past_the_joint_limits(ur5, home, u, dt, brake):
     limits = None if brake else [ConfigurationLimit(), VelocityLimit()]
     v = DifferentialIK(ur5, limits=limits).step(q, np.zeros(6), sample, dt)
     assert np.all(q + v * dt <= hi + 1e-9) and np.all(q + v * dt >= lo - 1e-9)
+
+
+def test_without_daqp_general_rows_go_to_osqp_exactly(ur5, home, monkeypatch):
+    """DAQP is an extra: without it, the box solver's ticks with rows use OSQP (a core dependency),
+    polished to the same optimum."""
+    g, h = unconstrained_row(ur5, home)
+    q, v0, sample = far_tick(ur5, home)
+    wall = LinearLimit([g], [h], name="wall")
+    with_daqp = DifferentialIK(ur5, limits=[wall]).step(q, v0, sample, DT)
+    monkeypatch.setattr(qpsolvers, "available_solvers", [s for s in qpsolvers.available_solvers if s != "daqp"])
+    ik = DifferentialIK(ur5, limits=[wall])
+    assert ik._general_backend.name == "osqp"
+    v = ik.step(q, v0, sample, DT)
+    assert g @ v <= h + 1e-9
+    np.testing.assert_allclose(v, with_daqp, atol=1e-9)

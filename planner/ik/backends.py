@@ -4,7 +4,7 @@ for ``min 1/2 x^T H x + c^T x`` s.t. ``lb <= x <= ub`` and, when given, ``G x <=
 - ``"box"`` (the default of :class:`~planner.ik.DifferentialIK`) is not here: it is the compiled
   exact active-set solve inside the tick kernel (:mod:`planner.ik._kernels`), for boxes only. When a
   limit contributes general rows, that tick goes to :data:`GENERAL_DEFAULT` (DAQP, also exact: a dual
-  active-set method) instead.
+  active-set method; OSQP with the exact polish when DAQP is not installed) instead.
 - OSQP (:class:`OSQPBackend`) is set up once and updated in place with warm start; DAQP and quadprog
   are called directly; any other ``qpsolvers`` backend goes through ``qpsolvers.solve_problem``.
 """
@@ -19,12 +19,20 @@ import qpsolvers
 from planner.errors import InputError
 from planner.ik._kernels import polish_box
 
-__all__ = ["BOX", "GENERAL_DEFAULT", "DAQPBackend", "OSQPBackend", "QuadprogBackend", "make_backend"]
+__all__ = ["BOX", "GENERAL_DEFAULT", "DAQPBackend", "OSQPBackend", "QuadprogBackend", "general_default",
+           "make_backend"]
 
 #: name of the compiled box-QP solver (the default)
 BOX = "box"
-#: the backend used for ticks with general inequality rows when the solver is :data:`BOX`
+#: the backend used for ticks with general inequality rows when the solver is :data:`BOX` (DAQP, from
+#: the ``[solvers]`` extra; OSQP, a core dependency, when DAQP is not installed: see
+#: :func:`general_default`)
 GENERAL_DEFAULT = "daqp"
+
+
+def general_default() -> str:
+    """:data:`GENERAL_DEFAULT` if installed, else ``"osqp"`` (polished to the exact optimum as well)."""
+    return GENERAL_DEFAULT if GENERAL_DEFAULT in qpsolvers.available_solvers else "osqp"
 
 
 class OSQPBackend:

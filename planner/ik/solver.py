@@ -96,7 +96,7 @@ from planner.checks import ROTATION_TOLERANCE
 from planner.errors import ConvergenceError, InputError, LimitError, QPSolveError
 from planner.ik import _kernels as K
 from planner.ik._kernels import LIMIT_TOLERANCE
-from planner.ik.backends import BOX, GENERAL_DEFAULT, make_backend
+from planner.ik.backends import BOX, general_default, make_backend
 from planner.ik.limits import AccelerationLimit, ConfigurationLimit, VelocityLimit
 from planner.ik.tasks import FrameTask, OrientationTask, PositionTask, PostureTask
 
@@ -282,8 +282,9 @@ class DifferentialIK:
             general limits (the ``constraint`` protocol of :mod:`planner.ik.limits`); None: the three
             box limits with the robot's numbers.
         solver: ``"box"`` (default: the compiled exact box-QP active-set solver, one compiled call per
-            tick; ticks with general rows go to DAQP) or a ``qpsolvers`` backend name (``"osqp"``,
-            ``"daqp"``, ``"quadprog"``, ...), used for every tick.
+            tick; ticks with general rows go to DAQP, or OSQP without the ``[solvers]`` extra) or a
+            ``qpsolvers`` backend name (``"osqp"``, ``"daqp"``, ``"quadprog"``, ...), used for every
+            tick.
         frame: tracked frame (default ``robot.tool_frame``).
         position: one of :data:`POSITION_MODES` (without ``tasks``).
         gains: an :class:`IKGains`; keyword overrides (``orientation_gain=...``) are applied on top.
@@ -367,7 +368,7 @@ class DifferentialIK:
         if self.solver == BOX:
             self._maxit = _box_options(self.solver_options, nv)
             self._backend: Any = None
-            self._general_backend: Any = make_backend(GENERAL_DEFAULT, nv) if self._general else None
+            self._general_backend: Any = make_backend(general_default(), nv) if self._general else None
         else:
             self._backend = make_backend(self.solver, nv, self.solver_options, direct=direct)
             self._general_backend = self._backend

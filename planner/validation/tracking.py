@@ -5,8 +5,9 @@ control tick ``t_k = t_0 + k dt`` (computed relative to ``t_0``) it reads the (o
 configuration, runs the tick's Pinocchio kinematics, solves one QP for the joint velocity and
 integrates ``q_{k+1} = q_k (+) v_k dt`` in one compiled call (``q + v dt`` for joints with
 ``nq = nv``, else ``pinocchio.integrate``; the command is held constant over the tick, so the
-integration of the kinematic arm is exact: a finer plant step would change nothing). The control rate is ``1/dt``. Options make it a validation rather than a demo:
-a command latency of whole ticks, seeded measurement noise on ``q``, gains and weights.
+integration of the kinematic arm is exact: a finer plant step would change nothing). The control
+rate is ``1/dt``. Options make it a validation rather than a demo: a command latency of whole ticks,
+seeded measurement noise on ``q``, gains and weights, tasks and limits.
 
 The run is recorded in a :class:`~planner.validation.result.TrackingResult` whose
 :meth:`~planner.validation.result.TrackingResult.summary` checks it against
