@@ -589,11 +589,19 @@ class DifferentialIK:
         lims = self._view(K.O_LIMS, (4, self.nv), buf, lay)
         if not (np.isfinite(q).all() and np.isfinite(v_prev).all()):
             self._raise_bad_tick(q, v_prev, sample, lims, check_speed, q_name)
-        q = np.ascontiguousarray(q)
-        v_prev = np.ascontiguousarray(v_prev)
-        J, T, drift = self.kinematics(q, v_prev)
+        # every array the kernels see is a writable C-contiguous float64 view of the buffer (read-only
+        # inputs, e.g. a robot's q_home or a trajectory's samples, would compile a second signature)
+        qb = self._view(K.O_Q, (self.nq,), buf, lay)
+        vb = self._view(K.O_VPREV, (self.nv,), buf, lay)
+        qb[:] = q
+        vb[:] = v_prev
+        J, T, drift = self.kinematics(qb, vb)
         R_ref, w_ff, p_ref, v_ff, track, latch, held = self._targets(sample, dt, T[:3, 3])
-        if not K.tick_ok(q, v_prev, R_ref, w_ff, p_ref, v_ff, lims, check_speed):
+        refs = [self._view(s, sh, buf, lay) for s, sh in ((K.O_RREF, (3, 3)), (K.O_WFF, (3,)),
+                                                           (K.O_PREF, (3,)), (K.O_VFF, (3,)))]  # fmt: skip
+        for view, value in zip(refs, (R_ref, w_ff, p_ref, v_ff), strict=True):
+            view[:] = value
+        if not K.tick_ok(qb, vb, *refs, lims, check_speed):
             self._raise_bad_tick(q, v_prev, sample, lims, check_speed, q_name)
         if latch:
             self._hold = np.array(p_ref)
@@ -602,14 +610,8 @@ class DifferentialIK:
         if not static:
             par[K.P_DT] = dt
             par[K.P_TRACKPOS] = 1.0 if track else 0.0
-        self._view(K.O_RREF, (3, 3), buf, lay)[:] = R_ref
-        self._view(K.O_WFF, (3,), buf, lay)[:] = w_ff
-        self._view(K.O_PREF, (3,), buf, lay)[:] = p_ref
-        self._view(K.O_VFF, (3,), buf, lay)[:] = v_ff
-        self._view(K.O_Q, (self.nq,), buf, lay)[:] = q
-        self._view(K.O_VPREV, (self.nv,), buf, lay)[:] = v_prev
         self._J = J
-        return q, v_prev, dt, J, T, drift
+        return qb.copy(), vb.copy(), dt, J, T, drift
 
     def _run_tick(self, buf, lay, J, T, drift, q, rows=None, mode=None) -> bool:
         """Assemble and solve the prepared tick; True if solved (else the fallback was recorded)."""
