@@ -231,18 +231,19 @@ from planner.ik import DifferentialIK
 ur5 = robots.load("ur5")
 ik = DifferentialIK(ur5)
 R0, _ = ik.tool_pose(ur5.q_home)
-t1 = time.perf_counter()
-ik.step(ur5.q_home, np.zeros(6), NS(rotation=R0, angular_velocity=np.zeros(3)), 1e-3)
-t2 = time.perf_counter()
 still = NS(rotation=R0, angular_velocity=np.zeros(3))
+t1 = time.process_time()
+ik.step(ur5.q_home, np.zeros(6), still, 1e-3)
+t2 = time.process_time()
 DifferentialIK(ur5, solver="osqp").step(ur5.q_home, np.zeros(6), still, 1e-3)
-t3 = time.perf_counter()
+t3 = time.process_time()
 print(f"{t2 - t1:.2f} {t3 - t2:.2f}")
 """
 
 
 def compile_times() -> tuple[float, float]:
-    """Cold compile [s] of the default tick (tick + tick_ok) and of the OSQP polish, empty numba cache."""
+    """Cold compile [s of CPU] of the default tick (tick + tick_ok) and of the OSQP polish, in a fresh
+    process with an empty numba cache."""
     with tempfile.TemporaryDirectory() as cache:
         env = {**os.environ, "NUMBA_CACHE_DIR": cache}
         out = subprocess.run([sys.executable, "-c", _COMPILE], env=env, capture_output=True, text=True,
@@ -366,7 +367,7 @@ def main() -> None:
         print(f"memory: a {n}-tick track() run raised the peak resident memory by {per:.0f} bytes per tick")
     if args.compile:
         box, osqp = compile_times()
-        print(f"cold compile, empty numba cache: default tick (tick, tick_ok) {box:.1f} s; "
+        print(f"cold compile (CPU time, empty numba cache): default tick (tick, tick_ok) {box:.1f} s; "
               f"OSQP's polish_box {osqp:.1f} s")
 
 
