@@ -13,6 +13,7 @@ import pytest
 from planner.errors import InputError
 from planner.ik import DifferentialIK
 from planner.trajectories.orientation import OrientationSpline
+from planner.validation.result import TrackingResult
 from planner.validation.tracking import tick_times, track
 
 DT = 1e-3
@@ -104,7 +105,7 @@ def test_under_saturation_the_held_position_wins_over_the_attitude(ur5, home):
     assert held["orientation_error_max"] > 0.1 and held["joint_acceleration_limits_ok"]
 
 
-def test_a_wrist_at_its_position_limit_is_the_reason_named(ur5, home):
+def test_a_wrist_at_its_position_limit_is_the_reason_named(ur5, home, tmp_path):
     """Wrist 3 starts 0.05 rad below its upper limit and the reference turns the tool about its axis:
     the reason names wrist 3's position limit (from the solver's active set)."""
     q0 = np.array(ur5.q_home)
@@ -122,6 +123,9 @@ def test_a_wrist_at_its_position_limit_is_the_reason_named(ur5, home):
     named = [r for r in s["reasons"] if r.startswith("joint position limit binding: joint 'wrist_3_joint'")]
     assert len(named) == 1, s["reasons"]
     assert ("wrist_3_joint", "position") in run.binding_ticks()
+    back = TrackingResult.load(run.save(tmp_path))  # the binding record is saved with the run
+    np.testing.assert_array_equal(back.binding, run.binding)
+    assert back.summary()["reasons"] == s["reasons"]
 
 
 def test_a_long_run_peaks_below_0_6_kB_per_tick(ur5, home):
