@@ -1,0 +1,17 @@
+"""Collision-aware tracking: obstacles, self-collision pairs, compiled capsule distances, the collision
+limit of the QP and the verdict's clearances.
+
+- :mod:`~planner.collision.geometry`: :class:`Obstacle` and the capsules fitted to the links;
+- :mod:`~planner.collision.pairs`: which pairs are checked (SRDF, adjacent links, obstacles);
+- :mod:`~planner.collision.distance`: compiled signed distances with witness points;
+- :mod:`~planner.collision.limit`: :class:`CollisionLimit`, velocity-damper rows ``G v <= h``;
+- :mod:`~planner.collision.clearance`: clearances of a recorded run, checked on the meshes with coal.
+
+Only this package (with :mod:`planner.ik` and :mod:`planner.validation`) imports Pinocchio and coal.
+"""
+
+from __future__ import annotations
+
+from planner.collision.geometry import SHAPES, LinkCapsule, Obstacle, fit_capsule, link_capsules
+
+__all__ = ["SHAPES", "LinkCapsule", "Obstacle", "fit_capsule", "link_capsules"]

@@ -1,0 +1,233 @@
+"""Obstacle shapes and the fast link representation: one capsule fitted around each collision body.
+
+An :class:`Obstacle` is a fixed body of the environment, in the world frame: a ``box`` (full sizes
+``[sx, sy, sz]`` [m]), a ``sphere`` (radius [m]), a ``capsule`` or ``cylinder`` (``[r, length]`` [m],
+along the obstacle's z axis), a ``plane`` (``[nx, ny, nz, offset]``: the half-space ``n . p <= offset``
+is solid, ``n`` normalized here) or a ``mesh`` (a file path; the collision limit uses its oriented
+bounding box, the verdict the mesh itself).
+
+The robot's collision bodies (triangle meshes for the URs) are replaced in the hot loop by capsules
+(:func:`fit_capsule`): a segment ``[a, b]`` in the parent joint's frame and a radius such that every
+vertex of the body lies inside. A capsule is convex, so it contains the body's convex hull and hence the
+body: the capsule distance is a lower bound of the true (mesh) distance, never above it. How far below
+is the approximation error, measured by :mod:`planner.collision.clearance` against coal on the meshes.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from planner.errors import InputError
+
+__all__ = ["SHAPES", "LinkCapsule", "Obstacle", "fit_capsule", "link_capsules"]
+
+#: the obstacle shapes and the number of size values each takes
+SHAPES = {"box": 3, "sphere": 1, "capsule": 2, "cylinder": 2, "plane": 4, "mesh": 0}
+
+_RIGID_TOLERANCE = 1e-6  # max|R^T R - I| accepted for an obstacle's rotation
+
+
+@dataclass(frozen=True, eq=False)
+class Obstacle:
+    """A fixed obstacle in the world frame (validated on construction).
+
+    Attributes:
+        name: a unique name, used in pairs and reasons.
+        shape: one of :data:`SHAPES`.
+        size: the shape's numbers (see the module docstring) [m]; ``()`` for a mesh.
+        rotation: obstacle to world, ``(3, 3)`` (identity for a plane).
+        position: origin [m], world, ``(3,)`` (zeros for a plane).
+        mesh: the mesh file for ``shape == "mesh"``, else None.
+        scale: the mesh's scale factors, ``(3,)``.
+        ignore: names of robot links never paired with this obstacle (e.g. a link resting on it).
+    """
+
+    name: str
+    shape: str
+    size: tuple[float, ...] = ()
+    rotation: Any = None
+    position: Any = None
+    mesh: str | None = None
+    scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    ignore: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise InputError(f"an obstacle needs a non-empty name, got {self.name!r}", item="obstacle")
+        item = f"obstacle '{self.name}'"
+        if self.shape not in SHAPES:
+            raise InputError(f"{item}: unknown shape {self.shape!r}; known: {', '.join(SHAPES)}", item=item)
+        size = tuple(float(x) for x in np.atleast_1d(np.asarray(self.size, dtype=float)))
+        if len(size) != SHAPES[self.shape]:
+            raise InputError(f"{item}: a {self.shape} takes {SHAPES[self.shape]} size values, got "
+                             f"{len(size)}", item=item)  # fmt: skip
+        if not all(math.isfinite(x) for x in size):
+            raise InputError(f"{item}: sizes must be finite, got {list(size)}", item=item)
+        if self.shape == "plane":
+            n = np.array(size[:3])
+            norm = float(np.linalg.norm(n))
+            if norm < 1e-9:
+                raise InputError(f"{item}: the plane's normal must be non-zero, got {list(size[:3])}", item=item)
+            size = (*(n / norm).tolist(), size[3] / norm)
+        elif any(x <= 0.0 for x in size):
+            raise InputError(f"{item}: sizes must be > 0 [m], got {list(size)}", item=item)
+        if self.shape == "mesh":
+            if not isinstance(self.mesh, str) or not self.mesh:
+                raise InputError(f"{item}: a mesh obstacle needs the mesh file path", item=item)
+            sc = np.asarray(self.scale, dtype=float)
+            if sc.shape != (3,) or not np.all(np.isfinite(sc)) or np.any(sc <= 0):
+                raise InputError(f"{item}: scale must be 3 finite numbers > 0, got {self.scale!r}", item=item)
+            object.__setattr__(self, "scale", tuple(float(x) for x in sc))
+        object.__setattr__(self, "size", size)
+        if isinstance(self.ignore, str) or not all(isinstance(x, str) for x in self.ignore):
+            raise InputError(f"{item}: ignore must be a list of link names, got {self.ignore!r}", item=item)
+        object.__setattr__(self, "ignore", tuple(self.ignore))
+        R = np.eye(3) if self.rotation is None else np.array(self.rotation, dtype=float)
+        p = np.zeros(3) if self.position is None else np.array(self.position, dtype=float)
+        if R.shape != (3, 3) or not np.all(np.isfinite(R)):
+            raise InputError(f"{item}: rotation must be a finite (3, 3) matrix, got shape {R.shape}", item=item)
+        err = float(np.max(np.abs(R.T @ R - np.eye(3))))
+        if err > _RIGID_TOLERANCE or np.linalg.det(R) <= 0:
+            raise InputError(f"{item}: the pose is not a rigid transform: max|R^T R - I| = {err:.3g} "
+                             f"(allowed {_RIGID_TOLERANCE:g}), det = {np.linalg.det(R):.6g}", item=item)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise InputError(f"{item}: position must be 3 finite numbers [m], got {self.position!r}", item=item)
+        if self.shape == "plane" and (self.rotation is not None or self.position is not None):
+            if not (np.allclose(R, np.eye(3)) and np.allclose(p, 0.0)):
+                raise InputError(f"{item}: a plane takes no pose (its size is [nx, ny, nz, offset])", item=item)
+        u, _, vt = np.linalg.svd(R)
+        for name, arr in (("rotation", u @ vt), ("position", p)):
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+
+    @classmethod
+    def box(cls, name: str, size: Any, position: Any, rotation: Any = None, *, ignore: Any = ()) -> Obstacle:
+        """A box of full sizes ``size`` [m] centred at ``position``."""
+        return cls(name, "box", tuple(np.asarray(size, dtype=float)), rotation, position, ignore=tuple(ignore))
+
+    @classmethod
+    def plane(cls, name: str, normal: Any, offset: float) -> Obstacle:
+        """The solid half-space ``normal . p <= offset``."""
+        return cls(name, "plane", (*np.asarray(normal, dtype=float), float(offset)))
+
+    def bounding_box(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """An oriented box containing the obstacle: rotation, centre [m], half sizes [m] (mesh: from
+        its vertices; others: their own extent)."""
+        if self.shape == "box":
+            return self.rotation, self.position, np.array(self.size) / 2
+        if self.shape == "sphere":
+            return self.rotation, self.position, np.full(3, self.size[0])
+        if self.shape in ("capsule", "cylinder"):
+            r, length = self.size
+            extra = r if self.shape == "capsule" else 0.0
+            return self.rotation, self.position, np.array([r, r, length / 2 + extra])
+        if self.shape == "mesh":
+            v = mesh_vertices(self.mesh or "", self.scale)
+            lo, hi = v.min(axis=0), v.max(axis=0)
+            centre = self.rotation @ ((lo + hi) / 2) + self.position
+            return self.rotation, centre, np.maximum((hi - lo) / 2, 1e-9)
+        raise InputError(f"obstacle '{self.name}': a plane has no bounding box", item=f"obstacle '{self.name}'")
+
+
+def mesh_vertices(path: str, scale: Any = (1.0, 1.0, 1.0)) -> np.ndarray:
+    """The vertices of a mesh file [m], ``(n, 3)``, in the mesh's frame (read by coal)."""
+    import coal
+
+    try:
+        bvh = coal.MeshLoader().load(path, np.asarray(scale, dtype=float))
+    except Exception as exc:  # coal raises a plain RuntimeError for a missing or unreadable file
+        raise InputError(f"cannot read mesh {path!r}: {exc}", item=path) from None
+    return np.array(bvh.vertices(), dtype=float).reshape(-1, 3)
+
+
+@dataclass(frozen=True)
+class LinkCapsule:
+    """A capsule around one collision body, fixed to its parent joint.
+
+    Attributes:
+        name: the collision geometry's name (e.g. ``forearm_link_0``).
+        link: the body (link) it belongs to, for SRDF pairs.
+        joint: index of the parent joint in the Pinocchio model.
+        a, b: the segment's ends [m] in the joint frame, ``(3,)``.
+        radius: [m].
+    """
+
+    name: str
+    link: str
+    joint: int
+    a: tuple[float, float, float]
+    b: tuple[float, float, float]
+    radius: float
+
+
+def fit_capsule(points: Any) -> tuple[np.ndarray, np.ndarray, float]:
+    """The smallest-volume capsule found around ``points`` ``(n, 3)`` [m]: ends ``a``, ``b`` and radius.
+
+    Candidates: each principal axis of the points, and radii from the largest radial distance
+    ``rho_max`` to ``1.5 rho_max``. For an axis and a radius ``r`` the segment is as short as containment
+    allows: a vertex at axial ``t_i`` and radial ``rho_i`` is inside when
+    ``a - s_i <= t_i <= b + s_i``, ``s_i = sqrt(r^2 - rho_i^2)``. Every point is inside the result
+    (checked, with a 1e-9 m margin).
+    """
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    centre = pts.mean(axis=0)
+    x = pts - centre
+    _, _, axes = np.linalg.svd(x, full_matrices=False) if len(pts) > 1 else (None, None, np.eye(3))
+    best: tuple[float, np.ndarray, np.ndarray, float] | None = None
+    for axis in axes:
+        t = x @ axis
+        rho = np.linalg.norm(x - np.outer(t, axis), axis=1)
+        rho_max = float(rho.max())
+        for r in np.linspace(max(rho_max, 1e-6), max(1.5 * rho_max, 1e-6) + 1e-6, 41):
+            s = np.sqrt(np.maximum(r * r - rho * rho, 0.0))
+            lo, hi = float(np.min(t + s)), float(np.max(t - s))
+            if lo > hi:  # a sphere-like cloud: one centre point
+                mid = 0.5 * (lo + hi)
+                r = float(np.max(np.linalg.norm(x - mid * axis, axis=1)))
+                lo = hi = mid
+            volume = math.pi * r * r * (hi - lo) + 4.0 / 3.0 * math.pi * r**3
+            if best is None or volume < best[0]:
+                best = (volume, centre + lo * axis, centre + hi * axis, float(r))
+    _, a, b, r = best  # type: ignore[misc]  # three axes were tried
+    return a, b, r + 1e-9
+
+
+def _body_points(geometry: Any) -> np.ndarray:
+    """Points whose convex hull contains a coal geometry, in its own frame."""
+    import coal
+
+    if isinstance(geometry, coal.Box):
+        h = np.asarray(geometry.halfSide, dtype=float)
+        return np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * h
+    if isinstance(geometry, coal.Sphere):  # the bounding cube's corners: conservative
+        return np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * geometry.radius
+    if isinstance(geometry, (coal.Cylinder, coal.Capsule)):
+        r, h = float(geometry.radius), float(geometry.halfLength)
+        ang = np.linspace(0, 2 * np.pi, 65)[:-1]
+        ring = np.stack([r / np.cos(np.pi / 64) * np.cos(ang), r / np.cos(np.pi / 64) * np.sin(ang)], axis=1)
+        extra = r if isinstance(geometry, coal.Capsule) else 0.0
+        return np.vstack([np.column_stack([ring, np.full(64, z)]) for z in (-h - extra, h + extra)])
+    if hasattr(geometry, "vertices"):
+        return np.array(geometry.vertices(), dtype=float).reshape(-1, 3)
+    raise InputError(f"cannot fit a capsule to a {type(geometry).__name__} collision geometry",
+                     item=type(geometry).__name__)  # fmt: skip
+
+
+def link_capsules(robot: Any) -> tuple[LinkCapsule, ...]:
+    """One :class:`LinkCapsule` per geometry of ``robot.collision_model``, in its order (built once per
+    robot: a few milliseconds per mesh)."""
+    cm = robot.collision_model
+    model = robot.model
+    out = []
+    for g in cm.geometryObjects:
+        pts = _body_points(g.geometry) * np.asarray(g.meshScale, dtype=float)
+        M = g.placement
+        pts_joint = pts @ np.asarray(M.rotation).T + np.asarray(M.translation)
+        a, b, r = fit_capsule(pts_joint)
+        link = model.frames[g.parentFrame].name if g.parentFrame < len(model.frames) else g.name
+        out.append(LinkCapsule(g.name, link, int(g.parentJoint), tuple(a), tuple(b), r))  # type: ignore[arg-type]
+    return tuple(out)

@@ -1,0 +1,244 @@
+"""The collision limit of the QP: one velocity-damper row ``G v <= h`` per pair within the influence distance.
+
+For a pair (A, B) with signed distance ``d`` (capsules, :mod:`planner.collision.distance`), witness
+points ``p_A``, ``p_B`` and unit normal ``n`` from A to B, the distance rate is
+``d_dot = n^T (J_B - J_A) v`` where ``J_X`` is the world-frame linear Jacobian of the witness point
+fixed on its body (a fixed obstacle has ``J = 0``). With Pinocchio's ``WORLD`` joint Jacobian
+``[J_lin; J_ang]`` (``data.J``, columns of the body's supporting joints), the point ``p`` moves at
+``J_lin v + (J_ang v) x p``, so ``n^T J_X = n^T J_lin + (p x n)^T J_ang``.
+
+Faverjon-Tournassoud's velocity damper, for every pair with ``d < d_i`` (the influence distance)::
+
+    d_dot >= -xi (d - d_s) / (d_i - d_s)     <=>     -n^T (J_B - J_A) v <= xi (d - d_s) / (d_i - d_s)
+
+with the safety distance ``d_s`` [m] and the approach speed ``xi`` [m/s] at ``d = d_i``. At ``d = d_s`` the
+approach rate is zero; inside ``d_s`` the row pushes the pair apart. In discrete time (``v`` held over
+``dt``) the distance falls by at most about ``xi dt (d - d_s)/(d_i - d_s)`` plus second-order terms
+per tick, so ``d >= d_s - O(dt^2)``: the tests check ``d >= d_s - 1e-4 m`` at 1 kHz.
+
+The references (Faverjon and Tournassoud, ICRA 1987; Kanoun et al., ICRA 2009) and the derivation are in
+the project's ``collision-and-retiming-math`` notes; the rows are checked against finite differences
+of the distance in ``tests/test_collision_limit.py``.
+
+:class:`CollisionLimit` implements the IK's extra-limit protocol
+``constraint(model, data, q, v_prev, dt) -> (G, h) | None``, called after
+``pin.computeJointJacobians`` and ``pin.updateFramePlacements`` ran on that model and data.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numba as nb
+import numpy as np
+
+from planner.collision.distance import CapsuleKinematics, _pair_distances, obstacle_arrays
+from planner.collision.geometry import Obstacle, link_capsules
+from planner.collision.pairs import PairSet, self_collision_pairs
+from planner.errors import InputError
+
+__all__ = ["CollisionLimit", "CollisionSettings", "solve_with_rows"]
+
+
+@dataclass(frozen=True)
+class CollisionSettings:
+    """The damper's distances and speed (all in metres, seconds).
+
+    Attributes:
+        safety_distance: ``d_s`` [m], the clearance the damper keeps (default 0.01 m).
+        influence_distance: ``d_i`` [m], pairs closer than this get a row (default 0.05 m).
+        approach_speed: ``xi`` [m/s], the largest approach rate allowed at ``d_i`` (default 0.1 m/s; at
+            1 kHz that is 0.1 mm per tick, 1/400 of ``d_i - d_s``).
+    """
+
+    safety_distance: float = 0.01
+    influence_distance: float = 0.05
+    approach_speed: float = 0.1
+
+    def __post_init__(self) -> None:
+        for name in ("safety_distance", "influence_distance", "approach_speed"):
+            x = getattr(self, name)
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not np.isfinite(x) or x < 0:
+                raise InputError(f"{name} must be a finite number >= 0, got {x!r}", item=name)
+        if self.approach_speed <= 0:
+            raise InputError(f"approach_speed must be > 0 [m/s], got {self.approach_speed!r}",
+                             item="approach_speed")  # fmt: skip
+        if not self.influence_distance > self.safety_distance:
+            raise InputError(
+                f"influence_distance ({self.influence_distance:g} m) must exceed safety_distance "
+                f"({self.safety_distance:g} m)",
+                item="influence_distance",
+            )
+
+
+@nb.njit(cache=True)
+def _rows(J, masks, pairs, d, pa, pb, nrm, d_i, d_s, xi, G, h):  # type: ignore[no-untyped-def]
+    """Write the damper rows of the pairs with d < d_i into G, h; return how many."""
+    nv = J.shape[1]
+    m = 0
+    for k in range(pairs.shape[0]):
+        if d[k] >= d_i:
+            continue
+        n = nrm[k]
+        i, j = pairs[k, 0], pairs[k, 1]
+        # (p x n) for the witness points
+        a0 = pa[k, 1] * n[2] - pa[k, 2] * n[1]
+        a1 = pa[k, 2] * n[0] - pa[k, 0] * n[2]
+        a2 = pa[k, 0] * n[1] - pa[k, 1] * n[0]
+        b0 = pb[k, 1] * n[2] - pb[k, 2] * n[1]
+        b1 = pb[k, 2] * n[0] - pb[k, 0] * n[2]
+        b2 = pb[k, 0] * n[1] - pb[k, 1] * n[0]
+        for c in range(nv):
+            ja = masks[i, c] * (n[0] * J[0, c] + n[1] * J[1, c] + n[2] * J[2, c]
+                                + a0 * J[3, c] + a1 * J[4, c] + a2 * J[5, c])  # fmt: skip
+            jb = 0.0
+            if j >= 0:
+                jb = masks[j, c] * (n[0] * J[0, c] + n[1] * J[1, c] + n[2] * J[2, c]
+                                    + b0 * J[3, c] + b1 * J[4, c] + b2 * J[5, c])  # fmt: skip
+            G[m, c] = ja - jb  # -n^T (J_B - J_A)
+        h[m] = xi * (d[k] - d_s) / (d_i - d_s)
+        m += 1
+    return m
+
+
+class CollisionLimit:
+    """Self-collision and obstacle avoidance as QP rows (see the module docstring).
+
+    Args:
+        robot: a :class:`robots.Robot` (its collision model gives the link capsules).
+        obstacles: :class:`~planner.collision.geometry.Obstacle` objects (world frame).
+        self_collision: include the robot's self-collision pairs (:mod:`planner.collision.pairs`).
+        settings: :class:`CollisionSettings` (distances and approach speed), or keyword overrides.
+        srdf: passed to :func:`~planner.collision.pairs.self_collision_pairs`.
+        disabled: extra ``(link, link)`` self pairs to leave out.
+
+    Obstacles are paired with every link not fixed to the world (those cannot move away), except the
+    links an obstacle lists in its ``ignore`` (e.g. the table and the UR5's shoulder, which only turns
+    about the vertical: its distance to a horizontal table never changes).
+
+    Attributes:
+        name: ``"collision"``.
+        capsules, pairs (``(P, 2)`` int; ``(i, -1 - o)`` for obstacle ``o``), pair_names, self_pairs.
+    """
+
+    name = "collision"
+
+    def __init__(
+        self,
+        robot: Any,
+        obstacles: Any = (),
+        *,
+        self_collision: bool = True,
+        settings: CollisionSettings | None = None,
+        srdf: Any = True,
+        disabled: Any = (),
+        **overrides: float,
+    ) -> None:
+        self.settings = settings or CollisionSettings(**overrides)
+        if settings is not None and overrides:
+            from dataclasses import replace
+
+            self.settings = replace(settings, **overrides)
+        self.obstacles = tuple(obstacles)
+        for i, o in enumerate(self.obstacles):
+            if not isinstance(o, Obstacle):
+                raise InputError(f"obstacles[{i}] must be an Obstacle, got {type(o).__name__}",
+                                 item=f"obstacles[{i}]")  # fmt: skip
+        names = [o.name for o in self.obstacles]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise InputError(f"obstacle names must be unique; repeated: {', '.join(dup)}", item=f"obstacle '{dup[0]}'")
+        self.capsules = link_capsules(robot)
+        self.self_pairs = (self_collision_pairs(robot, self.capsules, srdf=srdf, disabled=disabled)
+                           if self_collision else PairSet((), (), "self-collision off"))  # fmt: skip
+        links = {c.link for c in self.capsules}
+        pairs = list(self.self_pairs.pairs)
+        pair_names = list(self.self_pairs.names)
+        for o_idx, o in enumerate(self.obstacles):
+            ignore = set(getattr(o, "ignore", ()) or ())
+            unknown = sorted(ignore - links)
+            if unknown:
+                raise InputError(f"obstacle '{o.name}': ignore names unknown link {unknown[0]!r}; links: "
+                                 f"{', '.join(sorted(links))}", item=f"obstacle '{o.name}'")  # fmt: skip
+            for i, c in enumerate(self.capsules):
+                if c.joint == 0 or c.link in ignore:
+                    continue
+                pairs.append((i, -1 - o_idx))
+                pair_names.append((c.name, o.name))
+        self.pairs = np.array(pairs, dtype=np.int64).reshape(-1, 2)
+        self.pair_names = tuple(pair_names)
+        self.radii = np.array([c.radius for c in self.capsules])
+        self._obs = obstacle_arrays(self.obstacles)
+        model = robot.model
+        nv = model.nv
+        self.masks = np.zeros((len(self.capsules), nv))
+        for i, c in enumerate(self.capsules):
+            for jid in model.supports[c.joint]:
+                if jid > 0:
+                    jm = model.joints[jid]
+                    self.masks[i, jm.idx_v: jm.idx_v + jm.nv] = 1.0
+        P = len(self.pairs)
+        self._G = np.zeros((P, nv))
+        self._h = np.zeros(P)
+        self.kinematics = CapsuleKinematics(model, self.capsules)
+        self._d, self._pa, self._pb, self._n = np.zeros(P), np.zeros((P, 3)), np.zeros((P, 3)), np.zeros((P, 3))
+
+    def __len__(self) -> int:
+        return len(self.pairs)
+
+    def distances(self, q: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``d (P,)`` [m], witness points ``p_A``, ``p_B`` ``(P, 3)``, normals ``(P, 3)`` at ``q``
+        (arrays reused by the next call: copy to keep them)."""
+        A, B = self.kinematics.ends(q)
+        _pair_distances(A, B, self.radii, self.pairs, *self._obs, self._d, self._pa, self._pb, self._n)
+        return self._d, self._pa, self._pb, self._n
+
+    def constraint(self, model: Any, data: Any, q: Any, v_prev: Any, dt: float) -> tuple[np.ndarray,
+                                                                                        np.ndarray] | None:  # fmt: skip
+        """Rows ``G v <= h`` [m/s] for the pairs within the influence distance, or None.
+
+        Reads ``data.J`` (``pin.computeJointJacobians`` has run at ``q``); the capsules' placements
+        come from ``q`` by :class:`~planner.collision.distance.CapsuleKinematics`.
+        """
+        if not len(self.pairs):
+            return None
+        d, pa, pb, n = self.distances(q)
+        s = self.settings
+        m = _rows(data.J, self.masks, self.pairs, d, pa, pb, n, s.influence_distance, s.safety_distance,
+                  s.approach_speed, self._G, self._h)  # fmt: skip
+        if m == 0:
+            return None
+        return self._G[:m].copy(), self._h[:m].copy()
+
+
+def solve_with_rows(H: np.ndarray, c: np.ndarray, lb: np.ndarray, ub: np.ndarray, G: np.ndarray,
+                    h: np.ndarray, *, slack_weight: float = 1e6) -> tuple[np.ndarray | None, bool]:  # fmt: skip
+    """``min 1/2 v^T H v + c^T v`` s.t. ``lb <= v <= ub``, ``G v <= h`` with DAQP; if that is infeasible
+    (a pair already inside ``d_s`` while the acceleration box forbids pushing it out at once), the rows
+    are relaxed by one slack ``s >= 0`` (``G v - s <= h``, cost ``slack_weight/2 s^2``), which is always
+    feasible since the box is never empty.
+
+    Returns:
+        ``(v, relaxed)``: the command [rad/s] (None if even the relaxed QP failed) and whether the slack
+        was used.
+    """
+    import daqp
+
+    n = H.shape[0]
+    m = G.shape[0]
+    sense = np.zeros(n + m, dtype=np.int32)
+    x, _, flag, _ = daqp.solve(H, c, G, np.concatenate([ub, h]), np.concatenate([lb, np.full(m, -1e30)]),
+                               sense)  # fmt: skip
+    if flag >= 1 and np.all(np.isfinite(x)):
+        return np.asarray(x), False
+    H2 = np.zeros((n + 1, n + 1))
+    H2[:n, :n] = H
+    H2[n, n] = slack_weight
+    c2 = np.append(c, 0.0)
+    G2 = np.hstack([G, -np.ones((m, 1))])
+    x, _, flag, _ = daqp.solve(H2, c2, G2, np.concatenate([ub, [1e30], h]),
+                               np.concatenate([lb, [0.0], np.full(m, -1e30)]), np.zeros(n + 1 + m, np.int32))  # fmt: skip
+    if flag >= 1 and np.all(np.isfinite(x)):
+        return np.asarray(x[:n]), True
+    return None, True
