@@ -23,7 +23,7 @@ import numpy as np
 
 from planner.errors import InputError
 
-__all__ = ["SHAPES", "LinkCapsule", "Obstacle", "fit_capsule", "link_capsules"]
+__all__ = ["SHAPES", "LinkCapsule", "Obstacle", "fit_capsule", "fit_capsules", "link_capsules"]
 
 #: the obstacle shapes and the number of size values each takes
 SHAPES = {"box": 3, "sphere": 1, "capsule": 2, "cylinder": 2, "plane": 4, "mesh": 0}
@@ -154,6 +154,8 @@ class LinkCapsule:
         joint: index of the parent joint in the Pinocchio model.
         a, b: the segment's ends [m] in the joint frame, ``(3,)``.
         radius: [m].
+        geometry: index of the body in ``robot.collision_model.geometryObjects`` (a body may have
+            several capsules).
     """
 
     name: str
@@ -162,12 +164,14 @@ class LinkCapsule:
     a: tuple[float, float, float]
     b: tuple[float, float, float]
     radius: float
+    geometry: int = 0
 
 
 def fit_capsule(points: Any) -> tuple[np.ndarray, np.ndarray, float]:
     """The smallest-volume capsule found around ``points`` ``(n, 3)`` [m]: ends ``a``, ``b`` and radius.
 
-    Candidates: each principal axis of the points, and radii from the largest radial distance
+    Candidates: each principal axis of the points and each axis of their frame (the joint frame: a joint
+    housing is a cylinder along the joint axis), and radii from the largest radial distance
     ``rho_max`` to ``1.5 rho_max``. For an axis and a radius ``r`` the segment is as short as containment
     allows: a vertex at axial ``t_i`` and radial ``rho_i`` is inside when
     ``a - s_i <= t_i <= b + s_i``, ``s_i = sqrt(r^2 - rho_i^2)``. Every point is inside the result
@@ -178,7 +182,7 @@ def fit_capsule(points: Any) -> tuple[np.ndarray, np.ndarray, float]:
     x = pts - centre
     _, _, axes = np.linalg.svd(x, full_matrices=False) if len(pts) > 1 else (None, None, np.eye(3))
     best: tuple[float, np.ndarray, np.ndarray, float] | None = None
-    for axis in axes:
+    for axis in np.vstack([axes, np.eye(3)]):
         t = x @ axis
         rho = np.linalg.norm(x - np.outer(t, axis), axis=1)
         rho_max = float(rho.max())
@@ -194,6 +198,45 @@ def fit_capsule(points: Any) -> tuple[np.ndarray, np.ndarray, float]:
                 best = (volume, centre + lo * axis, centre + hi * axis, float(r))
     _, a, b, r = best  # type: ignore[misc]  # three axes were tried
     return a, b, r + 1e-9
+
+
+def fit_capsules(points: Any, triangles: Any = None, *, max_count: int = 3) -> list[tuple[np.ndarray, np.ndarray,
+                                                                                         float]]:  # fmt: skip
+    """A few capsules whose union contains the body: ``k`` slices along the main axis (``k <= max_count``).
+
+    With ``triangles`` ``(t, 3)`` (vertex indices) each triangle goes to the slice of its centroid and its
+    three vertices to that slice's capsule, so every triangle lies in one (convex) capsule and the union
+    contains the whole surface; without triangles (a point set: a box's corners) one capsule is used.
+    ``k`` is the count with the smallest total volume, each extra capsule charged 10 %.
+    """
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    one = [fit_capsule(pts)]
+    if triangles is None or max_count < 2 or len(pts) < 8:
+        return one
+    tri = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    centre = pts.mean(axis=0)
+    axis = np.linalg.svd(pts - centre, full_matrices=False)[2][0]
+    tc = (pts[tri].mean(axis=1) - centre) @ axis
+    best, best_cost = one, _volume(one)
+    for k in range(2, max_count + 1):
+        edges = np.linspace(tc.min(), tc.max(), k + 1)
+        slot = np.clip(np.searchsorted(edges, tc, side="right") - 1, 0, k - 1)
+        caps = [fit_capsule(pts[np.unique(tri[slot == i])]) for i in range(k) if np.any(slot == i)]
+        cost = _volume(caps) * (1.0 + 0.1 * (len(caps) - 1))
+        if cost < best_cost:
+            best, best_cost = caps, cost
+    return best
+
+
+def _volume(caps: list[tuple[np.ndarray, np.ndarray, float]]) -> float:
+    return sum(math.pi * r * r * float(np.linalg.norm(b - a)) + 4.0 / 3.0 * math.pi * r**3 for a, b, r in caps)
+
+
+def _triangles(geometry: Any) -> np.ndarray | None:
+    n = int(getattr(geometry, "num_tris", 0) or 0)
+    if not n or not hasattr(geometry, "tri_indices"):
+        return None
+    return np.array([[geometry.tri_indices(i)[k] for k in range(3)] for i in range(n)], dtype=np.int64)
 
 
 def _body_points(geometry: Any) -> np.ndarray:
@@ -217,17 +260,18 @@ def _body_points(geometry: Any) -> np.ndarray:
                      item=type(geometry).__name__)  # fmt: skip
 
 
-def link_capsules(robot: Any) -> tuple[LinkCapsule, ...]:
-    """One :class:`LinkCapsule` per geometry of ``robot.collision_model``, in its order (built once per
-    robot: a few milliseconds per mesh)."""
+def link_capsules(robot: Any, *, max_per_body: int = 3) -> tuple[LinkCapsule, ...]:
+    """The capsules of every geometry of ``robot.collision_model`` (:func:`fit_capsules`, up to
+    ``max_per_body`` each), in its order; ``LinkCapsule.geometry`` is the geometry's index. Built once
+    per robot (some 50 ms for the UR5)."""
     cm = robot.collision_model
     model = robot.model
     out = []
-    for g in cm.geometryObjects:
+    for gi, g in enumerate(cm.geometryObjects):
         pts = _body_points(g.geometry) * np.asarray(g.meshScale, dtype=float)
         M = g.placement
         pts_joint = pts @ np.asarray(M.rotation).T + np.asarray(M.translation)
-        a, b, r = fit_capsule(pts_joint)
         link = model.frames[g.parentFrame].name if g.parentFrame < len(model.frames) else g.name
-        out.append(LinkCapsule(g.name, link, int(g.parentJoint), tuple(a), tuple(b), r))  # type: ignore[arg-type]
+        for a, b, r in fit_capsules(pts_joint, _triangles(g.geometry), max_count=max_per_body):
+            out.append(LinkCapsule(g.name, link, int(g.parentJoint), tuple(a), tuple(b), r, gi))  # type: ignore[arg-type]
     return tuple(out)

@@ -46,14 +46,14 @@ class CollisionSettings:
     """The damper's distances and speed (all in metres, seconds).
 
     Attributes:
-        safety_distance: ``d_s`` [m], the clearance the damper keeps (default 0.01 m).
-        influence_distance: ``d_i`` [m], pairs closer than this get a row (default 0.05 m).
+        safety_distance: ``d_s`` [m], the clearance the damper keeps (default 0.005 m).
+        influence_distance: ``d_i`` [m], pairs closer than this get a row (default 0.03 m).
         approach_speed: ``xi`` [m/s], the largest approach rate allowed at ``d_i`` (default 0.1 m/s; at
-            1 kHz that is 0.1 mm per tick, 1/400 of ``d_i - d_s``).
+            1 kHz that is 0.1 mm per tick, 1/250 of ``d_i - d_s``).
     """
 
-    safety_distance: float = 0.01
-    influence_distance: float = 0.05
+    safety_distance: float = 0.005
+    influence_distance: float = 0.03
     approach_speed: float = 0.1
 
     def __post_init__(self) -> None:
@@ -119,7 +119,11 @@ class CollisionLimit:
 
     Attributes:
         name: ``"collision"``.
-        capsules, pairs (``(P, 2)`` int; ``(i, -1 - o)`` for obstacle ``o``), pair_names, self_pairs.
+        capsules: the link capsules; self_pairs: the :class:`~planner.collision.pairs.PairSet`.
+        body_pairs: ``(P, 2)`` int, geometry indices ``(i, j)`` or ``(i, -1 - o)`` for obstacle ``o``;
+            pair_names: their ``(name, name)``.
+        pairs: the capsule pairs of the kernels, ``(i, j)`` / ``(i, -1 - o)``, grouped by body pair;
+            pair_owner: the body pair of each.
     """
 
     name = "collision"
@@ -153,21 +157,36 @@ class CollisionLimit:
         self.self_pairs = (self_collision_pairs(robot, self.capsules, srdf=srdf, disabled=disabled)
                            if self_collision else PairSet((), (), "self-collision off"))  # fmt: skip
         links = {c.link for c in self.capsules}
-        pairs = list(self.self_pairs.pairs)
+        body_pairs = list(self.self_pairs.pairs)
         pair_names = list(self.self_pairs.names)
+        first = {}
+        for c in self.capsules:
+            first.setdefault(c.geometry, c)
         for o_idx, o in enumerate(self.obstacles):
-            ignore = set(getattr(o, "ignore", ()) or ())
+            ignore = set(o.ignore)
             unknown = sorted(ignore - links)
             if unknown:
                 raise InputError(f"obstacle '{o.name}': ignore names unknown link {unknown[0]!r}; links: "
                                  f"{', '.join(sorted(links))}", item=f"obstacle '{o.name}'")  # fmt: skip
-            for i, c in enumerate(self.capsules):
+            for g, c in first.items():
                 if c.joint == 0 or c.link in ignore:
                     continue
-                pairs.append((i, -1 - o_idx))
+                body_pairs.append((g, -1 - o_idx))
                 pair_names.append((c.name, o.name))
-        self.pairs = np.array(pairs, dtype=np.int64).reshape(-1, 2)
+        self.body_pairs = np.array(body_pairs, dtype=np.int64).reshape(-1, 2)
         self.pair_names = tuple(pair_names)
+        caps_of: dict[int, list[int]] = {}
+        for i, c in enumerate(self.capsules):
+            caps_of.setdefault(c.geometry, []).append(i)
+        pairs, owner = [], []
+        for p, (ga, gb) in enumerate(body_pairs):
+            for i in caps_of[ga]:
+                for j in (caps_of[gb] if gb >= 0 else [gb]):
+                    pairs.append((i, j))
+                    owner.append(p)
+        self.pairs = np.array(pairs, dtype=np.int64).reshape(-1, 2)  # capsule pairs, grouped by body pair
+        self.pair_owner = np.array(owner, dtype=np.int64)
+        self._starts = np.flatnonzero(np.r_[True, np.diff(self.pair_owner) != 0]) if owner else np.zeros(0, int)
         self.radii = np.array([c.radius for c in self.capsules])
         self._obs = obstacle_arrays(self.obstacles)
         model = robot.model
@@ -185,7 +204,15 @@ class CollisionLimit:
         self._d, self._pa, self._pb, self._n = np.zeros(P), np.zeros((P, 3)), np.zeros((P, 3)), np.zeros((P, 3))
 
     def __len__(self) -> int:
-        return len(self.pairs)
+        """The number of body pairs (each has one capsule pair or more)."""
+        return len(self.body_pairs)
+
+    def body_distances(self, q: Any) -> np.ndarray:
+        """The capsule distance of each body pair at ``q`` [m], ``(len(self),)``: the smallest over its
+        capsule pairs, a lower bound of the mesh distance."""
+        if not len(self.pairs):
+            return np.zeros(0)
+        return np.minimum.reduceat(self.distances(q)[0], self._starts)
 
     def distances(self, q: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``d (P,)`` [m], witness points ``p_A``, ``p_B`` ``(P, 3)``, normals ``(P, 3)`` at ``q``

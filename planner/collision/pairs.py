@@ -33,10 +33,10 @@ _SRDF = {"ur5": ("ur_description", "ur5.srdf"), "panda": ("panda_description", "
 
 @dataclass(frozen=True)
 class PairSet:
-    """Self-collision pairs as indices into the robot's collision geometries.
+    """Self-collision pairs as indices into the robot's collision geometries (bodies, not capsules).
 
     Attributes:
-        pairs: ``(i, j)`` geometry indices, ``i < j``.
+        pairs: ``(i, j)`` indices into ``robot.collision_model.geometryObjects``, ``i < j``.
         names: the matching ``(name_i, name_j)``.
         source: where the exclusions came from (the SRDF path, or the rule used).
         notes: pairs left out by the home-posture rule, one line each.
@@ -94,7 +94,7 @@ def self_collision_pairs(
 
     Args:
         robot: a :class:`robots.Robot`.
-        capsules: its :func:`~planner.collision.geometry.link_capsules` (for link names and joints).
+        capsules: its :func:`~planner.collision.geometry.link_capsules` (bodies, link names, joints).
         srdf: True: the SRDF ``example-robot-data`` ships for the robot (else the home-posture rule);
             a path: that SRDF; False/None: no SRDF (the home-posture rule).
         disabled: extra ``(link, link)`` pairs to leave out.
@@ -103,6 +103,7 @@ def self_collision_pairs(
         InputError: a pair naming an unknown link (lists the links), an unreadable SRDF.
     """
     model = robot.model
+    bodies = list({c.geometry: c for c in capsules}.values())  # one entry per collision body
     links = sorted({c.link for c in capsules})
     extra = set()
     for pair in disabled:
@@ -120,16 +121,15 @@ def self_collision_pairs(
     for c in capsules:
         by_joint.setdefault(c.joint, set()).add(c.link)
     pairs, names = [], []
-    for i, ci in enumerate(capsules):
-        for j in range(i + 1, len(capsules)):
-            cj = capsules[j]
+    for i, ci in enumerate(bodies):
+        for cj in bodies[i + 1:]:
             if ci.joint == cj.joint:
                 continue
             if model.parents[ci.joint] == cj.joint or model.parents[cj.joint] == ci.joint:
                 continue
             if any(frozenset((a, b)) in off for a in by_joint[ci.joint] for b in by_joint[cj.joint]):
                 continue
-            pairs.append((i, j))
+            pairs.append((ci.geometry, cj.geometry))
             names.append((ci.name, cj.name))
     notes: list[str] = []
     source = path or "no SRDF: adjacent links and pairs touching at the home posture left out"
@@ -143,8 +143,10 @@ def _drop_touching_at_home(robot: Any, capsules: Any, pairs: list, names: list) 
 
     A, B = capsule_world(robot, capsules, robot.q_home)
     keep_p, keep_n, notes = [], [], []
-    for (i, j), nm in zip(pairs, names, strict=True):
-        d = segment_distance(A[i], B[i], A[j], B[j])[0] - capsules[i].radius - capsules[j].radius
+    for (gi, gj), nm in zip(pairs, names, strict=True):
+        d = min(segment_distance(A[i], B[i], A[j], B[j])[0] - capsules[i].radius - capsules[j].radius
+                for i in range(len(capsules)) if capsules[i].geometry == gi
+                for j in range(len(capsules)) if capsules[j].geometry == gj)  # fmt: skip
         if d <= 0.0:
             notes.append(f"pair {nm[0]}-{nm[1]} left out: its capsules overlap at the home posture "
                          f"({d:.3g} m)")  # fmt: skip

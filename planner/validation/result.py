@@ -156,6 +156,7 @@ class TrackingResult:
     initial_position_error: float
     notes: tuple[str, ...] = ()
     options: dict[str, Any] = field(default_factory=dict)
+    clearance: Any = None  # planner.collision.clearance.Clearances, when the run avoided collisions
 
     def __post_init__(self) -> None:
         for name in _ARRAYS:
@@ -188,7 +189,10 @@ class TrackingResult:
         ``joint_velocity_limits_ok``, ``joint_acceleration_limits_ok`` (bool), the worst limit ratios
         (``*_limit_usage``: 1.0 means at the limit), ``min_manipulability``, ``solve_time_median``,
         ``solve_time_p99`` [s], ``fallbacks`` (count), ``initial_*_error``, ``ticks``, ``duration``,
-        ``passed`` and ``reasons`` (empty when passed).
+        ``passed`` and ``reasons`` (empty when passed). A run with collision avoidance adds
+        ``min_clearance`` [m], ``collision_free``, ``closest_pair``, ``closest_time`` [s],
+        ``pair_clearances`` and a reason for each penetration or safety-distance violation
+        (:meth:`planner.collision.clearance.Clearances.summary`).
 
         A violated joint limit's reason names the worst joint, the time and by how much. When an error
         exceeds its tolerance while a joint ran at its velocity or acceleration limit (usage within 1e-6
@@ -301,6 +305,11 @@ class TrackingResult:
         if s["fallbacks"] > tol.max_fallbacks:
             reasons.append(f"{s['fallbacks']} QP failures (fallback) > allowed {tol.max_fallbacks}")
         reasons.extend(self.notes)
+        # --- collision verdict (planner.collision): clearances on the meshes, pair and time ---
+        if self.clearance is not None:
+            s.update(self.clearance.summary())
+            reasons.extend(self.clearance.reasons())
+        # --- end of the collision verdict ---
         s["passed"] = not reasons
         s["reasons"] = reasons
         s["tolerances"] = asdict(tol)
@@ -327,6 +336,7 @@ class TrackingResult:
             "initial_position_error": self.initial_position_error,
             "notes": list(self.notes),
             "options": self.options,
+            "clearance": None if self.clearance is None else self.clearance.to_dict(),
         }
 
     def save(self, directory: str | os.PathLike[str]) -> Path:
@@ -368,6 +378,10 @@ class TrackingResult:
                 meta = json.loads(str(z["meta_json"]))
                 meta["joint_names"] = tuple(meta["joint_names"])
                 meta["notes"] = tuple(meta["notes"])
+                if meta.get("clearance") is not None:
+                    from planner.collision.clearance import Clearances
+
+                    meta["clearance"] = Clearances.from_dict(meta["clearance"])
                 return cls(**arrays, **meta)
             except (OSError, ValueError, EOFError, KeyError, TypeError, zipfile.BadZipFile) as exc:
                 raise InputError(f"{path} is not a saved tracking result (unreadable or damaged: "

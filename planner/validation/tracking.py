@@ -31,6 +31,8 @@ import numpy as np
 import pinocchio as pin
 import qpsolvers
 
+from planner.collision.clearance import clearances
+from planner.collision.limit import CollisionLimit, CollisionSettings, solve_with_rows
 from planner.errors import InputError, QPSolveError
 from planner.ik.solver import DifferentialIK, IKGains, _accept, _assemble
 from planner.validation.result import TrackingResult
@@ -219,6 +221,9 @@ def track(
     progress: Callable[[int, int], None] | None = None,
     clock: Callable[[], float] = time.perf_counter,
     max_ticks: int = MAX_TICKS,
+    obstacles: Any = None,
+    self_collision: bool = False,
+    collision: Any = None,
     **gain_overrides: float,
 ) -> TrackingResult:
     """Track ``reference`` with the QP differential IK in closed loop and record the run.
@@ -255,6 +260,14 @@ def track(
         max_ticks: cap on the run's ticks ``(t_end - t_0) / dt + 1`` (default :data:`MAX_TICKS`, 10
             million: 2.8 hours at 1 kHz; a six-joint run peaks at about 2.6 kB of arrays per tick): a
             longer run is refused before anything is allocated.
+        obstacles: :class:`~planner.collision.Obstacle` objects (world frame), or None.
+        self_collision: also keep the robot's links apart (SRDF pairs, :mod:`planner.collision.pairs`).
+            Off by default here (the library call keeps the collision-free tick and results); the
+            ``validate`` and ``demo`` commands turn it on. With obstacles or self-collision, each tick
+            adds the collision limit's rows (:class:`~planner.collision.CollisionLimit`) and the result
+            carries the clearances on the meshes (:func:`~planner.collision.clearance.clearances`).
+        collision: :class:`~planner.collision.CollisionSettings` (safety and influence distance,
+            approach speed) or a dict of its fields.
 
     Raises:
         InputError: bad ``q0`` (names the joint and bounds), unknown frame, solver or solver option,
@@ -320,6 +333,7 @@ def track(
     else:
         q = robot.check_configuration(q0, name="q0").copy()
     ik.reset()
+    limit = _collision_limit(robot, obstacles, self_collision, collision)  # planner.collision
     p_start = ik.tool_pose(q)[1]
     hold = p_start.copy()
 
@@ -361,6 +375,7 @@ def track(
     zero_v = np.zeros(nv)
     v_prev = zero_v
     raise_on_fail = on_failure == "raise"
+    relaxed_ticks = 0
     LWA = pin.LOCAL_WORLD_ALIGNED
     computeFrameJacobian = pin.computeFrameJacobian
     forwardKinematics = pin.forwardKinematics
@@ -379,7 +394,18 @@ def track(
                       lims, par, H, c, lb, ub, log_q, log_R, log_p, log_J, log_err, k)  # fmt: skip
             if noise is not None:
                 log_q[k] = q  # the true configuration (the kernel logged the measured one)
-            x, status = backend_solve(H, c, lb, ub)
+            # --- collision rows: a minimal local patch, replaced by the composable IK's limits= ---
+            rows = None
+            if limit is not None:
+                pin.computeJointJacobians(model, data, qm)
+                rows = limit.constraint(model, data, qm, v_prev, dt)
+            if rows is not None:
+                x, relaxed = solve_with_rows(H, c, lb, ub, *rows)
+                relaxed_ticks += relaxed
+                status = "solved" if x is not None else "collision QP failed"
+            else:
+                x, status = backend_solve(H, c, lb, ub)
+            # --- end of the collision patch ---
             if x is None or not _accept(x, lb, ub, cmd, k):
                 if x is None:
                     _accept(zero_v, lb, ub, cmd, k)
@@ -416,6 +442,7 @@ def track(
     rows = log_J if track_pos else log_J[:, 3:, :]
     JJt = np.einsum("nia,nja->nij", rows, rows)
     manip = np.sqrt(np.maximum(np.linalg.det(JJt), 0.0))
+    clearance = None if limit is None else clearances(robot, limit, ts, log_q, relaxed_ticks=relaxed_ticks)
     options = {
         "latency": latency,
         "noise_std": noise_std,
@@ -454,7 +481,21 @@ def track(
         initial_position_error=float(log_err[0, 1]) if track_pos else 0.0,
         notes=tuple(notes),
         options=options,
+        clearance=clearance,
     )
+
+
+def _collision_limit(robot: Any, obstacles: Any, self_collision: bool, collision: Any) -> Any:
+    """The collision limit of a run, or None when there is nothing to avoid."""
+    if not obstacles and not self_collision:
+        if collision is not None:
+            raise InputError("collision= settings need obstacles= or self_collision=True", item="collision")
+        return None
+    settings = CollisionSettings(**collision) if isinstance(collision, dict) else collision
+    if settings is not None and not isinstance(settings, CollisionSettings):
+        raise InputError(f"collision must be a CollisionSettings or a dict, got {type(collision).__name__}",
+                         item="collision")  # fmt: skip
+    return CollisionLimit(robot, obstacles or (), self_collision=bool(self_collision), settings=settings)
 
 
 def _jsonable(value: Any) -> bool:

@@ -1,0 +1,238 @@
+"""The verdict's clearances on a recorded run, on the original meshes (coal, through Pinocchio).
+
+Two passes over the recorded configurations ``q (N, nq)``:
+
+1. the capsule distance of every pair at every tick (compiled, :mod:`planner.collision.distance`). A
+   capsule contains its link's mesh, so this is a **lower bound** of the mesh distance;
+2. per pair, ``pinocchio.computeDistance`` on the original collision meshes (and the obstacles as coal
+   shapes: ``Box``, ``Sphere``, ``Capsule``, ``Cylinder``, ``Halfspace``, a mesh file as a BVH) at the
+   ticks in increasing order of the capsule bound, until the next bound is above the smallest mesh
+   distance found: then no other tick can be closer, and that minimum is the pair's exact minimum over
+   the run's ticks (branch and bound). A pair that needs more than ``budget`` mesh checks, or whose next
+   bound is above ``exact_within`` (a far pair), stops early; its minimum is then known to lie between
+   the next bound and the smallest value found, and the result says it is not ``certified`` (exact).
+
+The approximation error of the fast representation is measured on the way: ``mesh - capsule`` at every
+checked (tick, pair), never negative up to coal's tolerance.
+
+Distances are signed [m]; coal reports 0, not a depth, for intersecting meshes, so a penetration of a
+mesh pair shows as ``<= 0``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from planner.errors import InputError
+
+__all__ = ["Clearances", "clearances"]
+
+_MESH_TOLERANCE = 1e-6  # [m] coal's distance is exact to about this on these meshes
+
+
+@dataclass(frozen=True, eq=False)
+class Clearances:
+    """Clearances of a recorded run (see the module docstring).
+
+    Attributes:
+        pair_names: ``(body_A, body_B)`` per pair, ``P`` pairs.
+        t: tick times [s], ``(N,)``.
+        lower_bound: per tick, the smallest capsule distance over the pairs [m], ``(N,)``.
+        pair_min: per pair, the smallest mesh distance found over the run [m], ``(P,)``.
+        pair_time: its time [s], ``(P,)``.
+        pair_lower: per pair, a certified lower bound of the minimum [m] (``== pair_min`` when certified).
+        certified: per pair, whether ``pair_min`` is the exact minimum over the ticks, ``(P,)`` bool.
+        safety_distance: ``d_s`` [m] of the verdict.
+        approximation_error: largest ``mesh - capsule`` distance over the checked ticks [m].
+        mesh_checks: number of mesh distance calls made.
+        relaxed_ticks: ticks whose collision rows were relaxed by the QP's slack (0 if unknown).
+    """
+
+    pair_names: tuple[tuple[str, str], ...]
+    t: np.ndarray
+    lower_bound: np.ndarray
+    pair_min: np.ndarray
+    pair_time: np.ndarray
+    pair_lower: np.ndarray
+    certified: np.ndarray
+    safety_distance: float
+    approximation_error: float
+    mesh_checks: int
+    relaxed_ticks: int = 0
+
+    @property
+    def min_clearance(self) -> float:
+        """The smallest mesh clearance over all pairs and the whole run [m] (inf without pairs)."""
+        return float(self.pair_min.min()) if self.pair_min.size else float("inf")
+
+    @property
+    def closest(self) -> tuple[str, str, float] | None:
+        """The pair and time [s] of the closest approach, or None without pairs."""
+        if not self.pair_min.size:
+            return None
+        k = int(np.argmin(self.pair_min))
+        return (*self.pair_names[k], float(self.pair_time[k]))
+
+    @property
+    def collision_free(self) -> bool:
+        """No pair's mesh distance fell to zero or below, certified (lower bounds above zero)."""
+        return bool(np.all(self.pair_lower > 0.0))
+
+    def summary(self) -> dict[str, Any]:
+        """The verdict's figures: ``min_clearance`` [m], ``collision_free``, ``closest_pair``,
+        ``closest_time`` [s], ``pair_clearances`` (name -> min [m]), the approximation error and counts."""
+        closest = self.closest
+        return {
+            "min_clearance": self.min_clearance,
+            "collision_free": self.collision_free,
+            "closest_pair": None if closest is None else f"{closest[0]}-{closest[1]}",
+            "closest_time": None if closest is None else closest[2],
+            "pair_clearances": {f"{a}-{b}": float(m) for (a, b), m in zip(self.pair_names, self.pair_min,
+                                                                       strict=True)},  # fmt: skip
+            "clearance_exact_pairs": int(np.count_nonzero(self.certified)),
+            "safety_distance": self.safety_distance,
+            "clearance_approximation_error": self.approximation_error,
+            "clearance_mesh_checks": self.mesh_checks,
+            "collision_rows_relaxed": self.relaxed_ticks,
+        }
+
+    def reasons(self) -> list[str]:
+        """Failing reasons: each penetration and each safety-distance violation, naming pair and time."""
+        out = []
+        t0 = float(self.t[0]) if self.t.size else 0.0
+        for k in np.argsort(self.pair_min):
+            (a, b), m, tk = self.pair_names[k], float(self.pair_min[k]), float(self.pair_time[k])
+            start = " (the start configuration)" if abs(tk - t0) < 1e-12 else ""
+            if m <= 0.0:
+                out.append(f"collision: {a}-{b} in contact or penetrating (mesh distance {m:.3g} m) at "
+                           f"t = {tk:.4g} s{start}")  # fmt: skip
+            elif m < self.safety_distance:
+                out.append(f"safety distance violated: {a}-{b} clearance {m:.3g} m < {self.safety_distance:.3g} "
+                           f"m at t = {tk:.4g} s{start}")  # fmt: skip
+            elif not self.certified[k] and self.pair_lower[k] < self.safety_distance:
+                out.append(f"clearance of {a}-{b} not certified: between {self.pair_lower[k]:.3g} and {m:.3g} "
+                           f"m after the mesh check budget")  # fmt: skip
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-serializable form (``from_dict`` reads it back)."""
+        return {
+            "pair_names": [list(p) for p in self.pair_names],
+            "t": self.t.tolist(),
+            "lower_bound": self.lower_bound.tolist(),
+            "pair_min": self.pair_min.tolist(),
+            "pair_time": self.pair_time.tolist(),
+            "pair_lower": self.pair_lower.tolist(),
+            "certified": [bool(c) for c in self.certified],
+            "safety_distance": self.safety_distance,
+            "approximation_error": self.approximation_error,
+            "mesh_checks": self.mesh_checks,
+            "relaxed_ticks": self.relaxed_ticks,
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Clearances:
+        """Inverse of :meth:`to_dict`."""
+        arr = {k: np.asarray(data[k], dtype=float) for k in ("t", "lower_bound", "pair_min", "pair_time",
+                                                            "pair_lower")}  # fmt: skip
+        return cls(pair_names=tuple(tuple(p) for p in data["pair_names"]),  # type: ignore[misc]
+                   certified=np.asarray(data["certified"], dtype=bool), safety_distance=float(data["safety_distance"]),
+                   approximation_error=float(data["approximation_error"]), mesh_checks=int(data["mesh_checks"]),
+                   relaxed_ticks=int(data.get("relaxed_ticks", 0)), **arr)  # fmt: skip
+
+
+def coal_geometry(obstacle: Any) -> Any:
+    """The coal shape of an :class:`~planner.collision.geometry.Obstacle` (in its own frame)."""
+    import coal
+
+    s = obstacle.size
+    if obstacle.shape == "box":
+        return coal.Box(*s)
+    if obstacle.shape == "sphere":
+        return coal.Sphere(s[0])
+    if obstacle.shape == "capsule":
+        return coal.Capsule(s[0], s[1])
+    if obstacle.shape == "cylinder":
+        return coal.Cylinder(s[0], s[1])
+    if obstacle.shape == "plane":
+        return coal.Halfspace(np.array(s[:3]), s[3])
+    try:
+        return coal.MeshLoader().load(obstacle.mesh, np.asarray(obstacle.scale, dtype=float))
+    except Exception as exc:  # coal raises a plain RuntimeError for a missing or unreadable file
+        raise InputError(f"obstacle '{obstacle.name}': cannot read mesh {obstacle.mesh!r}: {exc}",
+                         item=f"obstacle '{obstacle.name}'") from None  # fmt: skip
+
+
+def mesh_scene(robot: Any, limit: Any) -> tuple[Any, list[int]]:
+    """A copy of the robot's collision model with the obstacles added and one collision pair per pair of
+    ``limit`` (a :class:`~planner.collision.limit.CollisionLimit`); returns it and the pair indices."""
+    import pinocchio as pin
+
+    gm = robot.collision_model.copy()
+    gm.removeAllCollisionPairs()
+    ids = []
+    for o in limit.obstacles:
+        placement = pin.SE3(np.asarray(o.rotation), np.asarray(o.position))
+        ids.append(gm.addGeometryObject(pin.GeometryObject(f"obstacle:{o.name}", 0, 0, placement, coal_geometry(o))))
+    index = []
+    for i, j in limit.body_pairs:
+        b = int(j) if j >= 0 else ids[-1 - int(j)]
+        gm.addCollisionPair(pin.CollisionPair(int(i), b))
+        index.append(gm.findCollisionPair(pin.CollisionPair(int(i), b)))
+    return gm, index
+
+
+def clearances(robot: Any, limit: Any, t: Any, q: Any, *, budget: int = 100, exact_within: float = 0.1,
+               relaxed_ticks: int = 0) -> Clearances:  # fmt: skip
+    """Clearances of the run ``q (N, nq)`` at times ``t (N,)`` for the pairs of ``limit``.
+
+    Args:
+        robot: the :class:`robots.Robot` that ran.
+        limit: the :class:`~planner.collision.limit.CollisionLimit` (its pairs, obstacles, ``d_s``).
+        t, q: the recorded times [s] and true configurations [rad].
+        budget: most mesh checks per pair (see the module docstring).
+        exact_within: [m] a pair whose capsule bound is above this at all remaining ticks stops there
+            (its minimum is then only bounded from below by it: far pairs need no exact figure).
+        relaxed_ticks: recorded by the loop, stored for the summary.
+    """
+    import pinocchio as pin
+
+    t = np.asarray(t, dtype=float)
+    q = np.asarray(q, dtype=float)
+    N, P = len(t), len(limit)
+    caps = np.empty((N, P))
+    for k in range(N):
+        caps[k] = limit.body_distances(q[k])
+    lower = caps.min(axis=1) if P else np.full(N, np.inf)
+    gm, index = mesh_scene(robot, limit)
+    gd = pin.GeometryData(gm)
+    data = robot.model.createData()
+    placed = -1
+    pair_min, pair_time = np.full(P, np.inf), np.zeros(P)
+    pair_lower, certified = np.full(P, np.inf), np.ones(P, dtype=bool)
+    err, checks = 0.0, 0
+    for p in range(P):
+        order = np.argsort(caps[:, p], kind="stable")
+        used = 0
+        for k in order:
+            if caps[k, p] > pair_min[p] + _MESH_TOLERANCE:
+                break
+            if used >= budget or (used and caps[k, p] >= exact_within):
+                certified[p] = False
+                break
+            if placed != k:
+                pin.updateGeometryPlacements(robot.model, data, gm, gd, q[k])
+                placed = int(k)
+            dist = float(pin.computeDistance(gm, gd, index[p]).min_distance)
+            used += 1
+            err = max(err, dist - caps[k, p])
+            if dist < pair_min[p]:
+                pair_min[p], pair_time[p] = dist, t[k]
+        checks += used
+        nxt = [caps[k, p] for k in order[used:used + 1]]
+        pair_lower[p] = pair_min[p] if certified[p] else min(pair_min[p], nxt[0] if nxt else np.inf)
+    return Clearances(tuple(limit.pair_names), t, lower, pair_min, pair_time, pair_lower, certified,
+                      float(limit.settings.safety_distance), float(err), checks, int(relaxed_ticks))  # fmt: skip
