@@ -47,14 +47,14 @@ class CollisionSettings:
 
     Attributes:
         safety_distance: ``d_s`` [m], the clearance the damper keeps (default 0.005 m).
-        influence_distance: ``d_i`` [m], pairs closer than this get a row (default 0.03 m).
-        approach_speed: ``xi`` [m/s], the largest approach rate allowed at ``d_i`` (default 0.1 m/s; at
-            1 kHz that is 0.1 mm per tick, 1/250 of ``d_i - d_s``).
+        influence_distance: ``d_i`` [m], pairs closer than this get a row (default 0.1 m).
+        approach_speed: ``xi`` [m/s], the largest approach rate allowed at ``d_i`` (default 0.3 m/s; at
+            1 kHz that is 0.3 mm per tick, 1/300 of ``d_i - d_s``).
     """
 
     safety_distance: float = 0.005
-    influence_distance: float = 0.03
-    approach_speed: float = 0.1
+    influence_distance: float = 0.1
+    approach_speed: float = 0.3
 
     def __post_init__(self) -> None:
         for name in ("safety_distance", "influence_distance", "approach_speed"):

@@ -112,6 +112,7 @@ TOP_KEYS = (
     "max_linear_acceleration",
     "dwell",
     "waypoints",
+    "obstacles",  # the run's environment, validated by planner.io.obstacles
 )
 
 
@@ -313,6 +314,8 @@ class WaypointSet:
         description: free text or None.
         lines: ``(n,)`` 1-based file line of each waypoint (YAML), or None.
         source: file name or ``"<string>"``/``"<dict>"``.
+        obstacles: the file's ``obstacles`` list (:mod:`planner.io.obstacles`), ``()`` when it has none;
+            not written back by :meth:`save`.
     """
 
     rotations: np.ndarray
@@ -333,6 +336,7 @@ class WaypointSet:
     description: str | None = None
     lines: tuple[int, ...] | None = None
     source: str = "<dict>"
+    obstacles: tuple = ()
 
     def __post_init__(self) -> None:
         for name in ("rotations", "times", "positions"):
@@ -461,6 +465,11 @@ class WaypointSet:
                 for key in linear_keys:
                     if key in data:
                         raise c.fail((key,), "linear limits need waypoint positions")
+        if "obstacles" in data:  # the environment: validated by its own module
+            from planner.io.obstacles import obstacles_from_list
+
+            base = Path(source).parent if Path(source).is_file() else None
+            kw["obstacles"] = obstacles_from_list(data["obstacles"], source=source, lines=c.lines, base_dir=base)
         line_list = [c.lines.get(("waypoints", i)) for i in range(len(items))]
         return cls(
             rotations=np.stack(rotations),
