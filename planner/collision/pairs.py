@@ -151,6 +151,6 @@ def _drop_touching_at_home(robot: Any, capsules: Any, pairs: list, names: list) 
             notes.append(f"pair {nm[0]}-{nm[1]} left out: its capsules overlap at the home posture "
                          f"({d:.3g} m)")  # fmt: skip
             continue
-        keep_p.append((i, j))
+        keep_p.append((gi, gj))
         keep_n.append(nm)
     return keep_p, keep_n, notes
