@@ -1,0 +1,116 @@
+"""Collision-aware tracking end to end: a reference that would drive the wrist into a table is tracked
+without penetration and the verdict names the pair and time; a free-space run gives the same figures
+as without the limit; the clearances agree with coal on the meshes; a start in collision is a failing
+reason, not a QP failure; the verdict survives save/load."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from planner.collision.clearance import clearances, mesh_scene
+from planner.collision.geometry import Obstacle
+from planner.collision.limit import CollisionLimit
+from planner.errors import InputError
+from planner.ik import DifferentialIK
+from planner.trajectories.orientation import OrientationSpline
+from planner.validation.result import TrackingResult
+from planner.validation.tracking import track
+
+# a table in front of the UR5, top at z = 0.05 m: the tool's swing below drives the wrist through it
+TABLE = Obstacle.box("table", [0.6, 1.0, 0.1], [0.6, 0.1, 0.0])
+
+
+@pytest.fixture(scope="module")
+def swing(ur5):
+    """Tool pitched +-0.9 rad about the world y axis and back, 4.5 s (orientation only: the arm is
+    redundant, so it can hold the attitude and still avoid the table)."""
+    R_home, _ = DifferentialIK(ur5).tool_pose(ur5.q_home)
+    rots = [pin.exp3(np.array(w)) @ R_home for w in ([0, 0, 0], [0, 0.9, 0], [0, -0.9, 0], [0, 0, 0])]
+    return OrientationSpline([0.0, 1.5, 3.0, 4.5], np.array(rots))
+
+
+@pytest.fixture(scope="module")
+def free_run(ur5, swing):
+    return track(ur5, swing, position="free")
+
+
+@pytest.fixture(scope="module")
+def guarded_run(ur5, swing):
+    return track(ur5, swing, position="free", obstacles=[TABLE], self_collision=True)
+
+
+def test_without_the_limit_the_wrist_enters_the_table(ur5, free_run):
+    """The scenario is real: the same reference without the limit penetrates, and the clearances say
+    which pair and when."""
+    c = clearances(ur5, CollisionLimit(ur5, [TABLE], self_collision=True), free_run.t, free_run.q)
+    assert c.min_clearance < -0.02
+    assert not c.collision_free
+    reasons = c.reasons()
+    assert reasons[0].startswith("collision: ") and "-table in contact or penetrating" in reasons[0]
+    assert " at t = " in reasons[0]
+
+
+def test_with_the_limit_no_penetration_and_the_attitude_held(guarded_run, free_run):
+    s = guarded_run.summary()
+    assert s["collision_free"] and s["min_clearance"] > 0.0
+    assert s["closest_pair"].endswith("-table")
+    assert guarded_run.t[0] <= s["closest_time"] <= guarded_run.t[-1]
+    assert guarded_run.clearance.lower_bound.min() >= guarded_run.clearance.safety_distance - 1e-4
+    assert s["passed"], s["reasons"]  # redundancy used: the attitude is still within tolerance
+    assert s["orientation_error_max"] < 1e-3
+    assert not np.allclose(guarded_run.q, free_run.q)  # the arm did deviate
+
+
+def test_free_space_run_gives_the_same_figures(ur5, swing):
+    """Self-collision only, and nothing close: no row is ever active, so the run is the same to the bit."""
+    plain = track(ur5, swing, position="hold", duration=1.0)
+    guarded = track(ur5, swing, position="hold", duration=1.0, self_collision=True)
+    np.testing.assert_array_equal(plain.q, guarded.q)
+    a, b = plain.summary(), guarded.summary()
+    for key in ("orientation_error_max", "orientation_error_rms", "position_error_max", "passed"):
+        assert a[key] == b[key]
+    assert b["collision_free"] and b["min_clearance"] > guarded.clearance.safety_distance
+
+
+def test_clearances_agree_with_coal_on_the_meshes(ur5, guarded_run):
+    """Brute force on every 10th tick: no pair's mesh distance is below the verdict's minimum for it, the
+    exact pairs' minima are attained, and the capsule bound is never above the mesh distance."""
+    lim = CollisionLimit(ur5, [TABLE], self_collision=True)
+    c = guarded_run.clearance
+    gm, index = mesh_scene(ur5, lim)
+    gd, data = pin.GeometryData(gm), ur5.model.createData()
+    for k in range(0, len(guarded_run), 10):
+        pin.updateGeometryPlacements(ur5.model, data, gm, gd, guarded_run.q[k])
+        mesh = np.array([pin.computeDistance(gm, gd, i).min_distance for i in index])
+        assert np.all(mesh >= c.pair_lower - 1e-9)
+        assert np.all(lim.body_distances(guarded_run.q[k]) <= mesh + 1e-6)
+    for p in np.flatnonzero(c.certified):
+        k = int(np.argmin(np.abs(guarded_run.t - c.pair_time[p])))
+        pin.updateGeometryPlacements(ur5.model, data, gm, gd, guarded_run.q[k])
+        assert pin.computeDistance(gm, gd, index[p]).min_distance == pytest.approx(c.pair_min[p], abs=1e-12)
+    assert 0.0 <= c.approximation_error < 0.1
+
+
+def test_start_in_collision_is_a_reason_not_a_qp_failure(ur5, swing):
+    inside = Obstacle("block", "sphere", (0.08,), None, DifferentialIK(ur5).tool_pose(ur5.q_home)[1])
+    res = track(ur5, swing, q0=ur5.q_home, duration=0.05, obstacles=[inside])
+    s = res.summary()
+    assert s["fallbacks"] == 0
+    assert not s["collision_free"] and not s["passed"]
+    assert any("(the start configuration)" in r and "-block" in r for r in s["reasons"])
+
+
+def test_clearance_survives_save_and_load(guarded_run, tmp_path):
+    guarded_run.save(tmp_path)
+    back = TrackingResult.load(tmp_path)
+    assert back.summary()["pair_clearances"] == guarded_run.summary()["pair_clearances"]
+    np.testing.assert_array_equal(back.clearance.lower_bound, guarded_run.clearance.lower_bound)
+
+
+def test_collision_settings_need_something_to_avoid(ur5, swing):
+    with pytest.raises(InputError, match=r"collision= settings need obstacles= or self_collision=True"):
+        track(ur5, swing, duration=0.01, collision={"safety_distance": 0.01})
+    with pytest.raises(InputError, match=r"collision must be a CollisionSettings or a dict, got int"):
+        track(ur5, swing, duration=0.01, self_collision=True, collision=3)
