@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 DEMO_WAYPOINTS = "ur5_demo.yaml"
+DEMO_TABLE = "ur5_table.yaml"  # the demo's environment (planner/data)
 DEFAULT_OUT = "planner-out"
 
 
@@ -51,6 +52,10 @@ def register(subparsers: Any) -> None:
         "--serve", action="store_true", help="keep a live Meshcat scene up (127.0.0.1) until Ctrl-C"
     )
     p.add_argument("--open", action="store_true", help="with --serve: open the scene in a web browser")
+    from planner.cli.validate import add_collision_options
+
+    add_collision_options(p, default_obstacles="the waypoint file's, else a table under the robot "
+                                               f"({DEMO_TABLE})")  # fmt: skip
     p.set_defaults(func=run)
 
 
@@ -82,7 +87,13 @@ def run(args: argparse.Namespace) -> int:
     # track and validate
     start = time.perf_counter()
     # q0=None: start from the configuration near home that matches the first waypoint
-    result = track(robot, reference, q0=None, dt=args.dt, solver=args.solver)
+    from planner.cli.validate import collision_options
+    from planner.io.obstacles import load_obstacles
+
+    table = load_obstacles(demo_waypoints_path().with_name(DEMO_TABLE)) if robot.name == "ur5" else ()
+    scene_obstacles = waypoints.obstacles or table
+    result = track(robot, reference, q0=None, dt=args.dt, solver=args.solver,
+                   **collision_options(args, scene_obstacles))  # fmt: skip
     elapsed = time.perf_counter() - start
     print(f"tracked: {len(result.t)} ticks of {args.dt * 1e3:g} ms in {elapsed:.2f} s")
     files = write_report(result, args.out)
@@ -90,7 +101,8 @@ def run(args: argparse.Namespace) -> int:
     print(format_summary(summary))
 
     # show
-    scene = show_tracking(result, robot, reference=reference, fps=args.fps, serve=args.serve)
+    scene = show_tracking(result, robot, reference=reference, fps=args.fps, serve=args.serve,
+                          obstacles=scene_obstacles if args.obstacles is None else load_obstacles(args.obstacles))
     files = {**files, "scene": scene.save_html(Path(args.out) / "scene.html")}
     print("wrote:")
     for name in sorted(files):

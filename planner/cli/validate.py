@@ -3,7 +3,8 @@
 Plans the trajectory of a waypoint file (YAML or JSON; ``frame: home_tool`` files are composed with
 the tool pose at the robot's home posture), tracks it with the QP differential IK in closed loop,
 prints the summary table and writes ``report.json``, ``timeseries.npz`` and the PNG plots to ``--out``
-(and ``scene.html``, the Meshcat replay, with ``--scene``).
+(and ``scene.html``, the Meshcat replay, with ``--scene``). Self-collision is checked by default and
+the file's ``obstacles`` (or ``--obstacles FILE``) avoided; the verdict includes the clearances.
 Exit code 0 when the run is within the tolerances, 1 when it is not, 2 for bad input.
 """
 
@@ -61,7 +62,37 @@ def register(subparsers: Any) -> None:
                    help="also write scene.html, the Meshcat replay of the run (self-contained)")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print the summary as JSON instead of a table")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_collision_options(p)
     p.set_defaults(func=run)
+
+
+def add_collision_options(p: Any, *, default_obstacles: str = "the waypoint file's obstacles, if any") -> None:
+    """The scene and margin options shared by ``validate`` and ``demo`` (planner.collision)."""
+    from planner.collision.limit import CollisionSettings
+
+    cs = CollisionSettings()
+    p.add_argument("--obstacles", type=Path, default=None,
+                   help=f"obstacle file (YAML/JSON, see the README); default: {default_obstacles}")  # fmt: skip
+    p.add_argument("--no-self-collision", action="store_true",
+                   help="do not keep the robot's links apart (on by default here)")  # fmt: skip
+    p.add_argument("--safety-distance", type=float, default=cs.safety_distance,
+                   help="clearance the collision limit keeps and the verdict requires [m]")  # fmt: skip
+    p.add_argument("--influence-distance", type=float, default=cs.influence_distance,
+                   help="pairs closer than this get a collision row [m]")  # fmt: skip
+    p.add_argument("--approach-speed", type=float, default=cs.approach_speed,
+                   help="largest approach speed of a pair at the influence distance [m/s]")  # fmt: skip
+
+
+def collision_options(args: argparse.Namespace, file_obstacles: Any = ()) -> dict[str, Any]:
+    """``track`` keyword arguments from the options: obstacles (the file's unless ``--obstacles``),
+    self-collision and the margins."""
+    from planner.collision.limit import CollisionSettings
+    from planner.io.obstacles import load_obstacles
+
+    obstacles = load_obstacles(args.obstacles) if args.obstacles is not None else tuple(file_obstacles)
+    settings = CollisionSettings(args.safety_distance, args.influence_distance, args.approach_speed)
+    return {"obstacles": obstacles, "self_collision": not args.no_self_collision,
+            "collision": settings if obstacles or not args.no_self_collision else None}  # fmt: skip
 
 
 def check_out_folder(out: Path) -> None:
@@ -124,7 +155,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         result = track(robot, reference, q0=_parse_q0(args.q0), dt=dt, solver=args.solver,
                        position=args.position, latency=args.latency, noise_std=args.noise,
-                       seed=args.seed, progress=progress)  # fmt: skip
+                       seed=args.seed, progress=progress,
+                       **collision_options(args, waypoints.obstacles))  # fmt: skip
     finally:
         if bar is not None:
             bar.close()
@@ -132,7 +164,8 @@ def run(args: argparse.Namespace) -> int:
     if args.scene:
         from planner.viz import show_tracking
 
-        scene = show_tracking(result, robot, reference=reference)
+        scene = show_tracking(result, robot, reference=reference,
+                              obstacles=collision_options(args, waypoints.obstacles)["obstacles"])
         files = {**files, "scene": scene.save_html(Path(args.out) / "scene.html")}
     summary = result.summary(tolerances)
     if args.json:

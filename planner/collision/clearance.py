@@ -49,6 +49,8 @@ class Clearances:
         approximation_error: largest ``mesh - capsule`` distance over the checked ticks [m].
         mesh_checks: number of mesh distance calls made.
         relaxed_ticks: ticks whose collision rows were relaxed by the QP's slack (0 if unknown).
+        closest_points: the mesh witness points ``(2, 3)`` [m] of the closest pair at its closest
+            approach (on body A, on body B), or None.
     """
 
     pair_names: tuple[tuple[str, str], ...]
@@ -62,6 +64,7 @@ class Clearances:
     approximation_error: float
     mesh_checks: int
     relaxed_ticks: int = 0
+    closest_points: Any = None
 
     @property
     def min_clearance(self) -> float:
@@ -131,6 +134,7 @@ class Clearances:
             "approximation_error": self.approximation_error,
             "mesh_checks": self.mesh_checks,
             "relaxed_ticks": self.relaxed_ticks,
+            "closest_points": None if self.closest_points is None else np.asarray(self.closest_points).tolist(),
         }
 
     @classmethod
@@ -141,7 +145,9 @@ class Clearances:
         return cls(pair_names=tuple(tuple(p) for p in data["pair_names"]),  # type: ignore[misc]
                    certified=np.asarray(data["certified"], dtype=bool), safety_distance=float(data["safety_distance"]),
                    approximation_error=float(data["approximation_error"]), mesh_checks=int(data["mesh_checks"]),
-                   relaxed_ticks=int(data.get("relaxed_ticks", 0)), **arr)  # fmt: skip
+                   relaxed_ticks=int(data.get("relaxed_ticks", 0)),
+                   closest_points=None if data.get("closest_points") is None else np.asarray(data["closest_points"]),
+                   **arr)  # fmt: skip
 
 
 def coal_geometry(obstacle: Any) -> Any:
@@ -234,5 +240,11 @@ def clearances(robot: Any, limit: Any, t: Any, q: Any, *, budget: int = 100, exa
         checks += used
         nxt = [caps[k, p] for k in order[used:used + 1]]
         pair_lower[p] = pair_min[p] if certified[p] else min(pair_min[p], nxt[0] if nxt else np.inf)
+    closest = None
+    if P:
+        p = int(np.argmin(pair_min))
+        pin.updateGeometryPlacements(robot.model, data, gm, gd, q[int(np.argmin(np.abs(t - pair_time[p])))])
+        res = pin.computeDistance(gm, gd, index[p])
+        closest = np.array([res.getNearestPoint1(), res.getNearestPoint2()], dtype=float)
     return Clearances(tuple(limit.pair_names), t, lower, pair_min, pair_time, pair_lower, certified,
-                      float(limit.settings.safety_distance), float(err), checks, int(relaxed_ticks))  # fmt: skip
+                      float(limit.settings.safety_distance), float(err), checks, int(relaxed_ticks), closest)  # fmt: skip

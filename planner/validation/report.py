@@ -9,7 +9,8 @@ place, so a reader never sees half a file):
 - ``orientation_error.png``: attitude error angle [rad] (and position error [m]) over time;
 - ``angular_velocity.png``: reference vs achieved tool angular velocity, world frame [rad/s];
 - ``joint_positions.png``: each joint against its position limits [rad];
-- ``joint_velocities.png``: each joint velocity against its limits [rad/s].
+- ``joint_velocities.png``: each joint velocity against its limits [rad/s];
+- ``clearance.png`` (runs with collision avoidance): the clearance over time, each pair's minimum.
 
 This is the only module that imports matplotlib, with the non-interactive Agg backend (no window
 ever opens).
@@ -30,8 +31,8 @@ from matplotlib.figure import Figure
 from planner.io.files import atomic_write
 from planner.validation.result import Tolerances, TrackingResult
 
-__all__ = ["format_summary", "plot_angular_velocity", "plot_joint_positions", "plot_joint_velocities",
-           "plot_orientation_error", "write_report"]  # fmt: skip
+__all__ = ["format_summary", "plot_angular_velocity", "plot_clearance", "plot_joint_positions",
+           "plot_joint_velocities", "plot_orientation_error", "write_report"]  # fmt: skip
 
 _AXES = ("x", "y", "z")
 
@@ -66,6 +67,31 @@ def plot_angular_velocity(result: TrackingResult) -> Figure:
     axs[0].legend(loc="upper right")
     axs[0].set_title("tool angular velocity, world frame")
     axs[-1].set_xlabel("t [s]")
+    return fig
+
+
+def plot_clearance(result: TrackingResult) -> Figure:
+    """Clearance [m] over time: the capsule lower bound (every tick, all pairs), each pair's mesh
+    minimum at its time, and the safety distance; a run without collision avoidance has no such plot."""
+    c = result.clearance
+    if c is None:
+        raise ValueError("this run has no clearances (track it with obstacles= or self_collision=True)")
+    fig = Figure(figsize=(8, 3.4), layout="constrained")
+    ax = fig.subplots()
+    ax.plot(c.t, c.lower_bound, lw=1.0, label="capsule bound (closest pair)")
+    ax.scatter(c.pair_time, c.pair_min, s=14, color="tab:red", zorder=3, label="pair minimum (meshes)")
+    k = int(c.pair_min.argmin()) if c.pair_min.size else None
+    if k is not None:
+        a, b = c.pair_names[k]
+        ax.annotate(f"{a}-{b}\n{c.pair_min[k]:.3g} m", (c.pair_time[k], c.pair_min[k]), fontsize=8,
+                    xytext=(6, 6), textcoords="offset points")  # fmt: skip
+    ax.axhline(c.safety_distance, color="k", ls="--", lw=0.8, label=f"safety distance {c.safety_distance:g} m")
+    ax.axhline(0.0, color="tab:red", lw=0.6)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("clearance [m]")
+    ax.set_title(f"{result.robot_name}: clearance, {len(c.pair_names)} pairs")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="upper right", fontsize=8)
     return fig
 
 
@@ -150,6 +176,10 @@ def write_report(
 
             atomic_write(path, write_png, binary=True)
             paths[name] = path
+        if result.clearance is not None:  # collision-aware runs
+            fig = plot_clearance(result)
+            paths["clearance"] = out / "clearance.png"
+            atomic_write(paths["clearance"], lambda fh: fig.savefig(fh, format="png", dpi=100), binary=True)
     return paths
 
 
@@ -177,6 +207,8 @@ _ROWS = (
     ("solve_time_median", "solve time median", "s", None),
     ("solve_time_p99", "solve time p99", "s", None),
     ("fallbacks", "QP fallbacks", "", "max_fallbacks"),
+    ("min_clearance", "min clearance (meshes)", "m", None),
+    ("collision_free", "collision free", "", None),
 )
 
 

@@ -74,7 +74,11 @@ NODE_PATHS = {
     "tool": "/meshcat/tool",
     "tool_path": "/meshcat/paths/tool",
     "reference_path": "/meshcat/paths/reference",
+    "obstacles": "/meshcat/obstacles",
+    "closest": "/meshcat/collision/closest",
 }
+_OBSTACLE_COLOR = 0x8E9AAF
+_CLOSEST_COLOR = 0xE74C3C
 
 _REFERENCE_TRIAD = 0.15  # [m] axis length of the moving reference triad
 _TOOL_TRIAD = 0.10  # [m] axis length of the achieved tool triad
@@ -535,6 +539,52 @@ class RobotScene:
             node.set_object(mg.triad(_WAYPOINT_TRIAD))
             node.set_transform(_homogeneous(rotation, position))
 
+    def add_obstacles(self, obstacles: Any) -> None:
+        """Draw :class:`~planner.collision.Obstacle` objects under ``/meshcat/obstacles/<name>`` (a plane as
+        a 4 m square slab 1 cm thick on its boundary; replaces earlier obstacles)."""
+        self._viewer[NODE_PATHS["obstacles"]].delete()
+        material = mg.MeshLambertMaterial(color=_OBSTACLE_COLOR, opacity=0.6, transparent=True)
+        for o in obstacles:
+            node = self._viewer[f"{NODE_PATHS['obstacles']}/{o.name}"]
+            T = _homogeneous(np.asarray(o.rotation), np.asarray(o.position))
+            y_to_z = np.array([[1.0, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]])  # Meshcat cylinders: y
+            if o.shape == "box":
+                node.set_object(mg.Box(list(o.size)), material)
+            elif o.shape == "sphere":
+                node.set_object(mg.Sphere(o.size[0]), material)
+            elif o.shape in ("cylinder", "capsule"):
+                r, length = o.size
+                node["body"].set_object(mg.Cylinder(length, r), material)
+                node["body"].set_transform(y_to_z)
+                if o.shape == "capsule":
+                    for end, z in (("a", -length / 2), ("b", length / 2)):
+                        node[end].set_object(mg.Sphere(r), material)
+                        node[end].set_transform(_homogeneous(np.eye(3), np.array([0.0, 0.0, z])))
+            elif o.shape == "plane":
+                n, off = np.array(o.size[:3]), o.size[3]
+                R = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), n).matrix()
+                T = _homogeneous(R, n * (off - 0.005))
+                node.set_object(mg.Box([4.0, 4.0, 0.01]), material)
+            else:
+                mesh = str(o.mesh)
+                geom = mg.ObjMeshGeometry.from_file(mesh) if mesh.lower().endswith(".obj") else (
+                    mg.DaeMeshGeometry.from_file(mesh) if mesh.lower().endswith(".dae") else mg.StlMeshGeometry.from_file(mesh))  # fmt: skip
+                node.set_object(geom, material)
+                T = T @ np.diag([*o.scale, 1.0])
+            node.set_transform(T)
+
+    def mark_closest(self, name: str, point_a: Any, point_b: Any) -> None:
+        """Mark a pair's closest points (world, [m]): a red segment between them and a dot on each, under
+        ``/meshcat/collision/closest/<name>``."""
+        a, b = _vector3(point_a, "point_a"), _vector3(point_b, "point_b")
+        self._viewer[NODE_PATHS["closest"]].delete()
+        node = self._viewer[f"{NODE_PATHS['closest']}/{name}"]
+        pts = np.ascontiguousarray(np.stack([a, b]).T.astype(np.float32))
+        node["segment"].set_object(mg.Line(mg.PointsGeometry(pts), mg.LineBasicMaterial(color=_CLOSEST_COLOR)))
+        for key, p in (("a", a), ("b", b)):
+            node[key].set_object(mg.Sphere(0.008), mg.MeshLambertMaterial(color=_CLOSEST_COLOR))
+            node[key].set_transform(_homogeneous(np.eye(3), p))
+
     def add_path(self, name: str, points: Any) -> None:
         """Draw ``"tool"`` or ``"reference"`` path through ``points`` ``(m, 3)`` [m] as a line."""
         if name not in ("tool", "reference"):
@@ -672,6 +722,7 @@ def show_tracking(
     fps: float = 30.0,
     serve: bool = False,
     play: bool = True,
+    obstacles: Any = None,
 ) -> RobotScene:
     """The scene of a tracking run: robot replay, both triads, the waypoints and the tool path.
 
@@ -683,6 +734,8 @@ def show_tracking(
         fps: replay frame rate [1/s].
         serve: also serve the scene live (see :class:`RobotScene`).
         play: start the replay when the page opens.
+        obstacles: :class:`~planner.collision.Obstacle` objects to draw; the closest pair of a run with
+            clearances is marked at its closest approach.
     """
     name = getattr(result, "robot_name", None)
     if name is not None and name != robot.name:
@@ -696,6 +749,12 @@ def show_tracking(
         frames = waypoint_frames(reference, start_position=position[0])
         if frames is not None:
             scene.add_waypoints(*frames)
+    if obstacles:
+        scene.add_obstacles(obstacles)
+    clearance = getattr(result, "clearance", None)
+    if clearance is not None and clearance.closest_points is not None:
+        a, b, _ = clearance.closest
+        scene.mark_closest(f"{a}-{b}", *clearance.closest_points)
     if len(position) >= 2:  # a one-tick run has no path to draw
         scene.add_path("tool", position)
     if reference_position is not None and len(reference_position) >= 2:
