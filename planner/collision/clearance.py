@@ -5,12 +5,13 @@ Two passes over the recorded configurations ``q (N, nq)``:
 1. the capsule distance of every pair at every tick (compiled, :mod:`planner.collision.distance`). A
    capsule contains its link's mesh, so this is a **lower bound** of the mesh distance;
 2. per pair, ``pinocchio.computeDistance`` on the original collision meshes (and the obstacles as coal
-   shapes: ``Box``, ``Sphere``, ``Capsule``, ``Cylinder``, ``Halfspace``, a mesh file as a BVH) at the
-   ticks in increasing order of the capsule bound, until the next bound is above the smallest mesh
-   distance found: then no other tick can be closer, and that minimum is the pair's exact minimum over
-   the run's ticks (branch and bound). A pair that needs more than ``budget`` mesh checks, or whose next
-   bound is above ``exact_within`` (a far pair), stops early; its minimum is then known to lie between
-   the next bound and the smallest value found, and the result says it is not ``certified`` (exact).
+   shapes: ``Box``, ``Sphere``, ``Capsule``, ``Cylinder``, ``Halfspace``, a mesh file as a BVH): first
+   at the ``first_checks`` ticks of smallest capsule bound, then on a regular stride of about
+   ``samples`` ticks, then at every tick within one stride of the best; a tick whose capsule bound is
+   above the smallest mesh distance found is skipped (it cannot be closer: branch and bound). When no
+   unchecked tick has a bound below the result, it is the pair's exact minimum over the run's ticks
+   (``certified``); otherwise the minimum lies between ``pair_lower`` (the smallest unchecked bound) and
+   ``pair_min``, found on the stride and refined around its best.
 
 The approximation error of the fast representation is measured on the way: ``mesh - capsule`` at every
 checked (tick, pair), never negative up to coal's tolerance.
@@ -117,7 +118,7 @@ class Clearances:
                            f"m at t = {tk:.4g} s{start}")  # fmt: skip
             elif not self.certified[k] and self.pair_lower[k] < self.safety_distance:
                 out.append(f"clearance of {a}-{b} not certified: between {self.pair_lower[k]:.3g} and {m:.3g} "
-                           f"m after the mesh check budget")  # fmt: skip
+                           f"m: the mesh was checked on a stride of ticks")  # fmt: skip
         return out
 
     def to_dict(self) -> dict[str, Any]:
@@ -191,17 +192,17 @@ def mesh_scene(robot: Any, limit: Any) -> tuple[Any, list[int]]:
     return gm, index
 
 
-def clearances(robot: Any, limit: Any, t: Any, q: Any, *, budget: int = 100, exact_within: float = 0.1,
+def clearances(robot: Any, limit: Any, t: Any, q: Any, *, first_checks: int = 20, samples: int = 200,
                relaxed_ticks: int = 0) -> Clearances:  # fmt: skip
-    """Clearances of the run ``q (N, nq)`` at times ``t (N,)`` for the pairs of ``limit``.
+    """Clearances of the run ``q (N, nq)`` at times ``t (N,)`` for the body pairs of ``limit``.
 
     Args:
         robot: the :class:`robots.Robot` that ran.
         limit: the :class:`~planner.collision.limit.CollisionLimit` (its pairs, obstacles, ``d_s``).
         t, q: the recorded times [s] and true configurations [rad].
-        budget: most mesh checks per pair (see the module docstring).
-        exact_within: [m] a pair whose capsule bound is above this at all remaining ticks stops there
-            (its minimum is then only bounded from below by it: far pairs need no exact figure).
+        first_checks: mesh checks per pair at the ticks of smallest capsule bound (see the module docstring).
+        samples: about this many more per pair on a regular stride of ticks (skipping ticks whose bound is
+            above the smallest mesh distance found), then every tick within one stride of the best.
         relaxed_ticks: recorded by the loop, stored for the summary.
     """
     import pinocchio as pin
@@ -216,30 +217,36 @@ def clearances(robot: Any, limit: Any, t: Any, q: Any, *, budget: int = 100, exa
     gm, index = mesh_scene(robot, limit)
     gd = pin.GeometryData(gm)
     data = robot.model.createData()
-    placed = -1
     pair_min, pair_time = np.full(P, np.inf), np.zeros(P)
-    pair_lower, certified = np.full(P, np.inf), np.ones(P, dtype=bool)
+    pair_lower, certified = np.full(P, np.inf), np.zeros(P, dtype=bool)
     err, checks = 0.0, 0
+    stride = max(1, N // max(samples, 1))
     for p in range(P):
-        order = np.argsort(caps[:, p], kind="stable")
-        used = 0
-        for k in order:
-            if caps[k, p] > pair_min[p] + _MESH_TOLERANCE:
-                break
-            if used >= budget or (used and caps[k, p] >= exact_within):
-                certified[p] = False
-                break
-            if placed != k:
-                pin.updateGeometryPlacements(robot.model, data, gm, gd, q[k])
-                placed = int(k)
+        done = np.zeros(N, dtype=bool)
+
+        def check(k: int, p: int = p, done: np.ndarray = done) -> None:
+            nonlocal err, checks
+            if done[k] or caps[k, p] > pair_min[p] + _MESH_TOLERANCE:
+                return
+            done[k] = True
+            pin.updateGeometryPlacements(robot.model, data, gm, gd, q[k])
             dist = float(pin.computeDistance(gm, gd, index[p]).min_distance)
-            used += 1
+            checks += 1
             err = max(err, dist - caps[k, p])
             if dist < pair_min[p]:
                 pair_min[p], pair_time[p] = dist, t[k]
-        checks += used
-        nxt = [caps[k, p] for k in order[used:used + 1]]
-        pair_lower[p] = pair_min[p] if certified[p] else min(pair_min[p], nxt[0] if nxt else np.inf)
+
+        for k in np.argsort(caps[:, p], kind="stable")[:first_checks]:
+            check(int(k))
+        for k in range(0, N, stride):
+            check(k)
+        best = int(np.argmin(np.abs(t - pair_time[p])))
+        for k in range(max(0, best - stride), min(N, best + stride + 1)):
+            check(k)
+        rest = caps[~done, p]
+        below = rest[rest <= pair_min[p] + _MESH_TOLERANCE]
+        certified[p] = below.size == 0  # no unchecked tick can be closer: the exact minimum
+        pair_lower[p] = pair_min[p] if certified[p] else float(below.min())
     closest = None
     if P:
         p = int(np.argmin(pair_min))
