@@ -52,14 +52,20 @@ def capsule_geometry_model(robot, limit):
             x = np.cross(z, [1.0, 0, 0] if abs(z[0]) < 0.9 else [0, 1.0, 0])
             x /= np.linalg.norm(x)
             shape, R = coal.Capsule(c.radius, length), np.column_stack([x, np.cross(z, x), z])
-        gm.addGeometryObject(pin.GeometryObject(f"cap{len(gm.geometryObjects)}", c.joint, 0,
-                                                pin.SE3(R, (a + b) / 2), shape))  # fmt: skip
+        gm.addGeometryObject(
+            pin.GeometryObject(f"cap{len(gm.geometryObjects)}", c.joint, 0, pin.SE3(R, (a + b) / 2), shape)
+        )
     obstacle_ids = []
     for o in limit.obstacles:
         from planner.collision.clearance import coal_geometry
 
-        obstacle_ids.append(gm.addGeometryObject(pin.GeometryObject(
-            o.name, 0, 0, pin.SE3(np.asarray(o.rotation), np.asarray(o.position)), coal_geometry(o))))  # fmt: skip
+        obstacle_ids.append(
+            gm.addGeometryObject(
+                pin.GeometryObject(
+                    o.name, 0, 0, pin.SE3(np.asarray(o.rotation), np.asarray(o.position)), coal_geometry(o)
+                )
+            )
+        )
     for i, j in limit.pairs:
         gm.addCollisionPair(pin.CollisionPair(int(i), int(j) if j >= 0 else obstacle_ids[-1 - int(j)]))
     return gm
@@ -91,8 +97,9 @@ def run_pink(robot, reference, gm, n_pairs):
         tic = clock()
         qs[k] = cfg.q
         frame.set_target(pin.SE3(R_ref[k + 1], p_hold))
-        v = pink.solve_ik(cfg, [frame, posture], DT, solver="daqp", limits=limits, barriers=[barrier],
-                          safety_break=False)  # fmt: skip
+        v = pink.solve_ik(
+            cfg, [frame, posture], DT, solver="daqp", limits=limits, barriers=[barrier], safety_break=False
+        )
         cfg.integrate_inplace(v, DT)
         ticks[k] = clock() - tic
     return ticks, qs
@@ -109,21 +116,27 @@ def main() -> None:
     for solver in ("osqp", "daqp"):
         free = planner.track(ur5, reference, solver=solver, clock=time.thread_time)
         t = time.thread_time()
-        guarded = planner.track(ur5, reference, solver=solver, clock=time.thread_time, self_collision=True,
-                                obstacles=table)  # fmt: skip
+        guarded = planner.track(
+            ur5, reference, solver=solver, clock=time.thread_time, self_collision=True, obstacles=table
+        )
         whole = time.thread_time() - t
         rows[solver] = (free.solve_time, guarded.solve_time, whole - guarded.solve_time.sum())
     limit = CollisionLimit(ur5, table, self_collision=True)
     active = sum(limit.constraint(ur5.model, _jac(ur5, q), q, None, DT) is not None for q in guarded.q[::50])
-    print(f"UR5, demo reference 6 s at 1 kHz, {len(limit)} body pairs ({len(limit.self_pairs)} self + "
-          f"{len(limit) - len(limit.self_pairs)} table), {len(limit.pairs)} capsule pairs, "
-          f"{len(limit.capsules)} capsules; rows active on {active} of {len(guarded.q[::50])} sampled ticks")
+    print(
+        f"UR5, demo reference 6 s at 1 kHz, {len(limit)} body pairs ({len(limit.self_pairs)} self + "
+        f"{len(limit) - len(limit.self_pairs)} table), {len(limit.pairs)} capsule pairs, "
+        f"{len(limit.capsules)} capsules; rows active on {active} of {len(guarded.q[::50])} sampled ticks"
+    )
     print("CPU time per tick (time.thread_time), mean / median / p99:")
     for solver, (f, g, post) in rows.items():
-        print(f"  {solver:5s} collision-free {f.mean() * us:6.1f} / {np.median(f) * us:6.1f} / "
-              f"{np.percentile(f, 99) * us:6.1f} us | with the collision limit {g.mean() * us:6.1f} / "
-              f"{np.median(g) * us:6.1f} / {np.percentile(g, 99) * us:6.1f} us | ratio {g.mean() / f.mean():.2f}x "
-              f"(goal <= 5x) | verdict pass after the loop {post:.2f} s")  # fmt: skip
+        print(
+            f"  {solver:5s} collision-free {f.mean() * us:6.1f} / {np.median(f) * us:6.1f} / "
+            f"{np.percentile(f, 99) * us:6.1f} us | with the collision limit {g.mean() * us:6.1f} / "
+            f"{np.median(g) * us:6.1f} / {np.percentile(g, 99) * us:6.1f} us | "
+            f"ratio {g.mean() / f.mean():.2f}x "
+            f"(goal <= 5x) | verdict pass after the loop {post:.2f} s"
+        )
 
     # floors and the mesh representation
     model, data = ur5.model, ur5.model.createData()
@@ -147,26 +160,37 @@ def main() -> None:
     mesh_t = (time.thread_time() - t) / len(qs)
     caps = np.array([limit.body_distances(q) for q in qs])
     err = mesh - caps
-    print(f"distances per tick: ours (capsules, all {len(limit.pairs)} capsule pairs) {ours_d * us:.1f} us | "
-          f"pin.computeDistances on the meshes ({len(index)} pairs) {mesh_t * us:.0f} us | "
-          f"{mesh_t / ours_d:.0f}x | floor pin.computeJointJacobians {jac * us:.1f} us")  # fmt: skip
-    print(f"approximation error (mesh - capsule) over {len(qs)} ticks x {len(index)} pairs: min {err.min() * 1e3:.2f} mm, "
-          f"median {np.median(err) * 1e3:.1f} mm, max {err.max() * 1e3:.1f} mm; verdict's stated max "
-          f"{guarded.clearance.approximation_error * 1e3:.1f} mm")  # fmt: skip
+    print(
+        f"distances per tick: ours (capsules, all {len(limit.pairs)} capsule pairs) {ours_d * us:.1f} us | "
+        f"pin.computeDistances on the meshes ({len(index)} pairs) {mesh_t * us:.0f} us | "
+        f"{mesh_t / ours_d:.0f}x | floor pin.computeJointJacobians {jac * us:.1f} us"
+    )
+    print(
+        f"approximation error (mesh - capsule) over {len(qs)} ticks x {len(index)} pairs: "
+        f"min {err.min() * 1e3:.2f} mm, "
+        f"median {np.median(err) * 1e3:.1f} mm, max {err.max() * 1e3:.1f} mm; verdict's stated max "
+        f"{guarded.clearance.approximation_error * 1e3:.1f} mm"
+    )
     c = guarded.clearance
     brute = mesh.min(axis=0)
     gap = brute - c.pair_min
-    print(f"verdict vs computeDistances every 10th tick: per-pair minima differ by {gap.min() * 1e3:.3f} to "
-          f"{gap.max() * 1e3:.3f} mm (>= 0: the verdict covers every tick); {int(c.certified.sum())} of "
-          f"{len(c.certified)} pairs exact, min clearance {c.min_clearance * 1e3:.1f} mm ({c.closest[0]}-{c.closest[1]})")
+    print(
+        f"verdict vs computeDistances every 10th tick: per-pair minima differ by {gap.min() * 1e3:.3f} to "
+        f"{gap.max() * 1e3:.3f} mm (>= 0: the verdict covers every tick); {int(c.certified.sum())} of "
+        f"{len(c.certified)} pairs exact, min clearance {c.min_clearance * 1e3:.1f} mm "
+        f"({c.closest[0]}-{c.closest[1]})"
+    )
 
     # Pink
     gmp = capsule_geometry_model(ur5, limit)
     best = None
     for n_pairs in (len(limit.pairs), 4):
         ticks, _ = run_pink(ur5, reference, gmp, n_pairs)
-        print(f"Pink SelfCollisionBarrier ({n_pairs} pairs, DAQP, the same capsules): {ticks.mean() * us:.1f} / "
-              f"{np.median(ticks) * us:.1f} / {np.percentile(ticks, 99) * us:.1f} us per tick")  # fmt: skip
+        print(
+            f"Pink SelfCollisionBarrier ({n_pairs} pairs, DAQP, the same capsules): "
+            f"{ticks.mean() * us:.1f} / "
+            f"{np.median(ticks) * us:.1f} / {np.percentile(ticks, 99) * us:.1f} us per tick"
+        )
         best = ticks.mean() if best is None else min(best, ticks.mean())
     ours_best = min(g.mean() for _, g, _ in rows.values())
     print(f"Pink's fastest / ours fastest with the collision limit: {best / ours_best:.1f}x (goal >= 10x)")

@@ -66,7 +66,9 @@ def test_link_capsules_contain_the_meshes(ur5, ur5_caps):
         caps = [c for c in ur5_caps if c.geometry == gi]
         inside = np.zeros(len(v), bool)
         for c in caps:
-            inside |= np.array([segment_distance(p, p, np.array(c.a), np.array(c.b))[0] <= c.radius for p in v])
+            inside |= np.array(
+                [segment_distance(p, p, np.array(c.a), np.array(c.b))[0] <= c.radius for p in v]
+            )
         assert inside.all(), g.name
 
 
@@ -98,11 +100,14 @@ def test_ur5_pairs_follow_the_srdf(ur5, ur5_caps):
     gm = ur5.collision_model.copy()
     gm.addAllCollisionPairs()
     pin.removeCollisionPairs(ur5.model, gm, ps.source)
-    pinocchio_pairs = {frozenset((gm.geometryObjects[p.first].name, gm.geometryObjects[p.second].name))
-                       for p in gm.collisionPairs}  # fmt: skip
+    pinocchio_pairs = {
+        frozenset((gm.geometryObjects[p.first].name, gm.geometryObjects[p.second].name))
+        for p in gm.collisionPairs
+    }
     assert names <= pinocchio_pairs
-    assert pinocchio_pairs - names == {frozenset((x, "ee_link_0")) for x in
-                                       ("forearm_link_0", "wrist_1_link_0", "wrist_2_link_0")}  # fmt: skip
+    assert pinocchio_pairs - names == {
+        frozenset((x, "ee_link_0")) for x in ("forearm_link_0", "wrist_1_link_0", "wrist_2_link_0")
+    }
 
 
 def test_robot_without_srdf_states_its_rule():

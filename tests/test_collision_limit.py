@@ -27,9 +27,13 @@ OBSTACLES = [
 
 def _coal(o):
     s = o.size
-    shape = {"box": lambda: coal.Box(*s), "sphere": lambda: coal.Sphere(s[0]),
-             "cylinder": lambda: coal.Cylinder(s[0], s[1]), "capsule": lambda: coal.Capsule(s[0], s[1]),
-             "plane": lambda: coal.Halfspace(np.array(s[:3]), s[3])}[o.shape]()  # fmt: skip
+    shape = {
+        "box": lambda: coal.Box(*s),
+        "sphere": lambda: coal.Sphere(s[0]),
+        "cylinder": lambda: coal.Cylinder(s[0], s[1]),
+        "capsule": lambda: coal.Capsule(s[0], s[1]),
+        "plane": lambda: coal.Halfspace(np.array(s[:3]), s[3]),
+    }[o.shape]()
     return shape, coal.Transform3s(np.asarray(o.rotation), np.asarray(o.position))
 
 
@@ -55,7 +59,9 @@ def test_capsule_obstacle_distance_matches_coal(seed, which):
     req.gjk_tolerance = 1e-10  # GJK on curved shapes stops within its tolerance above the distance
     req.gjk_max_iterations = 1000
     shape, T = _coal(o)
-    truth = coal.distance(coal.Capsule(r, float(np.linalg.norm(b - a))), _capsule_transform(a, b), shape, T, req, res)
+    truth = coal.distance(
+        coal.Capsule(r, float(np.linalg.norm(b - a))), _capsule_transform(a, b), shape, T, req, res
+    )
     if truth <= 1e-4:
         return  # penetration depths: coal's EPA and our sdf need not agree in sign conventions; see below
     assert d[0] == pytest.approx(truth, abs=1e-6)
@@ -65,8 +71,13 @@ def test_capsule_obstacle_distance_matches_coal(seed, which):
 
 def test_capsule_inside_a_box_has_negative_distance():
     box = Obstacle.box("b", [1, 1, 0.2], [0, 0, 0])
-    d, _, _, n = pair_distances(np.array([[-0.1, 0, 0.05]]), np.array([[0.1, 0, 0.05]]), np.array([0.02]),
-                                np.array([[0, -1]]), obstacle_arrays([box]))  # fmt: skip
+    d, _, _, n = pair_distances(
+        np.array([[-0.1, 0, 0.05]]),
+        np.array([[0.1, 0, 0.05]]),
+        np.array([0.02]),
+        np.array([[0, -1]]),
+        obstacle_arrays([box]),
+    )
     assert d[0] == pytest.approx(-0.05 - 0.02)
     np.testing.assert_allclose(n[0], [0, 0, -1], atol=1e-12)  # out of A: moving the box down separates
 
@@ -96,8 +107,9 @@ def test_rows_are_the_distance_rate(limit, ur5, seed):
     ok = d0 > 1e-3  # inside an obstacle the sdf is not smooth (a box's interior is a max of faces)
     np.testing.assert_allclose((-G @ v)[ok], fd[ok], atol=2e-6 * max(1.0, np.abs(fd).max()))
     s = limit.settings
-    np.testing.assert_allclose(h, s.approach_speed * (d0 - s.safety_distance) /
-                               (s.influence_distance - s.safety_distance))  # fmt: skip
+    np.testing.assert_allclose(
+        h, s.approach_speed * (d0 - s.safety_distance) / (s.influence_distance - s.safety_distance)
+    )
 
 
 def test_no_rows_when_every_pair_is_far(ur5):
@@ -163,7 +175,8 @@ def test_damper_keeps_the_safety_distance_at_1khz(ur5, seed):
 
 def test_relaxed_rows_when_infeasible():
     """Rows no velocity in the box can meet: the slack answers instead of a failed solve."""
-    v, relaxed = solve_with_rows(np.eye(2), np.zeros(2), -np.ones(2), np.ones(2), np.array([[1.0, 0.0]]),
-                                 np.array([-5.0]))  # fmt: skip
+    v, relaxed = solve_with_rows(
+        np.eye(2), np.zeros(2), -np.ones(2), np.ones(2), np.array([[1.0, 0.0]]), np.array([-5.0])
+    )
     assert relaxed and v is not None
     assert v[0] == pytest.approx(-1.0, abs=1e-6)  # pushes as hard as the box allows

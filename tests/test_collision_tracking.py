@@ -114,3 +114,16 @@ def test_collision_settings_need_something_to_avoid(ur5, swing):
         track(ur5, swing, duration=0.01, collision={"safety_distance": 0.01})
     with pytest.raises(InputError, match=r"collision must be a CollisionSettings or a dict, got int"):
         track(ur5, swing, duration=0.01, self_collision=True, collision=3)
+
+
+def test_readme_collision_example_prints_what_the_readme_says(capsys, monkeypatch, tmp_path):
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    section = text.split("<!-- section: collision -->")[1].split("<!-- /section: collision -->")[0]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    expected = re.search(r"```text\n(.*?)```", section, re.S).group(1)
+    monkeypatch.chdir(tmp_path)
+    exec(compile(code, "README collision", "exec"), {})
+    assert capsys.readouterr().out == expected

@@ -23,6 +23,7 @@ EXPECTED_FILES = {
     "orientation_error.png",
     "angular_velocity.png",
     "joint_positions.png",
+    "clearance.png",  # the demo stands on a table and checks self-collision
     "joint_velocities.png",
 }
 
@@ -50,6 +51,8 @@ def test_demo_passes_and_writes_the_report_and_the_scene(readme_run):
     report = json.loads((out / "report.json").read_text())
     assert report["passed"] is True
     assert report["robot"] == "ur5"
+    assert report["collision_free"] is True and report["min_clearance"] > report["safety_distance"]
+    assert "upper_arm_link_0-table" in report["pair_clearances"]
     # the summary table is printed, with the figures of report.json
     assert "orientation error RMS" in proc.stdout
     assert "result: PASSED" in proc.stdout
@@ -88,6 +91,8 @@ def test_readme_lists_what_the_demo_writes():
     text = (REPO / "README.md").read_text()
     section = text.split("<!-- section: visualization -->")[1].split("<!-- /section: visualization -->")[0]
     listed = set(re.findall(r"`planner-out/([\w.]+)`", section))
+    collision = text.split("<!-- section: collision -->")[1].split("<!-- /section: collision -->")[0]
+    listed |= set(re.findall(r"`planner-out/([\w.]+)`", collision))  # the clearance plot is described there
     assert listed == EXPECTED_FILES
 
 

@@ -55,10 +55,12 @@ def test_mesh_path_is_relative_to_the_file(tmp_path):
 
     stl = robots.load("ur5").collision_model.geometryObjects[4].meshPath
     shutil.copy(stl, tmp_path / "part.stl")
-    (tmp_path / "s.yaml").write_text("- name: part\n  mesh: part.stl\n  scale: [1, 1, 1]\n  position: [1, 0, 0]\n")
+    (tmp_path / "s.yaml").write_text(
+        "- name: part\n  mesh: part.stl\n  scale: [1, 1, 1]\n  position: [1, 0, 0]\n"
+    )
     (o,) = load_obstacles(tmp_path / "s.yaml")
     assert o.shape == "mesh" and o.mesh == str(tmp_path / "part.stl")
-    R, centre, half = o.bounding_box()
+    _, _, half = o.bounding_box()
     assert np.all(half > 0.01)
 
 
@@ -72,24 +74,53 @@ def test_waypoint_file_with_obstacles():
 @pytest.mark.parametrize(
     ("text", "match"),
     [
-        ("- name: t\n  box: [1, -1, 1]\n  position: [0, 0, 0]\n",
-         r"^scene.yaml, line 2, obstacle 't': box: sizes must be > 0 \[m\], got \[1.0, -1.0, 1.0\]$"),
-        ("- name: t\n  box: [1, .nan, 1]\n  position: [0, 0, 0]\n", r"line 2, obstacle 't': box: expected a finite"),
-        ("- name: t\n  sphere: 0\n  position: [0, 0, 0]\n", r"line 2, obstacle 't': sphere: expected a number > 0"),
-        ("- name: t\n  cone: 1\n  position: [0, 0, 0]\n", r"line 2, obstacle 't': cone: unknown obstacle key"),
+        (
+            "- name: t\n  box: [1, -1, 1]\n  position: [0, 0, 0]\n",
+            r"^scene.yaml, line 2, obstacle 't': box: sizes must be > 0 \[m\], got \[1.0, -1.0, 1.0\]$",
+        ),
+        (
+            "- name: t\n  box: [1, .nan, 1]\n  position: [0, 0, 0]\n",
+            r"line 2, obstacle 't': box: expected a finite",
+        ),
+        (
+            "- name: t\n  sphere: 0\n  position: [0, 0, 0]\n",
+            r"line 2, obstacle 't': sphere: expected a number > 0",
+        ),
+        (
+            "- name: t\n  cone: 1\n  position: [0, 0, 0]\n",
+            r"line 2, obstacle 't': cone: unknown obstacle key",
+        ),
         ("- name: t\n  position: [0, 0, 0]\n", r"line 1, obstacle 't': no shape: give exactly one of box"),
-        ("- name: t\n  sphere: 1\n  box: [1, 1, 1]\n  position: [0, 0, 0]\n", r"line 3, obstacle 't': box: two shapes"),
-        ("- name: t\n  box: [1, 1, 1]\n  position: [0, 0, 0]\n  matrix: [[1, 0, 0], [0, 1, 0], [0, 0, 2]]\n",
-         r"line 4, obstacle 't': matrix: not orthonormal"),
-        ("- name: t\n  box: [1, 1, 1]\n  position: [0, 0, 0]\n  quaternion: [0, 0, 0, 2]\n",
-         r"line 4, obstacle 't': quaternion: not a unit quaternion"),
+        (
+            "- name: t\n  sphere: 1\n  box: [1, 1, 1]\n  position: [0, 0, 0]\n",
+            r"line 3, obstacle 't': box: two shapes",
+        ),
+        (
+            "- name: t\n  box: [1, 1, 1]\n  position: [0, 0, 0]\n"
+            "  matrix: [[1, 0, 0], [0, 1, 0], [0, 0, 2]]\n",
+            r"line 4, obstacle 't': matrix: not orthonormal",
+        ),
+        (
+            "- name: t\n  box: [1, 1, 1]\n  position: [0, 0, 0]\n  quaternion: [0, 0, 0, 2]\n",
+            r"line 4, obstacle 't': quaternion: not a unit quaternion",
+        ),
         ("- name: t\n  box: [1, 1, 1]\n", r"line 1, obstacle 't': missing position"),
-        ("- name: t\n  plane: [0, 0, 1, 0]\n  position: [0, 0, 0]\n", r"obstacle 't': position: a plane takes no pose"),
-        ("- name: t\n  sphere: 1\n  position: [0, 0, 0]\n- name: t\n  sphere: 1\n  position: [0, 0, 0]\n",
-         r"line 4, obstacle 1: name: duplicate obstacle name 't'"),
-        ("- sphere: 1\n  position: [0, 0, 0]\n", r"obstacle 0: name: every obstacle needs a non-empty text name"),
-        ("- name: t\n  sphere: 1\n  position: [0, 0, 0]\n  ignore: shoulder_link\n",
-         r"obstacle 't': ignore: expected a list of link names"),
+        (
+            "- name: t\n  plane: [0, 0, 1, 0]\n  position: [0, 0, 0]\n",
+            r"obstacle 't': position: a plane takes no pose",
+        ),
+        (
+            "- name: t\n  sphere: 1\n  position: [0, 0, 0]\n- name: t\n  sphere: 1\n  position: [0, 0, 0]\n",
+            r"line 4, obstacle 1: name: duplicate obstacle name 't'",
+        ),
+        (
+            "- sphere: 1\n  position: [0, 0, 0]\n",
+            r"obstacle 0: name: every obstacle needs a non-empty text name",
+        ),
+        (
+            "- name: t\n  sphere: 1\n  position: [0, 0, 0]\n  ignore: shoulder_link\n",
+            r"obstacle 't': ignore: expected a list of link names",
+        ),
         ("- name: t\n  mesh: nope.stl\n  position: [0, 0, 0]\n", r"obstacle 't': mesh: no such mesh file"),
         ("obstacles: [\n", r"^scene.yaml, line 2: invalid YAML"),
         ("things: []\n", r"expected an 'obstacles' list"),
@@ -102,7 +133,11 @@ def test_bad_files_name_the_obstacle_and_line(text, match):
 
 
 def test_bad_obstacle_in_a_waypoint_file_is_an_input_error():
-    text = "waypoints:\n  - {time: 0, rpy_deg: [180, 0, 0]}\n  - {time: 1, rpy_deg: [180, 0, 90]}\n" \
-           "obstacles:\n  - name: t\n    sphere: -1\n    position: [0, 0, 0]\n"  # fmt: skip
-    with pytest.raises(planner.InputError, match=r"plan.yaml, line 6, obstacle 't': sphere: expected a number > 0"):
+    text = (
+        "waypoints:\n  - {time: 0, rpy_deg: [180, 0, 0]}\n  - {time: 1, rpy_deg: [180, 0, 90]}\n"
+        "obstacles:\n  - name: t\n    sphere: -1\n    position: [0, 0, 0]\n"
+    )
+    with pytest.raises(
+        planner.InputError, match=r"plan.yaml, line 6, obstacle 't': sphere: expected a number > 0"
+    ):
         planner.parse_waypoints(text, source="plan.yaml")

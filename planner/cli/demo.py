@@ -102,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
 
     # show
     scene = show_tracking(result, robot, reference=reference, fps=args.fps, serve=args.serve,
-                          obstacles=scene_obstacles if args.obstacles is None else load_obstacles(args.obstacles))
+                          obstacles=collision_options(args, scene_obstacles)["obstacles"])
     files = {**files, "scene": scene.save_html(Path(args.out) / "scene.html")}
     print("wrote:")
     for name in sorted(files):

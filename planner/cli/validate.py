@@ -66,13 +66,13 @@ def register(subparsers: Any) -> None:
     p.set_defaults(func=run)
 
 
-def add_collision_options(p: Any, *, default_obstacles: str = "the waypoint file's obstacles, if any") -> None:
+def add_collision_options(p: Any, *, default_obstacles: str = "the waypoint file's, if any") -> None:
     """The scene and margin options shared by ``validate`` and ``demo`` (planner.collision)."""
     from planner.collision.limit import CollisionSettings
 
     cs = CollisionSettings()
     p.add_argument("--obstacles", type=Path, default=None,
-                   help=f"obstacle file (YAML/JSON, see the README); default: {default_obstacles}")  # fmt: skip
+                   help=f"obstacle file (YAML/JSON, see the README); default: {default_obstacles}")
     p.add_argument("--no-self-collision", action="store_true",
                    help="do not keep the robot's links apart (on by default here)")  # fmt: skip
     p.add_argument("--safety-distance", type=float, default=cs.safety_distance,

@@ -12,6 +12,23 @@ Only this package (with :mod:`planner.ik` and :mod:`planner.validation`) imports
 
 from __future__ import annotations
 
-from planner.collision.geometry import SHAPES, LinkCapsule, Obstacle, fit_capsule, link_capsules
+from planner.collision.clearance import Clearances, clearances
+from planner.collision.geometry import SHAPES, LinkCapsule, Obstacle, fit_capsule, fit_capsules, link_capsules
+from planner.collision.limit import CollisionLimit, CollisionSettings, solve_with_rows
+from planner.collision.pairs import PairSet, self_collision_pairs
 
-__all__ = ["SHAPES", "LinkCapsule", "Obstacle", "fit_capsule", "link_capsules"]
+__all__ = [
+    "SHAPES",
+    "Clearances",
+    "CollisionLimit",
+    "CollisionSettings",
+    "LinkCapsule",
+    "Obstacle",
+    "PairSet",
+    "clearances",
+    "fit_capsule",
+    "fit_capsules",
+    "link_capsules",
+    "self_collision_pairs",
+    "solve_with_rows",
+]

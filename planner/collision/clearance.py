@@ -94,8 +94,9 @@ class Clearances:
             "collision_free": self.collision_free,
             "closest_pair": None if closest is None else f"{closest[0]}-{closest[1]}",
             "closest_time": None if closest is None else closest[2],
-            "pair_clearances": {f"{a}-{b}": float(m) for (a, b), m in zip(self.pair_names, self.pair_min,
-                                                                       strict=True)},  # fmt: skip
+            "pair_clearances": {
+                f"{a}-{b}": float(m) for (a, b), m in zip(self.pair_names, self.pair_min, strict=True)
+            },
             "clearance_exact_pairs": int(np.count_nonzero(self.certified)),
             "safety_distance": self.safety_distance,
             "clearance_approximation_error": self.approximation_error,
@@ -111,14 +112,20 @@ class Clearances:
             (a, b), m, tk = self.pair_names[k], float(self.pair_min[k]), float(self.pair_time[k])
             start = " (the start configuration)" if abs(tk - t0) < 1e-12 else ""
             if m <= 0.0:
-                out.append(f"collision: {a}-{b} in contact or penetrating (mesh distance {m:.3g} m) at "
-                           f"t = {tk:.4g} s{start}")  # fmt: skip
+                out.append(
+                    f"collision: {a}-{b} in contact or penetrating (mesh distance {m:.3g} m) at "
+                    f"t = {tk:.4g} s{start}"
+                )
             elif m < self.safety_distance:
-                out.append(f"safety distance violated: {a}-{b} clearance {m:.3g} m < {self.safety_distance:.3g} "
-                           f"m at t = {tk:.4g} s{start}")  # fmt: skip
+                out.append(
+                    f"safety distance violated: {a}-{b} clearance {m:.3g} m < {self.safety_distance:.3g} "
+                    f"m at t = {tk:.4g} s{start}"
+                )
             elif not self.certified[k] and self.pair_lower[k] < self.safety_distance:
-                out.append(f"clearance of {a}-{b} not certified: between {self.pair_lower[k]:.3g} and {m:.3g} "
-                           f"m: the mesh was checked on a stride of ticks")  # fmt: skip
+                out.append(
+                    f"clearance of {a}-{b} not certified: between {self.pair_lower[k]:.3g} and {m:.3g} "
+                    f"m: the mesh was checked on a stride of ticks"
+                )
         return out
 
     def to_dict(self) -> dict[str, Any]:
@@ -135,20 +142,28 @@ class Clearances:
             "approximation_error": self.approximation_error,
             "mesh_checks": self.mesh_checks,
             "relaxed_ticks": self.relaxed_ticks,
-            "closest_points": None if self.closest_points is None else np.asarray(self.closest_points).tolist(),
+            "closest_points": None
+            if self.closest_points is None
+            else np.asarray(self.closest_points).tolist(),
         }
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Clearances:
         """Inverse of :meth:`to_dict`."""
-        arr = {k: np.asarray(data[k], dtype=float) for k in ("t", "lower_bound", "pair_min", "pair_time",
-                                                            "pair_lower")}  # fmt: skip
-        return cls(pair_names=tuple(tuple(p) for p in data["pair_names"]),  # type: ignore[misc]
-                   certified=np.asarray(data["certified"], dtype=bool), safety_distance=float(data["safety_distance"]),
-                   approximation_error=float(data["approximation_error"]), mesh_checks=int(data["mesh_checks"]),
-                   relaxed_ticks=int(data.get("relaxed_ticks", 0)),
-                   closest_points=None if data.get("closest_points") is None else np.asarray(data["closest_points"]),
-                   **arr)  # fmt: skip
+        arr = {
+            k: np.asarray(data[k], dtype=float)
+            for k in ("t", "lower_bound", "pair_min", "pair_time", "pair_lower")
+        }
+        return cls(
+            pair_names=tuple((str(p[0]), str(p[1])) for p in data["pair_names"]),
+            certified=np.asarray(data["certified"], dtype=bool),
+            safety_distance=float(data["safety_distance"]),
+            approximation_error=float(data["approximation_error"]),
+            mesh_checks=int(data["mesh_checks"]),
+            relaxed_ticks=int(data.get("relaxed_ticks", 0)),
+            closest_points=None if data.get("closest_points") is None else np.asarray(data["closest_points"]),
+            **arr,
+        )
 
 
 def coal_geometry(obstacle: Any) -> Any:
@@ -169,8 +184,10 @@ def coal_geometry(obstacle: Any) -> Any:
     try:
         return coal.MeshLoader().load(obstacle.mesh, np.asarray(obstacle.scale, dtype=float))
     except Exception as exc:  # coal raises a plain RuntimeError for a missing or unreadable file
-        raise InputError(f"obstacle '{obstacle.name}': cannot read mesh {obstacle.mesh!r}: {exc}",
-                         item=f"obstacle '{obstacle.name}'") from None  # fmt: skip
+        raise InputError(
+            f"obstacle '{obstacle.name}': cannot read mesh {obstacle.mesh!r}: {exc}",
+            item=f"obstacle '{obstacle.name}'",
+        ) from None
 
 
 def mesh_scene(robot: Any, limit: Any) -> tuple[Any, list[int]]:
@@ -183,7 +200,9 @@ def mesh_scene(robot: Any, limit: Any) -> tuple[Any, list[int]]:
     ids = []
     for o in limit.obstacles:
         placement = pin.SE3(np.asarray(o.rotation), np.asarray(o.position))
-        ids.append(gm.addGeometryObject(pin.GeometryObject(f"obstacle:{o.name}", 0, 0, placement, coal_geometry(o))))
+        ids.append(
+            gm.addGeometryObject(pin.GeometryObject(f"obstacle:{o.name}", 0, 0, placement, coal_geometry(o)))
+        )
     index = []
     for i, j in limit.body_pairs:
         b = int(j) if j >= 0 else ids[-1 - int(j)]
@@ -192,8 +211,16 @@ def mesh_scene(robot: Any, limit: Any) -> tuple[Any, list[int]]:
     return gm, index
 
 
-def clearances(robot: Any, limit: Any, t: Any, q: Any, *, first_checks: int = 20, samples: int = 200,
-               relaxed_ticks: int = 0) -> Clearances:  # fmt: skip
+def clearances(
+    robot: Any,
+    limit: Any,
+    t: Any,
+    q: Any,
+    *,
+    first_checks: int = 20,
+    samples: int = 200,
+    relaxed_ticks: int = 0,
+) -> Clearances:
     """Clearances of the run ``q (N, nq)`` at times ``t (N,)`` for the body pairs of ``limit``.
 
     Args:
@@ -253,5 +280,17 @@ def clearances(robot: Any, limit: Any, t: Any, q: Any, *, first_checks: int = 20
         pin.updateGeometryPlacements(robot.model, data, gm, gd, q[int(np.argmin(np.abs(t - pair_time[p])))])
         res = pin.computeDistance(gm, gd, index[p])
         closest = np.array([res.getNearestPoint1(), res.getNearestPoint2()], dtype=float)
-    return Clearances(tuple(limit.pair_names), t, lower, pair_min, pair_time, pair_lower, certified,
-                      float(limit.settings.safety_distance), float(err), checks, int(relaxed_ticks), closest)  # fmt: skip
+    return Clearances(
+        tuple(limit.pair_names),
+        t,
+        lower,
+        pair_min,
+        pair_time,
+        pair_lower,
+        certified,
+        float(limit.settings.safety_distance),
+        float(err),
+        checks,
+        int(relaxed_ticks),
+        closest,
+    )

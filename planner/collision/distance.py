@@ -45,29 +45,29 @@ def _clamp(x: float, lo: float, hi: float) -> float:
 
 
 @nb.njit(cache=True)
-def _dot(a, b):  # type: ignore[no-untyped-def]
+def _dot(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
 # vectors are 3-tuples inside the kernels: no heap allocation per operation
 @nb.njit(cache=True)
-def _sub(a, b):  # type: ignore[no-untyped-def]
+def _sub(a, b):
     return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
 
 
 @nb.njit(cache=True)
-def _axpy(s, x, y):  # type: ignore[no-untyped-def]
+def _axpy(s, x, y):
     """y + s x."""
     return (y[0] + s * x[0], y[1] + s * x[1], y[2] + s * x[2])
 
 
 @nb.njit(cache=True)
-def _row(M, i):  # type: ignore[no-untyped-def]
+def _row(M, i):
     return (M[i, 0], M[i, 1], M[i, 2])
 
 
 @nb.njit(cache=True)
-def _seg_seg(p1, q1, p2, q2):  # type: ignore[no-untyped-def]
+def _seg_seg(p1, q1, p2, q2):
     """Closest points of segments [p1, q1] and [p2, q2]: (s, t) parameters in [0, 1]."""
     d1 = _sub(q1, p1)
     d2 = _sub(q2, p2)
@@ -96,7 +96,7 @@ def _seg_seg(p1, q1, p2, q2):  # type: ignore[no-untyped-def]
 
 
 @nb.njit(cache=True)
-def _any_normal(u):  # type: ignore[no-untyped-def]
+def _any_normal(u):
     """A unit vector perpendicular to u (x when u is zero)."""
     w = (0.0, -u[2], u[1]) if abs(u[0]) < 0.9 else (u[2], 0.0, -u[0])  # u x e_x or u x e_y, up to sign
     nw = np.sqrt(_dot(w, w))
@@ -104,7 +104,7 @@ def _any_normal(u):  # type: ignore[no-untyped-def]
 
 
 @nb.njit(cache=True)
-def _normal(v, u):  # type: ignore[no-untyped-def]
+def _normal(v, u):
     nv = np.sqrt(_dot(v, v))
     if nv > _EPS:
         return nv, (v[0] / nv, v[1] / nv, v[2] / nv)
@@ -112,7 +112,7 @@ def _normal(v, u):  # type: ignore[no-untyped-def]
 
 
 @nb.njit(cache=True)
-def _sdf_value(kind, x0, x1, x2, h0, h1, h2):  # type: ignore[no-untyped-def]
+def _sdf_value(kind, x0, x1, x2, h0, h1, h2):
     """Signed distance of a local point to a box (half sizes h) or a cylinder (h0 radius, h1 half length)."""
     if kind == 2:
         q0, q1, q2 = abs(x0) - h0, abs(x1) - h1, abs(x2) - h2
@@ -130,7 +130,7 @@ def _sdf_value(kind, x0, x1, x2, h0, h1, h2):  # type: ignore[no-untyped-def]
 
 
 @nb.njit(cache=True)
-def _closest_local(kind, x, h):  # type: ignore[no-untyped-def]
+def _closest_local(kind, x, h):
     """The closest surface point (local) of the box / cylinder to the local point x."""
     c0, c1, c2 = x
     if kind == 2:
@@ -155,7 +155,7 @@ def _closest_local(kind, x, h):  # type: ignore[no-untyped-def]
 
 
 @nb.njit(cache=True)
-def _capsule_obstacle(a, b, r, kind, R, p, prm):  # type: ignore[no-untyped-def]
+def _capsule_obstacle(a, b, r, kind, R, p, prm):
     """(d, p_A, p_B, n) of a capsule (segment a-b, radius r) against one obstacle (tuples)."""
     u = _sub(b, a)
     pc = (p[0], p[1], p[2])
@@ -211,9 +211,11 @@ def _capsule_obstacle(a, b, r, kind, R, p, prm):  # type: ignore[no-untyped-def]
         if s < best_s:
             best_t, best_s = t, s
     cl = _closest_local(kind, (la0 + best_t * lu0, la1 + best_t * lu1, la2 + best_t * lu2), (h0, h1, h2))
-    c = (R[0, 0] * cl[0] + R[0, 1] * cl[1] + R[0, 2] * cl[2] + p[0],
-         R[1, 0] * cl[0] + R[1, 1] * cl[1] + R[1, 2] * cl[2] + p[1],
-         R[2, 0] * cl[0] + R[2, 1] * cl[1] + R[2, 2] * cl[2] + p[2])  # fmt: skip
+    c = (
+        R[0, 0] * cl[0] + R[0, 1] * cl[1] + R[0, 2] * cl[2] + p[0],
+        R[1, 0] * cl[0] + R[1, 1] * cl[1] + R[1, 2] * cl[2] + p[1],
+        R[2, 0] * cl[0] + R[2, 1] * cl[1] + R[2, 2] * cl[2] + p[2],
+    )
     y = _axpy(best_t, u, a)
     _, n = _normal(_sub(c, y), u)
     if best_s < 0.0:
@@ -222,12 +224,12 @@ def _capsule_obstacle(a, b, r, kind, R, p, prm):  # type: ignore[no-untyped-def]
 
 
 @nb.njit(cache=True)
-def _put(M, k, v):  # type: ignore[no-untyped-def]
+def _put(M, k, v):
     M[k, 0], M[k, 1], M[k, 2] = v[0], v[1], v[2]
 
 
 @nb.njit(cache=True)
-def _pair_distances(A, B, rad, pairs, okind, oR, op, oprm, d, pa, pb, nrm):  # type: ignore[no-untyped-def]
+def _pair_distances(A, B, rad, pairs, okind, oR, op, oprm, d, pa, pb, nrm):
     """Fill d, pa, pb, nrm for every pair; pairs[k] = (capsule i, capsule j) or (capsule i, -1 - obstacle)."""
     for k in range(pairs.shape[0]):
         i, j = pairs[k, 0], pairs[k, 1]
@@ -252,8 +254,9 @@ def _pair_distances(A, B, rad, pairs, okind, oR, op, oprm, d, pa, pb, nrm):  # t
 
 
 @nb.njit(cache=True)
-def _forward(parents, R0, p0, axes, idx, q, Rj, pj):  # type: ignore[no-untyped-def]
-    """Placements of revolute joints (world): R_j = R_parent R0_j Rot(axis_j, q_j), p_j = R_parent p0_j + p_parent."""
+def _forward(parents, R0, p0, axes, idx, q, Rj, pj):
+    """Placements of revolute joints (world): ``R_j = R_parent R0_j Rot(axis_j, q_j)``,
+    ``p_j = R_parent p0_j + p_parent``."""
     Rj[0] = np.eye(3)
     pj[0] = 0.0
     for j in range(1, parents.shape[0]):
@@ -275,11 +278,13 @@ def _forward(parents, R0, p0, axes, idx, q, Rj, pj):  # type: ignore[no-untyped-
                         t += R0[j, m, l] * E[l, col]
                     acc += Rj[par, r, m] * t
                 Rj[j, r, col] = acc
-            pj[j, r] = pj[par, r] + Rj[par, r, 0] * p0[j, 0] + Rj[par, r, 1] * p0[j, 1] + Rj[par, r, 2] * p0[j, 2]
+            pj[j, r] = (
+                pj[par, r] + Rj[par, r, 0] * p0[j, 0] + Rj[par, r, 1] * p0[j, 1] + Rj[par, r, 2] * p0[j, 2]
+            )
 
 
 @nb.njit(cache=True)
-def _ends(Rj, pj, cjoint, ca, cb, A, B):  # type: ignore[no-untyped-def]
+def _ends(Rj, pj, cjoint, ca, cb, A, B):
     for i in range(cjoint.shape[0]):
         j = cjoint[i]
         for r in range(3):
@@ -287,8 +292,9 @@ def _ends(Rj, pj, cjoint, ca, cb, A, B):  # type: ignore[no-untyped-def]
             B[i, r] = pj[j, r] + Rj[j, r, 0] * cb[i, 0] + Rj[j, r, 1] * cb[i, 1] + Rj[j, r, 2] * cb[i, 2]
 
 
-def pair_distances(A: np.ndarray, B: np.ndarray, radii: np.ndarray, pairs: np.ndarray,
-                   obstacles: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+def pair_distances(
+    A: np.ndarray, B: np.ndarray, radii: np.ndarray, pairs: np.ndarray, obstacles: tuple
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Signed distances [m], witness points on A and B (world, [m]) and normals A to B of every pair.
 
     Args:
@@ -301,7 +307,8 @@ def pair_distances(A: np.ndarray, B: np.ndarray, radii: np.ndarray, pairs: np.nd
     """
     P = pairs.shape[0]
     d, pa, pb, n = np.empty(P), np.empty((P, 3)), np.empty((P, 3)), np.empty((P, 3))
-    _pair_distances(A, B, radii, pairs, *obstacles, d, pa, pb, n)
+    kind, R, p, prm = obstacles
+    _pair_distances(A, B, radii, pairs, kind, R, p, prm, d, pa, pb, n)
     return d, pa, pb, n
 
 
@@ -330,8 +337,9 @@ def obstacle_arrays(obstacles: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray,
     return kind, R, p, prm
 
 
-def segment_distance(a1: np.ndarray, b1: np.ndarray, a2: np.ndarray, b2: np.ndarray) -> tuple[float, np.ndarray,
-                                                                                            np.ndarray]:  # fmt: skip
+def segment_distance(
+    a1: np.ndarray, b1: np.ndarray, a2: np.ndarray, b2: np.ndarray
+) -> tuple[float, np.ndarray, np.ndarray]:
     """Distance [m] between segments [a1, b1] and [a2, b2] and their closest points."""
     a1, b1, a2, b2 = (np.asarray(x, dtype=float) for x in (a1, b1, a2, b2))
     s, t = _seg_seg(a1, b1, a2, b2)
@@ -339,7 +347,9 @@ def segment_distance(a1: np.ndarray, b1: np.ndarray, a2: np.ndarray, b2: np.ndar
     return float(np.linalg.norm(c2 - c1)), c1, c2
 
 
-def capsule_world(robot_or_model: Any, capsules: Any, q: Any, data: Any = None) -> tuple[np.ndarray, np.ndarray]:
+def capsule_world(
+    robot_or_model: Any, capsules: Any, q: Any, data: Any = None
+) -> tuple[np.ndarray, np.ndarray]:
     """World segment ends ``(m, 3)``, ``(m, 3)`` of the capsules at configuration ``q`` (runs forward
     kinematics on ``data``, or on a fresh data)."""
     import pinocchio as pin

@@ -63,15 +63,18 @@ class Obstacle:
             raise InputError(f"{item}: unknown shape {self.shape!r}; known: {', '.join(SHAPES)}", item=item)
         size = tuple(float(x) for x in np.atleast_1d(np.asarray(self.size, dtype=float)))
         if len(size) != SHAPES[self.shape]:
-            raise InputError(f"{item}: a {self.shape} takes {SHAPES[self.shape]} size values, got "
-                             f"{len(size)}", item=item)  # fmt: skip
+            raise InputError(
+                f"{item}: a {self.shape} takes {SHAPES[self.shape]} size values, got {len(size)}", item=item
+            )
         if not all(math.isfinite(x) for x in size):
             raise InputError(f"{item}: sizes must be finite, got {list(size)}", item=item)
         if self.shape == "plane":
             n = np.array(size[:3])
             norm = float(np.linalg.norm(n))
             if norm < 1e-9:
-                raise InputError(f"{item}: the plane's normal must be non-zero, got {list(size[:3])}", item=item)
+                raise InputError(
+                    f"{item}: the plane's normal must be non-zero, got {list(size[:3])}", item=item
+                )
             size = (*(n / norm).tolist(), size[3] / norm)
         elif any(x <= 0.0 for x in size):
             raise InputError(f"{item}: sizes must be > 0 [m], got {list(size)}", item=item)
@@ -89,16 +92,25 @@ class Obstacle:
         R = np.eye(3) if self.rotation is None else np.array(self.rotation, dtype=float)
         p = np.zeros(3) if self.position is None else np.array(self.position, dtype=float)
         if R.shape != (3, 3) or not np.all(np.isfinite(R)):
-            raise InputError(f"{item}: rotation must be a finite (3, 3) matrix, got shape {R.shape}", item=item)
+            raise InputError(
+                f"{item}: rotation must be a finite (3, 3) matrix, got shape {R.shape}", item=item
+            )
         err = float(np.max(np.abs(R.T @ R - np.eye(3))))
         if err > _RIGID_TOLERANCE or np.linalg.det(R) <= 0:
-            raise InputError(f"{item}: the pose is not a rigid transform: max|R^T R - I| = {err:.3g} "
-                             f"(allowed {_RIGID_TOLERANCE:g}), det = {np.linalg.det(R):.6g}", item=item)
+            raise InputError(
+                f"{item}: the pose is not a rigid transform: max|R^T R - I| = {err:.3g} "
+                f"(allowed {_RIGID_TOLERANCE:g}), det = {np.linalg.det(R):.6g}",
+                item=item,
+            )
         if p.shape != (3,) or not np.all(np.isfinite(p)):
-            raise InputError(f"{item}: position must be 3 finite numbers [m], got {self.position!r}", item=item)
+            raise InputError(
+                f"{item}: position must be 3 finite numbers [m], got {self.position!r}", item=item
+            )
         if self.shape == "plane" and (self.rotation is not None or self.position is not None):
             if not (np.allclose(R, np.eye(3)) and np.allclose(p, 0.0)):
-                raise InputError(f"{item}: a plane takes no pose (its size is [nx, ny, nz, offset])", item=item)
+                raise InputError(
+                    f"{item}: a plane takes no pose (its size is [nx, ny, nz, offset])", item=item
+                )
         u, _, vt = np.linalg.svd(R)
         for name, arr in (("rotation", u @ vt), ("position", p)):
             arr.setflags(write=False)
@@ -107,7 +119,9 @@ class Obstacle:
     @classmethod
     def box(cls, name: str, size: Any, position: Any, rotation: Any = None, *, ignore: Any = ()) -> Obstacle:
         """A box of full sizes ``size`` [m] centred at ``position``."""
-        return cls(name, "box", tuple(np.asarray(size, dtype=float)), rotation, position, ignore=tuple(ignore))
+        return cls(
+            name, "box", tuple(np.asarray(size, dtype=float)), rotation, position, ignore=tuple(ignore)
+        )
 
     @classmethod
     def plane(cls, name: str, normal: Any, offset: float) -> Obstacle:
@@ -130,7 +144,9 @@ class Obstacle:
             lo, hi = v.min(axis=0), v.max(axis=0)
             centre = self.rotation @ ((lo + hi) / 2) + self.position
             return self.rotation, centre, np.maximum((hi - lo) / 2, 1e-9)
-        raise InputError(f"obstacle '{self.name}': a plane has no bounding box", item=f"obstacle '{self.name}'")
+        raise InputError(
+            f"obstacle '{self.name}': a plane has no bounding box", item=f"obstacle '{self.name}'"
+        )
 
 
 def mesh_vertices(path: str, scale: Any = (1.0, 1.0, 1.0)) -> np.ndarray:
@@ -200,8 +216,9 @@ def fit_capsule(points: Any) -> tuple[np.ndarray, np.ndarray, float]:
     return a, b, r + 1e-9
 
 
-def fit_capsules(points: Any, triangles: Any = None, *, max_count: int = 3) -> list[tuple[np.ndarray, np.ndarray,
-                                                                                         float]]:  # fmt: skip
+def fit_capsules(
+    points: Any, triangles: Any = None, *, max_count: int = 3
+) -> list[tuple[np.ndarray, np.ndarray, float]]:
     """A few capsules whose union contains the body: ``k`` slices along the main axis (``k <= max_count``).
 
     With ``triangles`` ``(t, 3)`` (vertex indices) each triangle goes to the slice of its centroid and its
@@ -229,7 +246,9 @@ def fit_capsules(points: Any, triangles: Any = None, *, max_count: int = 3) -> l
 
 
 def _volume(caps: list[tuple[np.ndarray, np.ndarray, float]]) -> float:
-    return sum(math.pi * r * r * float(np.linalg.norm(b - a)) + 4.0 / 3.0 * math.pi * r**3 for a, b, r in caps)
+    return sum(
+        math.pi * r * r * float(np.linalg.norm(b - a)) + 4.0 / 3.0 * math.pi * r**3 for a, b, r in caps
+    )
 
 
 def _triangles(geometry: Any) -> np.ndarray | None:
@@ -247,17 +266,21 @@ def _body_points(geometry: Any) -> np.ndarray:
         h = np.asarray(geometry.halfSide, dtype=float)
         return np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * h
     if isinstance(geometry, coal.Sphere):  # the bounding cube's corners: conservative
-        return np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * geometry.radius
+        return (
+            np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * geometry.radius
+        )
     if isinstance(geometry, (coal.Cylinder, coal.Capsule)):
-        r, h = float(geometry.radius), float(geometry.halfLength)
+        r, hl = float(geometry.radius), float(geometry.halfLength)
         ang = np.linspace(0, 2 * np.pi, 65)[:-1]
         ring = np.stack([r / np.cos(np.pi / 64) * np.cos(ang), r / np.cos(np.pi / 64) * np.sin(ang)], axis=1)
         extra = r if isinstance(geometry, coal.Capsule) else 0.0
-        return np.vstack([np.column_stack([ring, np.full(64, z)]) for z in (-h - extra, h + extra)])
+        return np.vstack([np.column_stack([ring, np.full(64, z)]) for z in (-hl - extra, hl + extra)])
     if hasattr(geometry, "vertices"):
         return np.array(geometry.vertices(), dtype=float).reshape(-1, 3)
-    raise InputError(f"cannot fit a capsule to a {type(geometry).__name__} collision geometry",
-                     item=type(geometry).__name__)  # fmt: skip
+    raise InputError(
+        f"cannot fit a capsule to a {type(geometry).__name__} collision geometry",
+        item=type(geometry).__name__,
+    )
 
 
 def link_capsules(robot: Any, *, max_per_body: int = 3) -> tuple[LinkCapsule, ...]:
@@ -273,5 +296,5 @@ def link_capsules(robot: Any, *, max_per_body: int = 3) -> tuple[LinkCapsule, ..
         pts_joint = pts @ np.asarray(M.rotation).T + np.asarray(M.translation)
         link = model.frames[g.parentFrame].name if g.parentFrame < len(model.frames) else g.name
         for a, b, r in fit_capsules(pts_joint, _triangles(g.geometry), max_count=max_per_body):
-            out.append(LinkCapsule(g.name, link, int(g.parentJoint), tuple(a), tuple(b), r, gi))  # type: ignore[arg-type]
+            out.append(LinkCapsule(g.name, link, int(g.parentJoint), tuple(a), tuple(b), r, gi))
     return tuple(out)

@@ -62,8 +62,9 @@ class CollisionSettings:
             if isinstance(x, bool) or not isinstance(x, (int, float)) or not np.isfinite(x) or x < 0:
                 raise InputError(f"{name} must be a finite number >= 0, got {x!r}", item=name)
         if self.approach_speed <= 0:
-            raise InputError(f"approach_speed must be > 0 [m/s], got {self.approach_speed!r}",
-                             item="approach_speed")  # fmt: skip
+            raise InputError(
+                f"approach_speed must be > 0 [m/s], got {self.approach_speed!r}", item="approach_speed"
+            )
         if not self.influence_distance > self.safety_distance:
             raise InputError(
                 f"influence_distance ({self.influence_distance:g} m) must exceed safety_distance "
@@ -73,7 +74,7 @@ class CollisionSettings:
 
 
 @nb.njit(cache=True)
-def _rows(J, masks, pairs, d, pa, pb, nrm, d_i, d_s, xi, G, h):  # type: ignore[no-untyped-def]
+def _rows(J, masks, pairs, d, pa, pb, nrm, d_i, d_s, xi, G, h):
     """Write the damper rows of the pairs with d < d_i into G, h; return how many."""
     nv = J.shape[1]
     m = 0
@@ -90,12 +91,19 @@ def _rows(J, masks, pairs, d, pa, pb, nrm, d_i, d_s, xi, G, h):  # type: ignore[
         b1 = pb[k, 2] * n[0] - pb[k, 0] * n[2]
         b2 = pb[k, 0] * n[1] - pb[k, 1] * n[0]
         for c in range(nv):
-            ja = masks[i, c] * (n[0] * J[0, c] + n[1] * J[1, c] + n[2] * J[2, c]
-                                + a0 * J[3, c] + a1 * J[4, c] + a2 * J[5, c])  # fmt: skip
+            ja = masks[i, c] * (
+                n[0] * J[0, c] + n[1] * J[1, c] + n[2] * J[2, c] + a0 * J[3, c] + a1 * J[4, c] + a2 * J[5, c]
+            )
             jb = 0.0
             if j >= 0:
-                jb = masks[j, c] * (n[0] * J[0, c] + n[1] * J[1, c] + n[2] * J[2, c]
-                                    + b0 * J[3, c] + b1 * J[4, c] + b2 * J[5, c])  # fmt: skip
+                jb = masks[j, c] * (
+                    n[0] * J[0, c]
+                    + n[1] * J[1, c]
+                    + n[2] * J[2, c]
+                    + b0 * J[3, c]
+                    + b1 * J[4, c]
+                    + b2 * J[5, c]
+                )
             G[m, c] = ja - jb  # -n^T (J_B - J_A)
         h[m] = xi * (d[k] - d_s) / (d_i - d_s)
         m += 1
@@ -147,27 +155,36 @@ class CollisionLimit:
         self.obstacles = tuple(obstacles)
         for i, o in enumerate(self.obstacles):
             if not isinstance(o, Obstacle):
-                raise InputError(f"obstacles[{i}] must be an Obstacle, got {type(o).__name__}",
-                                 item=f"obstacles[{i}]")  # fmt: skip
+                raise InputError(
+                    f"obstacles[{i}] must be an Obstacle, got {type(o).__name__}", item=f"obstacles[{i}]"
+                )
         names = [o.name for o in self.obstacles]
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
-            raise InputError(f"obstacle names must be unique; repeated: {', '.join(dup)}", item=f"obstacle '{dup[0]}'")
+            raise InputError(
+                f"obstacle names must be unique; repeated: {', '.join(dup)}", item=f"obstacle '{dup[0]}'"
+            )
         self.capsules = link_capsules(robot)
-        self.self_pairs = (self_collision_pairs(robot, self.capsules, srdf=srdf, disabled=disabled)
-                           if self_collision else PairSet((), (), "self-collision off"))  # fmt: skip
+        self.self_pairs = (
+            self_collision_pairs(robot, self.capsules, srdf=srdf, disabled=disabled)
+            if self_collision
+            else PairSet((), (), "self-collision off")
+        )
         links = {c.link for c in self.capsules}
         body_pairs = list(self.self_pairs.pairs)
         pair_names = list(self.self_pairs.names)
-        first = {}
+        first: dict[int, Any] = {}
         for c in self.capsules:
             first.setdefault(c.geometry, c)
         for o_idx, o in enumerate(self.obstacles):
             ignore = set(o.ignore)
             unknown = sorted(ignore - links)
             if unknown:
-                raise InputError(f"obstacle '{o.name}': ignore names unknown link {unknown[0]!r}; links: "
-                                 f"{', '.join(sorted(links))}", item=f"obstacle '{o.name}'")  # fmt: skip
+                raise InputError(
+                    f"obstacle '{o.name}': ignore names unknown link {unknown[0]!r}; links: "
+                    f"{', '.join(sorted(links))}",
+                    item=f"obstacle '{o.name}'",
+                )
             for g, c in first.items():
                 if c.joint == 0 or c.link in ignore:
                     continue
@@ -181,12 +198,14 @@ class CollisionLimit:
         pairs, owner = [], []
         for p, (ga, gb) in enumerate(body_pairs):
             for i in caps_of[ga]:
-                for j in (caps_of[gb] if gb >= 0 else [gb]):
+                for j in caps_of[gb] if gb >= 0 else [gb]:
                     pairs.append((i, j))
                     owner.append(p)
         self.pairs = np.array(pairs, dtype=np.int64).reshape(-1, 2)  # capsule pairs, grouped by body pair
         self.pair_owner = np.array(owner, dtype=np.int64)
-        self._starts = np.flatnonzero(np.r_[True, np.diff(self.pair_owner) != 0]) if owner else np.zeros(0, int)
+        self._starts = (
+            np.flatnonzero(np.r_[True, np.diff(self.pair_owner) != 0]) if owner else np.zeros(0, int)
+        )
         self.radii = np.array([c.radius for c in self.capsules])
         self._obs = obstacle_arrays(self.obstacles)
         model = robot.model
@@ -196,12 +215,17 @@ class CollisionLimit:
             for jid in model.supports[c.joint]:
                 if jid > 0:
                     jm = model.joints[jid]
-                    self.masks[i, jm.idx_v: jm.idx_v + jm.nv] = 1.0
+                    self.masks[i, jm.idx_v : jm.idx_v + jm.nv] = 1.0
         P = len(self.pairs)
         self._G = np.zeros((P, nv))
         self._h = np.zeros(P)
         self.kinematics = CapsuleKinematics(model, self.capsules)
-        self._d, self._pa, self._pb, self._n = np.zeros(P), np.zeros((P, 3)), np.zeros((P, 3)), np.zeros((P, 3))
+        self._d, self._pa, self._pb, self._n = (
+            np.zeros(P),
+            np.zeros((P, 3)),
+            np.zeros((P, 3)),
+            np.zeros((P, 3)),
+        )
 
     def __len__(self) -> int:
         """The number of body pairs (each has one capsule pair or more)."""
@@ -221,8 +245,9 @@ class CollisionLimit:
         _pair_distances(A, B, self.radii, self.pairs, *self._obs, self._d, self._pa, self._pb, self._n)
         return self._d, self._pa, self._pb, self._n
 
-    def constraint(self, model: Any, data: Any, q: Any, v_prev: Any, dt: float) -> tuple[np.ndarray,
-                                                                                        np.ndarray] | None:  # fmt: skip
+    def constraint(
+        self, model: Any, data: Any, q: Any, v_prev: Any, dt: float
+    ) -> tuple[np.ndarray, np.ndarray] | None:
         """Rows ``G v <= h`` [m/s] for the pairs within the influence distance, or None.
 
         Reads ``data.J`` (``pin.computeJointJacobians`` has run at ``q``); the capsules' placements
@@ -232,15 +257,35 @@ class CollisionLimit:
             return None
         d, pa, pb, n = self.distances(q)
         s = self.settings
-        m = _rows(data.J, self.masks, self.pairs, d, pa, pb, n, s.influence_distance, s.safety_distance,
-                  s.approach_speed, self._G, self._h)  # fmt: skip
+        m = _rows(
+            data.J,
+            self.masks,
+            self.pairs,
+            d,
+            pa,
+            pb,
+            n,
+            s.influence_distance,
+            s.safety_distance,
+            s.approach_speed,
+            self._G,
+            self._h,
+        )
         if m == 0:
             return None
         return self._G[:m].copy(), self._h[:m].copy()
 
 
-def solve_with_rows(H: np.ndarray, c: np.ndarray, lb: np.ndarray, ub: np.ndarray, G: np.ndarray,
-                    h: np.ndarray, *, slack_weight: float = 1e6) -> tuple[np.ndarray | None, bool]:  # fmt: skip
+def solve_with_rows(
+    H: np.ndarray,
+    c: np.ndarray,
+    lb: np.ndarray,
+    ub: np.ndarray,
+    G: np.ndarray,
+    h: np.ndarray,
+    *,
+    slack_weight: float = 1e6,
+) -> tuple[np.ndarray | None, bool]:
     """``min 1/2 v^T H v + c^T v`` s.t. ``lb <= v <= ub``, ``G v <= h`` with DAQP; if that is infeasible
     (a pair already inside ``d_s`` while the acceleration box forbids pushing it out at once), the rows
     are relaxed by one slack ``s >= 0`` (``G v - s <= h``, cost ``slack_weight/2 s^2``), which is always
@@ -255,8 +300,9 @@ def solve_with_rows(H: np.ndarray, c: np.ndarray, lb: np.ndarray, ub: np.ndarray
     n = H.shape[0]
     m = G.shape[0]
     sense = np.zeros(n + m, dtype=np.int32)
-    x, _, flag, _ = daqp.solve(H, c, G, np.concatenate([ub, h]), np.concatenate([lb, np.full(m, -1e30)]),
-                               sense)  # fmt: skip
+    x, _, flag, _ = daqp.solve(
+        H, c, G, np.concatenate([ub, h]), np.concatenate([lb, np.full(m, -1e30)]), sense
+    )
     if flag >= 1 and np.all(np.isfinite(x)):
         return np.asarray(x), False
     H2 = np.zeros((n + 1, n + 1))
@@ -264,8 +310,14 @@ def solve_with_rows(H: np.ndarray, c: np.ndarray, lb: np.ndarray, ub: np.ndarray
     H2[n, n] = slack_weight
     c2 = np.append(c, 0.0)
     G2 = np.hstack([G, -np.ones((m, 1))])
-    x, _, flag, _ = daqp.solve(H2, c2, G2, np.concatenate([ub, [1e30], h]),
-                               np.concatenate([lb, [0.0], np.full(m, -1e30)]), np.zeros(n + 1 + m, np.int32))  # fmt: skip
+    x, _, flag, _ = daqp.solve(
+        H2,
+        c2,
+        G2,
+        np.concatenate([ub, [1e30], h]),
+        np.concatenate([lb, [0.0], np.full(m, -1e30)]),
+        np.zeros(n + 1 + m, np.int32),
+    )
     if flag >= 1 and np.all(np.isfinite(x)):
         return np.asarray(x[:n]), True
     return None, True

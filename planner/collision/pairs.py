@@ -87,7 +87,7 @@ def self_collision_pairs(
     robot: Any,
     capsules: Any,
     *,
-    srdf: str | None | bool = True,
+    srdf: str | bool | None = True,
     disabled: Iterable[tuple[str, str]] = (),
 ) -> PairSet:
     """The self-collision pairs of ``robot`` by the module's rule.
@@ -111,8 +111,10 @@ def self_collision_pairs(
             raise InputError(f"a disabled pair must name 2 links, got {pair!r}", item="disabled")
         for name in pair:
             if name not in links:
-                raise InputError(f"disabled pair {tuple(pair)!r}: unknown link {name!r}; links: "
-                                 f"{', '.join(links)}", item=f"link '{name}'")  # fmt: skip
+                raise InputError(
+                    f"disabled pair {tuple(pair)!r}: unknown link {name!r}; links: {', '.join(links)}",
+                    item=f"link '{name}'",
+                )
         extra.add(frozenset(pair))
     path = robot_srdf(robot) if srdf is True else (srdf or None)
     off = srdf_disabled_pairs(path) if path else set()
@@ -122,7 +124,7 @@ def self_collision_pairs(
         by_joint.setdefault(c.joint, set()).add(c.link)
     pairs, names = [], []
     for i, ci in enumerate(bodies):
-        for cj in bodies[i + 1:]:
+        for cj in bodies[i + 1 :]:
             if ci.joint == cj.joint:
                 continue
             if model.parents[ci.joint] == cj.joint or model.parents[cj.joint] == ci.joint:
@@ -144,12 +146,17 @@ def _drop_touching_at_home(robot: Any, capsules: Any, pairs: list, names: list) 
     A, B = capsule_world(robot, capsules, robot.q_home)
     keep_p, keep_n, notes = [], [], []
     for (gi, gj), nm in zip(pairs, names, strict=True):
-        d = min(segment_distance(A[i], B[i], A[j], B[j])[0] - capsules[i].radius - capsules[j].radius
-                for i in range(len(capsules)) if capsules[i].geometry == gi
-                for j in range(len(capsules)) if capsules[j].geometry == gj)  # fmt: skip
+        d = min(
+            segment_distance(A[i], B[i], A[j], B[j])[0] - capsules[i].radius - capsules[j].radius
+            for i in range(len(capsules))
+            if capsules[i].geometry == gi
+            for j in range(len(capsules))
+            if capsules[j].geometry == gj
+        )
         if d <= 0.0:
-            notes.append(f"pair {nm[0]}-{nm[1]} left out: its capsules overlap at the home posture "
-                         f"({d:.3g} m)")  # fmt: skip
+            notes.append(
+                f"pair {nm[0]}-{nm[1]} left out: its capsules overlap at the home posture ({d:.3g} m)"
+            )
             continue
         keep_p.append((gi, gj))
         keep_n.append(nm)

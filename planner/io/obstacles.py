@@ -65,8 +65,15 @@ class ObstacleFileError(InputError):
         source: the file name.
     """
 
-    def __init__(self, message: str, *, item: str | None = None, index: int | None = None,
-                 line: int | None = None, source: str | None = None) -> None:  # fmt: skip
+    def __init__(
+        self,
+        message: str,
+        *,
+        item: str | None = None,
+        index: int | None = None,
+        line: int | None = None,
+        source: str | None = None,
+    ) -> None:
         super().__init__(message, item=item)
         self.index = index
         self.line = line
@@ -94,12 +101,18 @@ class _ObstacleChecker(_Checker):
             parts.append(item)
         key = path[2] if len(path) >= 3 and isinstance(path[2], str) else None
         prefix = ", ".join(parts) + (f": {key}" if key else "")
-        return ObstacleFileError(f"{prefix}: {message}", item=item or "obstacles", index=index, line=line,
-                                 source=self.source)  # fmt: skip
+        return ObstacleFileError(
+            f"{prefix}: {message}", item=item or "obstacles", index=index, line=line, source=self.source
+        )
 
 
-def obstacles_from_list(items: Any, *, source: str = "<list>", lines: Mapping[tuple, int] | None = None,
-                        base_dir: str | Path | None = None) -> tuple[Obstacle, ...]:  # fmt: skip
+def obstacles_from_list(
+    items: Any,
+    *,
+    source: str = "<list>",
+    lines: Mapping[tuple, int] | None = None,
+    base_dir: str | Path | None = None,
+) -> tuple[Obstacle, ...]:
     """Validate a plain ``obstacles`` list (as parsed from YAML/JSON); paths are ``("obstacles", i, key)``.
 
     Args:
@@ -136,11 +149,14 @@ def _obstacle(c: _ObstacleChecker, path: tuple, ob: Mapping, base_dir: str | Pat
     shapes = [k for k in ob if k in SHAPES]
     if len(shapes) != 1:
         what = "no shape" if not shapes else f"two shapes ({' and '.join(shapes)})"
-        raise c.fail(path if not shapes else (*path, shapes[1]), f"{what}: give exactly one of {', '.join(SHAPES)}")
+        raise c.fail(
+            path if not shapes else (*path, shapes[1]), f"{what}: give exactly one of {', '.join(SHAPES)}"
+        )
     shape = shapes[0]
     p = (*path, shape)
     value = ob[shape]
-    mesh = None
+    mesh: str | None = None
+    size: tuple[float, ...]
     if shape == "mesh":
         if not isinstance(value, str) or not value:
             raise c.fail(p, f"expected a mesh file path, got {value!r}")
@@ -161,31 +177,34 @@ def _obstacle(c: _ObstacleChecker, path: tuple, ob: Mapping, base_dir: str | Pat
         size = tuple(vec)
     given = [k for k in ob if k in ORIENTATION_KEYS]
     if shape == "plane" and (given or "position" in ob):
-        raise c.fail((*path, (given or ["position"])[0]), "a plane takes no pose (its value is [nx, ny, nz, offset])")
+        raise c.fail(
+            (*path, (given or ["position"])[0]), "a plane takes no pose (its value is [nx, ny, nz, offset])"
+        )
     if len(given) > 1:
         raise c.fail((*path, given[1]), f"two orientations ({' and '.join(given)}); give at most one")
     rotation = c.rotation(path, given[0], ob[given[0]]) if given else None
     if shape != "plane" and "position" not in ob:
         raise c.fail(path, "missing position [x, y, z] [m]")
     position = c.vector((*path, "position"), ob["position"], 3) if "position" in ob else None
-    scale = (1.0, 1.0, 1.0)
+    scale: tuple[float, ...] = (1.0, 1.0, 1.0)
     if "scale" in ob:
         if shape != "mesh":
             raise c.fail((*path, "scale"), "only a mesh takes a scale")
-        scale = tuple(c.vector((*path, "scale"), ob["scale"], 3))  # type: ignore[assignment]
+        scale = tuple(float(x) for x in c.vector((*path, "scale"), ob["scale"], 3))
         if min(scale) <= 0:
             raise c.fail((*path, "scale"), f"expected 3 numbers > 0, got {[float(v) for v in scale]}")
     ignore = ob.get("ignore", [])
     if not isinstance(ignore, list) or not all(isinstance(x, str) for x in ignore):
         raise c.fail((*path, "ignore"), f"expected a list of link names, got {ignore!r}")
     try:
-        return Obstacle(str(ob["name"]), shape, size, rotation, position, mesh, scale, tuple(ignore))
+        return Obstacle(str(ob["name"]), shape, size, rotation, position, mesh, scale, tuple(ignore))  # type: ignore[arg-type]
     except InputError as exc:
         raise c.fail(path, str(exc)) from None
 
 
-def parse_obstacles(text: str, *, format: str = "yaml", source: str = "<string>",
-                    base_dir: str | Path | None = None) -> tuple[Obstacle, ...]:  # fmt: skip
+def parse_obstacles(
+    text: str, *, format: str = "yaml", source: str = "<string>", base_dir: str | Path | None = None
+) -> tuple[Obstacle, ...]:
     """Parse an obstacle file's text (``format`` ``"yaml"`` or ``"json"``).
 
     Raises:
@@ -196,10 +215,13 @@ def parse_obstacles(text: str, *, format: str = "yaml", source: str = "<string>"
         try:
             data = json.loads(text, object_pairs_hook=_json_object_without_duplicates)
         except json.JSONDecodeError as exc:
-            raise ObstacleFileError(f"{source}, line {exc.lineno}: invalid JSON: {exc.msg}", line=exc.lineno,
-                                    source=source) from None  # fmt: skip
+            raise ObstacleFileError(
+                f"{source}, line {exc.lineno}: invalid JSON: {exc.msg}", line=exc.lineno, source=source
+            ) from None
         except _DuplicateKey as exc:
-            raise ObstacleFileError(f"{source}: duplicate key '{exc.key}' in a JSON object", source=source) from None
+            raise ObstacleFileError(
+                f"{source}: duplicate key '{exc.key}' in a JSON object", source=source
+            ) from None
     elif format == "yaml":
         loader = _Loader(text)
         try:
@@ -211,8 +233,9 @@ def parse_obstacles(text: str, *, format: str = "yaml", source: str = "<string>"
         except yaml.MarkedYAMLError as exc:
             mark = exc.problem_mark
             line = None if mark is None else mark.line + 1
-            raise ObstacleFileError(f"{source}, line {line}: invalid YAML: {exc.problem}", line=line,
-                                    source=source) from None  # fmt: skip
+            raise ObstacleFileError(
+                f"{source}, line {line}: invalid YAML: {exc.problem}", line=line, source=source
+            ) from None
         except InputError as exc:  # a duplicate key, found by the waypoint files' line pass
             raise ObstacleFileError(str(exc), line=getattr(exc, "line", None), source=source) from None
         finally:
@@ -222,11 +245,14 @@ def parse_obstacles(text: str, *, format: str = "yaml", source: str = "<string>"
     if isinstance(data, list):
         data = {"obstacles": data}
     if not isinstance(data, Mapping) or "obstacles" not in data:
-        raise ObstacleFileError(f"{source}: expected an 'obstacles' list (or a mapping with one)", source=source)
+        raise ObstacleFileError(
+            f"{source}: expected an 'obstacles' list (or a mapping with one)", source=source
+        )
     unknown = [k for k in data if k not in _FILE_KEYS and k not in _WAYPOINT_FILE_KEYS]
     if unknown:
-        raise ObstacleFileError(f"{source}: unknown top-level key {unknown[0]!r}; allowed: {', '.join(_FILE_KEYS)}",
-                                source=source)  # fmt: skip
+        raise ObstacleFileError(
+            f"{source}: unknown top-level key {unknown[0]!r}; allowed: {', '.join(_FILE_KEYS)}", source=source
+        )
     return obstacles_from_list(data["obstacles"], source=source, lines=lines, base_dir=base_dir)
 
 

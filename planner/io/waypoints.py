@@ -469,7 +469,8 @@ class WaypointSet:
             from planner.io.obstacles import obstacles_from_list
 
             base = Path(source).parent if Path(source).is_file() else None
-            kw["obstacles"] = obstacles_from_list(data["obstacles"], source=source, lines=c.lines, base_dir=base)
+            kw["obstacles"] = obstacles_from_list(data["obstacles"], source=source, lines=c.lines,
+                                                  base_dir=base)
         line_list = [c.lines.get(("waypoints", i)) for i in range(len(items))]
         return cls(
             rotations=np.stack(rotations),

@@ -85,7 +85,8 @@ def plot_clearance(result: TrackingResult) -> Figure:
         a, b = c.pair_names[k]
         ax.annotate(f"{a}-{b}\n{c.pair_min[k]:.3g} m", (c.pair_time[k], c.pair_min[k]), fontsize=8,
                     xytext=(6, 6), textcoords="offset points")  # fmt: skip
-    ax.axhline(c.safety_distance, color="k", ls="--", lw=0.8, label=f"safety distance {c.safety_distance:g} m")
+    ax.axhline(c.safety_distance, color="k", ls="--", lw=0.8,
+               label=f"safety distance {c.safety_distance:g} m")
     ax.axhline(0.0, color="tab:red", lw=0.6)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("clearance [m]")

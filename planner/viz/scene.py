@@ -547,7 +547,8 @@ class RobotScene:
         for o in obstacles:
             node = self._viewer[f"{NODE_PATHS['obstacles']}/{o.name}"]
             T = _homogeneous(np.asarray(o.rotation), np.asarray(o.position))
-            y_to_z = np.array([[1.0, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]])  # Meshcat cylinders: y
+            # Meshcat's cylinders are along their y axis: turn y into z
+            y_to_z = np.array([[1.0, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]])
             if o.shape == "box":
                 node.set_object(mg.Box(list(o.size)), material)
             elif o.shape == "sphere":
@@ -567,8 +568,9 @@ class RobotScene:
                 node.set_object(mg.Box([4.0, 4.0, 0.01]), material)
             else:
                 mesh = str(o.mesh)
-                geom = mg.ObjMeshGeometry.from_file(mesh) if mesh.lower().endswith(".obj") else (
-                    mg.DaeMeshGeometry.from_file(mesh) if mesh.lower().endswith(".dae") else mg.StlMeshGeometry.from_file(mesh))  # fmt: skip
+                kinds = {".obj": mg.ObjMeshGeometry, ".dae": mg.DaeMeshGeometry}
+                kind = kinds.get(Path(mesh).suffix.lower(), mg.StlMeshGeometry)
+                geom = kind.from_file(mesh)
                 node.set_object(geom, material)
                 T = T @ np.diag([*o.scale, 1.0])
             node.set_transform(T)
@@ -580,7 +582,8 @@ class RobotScene:
         self._viewer[NODE_PATHS["closest"]].delete()
         node = self._viewer[f"{NODE_PATHS['closest']}/{name}"]
         pts = np.ascontiguousarray(np.stack([a, b]).T.astype(np.float32))
-        node["segment"].set_object(mg.Line(mg.PointsGeometry(pts), mg.LineBasicMaterial(color=_CLOSEST_COLOR)))
+        line = mg.Line(mg.PointsGeometry(pts), mg.LineBasicMaterial(color=_CLOSEST_COLOR))
+        node["segment"].set_object(line)
         for key, p in (("a", a), ("b", b)):
             node[key].set_object(mg.Sphere(0.008), mg.MeshLambertMaterial(color=_CLOSEST_COLOR))
             node[key].set_transform(_homogeneous(np.eye(3), p))
