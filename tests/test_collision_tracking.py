@@ -127,3 +127,38 @@ def test_readme_collision_example_prints_what_the_readme_says(capsys, monkeypatc
     monkeypatch.chdir(tmp_path)
     exec(compile(code, "README collision", "exec"), {})
     assert capsys.readouterr().out == expected
+
+
+def test_scene_draws_the_obstacles_and_marks_the_closest_pair(ur5, guarded_run):
+    from planner.viz import show_tracking
+
+    scene = show_tracking(guarded_run, ur5, obstacles=[TABLE])
+    paths = scene.recorder.paths()
+    assert "/meshcat/obstacles/table" in paths
+    a, b, _ = guarded_run.clearance.closest
+    assert f"/meshcat/collision/closest/{a}-{b}/segment" in paths
+    p = scene.recorder.transform(f"/meshcat/collision/closest/{a}-{b}/b")[:3, 3]
+    np.testing.assert_allclose(p, guarded_run.clearance.closest_points[1])
+
+
+def test_validate_with_an_obstacle_file_and_margins(capsys, tmp_path):
+    from planner import cli
+
+    plan = tmp_path / "plan.yaml"
+    plan.write_text("robot: ur5\nframe: home_tool\nwaypoints:\n  - {time: 0, rpy_deg: [0, 0, 0]}\n"
+                    "  - {time: 0.3, rpy_deg: [5, 0, 0]}\n")  # fmt: skip
+    scene = tmp_path / "scene.yaml"
+    scene.write_text("obstacles:\n  - {name: table, box: [1.6, 1.6, 0.05], position: [0, 0, -0.025], "
+                     "ignore: [shoulder_link]}\n")  # fmt: skip
+    out = tmp_path / "out"
+    code = cli.main(["validate", str(plan), "--out", str(out), "--obstacles", str(scene), "--safety-distance",
+                     "0.05", "--influence-distance", "0.2"])  # fmt: skip
+    text = capsys.readouterr().out
+    report = __import__("json").loads((out / "report.json").read_text())
+    assert code == 1  # the upper arm is within 5 cm of the table at home: the stricter margin fails
+    assert report["safety_distance"] == 0.05 and "upper_arm_link_0-table" in report["pair_clearances"]
+    assert any(r.startswith("safety distance violated: upper_arm_link_0-table") for r in report["reasons"])
+    assert "min clearance (meshes)" in text and (out / "clearance.png").is_file()
+    code = cli.main(["validate", str(plan), "--out", str(out), "--obstacles", str(tmp_path / "nope.yaml")])
+    assert code == 2
+    assert "cannot read obstacle file" in capsys.readouterr().err
