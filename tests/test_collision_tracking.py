@@ -1,4 +1,4 @@
-"""Collision-aware tracking end to end: a reference that would drive the wrist into a table is tracked
+"""Collision-aware tracking end to end: a reference that would drive the forearm into a table is tracked
 without penetration and the verdict names the pair and time; a free-space run gives the same figures
 as without the limit; the clearances agree with coal on the meshes; a start in collision is a failing
 reason, not a QP failure; the verdict survives save/load."""
@@ -18,8 +18,9 @@ from planner.trajectories.orientation import OrientationSpline
 from planner.validation.result import TrackingResult
 from planner.validation.tracking import track
 
-# a table in front of the UR5, top at z = 0.05 m: the tool's swing below drives the wrist through it
-TABLE = Obstacle.box("table", [0.6, 1.0, 0.1], [0.6, 0.1, 0.0])
+# a table under the UR5's forearm (x from 0.2 to 0.45 m, top at z = 0.15 m): the tool's swing below
+# drives the forearm through it
+TABLE = Obstacle.box("table", [0.25, 1.0, 0.1], [0.325, 0.1, 0.1])
 
 
 @pytest.fixture(scope="module")
@@ -41,21 +42,21 @@ def guarded_run(ur5, swing):
     return track(ur5, swing, position="free", obstacles=[TABLE], self_collision=True)
 
 
-def test_without_the_limit_the_wrist_enters_the_table(ur5, free_run):
+def test_without_the_limit_the_forearm_enters_the_table(ur5, free_run):
     """The scenario is real: the same reference without the limit penetrates, and the clearances say
     which pair and when."""
     c = clearances(ur5, CollisionLimit(ur5, [TABLE], self_collision=True), free_run.t, free_run.q)
     assert c.min_clearance < -0.02
     assert not c.collision_free
     reasons = c.reasons()
-    assert reasons[0].startswith("collision: ") and "-table in contact or penetrating" in reasons[0]
+    assert reasons[0].startswith("collision: forearm_link_0-table in contact or penetrating")
     assert " at t = " in reasons[0]
 
 
 def test_with_the_limit_no_penetration_and_the_attitude_held(guarded_run, free_run):
     s = guarded_run.summary()
     assert s["collision_free"] and s["min_clearance"] > 0.0
-    assert s["closest_pair"].endswith("-table")
+    assert s["closest_pair"] == "forearm_link_0-table"
     assert guarded_run.t[0] <= s["closest_time"] <= guarded_run.t[-1]
     assert guarded_run.clearance.lower_bound.min() >= guarded_run.clearance.safety_distance - 1e-4
     assert s["passed"], s["reasons"]  # redundancy used: the attitude is still within tolerance
