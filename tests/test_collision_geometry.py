@@ -115,7 +115,8 @@ def test_robot_without_srdf_states_its_rule():
     ps = self_collision_pairs(ur10, link_capsules(ur10))
     assert ps.source.startswith("no SRDF")
     assert len(ps) > 0
-    assert all("overlap at the home posture" in n for n in ps.notes)
+    assert len(ps.notes) == 6 and all("apart at the home posture (< 0.1 m, no SRDF)" in n for n in ps.notes)
+    assert any("base_link_0-upper_arm_link_0" in n for n in ps.notes)
 
 
 def test_disabled_pairs_naming_unknown_links_are_refused(ur5, ur5_caps):

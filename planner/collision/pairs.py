@@ -9,8 +9,11 @@ Self-collision rule, in this order:
    ships ``ur_description/srdf/ur5.srdf`` and ``panda_description/srdf/panda.srdf``); a geometry rigidly
    fixed to a link (the same parent joint, e.g. the UR5's 1 cm ``ee_link`` box on ``wrist_3_link``)
    inherits that link's disabled pairs;
-4. without an SRDF (the UR10): MoveIt Setup Assistant's "default" rule as well, pairs whose capsules
-   already overlap at the home posture are left out, each listed in :attr:`PairSet.notes`.
+4. without an SRDF (the UR10): a rule in the spirit of MoveIt Setup Assistant's "default" pairs (in
+   collision at the default posture): pairs whose capsules are closer than :data:`HOME_CLEARANCE`
+   (0.1 m, the default influence distance) at the home posture are left out, each listed in
+   :attr:`PairSet.notes` (on the UR10: the 6 pairs, base-upper arm and wrist neighbours, that the UR5's
+   SRDF disables too, with the inherited ``ee_link`` ones). Those pairs are not checked: give an SRDF.
 
 Links named in an explicit ``disabled=`` list must exist: an unknown one is an ``InputError`` listing
 the links.
@@ -28,6 +31,7 @@ from planner.errors import InputError
 
 __all__ = ["PairSet", "robot_srdf", "self_collision_pairs", "srdf_disabled_pairs"]
 
+HOME_CLEARANCE = 0.1  # [m] without an SRDF, pairs closer than this at the home posture are left out
 _SRDF = {"ur5": ("ur_description", "ur5.srdf"), "panda": ("panda_description", "panda.srdf")}
 
 
@@ -134,7 +138,7 @@ def self_collision_pairs(
             pairs.append((ci.geometry, cj.geometry))
             names.append((ci.name, cj.name))
     notes: list[str] = []
-    source = path or "no SRDF: adjacent links and pairs touching at the home posture left out"
+    source = path or f"no SRDF: adjacent links and pairs within {HOME_CLEARANCE:g} m at home left out"
     if not path:
         pairs, names, notes = _drop_touching_at_home(robot, capsules, pairs, names)
     return PairSet(tuple(pairs), tuple(names), source, tuple(notes))
@@ -153,10 +157,9 @@ def _drop_touching_at_home(robot: Any, capsules: Any, pairs: list, names: list) 
             for j in range(len(capsules))
             if capsules[j].geometry == gj
         )
-        if d <= 0.0:
-            notes.append(
-                f"pair {nm[0]}-{nm[1]} left out: its capsules overlap at the home posture ({d:.3g} m)"
-            )
+        if d < HOME_CLEARANCE:
+            notes.append(f"pair {nm[0]}-{nm[1]} left out: its capsules are {d:.3g} m apart at the home "
+                         f"posture (< {HOME_CLEARANCE:g} m, no SRDF)")
             continue
         keep_p.append((gi, gj))
         keep_n.append(nm)
