@@ -113,6 +113,8 @@ def test_clearance_survives_save_and_load(guarded_run, tmp_path):
 def test_collision_settings_need_something_to_avoid(ur5, swing):
     with pytest.raises(InputError, match=r"collision= settings need obstacles= or self_collision=True"):
         track(ur5, swing, duration=0.01, collision={"safety_distance": 0.01})
+    with pytest.raises(InputError, match=r"unknown collision setting 'margin'; known: safety_distance"):
+        track(ur5, swing, duration=0.01, self_collision=True, collision={"margin": 0.01})
     with pytest.raises(InputError, match=r"collision must be a CollisionSettings or a dict, got int"):
         track(ur5, swing, duration=0.01, self_collision=True, collision=3)
 

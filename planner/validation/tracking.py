@@ -491,6 +491,12 @@ def _collision_limit(robot: Any, obstacles: Any, self_collision: bool, collision
         if collision is not None:
             raise InputError("collision= settings need obstacles= or self_collision=True", item="collision")
         return None
+    if isinstance(collision, dict):
+        known = ("safety_distance", "influence_distance", "approach_speed")
+        unknown = sorted(k for k in collision if k not in known)
+        if unknown:
+            raise InputError(f"unknown collision setting {unknown[0]!r}; known: {', '.join(known)}",
+                             item="collision")  # fmt: skip
     settings = CollisionSettings(**collision) if isinstance(collision, dict) else collision
     if settings is not None and not isinstance(settings, CollisionSettings):
         raise InputError(f"collision must be a CollisionSettings or a dict, got {type(collision).__name__}",
