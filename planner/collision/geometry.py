@@ -16,6 +16,7 @@ is the approximation error, measured by :mod:`planner.collision.clearance` again
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 from typing import Any
 
@@ -187,44 +188,49 @@ def fit_capsule(points: Any) -> tuple[np.ndarray, np.ndarray, float]:
     """The smallest-volume capsule found around ``points`` ``(n, 3)`` [m]: ends ``a``, ``b`` and radius.
 
     Candidates: each principal axis of the points and each axis of their frame (the joint frame: a joint
-    housing is a cylinder along the joint axis), and radii from the largest radial distance
+    housing is a cylinder along the joint axis), and 41 radii from the largest radial distance
     ``rho_max`` to ``1.5 rho_max``. For an axis and a radius ``r`` the segment is as short as containment
     allows: a vertex at axial ``t_i`` and radial ``rho_i`` is inside when
     ``a - s_i <= t_i <= b + s_i``, ``s_i = sqrt(r^2 - rho_i^2)``. Every point is inside the result
-    (checked, with a 1e-9 m margin).
+    (with a 1e-9 m margin; tested).
     """
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
     centre = pts.mean(axis=0)
     x = pts - centre
-    _, _, axes = np.linalg.svd(x, full_matrices=False) if len(pts) > 1 else (None, None, np.eye(3))
-    best: tuple[float, np.ndarray, np.ndarray, float] | None = None
+    axes = np.linalg.svd(x, full_matrices=False)[2] if len(pts) > 1 else np.eye(3)
+    best: tuple[float, np.ndarray, np.ndarray, float] = (np.inf, centre, centre, 0.0)
     for axis in np.vstack([axes, np.eye(3)]):
         t = x @ axis
         rho = np.linalg.norm(x - np.outer(t, axis), axis=1)
-        rho_max = float(rho.max())
-        for r in np.linspace(max(rho_max, 1e-6), max(1.5 * rho_max, 1e-6) + 1e-6, 41):
-            s = np.sqrt(np.maximum(r * r - rho * rho, 0.0))
-            lo, hi = float(np.min(t + s)), float(np.max(t - s))
-            if lo > hi:  # a sphere-like cloud: one centre point
-                mid = 0.5 * (lo + hi)
-                r = float(np.max(np.linalg.norm(x - mid * axis, axis=1)))
-                lo = hi = mid
-            volume = math.pi * r * r * (hi - lo) + 4.0 / 3.0 * math.pi * r**3
-            if best is None or volume < best[0]:
-                best = (volume, centre + lo * axis, centre + hi * axis, float(r))
-    _, a, b, r = best  # type: ignore[misc]  # three axes were tried
-    return a, b, r + 1e-9
+        rho_max = max(float(rho.max()), 1e-6)
+        r = np.linspace(rho_max, 1.5 * rho_max + 1e-6, 41)[:, None]
+        s = np.sqrt(np.maximum(r * r - rho * rho, 0.0))
+        lo, hi = np.min(t + s, axis=1), np.max(t - s, axis=1)
+        length = np.maximum(hi - lo, 0.0)
+        volume = np.pi * r[:, 0] ** 2 * length + 4.0 / 3.0 * np.pi * r[:, 0] ** 3
+        k = int(np.argmin(volume))
+        if lo[k] > hi[k]:  # a sphere-like cloud: one centre point
+            mid = 0.5 * (lo[k] + hi[k])
+            rk = float(np.max(np.linalg.norm(x - mid * axis, axis=1)))
+            vk, a, b = 4.0 / 3.0 * np.pi * rk**3, centre + mid * axis, centre + mid * axis
+        else:
+            rk, vk, a, b = float(r[k, 0]), float(volume[k]), centre + lo[k] * axis, centre + hi[k] * axis
+        if vk < best[0]:
+            best = (vk, a, b, rk)
+    _, a, b, rk = best
+    return a, b, rk + 1e-9
 
 
 def fit_capsules(
     points: Any, triangles: Any = None, *, max_count: int = 3
 ) -> list[tuple[np.ndarray, np.ndarray, float]]:
-    """A few capsules whose union contains the body: ``k`` slices along the main axis (``k <= max_count``).
+    """A few capsules whose union contains the body: ``k <= max_count`` slices along its main axis.
 
     With ``triangles`` ``(t, 3)`` (vertex indices) each triangle goes to the slice of its centroid and its
     three vertices to that slice's capsule, so every triangle lies in one (convex) capsule and the union
     contains the whole surface; without triangles (a point set: a box's corners) one capsule is used.
-    ``k`` is the count with the smallest total volume, each extra capsule charged 10 %.
+    The slices are equal in length; the result is the count of smallest total volume, each extra capsule
+    charged 10 %.
     """
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
     one = [fit_capsule(pts)]
@@ -236,12 +242,12 @@ def fit_capsules(
     tc = (pts[tri].mean(axis=1) - centre) @ axis
     best, best_cost = one, _volume(one)
     for k in range(2, max_count + 1):
-        edges = np.linspace(tc.min(), tc.max(), k + 1)
-        slot = np.clip(np.searchsorted(edges, tc, side="right") - 1, 0, k - 1)
-        caps = [fit_capsule(pts[np.unique(tri[slot == i])]) for i in range(k) if np.any(slot == i)]
-        cost = _volume(caps) * (1.0 + 0.1 * (len(caps) - 1))
-        if cost < best_cost:
-            best, best_cost = caps, cost
+        for cuts in (np.linspace(tc.min(), tc.max(), k + 1)[1:-1],):
+            slot = np.searchsorted(cuts, tc, side="right")
+            caps = [fit_capsule(pts[np.unique(tri[slot == i])]) for i in range(k) if np.any(slot == i)]
+            cost = _volume(caps) * (1.0 + 0.1 * (len(caps) - 1))
+            if cost < best_cost:
+                best, best_cost = caps, cost
     return best
 
 
@@ -283,10 +289,26 @@ def _body_points(geometry: Any) -> np.ndarray:
     )
 
 
+_FITTED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # robot -> {max_per_body: capsules}
+
+
 def link_capsules(robot: Any, *, max_per_body: int = 3) -> tuple[LinkCapsule, ...]:
     """The capsules of every geometry of ``robot.collision_model`` (:func:`fit_capsules`, up to
-    ``max_per_body`` each), in its order; ``LinkCapsule.geometry`` is the geometry's index. Built once
-    per robot (some 50 ms for the UR5)."""
+    ``max_per_body`` each), in its order; ``LinkCapsule.geometry`` is the geometry's index. Fitted once
+    per robot object (a few tenths of a second for the UR5) and kept while the robot lives."""
+    try:
+        return _FITTED[robot][max_per_body]
+    except (KeyError, TypeError):
+        pass
+    out = _fit_links(robot, max_per_body)
+    try:
+        _FITTED.setdefault(robot, {})[max_per_body] = out
+    except TypeError:  # an object that cannot be weakly referenced: not cached
+        pass
+    return out
+
+
+def _fit_links(robot: Any, max_per_body: int) -> tuple[LinkCapsule, ...]:
     cm = robot.collision_model
     model = robot.model
     out = []
