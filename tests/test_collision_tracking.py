@@ -165,3 +165,26 @@ def test_validate_with_an_obstacle_file_and_margins(capsys, tmp_path):
     code = cli.main(["validate", str(plan), "--out", str(out), "--obstacles", str(tmp_path / "nope.yaml")])
     assert code == 2
     assert "cannot read obstacle file" in capsys.readouterr().err
+
+
+def test_scene_draws_every_shape(ur5):
+    from planner.io.obstacles import parse_obstacles
+    from planner.viz import RobotScene
+
+    stl = ur5.collision_model.geometryObjects[4].meshPath
+    obs = parse_obstacles(
+        "- {name: box, box: [1, 1, 0.1], position: [0, 0, -0.05]}\n"
+        "- {name: ball, sphere: 0.05, position: [0.4, 0.3, 0.4]}\n"
+        "- {name: post, cylinder: [0.04, 0.6], position: [-0.4, 0.3, 0.3]}\n"
+        "- {name: bar, capsule: [0.03, 0.5], position: [0.4, -0.4, 0.5]}\n"
+        "- {name: wall, plane: [-1, 0, 0, -0.9]}\n"
+        f"- {{name: part, mesh: {stl}, position: [1, 0, 0]}}\n"
+    )
+    scene = RobotScene(ur5)
+    scene.add_obstacles(obs)
+    paths = set(scene.recorder.paths())
+    for node in ("box", "ball", "post/body", "bar/body", "bar/a", "bar/b", "wall", "part"):
+        assert f"/meshcat/obstacles/{node}" in paths
+    np.testing.assert_allclose(scene.recorder.transform("/meshcat/obstacles/wall")[:3, 3], [0.905, 0, 0])
+    np.testing.assert_allclose(scene.recorder.transform("/meshcat/obstacles/bar")[:3, 3], [0.4, -0.4, 0.5])
+    np.testing.assert_allclose(scene.recorder.transform("/meshcat/obstacles/bar/b")[:3, 3], [0, 0, 0.25])  # local
