@@ -187,4 +187,5 @@ def test_scene_draws_every_shape(ur5):
         assert f"/meshcat/obstacles/{node}" in paths
     np.testing.assert_allclose(scene.recorder.transform("/meshcat/obstacles/wall")[:3, 3], [0.905, 0, 0])
     np.testing.assert_allclose(scene.recorder.transform("/meshcat/obstacles/bar")[:3, 3], [0.4, -0.4, 0.5])
-    np.testing.assert_allclose(scene.recorder.transform("/meshcat/obstacles/bar/b")[:3, 3], [0, 0, 0.25])  # local
+    # the capsule's end caps are placed in its own frame
+    np.testing.assert_allclose(scene.recorder.transform("/meshcat/obstacles/bar/b")[:3, 3], [0, 0, 0.25])
