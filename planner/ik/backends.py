@@ -20,7 +20,7 @@ from planner.errors import InputError
 from planner.ik._kernels import polish_box
 
 __all__ = ["BOX", "GENERAL_DEFAULT", "DAQPBackend", "OSQPBackend", "QuadprogBackend", "general_default",
-           "make_backend"]
+           "make_backend", "solve_with_rows"]
 
 #: name of the compiled box-QP solver (the default)
 BOX = "box"
@@ -381,3 +381,50 @@ def make_backend(name: str, n: int, options: dict[str, Any] | None = None, *, di
     if direct and key in _DIRECT:
         return _DIRECT[key](n, opts)
     return QpsolversBackend(key, n, opts)
+
+
+def solve_with_rows(
+    H: np.ndarray,
+    c: np.ndarray,
+    lb: np.ndarray,
+    ub: np.ndarray,
+    G: np.ndarray,
+    h: np.ndarray,
+    *,
+    slack_weight: float = 1e6,
+) -> tuple[np.ndarray | None, bool]:
+    """``min 1/2 v^T H v + c^T v`` s.t. ``lb <= v <= ub``, ``G v <= h`` with DAQP; if that is infeasible
+    (a pair already inside ``d_s`` while the acceleration box forbids pushing it out at once), the rows
+    are relaxed by one slack ``s >= 0`` (``G v - s <= h``, cost ``slack_weight/2 s^2``), which is always
+    feasible since the box is never empty.
+
+    Returns:
+        ``(v, relaxed)``: the command [rad/s] (None if even the relaxed QP failed) and whether the slack
+        was used.
+    """
+    import daqp
+
+    n = H.shape[0]
+    m = G.shape[0]
+    sense = np.zeros(n + m, dtype=np.int32)
+    x, _, flag, _ = daqp.solve(
+        H, c, G, np.concatenate([ub, h]), np.concatenate([lb, np.full(m, -1e30)]), sense
+    )
+    if flag >= 1 and np.all(np.isfinite(x)):
+        return np.asarray(x), False
+    H2 = np.zeros((n + 1, n + 1))
+    H2[:n, :n] = H
+    H2[n, n] = slack_weight
+    c2 = np.append(c, 0.0)
+    G2 = np.hstack([G, -np.ones((m, 1))])
+    x, _, flag, _ = daqp.solve(
+        H2,
+        c2,
+        G2,
+        np.concatenate([ub, [1e30], h]),
+        np.concatenate([lb, [0.0], np.full(m, -1e30)]),
+        np.zeros(n + 1 + m, np.int32),
+    )
+    if flag >= 1 and np.all(np.isfinite(x)):
+        return np.asarray(x[:n]), True
+    return None, True

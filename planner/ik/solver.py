@@ -96,7 +96,7 @@ from planner.checks import ROTATION_TOLERANCE
 from planner.errors import ConvergenceError, InputError, LimitError, QPSolveError
 from planner.ik import _kernels as K
 from planner.ik._kernels import LIMIT_TOLERANCE
-from planner.ik.backends import BOX, general_default, make_backend
+from planner.ik.backends import BOX, general_default, make_backend, solve_with_rows
 from planner.ik.limits import AccelerationLimit, ConfigurationLimit, VelocityLimit
 from planner.ik.tasks import FrameTask, OrientationTask, PositionTask, PostureTask
 
@@ -397,6 +397,7 @@ class DifferentialIK:
         self._rows: tuple[np.ndarray, np.ndarray, list[tuple[str, int]]] | None = None
         self.last_fallback = False
         self.last_status = ""
+        self.rows_relaxed = 0
 
     # ---------------------------------------------------------------------------------- buffers
     def _view(self, slot: int, shape: tuple[int, ...], buf: np.ndarray | None = None,
@@ -466,6 +467,8 @@ class DifferentialIK:
                 backend.reset()
         self.last_fallback = False
         self.last_status = ""
+        #: ticks of this run whose general rows were infeasible and solved with a slack
+        self.rows_relaxed = 0
 
     @property
     def hold_position(self) -> np.ndarray | None:
@@ -643,6 +646,13 @@ class DifferentialIK:
             xs, status = backend.solve(H, c, lb, ub)
         else:
             xs, status = backend.solve(H, c, lb, ub, rows[0], rows[1])
+            if xs is None or status != "solved":
+                # infeasible rows (a collision pair inside its safety distance while the acceleration
+                # box forbids leaving it at once): relax them by one heavily weighted slack and count it
+                xs, relaxed = solve_with_rows(H, c, lb, ub, rows[0], rows[1])
+                if xs is not None:
+                    status = "solved"
+                    self.rows_relaxed += int(relaxed)
         ok = xs is not None and status == "solved" and len(xs) == self.nv
         if ok:
             x[:] = xs

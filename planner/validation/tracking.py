@@ -22,6 +22,7 @@ A reference is any object whose ``sample(t)`` returns an object with ``rotation`
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time
@@ -224,6 +225,9 @@ def track(
     progress: Callable[[int, int], None] | None = None,
     clock: Callable[[], float] = time.perf_counter,
     max_ticks: int = MAX_TICKS,
+    obstacles: Any = None,
+    self_collision: bool = False,
+    collision: Any = None,
     **gain_overrides: float,
 ) -> TrackingResult:
     """Track ``reference`` with the QP differential IK in closed loop and record the run.
@@ -264,6 +268,15 @@ def track(
             ``time.thread_time`` gives the CPU time of each tick).
         max_ticks: cap on the run's ticks ``(t_end - t_0) / dt + 1`` (default :data:`MAX_TICKS`, 10
             million: 2.8 hours at 1 kHz): a longer run is refused before anything is allocated.
+        obstacles: :class:`~planner.collision.Obstacle` objects (world frame), or None.
+        self_collision: also keep the robot's links apart (SRDF pairs, :mod:`planner.collision.pairs`).
+            Off by default here (the library call keeps the collision-free tick and results); the
+            ``validate`` and ``demo`` commands turn it on. With obstacles or self-collision, the
+            collision limit (:class:`~planner.collision.CollisionLimit`) joins ``limits`` and adds its
+            rows to every tick with a pair within the influence distance, and the result carries the
+            clearances on the meshes (:func:`~planner.collision.clearance.clearances`).
+        collision: :class:`~planner.collision.CollisionSettings` (safety and influence distance,
+            approach speed) or a dict of its fields.
 
     Ticks: the loop runs in time relative to the start, ``tau_k = k dt``, and samples the reference at
     ``t_0 + tau_k``; when the horizon is not a whole number of ticks, a last, shorter tick ends exactly
@@ -289,6 +302,9 @@ def track(
     if not np.isfinite(noise_std) or noise_std < 0:
         raise InputError(f"noise_std must be finite and >= 0 [rad], got {noise_std!r}", item="noise_std")
     overrides: dict[str, Any] = gain_overrides  # passed through as given; DifferentialIK checks them
+    collision_limit = _collision_limit(robot, obstacles, self_collision, collision)
+    if collision_limit is not None:
+        limits = [*(limits or ()), collision_limit]
     ik = DifferentialIK(robot, tasks=tasks, limits=_with_default_limits(limits), solver=solver, frame=frame,
                         position=position, gains=gains, solver_options=solver_options,
                         on_failure=on_failure, **overrides)  # fmt: skip
@@ -340,7 +356,34 @@ def track(
         "solver_options": {k: v for k, v in ik.solver_options.items() if _jsonable(v)},
         "q0": None if q0 is None else [float(x) for x in np.asarray(q0, dtype=float)],
     }
-    return run.result(robot, notes, options)
+    result = run.result(robot, notes, options)
+    if collision_limit is None:
+        return result
+    from planner.collision.clearance import clearances
+
+    clearance = clearances(robot, collision_limit, result.t, result.q, relaxed_ticks=ik.rows_relaxed)
+    return dataclasses.replace(result, clearance=clearance)
+
+
+def _collision_limit(robot: Any, obstacles: Any, self_collision: bool, collision: Any) -> Any:
+    """The collision limit of a run, or None when there is nothing to avoid."""
+    if not obstacles and not self_collision:
+        if collision is not None:
+            raise InputError("collision= settings need obstacles= or self_collision=True", item="collision")
+        return None
+    from planner.collision.limit import CollisionLimit, CollisionSettings
+
+    if isinstance(collision, dict):
+        known = ("safety_distance", "influence_distance", "approach_speed")
+        unknown = sorted(k for k in collision if k not in known)
+        if unknown:
+            raise InputError(f"unknown collision setting {unknown[0]!r}; known: {', '.join(known)}",
+                             item="collision")  # fmt: skip
+    settings = CollisionSettings(**collision) if isinstance(collision, dict) else collision
+    if settings is not None and not isinstance(settings, CollisionSettings):
+        raise InputError(f"collision must be a CollisionSettings or a dict, got {type(collision).__name__}",
+                         item="collision")  # fmt: skip
+    return CollisionLimit(robot, obstacles or (), self_collision=bool(self_collision), settings=settings)
 
 
 def tick_times(t0: float, t1: float, dt: float) -> np.ndarray:
