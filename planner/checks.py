@@ -6,6 +6,7 @@ bad input.
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import numpy as np
@@ -20,6 +21,7 @@ __all__ = [
     "MAX_TIME",
     "MIN_SEGMENT_DURATION",
     "ROTATION_TOLERANCE",
+    "UNIT_QUATERNION_TOLERANCE",
     "as_float_array",
     "as_rotation",
     "as_rotations",
@@ -30,6 +32,11 @@ __all__ = [
 
 ROTATION_TOLERANCE = 1e-6
 """Largest accepted ``max |R^T R - I|`` of an input rotation matrix (then re-orthonormalized)."""
+
+UNIT_QUATERNION_TOLERANCE = 1e-3
+"""Largest accepted ``abs(|q| - 1)`` of an input quaternion, in the API and in waypoint files alike (the
+quaternion is then normalized). Data rounded to 4 decimals (mocap exports) is off by at most 1e-4; a
+typo in a component (0.7 for 0.07) is off by far more than 1e-3."""
 
 MIN_SEGMENT_DURATION = 1e-9
 """Shortest accepted segment [s]: below it the cubic's ``1/dt^3`` coefficients leave double precision."""
@@ -42,12 +49,58 @@ MAX_TIME = 1e15
 """Largest accepted ``|t|`` of a knot [s]: beyond it a double resolves the time to worse than 0.1 s."""
 
 
+_REFUSED_KINDS = {
+    "c": "complex numbers (the imaginary part would be dropped)",
+    "U": "text",
+    "S": "bytes",
+    "M": "datetime64 values (convert to seconds first)",
+    "m": "timedelta64 values (convert to seconds first)",
+    "V": "structured or void data",
+}
+
+
+def _refusal(value: Any) -> str | None:
+    """Why ``value`` is not plain real numbers (None when it is): masked arrays, complex, text, dates."""
+    if isinstance(value, (str, bytes)):
+        return "text"
+    if isinstance(value, np.ma.MaskedArray):
+        return (
+            "a masked array (masked entries would be read as their fill data; pass .filled(...) or "
+            "drop them explicitly)"
+        )
+    kind = getattr(getattr(value, "dtype", None), "kind", None)
+    if kind in _REFUSED_KINDS:
+        return _REFUSED_KINDS[kind]
+    if isinstance(value, (complex, np.complexfloating, np.datetime64, np.timedelta64)):
+        return _REFUSED_KINDS[np.asarray(value).dtype.kind]
+    if isinstance(value, (list, tuple)):
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                value = np.asarray(value)
+        except (TypeError, ValueError, OverflowError):
+            return None  # ragged: the conversion that follows says so
+        kind = value.dtype.kind
+        if kind in _REFUSED_KINDS:
+            return _REFUSED_KINDS[kind]
+    if kind == "O":
+        for item in np.asarray(value).flat:
+            why = _refusal(item)
+            if why is not None:
+                return why
+    return None
+
+
 def as_float_array(value: Any, name: str) -> np.ndarray:
     """``np.array(value, dtype=float)`` (a copy), with an InputError naming ``name`` for input that is not
-    numeric or is ragged."""
+    real numbers: ragged, non-numeric, complex (not truncated), text (not parsed), datetime64/timedelta64
+    (no implicit unit) or a masked array (not unmasked)."""
+    why = _refusal(value)
+    if why is not None:
+        raise InputError(f"{name}: expected real numbers, got {why}", item=name)
     try:
         return np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         raise InputError(f"{name}: expected numbers, got {type(value).__name__} ({exc})", item=name) from None
 
 
@@ -121,9 +174,12 @@ def check_sample_times(t: Any, start: float, end: float, *, hold: bool = False) 
     Raises:
         InputError: a time outside the span (never silently extrapolated) or not finite, naming it.
     """
+    why = _refusal(t)
+    if why is not None:
+        raise InputError(f"sample time: expected a time [s] or a 1-D array of times, got {why}", item="t")
     try:
         ta = np.asarray(t, dtype=float)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         raise InputError(
             f"sample time: expected a time [s] or a 1-D array of times: {exc}", item="t"
         ) from None
@@ -189,9 +245,12 @@ def as_rotations(rotations: Any, name: str = "rotations") -> np.ndarray:
     if isinstance(rotations, Rotation):
         m = rotations.as_matrix().reshape(-1, 3, 3)
     else:
+        why = _refusal(rotations)
+        if why is not None:
+            raise InputError(f"{name}: expected real rotation matrices, got {why}", item=name)
         try:
             m = np.asarray(rotations, dtype=float)
-        except (TypeError, ValueError) as e:
+        except (TypeError, ValueError, OverflowError) as e:
             raise InputError(
                 f"{name} must be an (n, 3, 3) array of rotation matrices: {e}", item=name
             ) from None

@@ -61,7 +61,7 @@ def test_empty_or_non_numeric_input_is_an_input_error():
         OrientationSpline([], np.zeros((0, 3, 3)))
     with pytest.raises(InputError, match=r"end_velocity must be a \(3,\) angular velocity"):
         OrientationSpline([0.0, 1.0, 2.0], R3, end_velocity=["a", "b", "c"])
-    with pytest.raises(InputError, match="phi must be an array of numbers"):
+    with pytest.raises(InputError, match="phi: expected real numbers, got text"):
         so3.exp("abc")
     with pytest.raises(InputError, match=r"R is not a rotation matrix"):
         so3.log(np.ones((3, 3)))

@@ -423,5 +423,5 @@ def test_readme_references_example_output(capsys):
 
 def test_json_duplicate_keys_are_refused_like_yaml():
     text = '{"waypoints": [{"time": 0, "rpy_deg": [0, 0, 0]}, {"time": 1, "time": 2, "rpy_deg": [0, 0, 0]}]}'
-    with pytest.raises(WaypointFileError, match=r"plan\.json: duplicate key 'time' in a JSON object"):
+    with pytest.raises(WaypointFileError, match=r"plan\.json, line 1: duplicate key 'time' in a JSON object"):
         parse_waypoints(text, format="json", source="plan.json")

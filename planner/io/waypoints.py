@@ -62,7 +62,6 @@ from __future__ import annotations
 
 import json
 import math
-import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -72,13 +71,22 @@ import numpy as np
 import yaml
 from scipy.spatial.transform import Rotation
 
-from planner.checks import as_float_array
+from planner.checks import (
+    MAX_SEGMENT_DURATION,
+    MAX_TIME,
+    MIN_SEGMENT_DURATION,
+    UNIT_QUATERNION_TOLERANCE,
+    as_float_array,
+)
 from planner.errors import InputError
 from planner.io.files import atomic_write
+from planner.io.safeload import FileFormatError, is_json_path, load_json, load_yaml, read_text_file
 from planner.trajectories.timing import DEFAULT_DWELL
 
 __all__ = [
     "FRAMES",
+    "MAX_ANGLE",
+    "MAX_POSITION",
     "METHODS",
     "ORIENTATION_KEYS",
     "UNIT_TOLERANCE",
@@ -88,8 +96,16 @@ __all__ = [
     "parse_waypoints",
 ]
 
-UNIT_TOLERANCE = 1e-3
-"""Allowed ``abs(norm(q) - 1)`` for a quaternion and ``max|R^T R - I|`` for a matrix in a file."""
+UNIT_TOLERANCE = UNIT_QUATERNION_TOLERANCE
+"""Allowed ``abs(norm(q) - 1)`` for a quaternion (the API's :data:`planner.checks.UNIT_QUATERNION_TOLERANCE`,
+1e-3) and ``max|R^T R - I|`` for a matrix in a file."""
+
+MAX_ANGLE = 1e3
+"""Largest accepted ``|rotvec|`` and ``|roll|``, ``|pitch|``, ``|yaw|`` [rad] (57 296 deg): beyond it the
+angle modulo a turn keeps too few digits to mean what was written."""
+
+MAX_POSITION = 1e6
+"""Largest accepted position component [m]."""
 
 FORMAT_VERSION = 1
 METHODS = ("exact", "linear")
@@ -115,7 +131,7 @@ TOP_KEYS = (
 )
 
 
-class WaypointFileError(InputError):
+class WaypointFileError(FileFormatError):
     """A waypoint file (or dict) that does not validate.
 
     Attributes:
@@ -134,24 +150,12 @@ class WaypointFileError(InputError):
         line: int | None = None,
         source: str | None = None,
     ) -> None:
-        super().__init__(message, item=item)
+        super().__init__(message, line=line, source=source)
+        self.item = item
         self.index = index
-        self.line = line
-        self.source = source
 
 
 # ----------------------------------------------------------------------------------------------- YAML
-
-
-class _Loader(yaml.SafeLoader):
-    """SafeLoader that also reads YAML 1.2 floats without a dot (``1e-3``), which YAML 1.1 reads as text."""
-
-
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+$"),
-    list("-+0123456789"),
-)
 
 
 def _yaml_lines(node: yaml.Node, path: tuple, lines: dict[tuple, int], source: str) -> None:
@@ -247,6 +251,14 @@ class _Checker:
             raise self.fail(path, f"expected {length} numbers, got {len(value)}")
         return np.array([self.number(path, v) for v in value], dtype=float)
 
+    def position(self, path: tuple, value: Any) -> np.ndarray:
+        p = self.vector(path, value, 3)
+        if np.max(np.abs(p)) > MAX_POSITION:
+            raise self.fail(
+                path, f"component {float(np.max(np.abs(p))):.6g} m beyond the supported {MAX_POSITION:g} m"
+            )
+        return p
+
     def choice(self, path: tuple, value: Any, allowed: tuple[str, ...]) -> str:
         if not isinstance(value, str) or value not in allowed:
             raise self.fail(path, f"expected one of {', '.join(allowed)}; got {value!r}")
@@ -273,9 +285,22 @@ class _Checker:
             return Rotation.from_quat(q / norm).as_matrix()
         if key in ("rpy_deg", "rpy"):
             rpy = self.vector(p, value, 3)
-            return Rotation.from_euler("xyz", rpy, degrees=key == "rpy_deg").as_matrix()
+            rad = np.radians(rpy) if key == "rpy_deg" else rpy
+            if np.max(np.abs(rad)) > MAX_ANGLE:
+                raise self.fail(
+                    p, f"angle {float(np.max(np.abs(rpy))):.6g} beyond the supported {MAX_ANGLE:g} rad"
+                )
+            return Rotation.from_euler("xyz", rad).as_matrix()
         if key == "rotvec":
-            return Rotation.from_rotvec(self.vector(p, value, 3)).as_matrix()
+            rv = self.vector(p, value, 3)
+            angle = float(np.sqrt(np.sum((rv / max(1.0, float(np.max(np.abs(rv))))) ** 2))) * max(
+                1.0, float(np.max(np.abs(rv)))
+            )
+            if angle > MAX_ANGLE:
+                raise self.fail(
+                    p, f"rotation angle |rotvec| = {angle:.6g} rad beyond the supported {MAX_ANGLE:g} rad"
+                )
+            return Rotation.from_rotvec(rv).as_matrix()
         # matrix
         if not isinstance(value, (list, tuple)) or len(value) != 3:
             raise self.fail(p, f"expected 3 rows of 3 numbers, got {value!r}")
@@ -412,17 +437,12 @@ class WaypointSet:
                 )
             rotations.append(c.rotation(path, given[0], wp[given[0]]))
             times.append(c.number((*path, "time"), wp["time"]) if "time" in wp else None)
-            positions.append(c.vector((*path, "position"), wp["position"], 3) if "position" in wp else None)
+            positions.append(c.position((*path, "position"), wp["position"]) if "position" in wp else None)
 
         times_arr = _all_or_none(c, times, "time")
         positions_arr = _all_or_none(c, positions, "position")
         if times_arr is not None:
-            for i in range(1, len(times_arr)):
-                if not times_arr[i] > times_arr[i - 1]:
-                    raise c.fail(
-                        ("waypoints", i, "time"),
-                        f"times must be strictly increasing: {times_arr[i]:g} s after {times_arr[i - 1]:g} s",
-                    )
+            _check_file_times(c, times_arr)
 
         kw: dict[str, Any] = {}
         kw["method"] = c.choice(("method",), data["method"], METHODS) if "method" in data else "exact"
@@ -622,6 +642,32 @@ class WaypointSet:
         return atomic_write(path, self.dumps("json" if path.suffix.lower() == ".json" else "yaml"))
 
 
+def _num(x: float) -> str:
+    """Shortest text that reads back as ``x`` (every digit that differs is shown): 2 s, 1.0000001 s."""
+    text = repr(float(x))
+    return text[:-2] if text.endswith(".0") else text
+
+
+def _check_file_times(c: _Checker, times: np.ndarray) -> None:
+    """The knot-time rules of :func:`planner.checks.check_times`, failing with the waypoint and line."""
+    for i, t in enumerate(times):
+        if abs(t) > MAX_TIME:
+            raise c.fail(("waypoints", i, "time"), f"{_num(t)} s is beyond the supported +-{MAX_TIME:g} s")
+    for i in range(1, len(times)):
+        step = times[i] - times[i - 1]
+        if not step > 0:
+            raise c.fail(
+                ("waypoints", i, "time"),
+                f"times must be strictly increasing: {_num(times[i])} s after {_num(times[i - 1])} s",
+            )
+        if not MIN_SEGMENT_DURATION <= step <= MAX_SEGMENT_DURATION:
+            raise c.fail(
+                ("waypoints", i, "time"),
+                f"the segment from waypoint {i - 1} lasts {step:.6g} s, outside the supported "
+                f"[{MIN_SEGMENT_DURATION:g}, {MAX_SEGMENT_DURATION:g}] s",
+            )
+
+
 def _all_or_none(c: _Checker, values: list, key: str) -> np.ndarray | None:
     have = [v is not None for v in values]
     if all(have):
@@ -655,58 +701,24 @@ def _as_rotation(value: Any, name: str) -> np.ndarray:
 # ------------------------------------------------------------------------------------------- loading
 
 
-class _DuplicateKey(Exception):
-    def __init__(self, key: str) -> None:
-        super().__init__(key)
-        self.key = key
-
-
-def _json_object_without_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for key, value in pairs:
-        if key in out:
-            raise _DuplicateKey(key)
-        out[key] = value
-    return out
-
-
 def parse_waypoints(text: str, *, format: str = "yaml", source: str = "<string>") -> WaypointSet:
     """Parse waypoint file text (``format`` ``"yaml"`` or ``"json"``) into a :class:`WaypointSet`.
 
     Raises:
         WaypointFileError: a syntax error or a validation error (naming waypoint and line).
     """
-    if format == "json":
-        try:
-            data = json.loads(text, object_pairs_hook=_json_object_without_duplicates)
-        except json.JSONDecodeError as exc:
-            raise WaypointFileError(
-                f"{source}, line {exc.lineno}: invalid JSON: {exc.msg}", line=exc.lineno, source=source
-            ) from None
-        except _DuplicateKey as exc:
-            raise WaypointFileError(
-                f"{source}: duplicate key '{exc.key}' in a JSON object (JSON would keep the last one)",
-                source=source,
-            ) from None
-        return WaypointSet.from_dict(data, source=source)
-    if format != "yaml":
-        raise InputError(f"unknown format {format!r}; known: yaml, json", item="format")
-    loader = _Loader(text)
     try:
-        node = loader.get_single_node()
+        if format == "json":
+            return WaypointSet.from_dict(load_json(text, source), source=source)
+        if format != "yaml":
+            raise InputError(f"unknown format {format!r}; known: yaml, json", item="format")
+        data, node = load_yaml(text, source)
         lines: dict[tuple, int] = {}
-        if node is None:
-            raise WaypointFileError(f"{source}: empty file", source=source)
         _yaml_lines(node, (), lines, source)
-        data = loader.construct_document(node)
-    except yaml.MarkedYAMLError as exc:
-        mark = exc.problem_mark
-        line = None if mark is None else mark.line + 1
-        raise WaypointFileError(
-            f"{source}, line {line}: invalid YAML: {exc.problem}", line=line, source=source
-        ) from None
-    finally:
-        loader.dispose()
+    except FileFormatError as exc:
+        if isinstance(exc, WaypointFileError):
+            raise
+        raise WaypointFileError(str(exc), line=exc.line, source=source) from None
     return WaypointSet.from_dict(data, source=source, lines=lines)
 
 
@@ -718,8 +730,7 @@ def load_waypoints(path: str | Path) -> WaypointSet:
     """
     path = Path(path)
     try:
-        text = path.read_text()
-    except OSError as exc:
-        raise InputError(f"cannot read waypoint file {str(path)!r}: {exc.strerror}", item=str(path)) from None
-    fmt = "json" if path.suffix.lower() == ".json" else "yaml"
-    return parse_waypoints(text, format=fmt, source=str(path))
+        text = read_text_file(path, what="waypoint file")
+    except FileFormatError as exc:
+        raise WaypointFileError(str(exc), line=exc.line, source=str(path)) from None
+    return parse_waypoints(text, format="json" if is_json_path(path) else "yaml", source=str(path))

@@ -47,7 +47,15 @@ from scipy.linalg import solve_banded
 from scipy.spatial.transform import Rotation
 
 from planner import _kernels as _k
-from planner.checks import ROTATION_TOLERANCE, as_rotation, as_rotations, check_extrapolate, check_times
+from planner.checks import (
+    ROTATION_TOLERANCE,
+    UNIT_QUATERNION_TOLERANCE,
+    as_float_array,
+    as_rotation,
+    as_rotations,
+    check_extrapolate,
+    check_times,
+)
 from planner.errors import ConvergenceError, InputError
 from planner.trajectories.samples import OrientationSample
 from planner.trajectories.span import TimeSpan
@@ -55,8 +63,6 @@ from planner.trajectories.timescaling import TimeScaling, get_time_scaling
 
 __all__ = ["ROTATION_TOLERANCE", "UNIT_QUATERNION_TOLERANCE", "AngleAxisTrajectory", "OrientationSpline"]
 
-UNIT_QUATERNION_TOLERANCE = 1e-6
-"""Largest accepted ``abs(|q| - 1)`` of an input quaternion (then normalized)."""
 
 _METHODS = ("exact", "linear")
 _NATURAL = "natural"
@@ -79,8 +85,8 @@ def _as_end_velocity(value, name: str) -> np.ndarray | None:
             item=name,
         )
     try:
-        v = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
+        v = as_float_array(value, name)
+    except InputError:
         raise InputError(
             f"{name} must be a (3,) angular velocity [rad/s], None (rest) or 'natural', got {value!r}",
             item=name,
@@ -468,10 +474,7 @@ class OrientationSpline(TimeSpan):
 
 
 def _as_quaternions(quaternions) -> np.ndarray:
-    try:
-        q = np.asarray(quaternions, dtype=float)
-    except (TypeError, ValueError) as e:
-        raise InputError(f"quaternions must be an (n, 4) array: {e}", item="quaternions") from None
+    q = as_float_array(quaternions, "quaternions")
     if q.ndim != 2 or q.shape[1] != 4:
         raise InputError(f"quaternions must have shape (n, 4), got {q.shape}", item="quaternions")
     bad = ~np.isfinite(q).all(axis=1)

@@ -31,7 +31,7 @@ from __future__ import annotations
 import numpy as np
 
 from planner import _kernels as _k
-from planner.checks import ROTATION_TOLERANCE
+from planner.checks import ROTATION_TOLERANCE, as_float_array
 from planner.errors import InputError
 
 __all__ = [
@@ -49,10 +49,7 @@ SERIES_THRESHOLD = _k.SERIES_THRESHOLD
 
 
 def _vectors(v, name: str) -> tuple[np.ndarray, bool]:
-    try:
-        a = np.asarray(v, dtype=float)
-    except (TypeError, ValueError) as e:
-        raise InputError(f"{name} must be an array of numbers: {e}", item=name) from None
+    a = as_float_array(v, name)
     if a.ndim not in (1, 2) or a.shape[-1] != 3:
         raise InputError(f"{name} must have shape (3,) or (n, 3), got {a.shape}", item=name)
     if not np.all(np.isfinite(a)):
@@ -62,10 +59,7 @@ def _vectors(v, name: str) -> tuple[np.ndarray, bool]:
 
 
 def _matrices(m, name: str) -> tuple[np.ndarray, bool]:
-    try:
-        a = np.asarray(m, dtype=float)
-    except (TypeError, ValueError) as e:
-        raise InputError(f"{name} must be an array of numbers: {e}", item=name) from None
+    a = as_float_array(m, name)
     if a.ndim not in (2, 3) or a.shape[-2:] != (3, 3):
         raise InputError(f"{name} must have shape (3, 3) or (n, 3, 3), got {a.shape}", item=name)
     if not np.all(np.isfinite(a)):
@@ -76,7 +70,7 @@ def _matrices(m, name: str) -> tuple[np.ndarray, bool]:
 
 def hat(v) -> np.ndarray:
     """Skew matrix ``[v]x`` of ``v`` ``(3,)`` or ``(n, 3)``, so that ``hat(v) @ w = cross(v, w)``."""
-    v = np.asarray(v, dtype=float)
+    v = as_float_array(v, "v")
     if v.shape[-1:] != (3,):
         raise InputError(f"v must have shape (..., 3), got {v.shape}", item="v")
     out = np.zeros((*v.shape[:-1], 3, 3))
@@ -91,7 +85,7 @@ def hat(v) -> np.ndarray:
 
 def vee(m) -> np.ndarray:
     """Vector of the skew-symmetric part of ``m`` ``(3, 3)`` or ``(n, 3, 3)`` (inverse of :func:`hat`)."""
-    m = np.asarray(m, dtype=float)
+    m = as_float_array(m, "m")
     if m.shape[-2:] != (3, 3):
         raise InputError(f"m must have shape (..., 3, 3), got {m.shape}", item="m")
     return 0.5 * np.stack(
