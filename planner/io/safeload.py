@@ -177,9 +177,11 @@ class _DuplicateKey(Exception):
     pass
 
 
-def load_json(text: str, source: str = "<string>", *, max_depth: int = MAX_DEPTH) -> Any:
-    """Parse JSON text under the module's rules (no duplicate keys, no NaN/Infinity, capped depth and
-    integer length)."""
+def load_json(
+    text: str, source: str = "<string>", *, max_depth: int = MAX_DEPTH, allow_nan: bool = False
+) -> Any:
+    """Parse JSON text under the module's rules (no duplicate keys, no NaN/Infinity unless ``allow_nan``
+    (as Python's json writes them), capped depth and integer length)."""
     check_text(text, source)
     _json_depth_check(text, source, max_depth)
 
@@ -198,6 +200,8 @@ def load_json(text: str, source: str = "<string>", *, max_depth: int = MAX_DEPTH
         return int(s)
 
     def parse_constant(s: str) -> float:
+        if allow_nan:
+            return float(s)
         raise _fail(source, _line_of(text, s), f"{s} is not a JSON number (and not finite)")
 
     try:

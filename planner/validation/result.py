@@ -11,6 +11,7 @@ All errors are measured on the true (noise-free) configuration:
 :meth:`TrackingResult.summary` checks a run against :class:`Tolerances`; ``save``/``load`` keep it in
 ``timeseries.npz``. The loop that records it is :func:`planner.validation.tracking.track`.
 """
+
 from __future__ import annotations
 
 import json
@@ -199,7 +200,15 @@ class TrackingResult:
         if not isinstance(tol, Tolerances):
             raise InputError(f"tolerances must be a Tolerances, got {type(tol).__name__}", item="tolerances")
         n = len(self)
+        reasons: list[str] = []
         mask = self.t >= self.t[0] + tol.settle_time - 1e-12 if n else np.zeros(0, bool)
+        if n and tol.settle_time > 0 and not tol.settle_time < self.duration:
+            reasons.append(
+                f"settle_time {tol.settle_time:g} s is at or past the end of the run ({self.duration:g} s): "
+                "no error would be checked; the figures are over the whole run"
+            )
+            mask = np.ones(n, bool)
+        reasons.extend(self._non_finite())
         oe = self.orientation_error[mask]
         pe = self.position_error[mask]
         s: dict[str, Any] = {}
@@ -234,7 +243,6 @@ class TrackingResult:
         s["solve_time_median"] = float(np.median(self.solve_time)) if n else 0.0
         s["solve_time_p99"] = float(np.percentile(self.solve_time, 99)) if n else 0.0
         s["fallbacks"] = int(np.count_nonzero(self.fallback))
-        reasons: list[str] = []
         if n == 0:
             reasons.append("empty run")
         if oe.size and s["orientation_error_rms"] > tol.orientation_error_rms:
@@ -306,6 +314,26 @@ class TrackingResult:
         s["tolerances"] = asdict(tol)
         return s
 
+    def _non_finite(self) -> list[str]:
+        """One reason per recorded array holding NaN or inf (a NaN compares false with every tolerance,
+        so it would otherwise pass)."""
+        reasons = []
+        for name in _ARRAYS:
+            a = getattr(self, name)
+            if a.dtype.kind != "f" or a.size == 0:
+                continue
+            bad = ~np.isfinite(a.reshape(a.shape[0], -1)).all(axis=1) if a.ndim else ~np.isfinite(a)
+            if np.any(bad):
+                count = int(np.count_nonzero(bad))
+                k = int(np.argmax(bad))
+                at = ""
+                if a.shape[:1] == self.t.shape and k < len(self) and np.isfinite(self.t[k]):
+                    at = f", first at t = {self.t[k]:.6g} s"
+                reasons.append(
+                    f"{name} is not finite ({count} of {a.shape[0]} rows{at}): the run is not checked"
+                )
+        return reasons
+
     def _joint(self, i: int) -> str:
         return self.joint_names[i] if i < len(self.joint_names) else str(i)
 
@@ -353,22 +381,133 @@ class TrackingResult:
         if not zipfile.is_zipfile(path):  # np.load would try it as a pickle and say so, misleadingly
             raise InputError(f"{path} is not a saved tracking result: not an .npz (zip) archive, as "
                              "TrackingResult.save writes", item=str(path))  # fmt: skip
+        _check_archive(path)
         try:
             z = np.load(path, allow_pickle=False)
         except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
             raise InputError(f"{path} is not a saved tracking result: unreadable .npz archive ({exc})",
                              item=str(path)) from None  # fmt: skip
         with z:
-            missing = [n for n in (*_ARRAYS, "meta_json") if n not in z.files]
-            if missing:
-                raise InputError(f"{path} is not a saved tracking result: missing {', '.join(missing)}",
-                                 item=str(path))
             try:
                 arrays: dict[str, Any] = {n: np.array(z[n]) for n in _ARRAYS}
-                meta = json.loads(str(z["meta_json"]))
-                meta["joint_names"] = tuple(meta["joint_names"])
-                meta["notes"] = tuple(meta["notes"])
-                return cls(**arrays, **meta)
+                meta_text = str(z["meta_json"])
             except (OSError, ValueError, EOFError, KeyError, TypeError, zipfile.BadZipFile) as exc:
                 raise InputError(f"{path} is not a saved tracking result (unreadable or damaged: "
                                  f"{type(exc).__name__}: {exc})", item=str(path)) from None  # fmt: skip
+        return cls(**arrays, **_check_meta(path, meta_text, arrays))
+
+
+# ------------------------------------------------------------------------------------- archive checks
+
+MAX_LOAD_TICKS = 100_000_000
+"""Most ticks :meth:`TrackingResult.load` accepts (ten times ``track``'s default cap)."""
+
+MAX_LOAD_JOINTS = 1000
+"""Most joints :meth:`TrackingResult.load` accepts."""
+
+# expected shape of each array: "N" ticks, "q"/"v" joint counts, digits literal
+_SHAPES: dict[str, tuple[Any, ...]] = {
+    "t": ("N",), "q": ("N", "q"), "v": ("N", "v"), "rotation": ("N", 3, 3), "position": ("N", 3),
+    "reference_rotation": ("N", 3, 3), "reference_position": ("N", 3),
+    "reference_angular_velocity": ("N", 3), "angular_velocity": ("N", 3), "orientation_error": ("N",),
+    "position_error": ("N",), "angular_velocity_error": ("N",), "manipulability": ("N",),
+    "solve_time": ("N",), "fallback": ("N",), "position_lower": ("q",), "position_upper": ("q",),
+    "velocity_limit": ("v",), "acceleration_limit": ("v",),
+}  # fmt: skip
+
+
+def _bad(path: Path, why: str) -> InputError:
+    return InputError(f"{path} is not a saved tracking result: {why}", item=str(path))
+
+
+def _headers(path: Path) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
+    """Shape and dtype of each member, from the .npy headers alone; a header whose data size does not
+    match the member's stored size is refused before any array is allocated."""
+    out: dict[str, tuple[tuple[int, ...], np.dtype]] = {}
+    try:
+        with zipfile.ZipFile(path) as zf:
+            for info in zf.infolist():
+                name = info.filename.removesuffix(".npy")
+                if name not in _SHAPES and name != "meta_json":
+                    continue
+                with zf.open(info) as fh:
+                    version = np.lib.format.read_magic(fh)
+                    if version == (1, 0):
+                        shape, _, dtype = np.lib.format.read_array_header_1_0(fh)
+                    elif version == (2, 0):
+                        shape, _, dtype = np.lib.format.read_array_header_2_0(fh)
+                    else:
+                        raise _bad(path, f"{name}: unsupported .npy version {version}")
+                    header_len = fh.tell()
+                if dtype.hasobject:
+                    raise _bad(path, f"{name}: object arrays are not read (they would need pickle)")
+                nbytes = math.prod(shape) * dtype.itemsize
+                if nbytes != info.file_size - header_len:
+                    stored = info.file_size - header_len
+                    claim = f"shape {shape} of {dtype} ({nbytes} bytes)"
+                    raise _bad(
+                        path, f"{name}: its header claims {claim} but the archive stores {stored} bytes"
+                    )
+                out[name] = (tuple(shape), dtype)
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, RuntimeError) as exc:
+        if isinstance(exc, InputError):
+            raise
+        raise _bad(path, f"unreadable .npz archive ({type(exc).__name__}: {exc})") from None
+    return out
+
+
+def _check_archive(path: Path) -> None:
+    """Members, dtypes and shapes of a ``timeseries.npz`` before anything large is read."""
+    heads = _headers(path)
+    missing = [n for n in (*_ARRAYS, "meta_json") if n not in heads]
+    if missing:
+        raise _bad(path, f"missing {', '.join(missing)}")
+    shape, dtype = heads["meta_json"]
+    if shape != () or dtype.kind != "U":
+        raise _bad(path, f"meta_json must be one text, got shape {shape} of {dtype}")
+    sizes = {"N": heads["t"][0][:1], "q": heads["q"][0][1:2], "v": heads["v"][0][1:2]}
+    dims = {k: (v[0] if v else -1) for k, v in sizes.items()}
+    caps = {"N": MAX_LOAD_TICKS, "q": MAX_LOAD_JOINTS, "v": MAX_LOAD_JOINTS}
+    for key, cap in caps.items():
+        if not 0 <= dims[key] <= cap:
+            raise _bad(path, f"{key} dimension {dims[key]} outside [0, {cap}]")
+    for name, spec in _SHAPES.items():
+        want = tuple(dims[d] if isinstance(d, str) else d for d in spec)
+        shape, dtype = heads[name]
+        kind = "b" if name == "fallback" else "f"
+        if shape != want or dtype.kind != kind:
+            expected = "bool" if kind == "b" else "float"
+            raise _bad(path, f"{name} must be {expected} of shape {want}, got {dtype} of shape {shape}")
+
+
+_META_TYPES: dict[str, Any] = {
+    "robot_name": str, "tool_frame": str, "solver": str, "position_mode": str, "dt": numbers.Real,
+    "joint_names": list, "initial_orientation_error": numbers.Real,
+    "initial_position_error": numbers.Real, "notes": list, "options": dict,
+}  # fmt: skip
+
+
+def _check_meta(path: Path, text: str, arrays: dict[str, Any]) -> dict[str, Any]:
+    """The metadata of an archive, parsed under the file rules (nesting capped) and type-checked."""
+    from planner.io.safeload import FileFormatError, load_json
+
+    try:
+        meta = load_json(text, f"{path} (meta_json)", allow_nan=True)
+    except FileFormatError as exc:
+        raise _bad(path, str(exc)) from None
+    if not isinstance(meta, dict) or set(meta) != set(_META_TYPES):
+        got = sorted(meta) if isinstance(meta, dict) else type(meta).__name__
+        raise _bad(path, f"meta_json must hold exactly {', '.join(_META_TYPES)}; got {got}")
+    for key, kind in _META_TYPES.items():
+        value = meta[key]
+        if isinstance(value, bool) or not isinstance(value, kind):
+            raise _bad(path, f"meta_json {key} has the wrong type ({type(value).__name__})")
+    for key in ("joint_names", "notes"):
+        if not all(isinstance(x, str) for x in meta[key]):
+            raise _bad(path, f"meta_json {key} must be a list of text")
+        meta[key] = tuple(meta[key])
+    if len(meta["joint_names"]) != arrays["v"].shape[1]:
+        raise _bad(path, f"{len(meta['joint_names'])} joint names for {arrays['v'].shape[1]} joints")
+    if not (math.isfinite(meta["dt"]) and meta["dt"] > 0):
+        raise _bad(path, f"meta_json dt must be finite and > 0, got {meta['dt']!r}")
+    return meta
