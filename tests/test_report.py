@@ -47,7 +47,9 @@ def test_report_json_is_the_summary(result, tmp_path):
     paths = write_report(result, tmp_path, tol, plots=False)
     assert set(paths) == {"report", "timeseries"}
     summary = json.loads(paths["report"].read_text())
+    files = summary.pop("files")
     assert summary == json.loads(json.dumps(result.summary(tol)))
+    assert set(files) == set(paths) - {"report"}
     assert summary["passed"] is False and summary["tolerances"]["orientation_error_max"] == 1e-12
     back = TrackingResult.load(tmp_path)
     np.testing.assert_array_equal(back.q, result.q)

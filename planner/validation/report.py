@@ -11,14 +11,22 @@ place, so a reader never sees half a file):
 - ``joint_positions.png``: each joint against its position limits [rad];
 - ``joint_velocities.png``: each joint velocity against its limits [rad/s].
 
+The folder holds one run: ``report.json`` is written last, with a ``files`` manifest (path, size,
+SHA-256) of this run's files; the previous run's report, its listed files, the known output names and
+stale temporary files are removed before the new files are written, so an interrupted run (an error,
+SIGINT, ``kill -9``) leaves no ``report.json`` at all rather than a new one beside old files.
+
 This is the only module that imports matplotlib, with the non-interactive Agg backend (no window
 ever opens).
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
+import re
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -27,11 +35,21 @@ import matplotlib
 matplotlib.use("Agg")
 from matplotlib.figure import Figure
 
+from planner.errors import InputError
 from planner.io.files import atomic_write
 from planner.validation.result import Tolerances, TrackingResult
 
-__all__ = ["format_summary", "plot_angular_velocity", "plot_joint_positions", "plot_joint_velocities",
-           "plot_orientation_error", "write_report"]  # fmt: skip
+__all__ = [
+    "OUTPUT_NAMES",
+    "begin_run",
+    "finish_run",
+    "format_summary",
+    "plot_angular_velocity",
+    "plot_joint_positions",
+    "plot_joint_velocities",
+    "plot_orientation_error",
+    "write_report",
+]
 
 _AXES = ("x", "y", "z")
 
@@ -125,20 +143,23 @@ def write_report(
     tolerances: Tolerances | None = None,
     *,
     plots: bool = True,
+    extra_files: Mapping[str, str | os.PathLike[str]] | None = None,
 ) -> dict[str, Path]:
     """Write the report files into ``out_dir`` (created if needed); returns ``{name: path}``.
 
     Names: ``"report"`` (report.json), ``"timeseries"`` (timeseries.npz) and, with ``plots``, one per
     plot (``"orientation_error"``, ``"angular_velocity"``, ``"joint_positions"``,
     ``"joint_velocities"``, each ``<name>.png``).
+
+    The folder describes one run (see :func:`begin_run`): ``report.json`` is written last and lists in
+    ``files`` every file of this run (``extra_files``, e.g. a scene written into the folder before,
+    included) with its size and SHA-256; outputs of an earlier run that this one did not write, and
+    temporary files left by an interrupted write, are removed first.
     """
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     summary = result.summary(tolerances)
+    begin_run(out, keep=[Path(p) for p in (extra_files or {}).values()])
     paths: dict[str, Path] = {}
-    report = out / "report.json"
-    atomic_write(report, lambda fh: json.dump(summary, fh, indent=2, sort_keys=False))
-    paths["report"] = report
     paths["timeseries"] = result.save(out)
     if plots:
         for name, make in _PLOTS.items():
@@ -150,7 +171,60 @@ def write_report(
 
             atomic_write(path, write_png, binary=True)
             paths[name] = path
-    return paths
+    paths.update({name: Path(p) for name, p in (extra_files or {}).items()})
+    paths["report"] = finish_run(out, summary, paths)
+    return {"report": paths.pop("report"), **paths}
+
+
+def begin_run(out_dir: str | os.PathLike[str], *, keep: Sequence[Path] = ()) -> None:
+    """Prepare ``out_dir`` for a new run's report: create it; remove its ``report.json`` first (so an
+    interrupted run leaves no report beside a mix of files), then the files the old manifest listed and
+    the known output names (except ``keep``), and temporary files of interrupted atomic writes."""
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"cannot create the report folder {out}: {exc.strerror}", item=str(out)) from None
+    report = out / "report.json"
+    old = _manifest_names(report)
+    kept = {p.resolve() for p in keep}
+    for name in ("report.json", *old, *OUTPUT_NAMES):
+        path = out / name
+        if path.resolve() not in kept and (path.is_file() or path.is_symlink()):
+            path.unlink(missing_ok=True)
+    for tmp in out.glob(".*.tmp"):
+        if _TEMP.fullmatch(tmp.name) and tmp.is_file():
+            tmp.unlink(missing_ok=True)
+
+
+def finish_run(
+    out_dir: str | os.PathLike[str], summary: Mapping[str, Any], paths: Mapping[str, Path]
+) -> Path:
+    """Write ``report.json`` (``summary`` plus the ``files`` manifest of ``paths``), ending with a newline."""
+    out = Path(out_dir)
+    files = {}
+    for name, path in paths.items():
+        data = Path(path).read_bytes()
+        rel = os.path.relpath(path, out)
+        files[name] = {"path": rel, "bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
+    report = {**summary, "files": files}
+    return atomic_write(out / "report.json", json.dumps(report, indent=2, sort_keys=False) + "\n")
+
+
+def _manifest_names(report: Path) -> list[str]:
+    """Relative paths listed in an existing report's manifest (none when unreadable), inside the folder."""
+    try:
+        files = json.loads(report.read_text(encoding="utf-8")).get("files", {})
+        names = [str(entry["path"]) for entry in files.values()]
+    except (OSError, ValueError, AttributeError, TypeError, KeyError):
+        return []
+    return [n for n in names if not os.path.isabs(n) and ".." not in Path(n).parts]
+
+
+OUTPUT_NAMES = ("timeseries.npz", *(f"{name}.png" for name in _PLOTS), "scene.html")
+"""The files a report folder may hold from a run (removed at the start of the next one)."""
+
+_TEMP = re.compile(r"\..+\.[A-Za-z0-9_]{8}\.tmp")  # atomic_write's temporary names
 
 
 def _fmt(value: Any, unit: str = "") -> str:
