@@ -112,7 +112,7 @@ BAD = [
     (lambda: PositionSpline.constant([0, 0], 0, 1), r"position: expected shape \(3,\)"),
     (lambda: check_times(np.zeros((2, 2))), r"times must have shape \(n,\), got \(2, 2\)"),
     (lambda: PositionSpline([0, 1], [[0, 0, 0], [1, 1]]), r"positions: expected numbers, got list"),
-    (lambda: PositionSpline(["a", "b"], np.zeros((2, 3))), r"times: expected numbers"),
+    (lambda: PositionSpline(["a", "b"], np.zeros((2, 3))), r"times: expected (real )?numbers"),
 ]
 
 

@@ -102,7 +102,10 @@ def _query_times(t, t0: float, tN: float, hold: bool) -> tuple[np.ndarray, bool]
     t0 = float(t0)
     tN = float(tN)
     if type(t) is float or type(t) is int or isinstance(t, np.floating):  # fast path: one time
-        tv = float(t)
+        try:
+            tv = float(t)
+        except OverflowError:
+            raise InputError(f"time t = an integer of {len(str(abs(t)))} digits is too large for a float [s]", item="t") from None
         if tv != tv or tv in (math.inf, -math.inf):
             raise InputError(f"time t = {tv} is not finite", item="t")
         if not hold and not (t0 <= tv <= tN):
@@ -115,10 +118,7 @@ def _query_times(t, t0: float, tN: float, hold: bool) -> tuple[np.ndarray, bool]
     if t is None or isinstance(t, (str, bytes, bool, np.bool_)):
         raise InputError(f"t must be a time [s] or a 1-D array of times, got {t!r}", item="t")
     scalar = np.ndim(t) == 0
-    try:
-        tq = np.array(t, dtype=float)  # a copy: the sample's times are its own, not the caller's
-    except (TypeError, ValueError) as e:
-        raise InputError(f"t must be a time [s] or a 1-D array of times: {e}", item="t") from None
+    tq = as_float_array(t, "t")  # a copy: the sample's times are its own, not the caller's
     if scalar:
         tv = float(tq)
         if not math.isfinite(tv):

@@ -17,11 +17,11 @@ A reference is any object whose ``sample(t)`` returns an object with ``rotation`
 ``start_time``/``end_time``, or ``duration`` (starting at 0), or the ``duration=`` argument.
 """
 
-
 from __future__ import annotations
 
 import json
 import math
+import numbers
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
@@ -31,6 +31,7 @@ import numpy as np
 import pinocchio as pin
 import qpsolvers
 
+from planner.checks import as_float_array
 from planner.errors import InputError, QPSolveError
 from planner.ik.solver import DifferentialIK, IKGains, _accept, _assemble
 from planner.validation.result import TrackingResult
@@ -79,20 +80,20 @@ def reference_horizon(reference: Any, duration: float | None = None) -> tuple[fl
     t1: float | None = None
     times = getattr(reference, "times", None)
     if times is not None:
-        ts = np.asarray(times, dtype=float).ravel()
+        ts = as_float_array(times, "reference times").ravel()
         if ts.size >= 1:
             t0, t1 = float(ts[0]), float(ts[-1])
     if t0 is None and getattr(reference, "start_time", None) is not None:
-        t0 = float(reference.start_time)
+        t0 = _number(reference.start_time, "reference start_time", "a finite time [s]")
         if getattr(reference, "end_time", None) is not None:
-            t1 = float(reference.end_time)
+            t1 = _number(reference.end_time, "reference end_time", "a finite time [s]")
     if t1 is None and getattr(reference, "duration", None) is not None:
         t0 = 0.0 if t0 is None else t0
-        t1 = t0 + float(reference.duration)
+        t1 = t0 + _number(reference.duration, "reference duration", "a finite duration [s]")
     if duration is not None:
         t0 = 0.0 if t0 is None else t0
-        d = float(duration)
-        if not np.isfinite(d) or d < 0:
+        d = _number(duration, "duration", "a finite duration >= 0 [s]")
+        if d < 0:
             raise InputError(f"duration must be finite and >= 0, got {duration!r}", item="duration")
         t1 = t0 + d if t1 is None else min(t1, t0 + d)
     if t0 is None or t1 is None:
@@ -132,28 +133,16 @@ def sample_reference(reference: Any, times: np.ndarray) -> _RefArrays:
     Raises:
         InputError: a needed field is missing, of the wrong shape, or not finite.
     """
-    times = np.asarray(times, dtype=float)
+    times = as_float_array(times, "times")
+    if times.ndim != 1 or not np.all(np.isfinite(times)):
+        raise InputError(f"times must be a finite 1-D array [s], got shape {times.shape}", item="times")
     m = times.shape[0]
     out: dict[str, np.ndarray | None] = {}
-    batch = None
-    try:
-        batch = reference.sample(times)
-        for name, shape, need in _REF_FIELDS:
-            val = getattr(batch, name, None)
-            if val is None:
-                if need:
-                    batch = None
-                    break
-                continue
-            if np.shape(val) != (m, *shape):
-                batch = None
-                break
-    except (TypeError, ValueError, IndexError):
-        batch = None
+    batch = _batch_sample(reference, times)
     if batch is not None:
         for name, _shape, _need in _REF_FIELDS:
             val = getattr(batch, name, None)
-            out[name] = None if val is None else np.ascontiguousarray(val, dtype=float)
+            out[name] = None if val is None else np.ascontiguousarray(_real(val, name, times))
     else:
         samples = [reference.sample(float(t)) for t in times]
         for name, shape, need in _REF_FIELDS:
@@ -168,14 +157,14 @@ def sample_reference(reference: Any, times: np.ndarray) -> _RefArrays:
                     )
                 out[name] = None
                 continue
-            arr = np.asarray(vals, dtype=float)
-            if arr.shape != (m, *shape):
-                raise InputError(
-                    f"reference field '{name}' must have shape {shape} per sample, got "
-                    f"{np.shape(vals[0])}",
-                    item="reference",
-                )
-            out[name] = np.ascontiguousarray(arr)
+            for k, v in enumerate(vals):
+                if np.shape(v) != shape:
+                    raise InputError(
+                        f"reference field '{name}' must have shape {shape} per sample, got "
+                        f"{np.shape(v)} at t = {times[k]:.6g} s (sample {k})",
+                        item="reference",
+                    )
+            out[name] = np.ascontiguousarray(_real(vals, name, times))
     for name, val in out.items():
         if val is not None and not np.all(np.isfinite(val)):
             k = int(np.flatnonzero(~np.isfinite(val.reshape(m, -1)).all(axis=1))[0])
@@ -193,6 +182,33 @@ def sample_reference(reference: Any, times: np.ndarray) -> _RefArrays:
             item="reference",
         )
     return _RefArrays(**out)  # type: ignore[arg-type]
+
+
+def _batch_sample(reference: Any, times: np.ndarray) -> Any:
+    """``reference.sample(times)`` when it gives every field batched with the right shapes, else None
+    (the caller then samples one time at a time)."""
+    m = times.shape[0]
+    try:
+        batch = reference.sample(times)
+        for name, shape, need in _REF_FIELDS:
+            val = getattr(batch, name, None)
+            if val is None:
+                if need:
+                    return None
+                continue
+            if np.shape(val) != (m, *shape):
+                return None
+    except (TypeError, ValueError, IndexError, AttributeError):
+        return None
+    return batch
+
+
+def _real(value: Any, name: str, times: np.ndarray) -> np.ndarray:
+    """A reference field as float, refusing complex, text, dates and masked values (never truncated)."""
+    try:
+        return as_float_array(value, f"reference field '{name}'")
+    except InputError as exc:
+        raise InputError(str(exc), item="reference") from None
 
 
 # --------------------------------------------------------------------------------------------------
@@ -261,19 +277,8 @@ def track(
             non-positive ``dt`` or gains, ``gain * dt > 1``, more ticks than ``max_ticks``, a
             reference without the needed fields.
     """
-    try:
-        dt = float(dt)
-    except (TypeError, ValueError):
-        raise InputError(f"dt must be a positive number [s], got {dt!r}", item="dt") from None
-    if not np.isfinite(dt) or dt <= 0:
-        raise InputError(f"dt must be finite and positive [s], got {dt!r}", item="dt")
-    if not isinstance(latency, (int, np.integer)) or latency < 0:
-        raise InputError(f"latency must be a whole number of ticks >= 0, got {latency!r}", item="latency")
-    latency = int(latency)
-    noise_std = float(noise_std)
-    if not np.isfinite(noise_std) or noise_std < 0:
-        raise InputError(f"noise_std must be finite and >= 0 [rad], got {noise_std!r}", item="noise_std")
-    overrides: dict[str, Any] = gain_overrides  # passed through as given; DifferentialIK checks them
+    dt, latency, noise_std, seed = _check_track_args(dt, latency, noise_std, seed, gains, gain_overrides)
+    overrides: dict[str, Any] = gain_overrides  # numbers (checked above); DifferentialIK checks the names
     ik = DifferentialIK(robot, solver=solver, frame=frame, position=position, gains=gains,
                         solver_options=solver_options, on_failure=on_failure, **overrides)  # fmt: skip
     for name in ("orientation_gain", "position_gain"):
@@ -301,8 +306,9 @@ def track(
     ts = np.minimum(t0 + dt * np.arange(n), t1)
     ref = sample_reference(reference, ts)
     if position == "follow" and ref.position is None:
-        raise InputError("position='follow' needs a reference with 'position'; this one has none",
-                         item="reference")
+        raise InputError(
+            "position='follow' needs a reference with 'position'; this one has none", item="reference"
+        )
     follow = ref.position is not None and position in ("auto", "follow")
     track_pos = position != "free"
 
@@ -357,7 +363,7 @@ def track(
     cmd = np.zeros((n, nv))  # commands computed at each tick
     solve_time = np.zeros(n)
     fallback = np.zeros(n, dtype=bool)
-    noise = (np.random.default_rng(seed).normal(0.0, noise_std, size=(n, nq)) if noise_std > 0 else None)
+    noise = np.random.default_rng(seed).normal(0.0, noise_std, size=(n, nq)) if noise_std > 0 else None
     zero_v = np.zeros(nv)
     v_prev = zero_v
     raise_on_fail = on_failure == "raise"
@@ -455,6 +461,53 @@ def track(
         notes=tuple(notes),
         options=options,
     )
+
+
+def _number(value: Any, name: str, what: str) -> float:
+    """``value`` as a float when it is a finite real number (not bool, text or complex; a 0-d array of
+    one counts), else an InputError naming ``name``."""
+    if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf":
+        value = value.item()
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
+        raise InputError(f"{name} must be {what}, got {value!r} ({type(value).__name__})", item=name)
+    try:
+        x = float(value)
+    except OverflowError:
+        raise InputError(f"{name} must be {what}, got {value!r}: too large for a float", item=name) from None
+    if not math.isfinite(x):
+        raise InputError(f"{name} must be {what}, got {value!r}", item=name)
+    return x
+
+
+def _check_track_args(
+    dt: Any, latency: Any, noise_std: Any, seed: Any, gains: Any, overrides: dict[str, Any]
+) -> tuple[float, int, float, int | None]:
+    """The argument checks of :func:`track`, all before any work (types, then ranges)."""
+    from planner.ik import IKGains
+
+    dt = _number(dt, "dt", "a finite number > 0 [s]")
+    if dt <= 0:
+        raise InputError(f"dt must be a finite number > 0 [s], got {dt!r}", item="dt")
+    if isinstance(latency, (bool, np.bool_)) or not isinstance(latency, (int, np.integer)) or latency < 0:
+        raise InputError(f"latency must be a whole number of ticks >= 0, got {latency!r}", item="latency")
+    noise_std = _number(noise_std, "noise_std", "a finite number >= 0 [rad]")
+    if noise_std < 0:
+        raise InputError(f"noise_std must be a finite number >= 0 [rad], got {noise_std!r}", item="noise_std")
+    if seed is not None and (
+        isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0
+    ):
+        raise InputError(
+            f"seed must be None or a whole number >= 0 (it is saved with the run), got {seed!r} "
+            f"({type(seed).__name__})",
+            item="seed",
+        )
+    if gains is not None and not isinstance(gains, IKGains):
+        raise InputError(
+            f"gains must be an IKGains or None, got {gains!r} ({type(gains).__name__})", item="gains"
+        )
+    for key, value in overrides.items():
+        _number(value, key, "a finite number")
+    return dt, int(latency), noise_std, None if seed is None else int(seed)
 
 
 def _jsonable(value: Any) -> bool:
