@@ -105,7 +105,8 @@ def _query_times(t, t0: float, tN: float, hold: bool) -> tuple[np.ndarray, bool]
         try:
             tv = float(t)
         except OverflowError:
-            raise InputError(f"time t = an integer of {len(str(abs(t)))} digits is too large for a float [s]", item="t") from None
+            bits = int(t).bit_length()
+            raise InputError(f"time t: an integer of {bits} bits overflows a float", item="t") from None
         if tv != tv or tv in (math.inf, -math.inf):
             raise InputError(f"time t = {tv} is not finite", item="t")
         if not hold and not (t0 <= tv <= tN):

@@ -485,14 +485,14 @@ def _check_track_args(
     """The argument checks of :func:`track`, all before any work (types, then ranges)."""
     from planner.ik import IKGains
 
-    dt = _number(dt, "dt", "a finite number > 0 [s]")
+    dt = _number(dt, "dt", "finite and positive [s]")
     if dt <= 0:
-        raise InputError(f"dt must be a finite number > 0 [s], got {dt!r}", item="dt")
+        raise InputError(f"dt must be finite and positive [s], got {dt!r}", item="dt")
     if isinstance(latency, (bool, np.bool_)) or not isinstance(latency, (int, np.integer)) or latency < 0:
         raise InputError(f"latency must be a whole number of ticks >= 0, got {latency!r}", item="latency")
-    noise_std = _number(noise_std, "noise_std", "a finite number >= 0 [rad]")
+    noise_std = _number(noise_std, "noise_std", "finite and >= 0 [rad]")
     if noise_std < 0:
-        raise InputError(f"noise_std must be a finite number >= 0 [rad], got {noise_std!r}", item="noise_std")
+        raise InputError(f"noise_std must be finite and >= 0 [rad], got {noise_std!r}", item="noise_std")
     if seed is not None and (
         isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0
     ):
