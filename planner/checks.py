@@ -28,6 +28,7 @@ __all__ = [
     "check_extrapolate",
     "check_sample_times",
     "check_times",
+    "distinct_digits",
 ]
 
 ROTATION_TOLERANCE = 1e-6
@@ -102,6 +103,17 @@ def as_float_array(value: Any, name: str) -> np.ndarray:
         return np.array(value, dtype=float)
     except (TypeError, ValueError, OverflowError) as exc:
         raise InputError(f"{name}: expected numbers, got {type(value).__name__} ({exc})", item=name) from None
+
+
+def distinct_digits(value: float, *bounds: float) -> tuple[str, ...]:
+    """``value`` and ``bounds`` as text with the fewest significant digits (at least 6) that tell each
+    bound apart from the value, so a message shows the excess: ``6.2831853072`` vs ``6.28318530718``."""
+    v = float(value)
+    for digits in range(6, 18):
+        texts = tuple(f"{x:.{digits}g}" for x in (v, *map(float, bounds)))
+        if all(t != texts[0] or float(b) == v for t, b in zip(texts[1:], bounds, strict=True)):
+            return texts
+    return tuple(repr(float(x)) for x in (v, *bounds))
 
 
 def check_times(

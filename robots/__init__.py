@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from planner.checks import distinct_digits
 from planner.errors import InputError, LimitError
 
 __all__ = ["Robot", "RobotSpec", "available", "load", "register"]
@@ -143,9 +144,10 @@ class Robot:
         out = (arr < self.position_lower - tol) | (arr > self.position_upper + tol)
         if out.any():
             i = int(np.flatnonzero(out)[0])
+            shown = distinct_digits(arr[i], self.position_lower[i], self.position_upper[i])
             raise LimitError(
-                f"{name}[{i}] (joint '{self.joint_names[i]}') = {arr[i]:.6g} rad is outside its "
-                f"limits [{self.position_lower[i]:.6g}, {self.position_upper[i]:.6g}] rad",
+                f"{name}[{i}] (joint '{self.joint_names[i]}') = {shown[0]} rad is outside its "
+                f"limits [{shown[1]}, {shown[2]}] rad",
                 item=f"joint '{self.joint_names[i]}'",
                 value=float(arr[i]),
                 lower=float(self.position_lower[i]),

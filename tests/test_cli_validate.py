@@ -115,7 +115,7 @@ def test_progress_bar_on_a_terminal(capsys, small, tmp_path, monkeypatch):
         (["{small}", "--dt", "-1"], "dt must be finite and positive [s], got -1.0"),
         (["{small}", "--latency", "-2"], "latency must be a whole number of ticks >= 0"),
         (["{small}", "--tol-orientation-max", "-1"],
-         "tolerance orientation_error_max must be a finite number >= 0"),
+         "--tol-orientation-max must be finite and >= 0 [rad], got -1.0"),
     ],
 )
 def test_bad_input_exits_2_with_a_clear_message(capsys, small, tmp_path, args, match):

@@ -11,10 +11,22 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 from typing import Any
+
+from planner.cli.flags import (
+    HelpFormatter,
+    add_gain_flags,
+    check_gains,
+    check_number,
+    check_out_folder,
+    check_ticks,
+    plain,
+    stdout_to_stderr,
+)
+
+__all__ = ["check_flags", "check_out_folder", "check_run_flags", "register", "run"]
 
 DEFAULT_OUT = "planner-validate"
 PROGRESS_MIN_TICKS = 5000  # shorter runs finish too fast for a progress bar to help
@@ -28,8 +40,8 @@ def register(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "validate",
         help="track a waypoint file on a robot model and validate the tracking offline",
-        description=__doc__.split("\n\n", 1)[1],
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        description=plain(__doc__.split("\n\n", 1)[1]),
+        formatter_class=HelpFormatter,
     )
     p.add_argument("waypoints", type=Path, help="waypoint file (YAML or JSON)")
     p.add_argument("--robot", default=None, help="robot name; default: the file's 'robot', else ur5")
@@ -40,7 +52,10 @@ def register(subparsers: Any) -> None:
     rate.add_argument("--rate", type=float, default=None, help="control rate [Hz] (sets dt = 1/rate)")
     p.add_argument("--latency", type=int, default=0, help="command latency [ticks]")
     p.add_argument("--noise", type=float, default=0.0, help="std of the measurement noise on q [rad]")
-    p.add_argument("--seed", type=int, default=0, help="seed of the measurement noise")
+    p.add_argument("--seed", type=int, default=0, help="seed of the measurement noise (a whole number >= 0)")
+    add_gain_flags(p)
+    p.add_argument("--settle-time", type=float, default=tol.settle_time, metavar="S",
+                   help="errors before t0 + S [s] are not checked (S shorter than the run)")  # fmt: skip
     p.add_argument("--position", choices=POSITION_MODES, default="auto",
                    help="tool position: follow the file's positions or hold the start (auto), hold, "
                         "follow, or free (orientation only)")  # fmt: skip
@@ -64,12 +79,60 @@ def register(subparsers: Any) -> None:
     p.set_defaults(func=run)
 
 
-def check_out_folder(out: Path) -> None:
-    """Refuse an ``--out`` that exists and is not a folder, before any work is done."""
+def check_flags(args: argparse.Namespace) -> tuple[float, Any]:
+    """Every flag that can be checked without the waypoint file, before any work: returns ``dt`` [s] and
+    the :class:`~planner.validation.result.Tolerances`."""
     from planner.errors import InputError
+    from planner.validation.result import Tolerances
 
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out {out} exists and is not a folder", item="--out")
+    check_out_folder(args.out)
+    if args.rate is not None:
+        dt = 1.0 / check_number(args.rate, "--rate", "Hz", positive=True)
+    else:
+        dt = check_number(0.001 if args.dt is None else args.dt, "--dt", "s", positive=True)
+    if args.latency < 0:
+        raise InputError(
+            f"--latency must be a whole number of ticks >= 0, got {args.latency}", item="--latency"
+        )
+    check_number(args.noise, "--noise", "rad", minimum=0.0)
+    if args.seed < 0:
+        raise InputError(f"--seed must be a whole number >= 0, got {args.seed}", item="--seed")
+    check_gains(args, dt, _rate_flag(args))
+    values: dict[str, Any] = {}
+    for flag, field in TOLERANCE_FLAGS.items():
+        unit = "s" if field == "settle_time" else "m" if field == "position_error_max" else "rad"
+        values[field] = check_number(getattr(args, flag[2:].replace("-", "_")), flag, unit, minimum=0.0)
+    return dt, Tolerances(**values)
+
+
+TOLERANCE_FLAGS = {
+    "--tol-orientation-rms": "orientation_error_rms",
+    "--tol-orientation-max": "orientation_error_max",
+    "--tol-position-max": "position_error_max",
+    "--min-manipulability": "min_manipulability",
+    "--settle-time": "settle_time",
+}
+
+
+def _rate_flag(args: argparse.Namespace) -> str:
+    return "--rate" if args.rate is not None else "--dt"
+
+
+def check_run_flags(args: argparse.Namespace, reference: Any, dt: float, tolerances: Any) -> int:
+    """The flags that need the reference's horizon, before the run: the tick count of ``--dt`` and
+    ``--latency`` against it, ``--settle-time`` shorter than the run. Returns the tick count."""
+    from planner.errors import InputError
+    from planner.validation.tracking import reference_horizon
+
+    t0, t1 = reference_horizon(reference)
+    ticks = check_ticks(t0, t1, dt, args.latency, _rate_flag(args))
+    if tolerances.settle_time > 0 and not tolerances.settle_time < t1 - t0:
+        raise InputError(
+            f"--settle-time {tolerances.settle_time:g} s is not shorter than the {t1 - t0:g} s run: no error "
+            "would be checked",
+            item="--settle-time",
+        )
+    return ticks
 
 
 def _parse_q0(text: str | None) -> Any:
@@ -83,33 +146,52 @@ def _parse_q0(text: str | None) -> Any:
         raise InputError(f"--q0 must be numbers separated by commas, got {text!r}", item="--q0") from None
 
 
+def check_q0(robot: Any, text: str | None) -> Any:
+    """``--q0`` parsed and checked against the robot (count, finite, joint limits), naming the flag."""
+    from planner.errors import InputError
+
+    q0 = _parse_q0(text)
+    if q0 is None:
+        return None
+    try:
+        return robot.check_configuration(q0, name="--q0")
+    except InputError as exc:
+        raise InputError(str(exc), item="--q0") from None
+
+
 def run(args: argparse.Namespace) -> int:
     import robots
-    from planner.errors import InputError
     from planner.io.waypoints import load_waypoints
-    from planner.validation.report import format_summary, write_report
-    from planner.validation.result import Tolerances
-    from planner.validation.tracking import reference_for_robot, reference_horizon, track
+    from planner.validation.report import format_summary
+    from planner.validation.tracking import reference_for_robot
 
-    check_out_folder(args.out)
-    if args.rate is not None:
-        if not (args.rate > 0 and math.isfinite(args.rate)):
-            raise InputError(f"--rate must be finite and positive [Hz], got {args.rate}", item="--rate")
-        dt = 1.0 / args.rate
-    else:
-        dt = 0.001 if args.dt is None else args.dt
-    tolerances = Tolerances(
-        orientation_error_rms=args.tol_orientation_rms,
-        orientation_error_max=args.tol_orientation_max,
-        position_error_max=args.tol_position_max,
-        min_manipulability=args.min_manipulability,
-    )
+    dt, tolerances = check_flags(args)
     waypoints = load_waypoints(args.waypoints)
     robot = robots.load(args.robot or waypoints.robot or "ur5")
+    q0 = check_q0(robot, args.q0)
     reference = reference_for_robot(waypoints, robot)
+    ticks = check_run_flags(args, reference, dt, tolerances)
+    gains = check_gains(args, dt, _rate_flag(args))
+    with stdout_to_stderr(args.json):  # solver chatter, even from C, stays off the JSON on stdout
+        result, files = _track_and_report(args, robot, reference, q0, dt, ticks, tolerances, gains)
+    summary = result.summary(tolerances)
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(f"{args.waypoints}: {len(waypoints)} waypoints, {result.duration:.3g} s, robot {robot.name}")
+        print(format_summary(summary))
+        print("wrote:")
+        for name in files:
+            print(f"  {files[name]}")
+    return 0 if summary["passed"] else 1
 
-    t0, t1 = reference_horizon(reference)
-    ticks = int((t1 - t0) / dt) + 1 if dt > 0 else 0
+
+def _track_and_report(
+    args, robot, reference, q0, dt, ticks, tolerances, gains
+) -> tuple[Any, dict[str, Path]]:
+    from planner.validation.report import begin_run, write_report
+    from planner.validation.tracking import track
+
     bar = None
     if not args.quiet and sys.stderr.isatty() and ticks >= PROGRESS_MIN_TICKS:
         from tqdm import tqdm
@@ -122,25 +204,18 @@ def run(args: argparse.Namespace) -> int:
             bar.update(done - bar.n)
 
     try:
-        result = track(robot, reference, q0=_parse_q0(args.q0), dt=dt, solver=args.solver,
-                       position=args.position, latency=args.latency, noise_std=args.noise,
-                       seed=args.seed, progress=progress)  # fmt: skip
+        result = track(robot, reference, q0=q0, dt=dt, solver=args.solver, position=args.position,
+                       latency=args.latency, noise_std=args.noise, seed=args.seed, progress=progress,
+                       **gains)  # fmt: skip
     finally:
         if bar is not None:
             bar.close()
-    files = write_report(result, args.out, tolerances, plots=not args.no_plots)
+    extra: dict[str, Path] = {}
     if args.scene:
         from planner.viz import show_tracking
 
+        begin_run(args.out)  # the old report goes before the new scene is written beside it
         scene = show_tracking(result, robot, reference=reference)
-        files = {**files, "scene": scene.save_html(Path(args.out) / "scene.html")}
-    summary = result.summary(tolerances)
-    if args.json:
-        print(json.dumps(summary, indent=2))
-    else:
-        print(f"{args.waypoints}: {len(waypoints)} waypoints, {result.duration:.3g} s, robot {robot.name}")
-        print(format_summary(summary))
-        print("wrote:")
-        for name in files:
-            print(f"  {files[name]}")
-    return 0 if summary["passed"] else 1
+        extra["scene"] = scene.save_html(Path(args.out) / "scene.html")
+    files = write_report(result, args.out, tolerances, plots=not args.no_plots, extra_files=extra)
+    return result, files

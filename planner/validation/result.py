@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from planner.checks import distinct_digits
 from planner.errors import InputError
 from planner.io.files import atomic_write
 
@@ -273,9 +274,10 @@ class TrackingResult:
             excess = np.maximum(lo - self.q, self.q - hi)
             k, i = (int(x) for x in np.unravel_index(int(np.argmax(excess - scale)), excess.shape))
             side, bound = ("below its lower", lo[i]) if self.q[k, i] < lo[i] else ("above its upper", hi[i])
+            shown = distinct_digits(self.q[k, i], bound)
             reasons.append(
                 f"joint position limit violated: joint '{self._joint(i)}' at t = {self.t[k]:.4g} s is "
-                f"{excess[k, i]:.3g} rad {side} limit ({self.q[k, i]:.6g} vs {bound:.6g} rad)"
+                f"{excess[k, i]:.3g} rad {side} limit ({shown[0]} vs {shown[1]} rad)"
             )
         acc = self.joint_acceleration() if n else np.zeros((0, 0))
         for key, what, usage, values, limit, unit in (
@@ -290,6 +292,9 @@ class TrackingResult:
                     f"|{values[k, i]:.6g}| {unit} > limit {limit[i]:.6g} {unit} ({usage[k, i]:.4g} of it)"
                 )
         missed = any(r.startswith(("orientation error", "position error")) for r in reasons)
+        off_start = self._off_start(tol)
+        if missed and off_start:
+            reasons.append(off_start)
         if missed and n:
             # errors beyond tolerance while a joint sat at its limit: the reference asks for more than
             # the arm can give (name the limit, the joint and when it first bound)
@@ -304,8 +309,10 @@ class TrackingResult:
                     reasons.append(
                         f"joint {what} limit binding: joint '{self._joint(ib)}' reached its limit "
                         f"{limit[ib]:.6g} {unit} at t = {self.t[kb]:.4g} s ({int(at.any(axis=1).sum())} "
-                        "ticks at a limit): the reference asks for more than the joint limits allow"
-                    )
+                        "ticks at a limit): "
+                        + ("the arm was catching up from the off-reference start" if off_start else
+                           "the reference asks for more than the joint limits allow")
+                    )  # fmt: skip
         if s["fallbacks"] > tol.max_fallbacks:
             reasons.append(f"{s['fallbacks']} QP failures (fallback) > allowed {tol.max_fallbacks}")
         reasons.extend(self.notes)
@@ -313,6 +320,23 @@ class TrackingResult:
         s["reasons"] = reasons
         s["tolerances"] = asdict(tol)
         return s
+
+    def _off_start(self, tol: Tolerances) -> str:
+        """A reason when the run started off the reference (a given ``q0`` away from the first
+        waypoint): then the errors come from the start, not from the reference or the controller."""
+        what = []
+        if self.initial_orientation_error > tol.orientation_error_max:
+            what.append(
+                f"{self.initial_orientation_error:.3g} rad (tolerance {tol.orientation_error_max:.3g})"
+            )
+        if self.position_tracked and self.initial_position_error > tol.position_error_max:
+            what.append(f"{self.initial_position_error:.3g} m (tolerance {tol.position_error_max:.3g})")
+        if not what:
+            return ""
+        given = self.options.get("q0") is not None
+        cause = ("the given q0 does not put the tool on the first waypoint" if given else
+                 "the start solved from the home posture did not reach the first waypoint")  # fmt: skip
+        return f"the run started off the reference by {' and '.join(what)}: {cause}"
 
     def _non_finite(self) -> list[str]:
         """One reason per recorded array holding NaN or inf (a NaN compares false with every tolerance,
