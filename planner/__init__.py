@@ -5,10 +5,8 @@ Public names are imported lazily, so ``import planner`` stays light: the traject
 numpy/scipy, and Pinocchio, Meshcat and matplotlib load only when the names that need them are used.
 """
 
-from __future__ import annotations
-
-import importlib
-from typing import Any
+import importlib as _importlib
+from typing import Any as _Any
 
 __version__ = "0.1.0"
 
@@ -59,15 +57,16 @@ _LAZY: dict[str, str] = {
 __all__ = sorted(_LAZY)
 
 
-def __getattr__(name: str) -> Any:
+def __getattr__(name: str) -> _Any:
     module = _LAZY.get(name)
     if module is None:
         raise AttributeError(f"module 'planner' has no attribute '{name}'")
-    mod = importlib.import_module(module)
+    mod = _importlib.import_module(module)
     value = mod if module.rsplit(".", 1)[-1] == name else getattr(mod, name)
     globals()[name] = value
     return value
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+    """The public API only (the lazily loaded names and ``__version__``)."""
+    return sorted({*_LAZY, "__version__"})

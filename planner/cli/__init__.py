@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 
@@ -15,27 +16,40 @@ from collections.abc import Sequence
 COMMANDS = ("demo", "validate")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def prog_name(argv0: str | None = None) -> str:
+    """The name the command line was invoked by: ``python -m planner`` for ``__main__.py``, else the
+    script's own name (``orientation-planner`` for the console script)."""
+    name = os.path.basename(sys.argv[0] if argv0 is None else argv0)
+    return "python -m planner" if name in ("__main__.py", "-c", "") else name
+
+
+def build_parser(prog: str | None = None) -> argparse.ArgumentParser:
     """The top-level parser with every command registered."""
+    from planner import __version__
+
     parser = argparse.ArgumentParser(
-        prog="python -m planner",
+        prog=prog or prog_name(),
         description="Plan end-effector attitude trajectories, track them on an arm model and "
         "validate the tracking offline.",
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name in COMMANDS:
         importlib.import_module(f"planner.cli.{name}").register(sub)
     return parser
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def main(argv: Sequence[str] | None = None, *, prog: str | None = None) -> int:
     """Run the command line; returns the exit code (0 success, 1 validation failed, 2 bad input)."""
     from planner.errors import PlannerError
 
-    parser = build_parser()
+    parser = build_parser(prog)
     args = parser.parse_args(argv)
     try:
         return int(args.func(args))
     except PlannerError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130

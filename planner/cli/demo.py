@@ -12,11 +12,25 @@ the dispatcher).
 from __future__ import annotations
 
 import argparse
-import math
+import contextlib
+import signal
+import threading
 import time
+from collections.abc import Iterator
 from importlib import resources
 from pathlib import Path
 from typing import Any
+
+from planner.cli.flags import (
+    HelpFormatter,
+    add_gain_flags,
+    check_gains,
+    check_number,
+    check_out_folder,
+    check_replay,
+    check_ticks,
+    plain,
+)
 
 DEMO_WAYPOINTS = "ur5_demo.yaml"
 DEFAULT_OUT = "planner-out"
@@ -31,8 +45,8 @@ def register(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "demo",
         help="plan, track, validate and show the built-in UR5 attitude spline",
-        description=__doc__.split("\n\n", 1)[1],
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        description=plain(__doc__.split("\n\n", 1)[1]),
+        formatter_class=HelpFormatter,
     )
     p.add_argument("--out", type=Path, default=Path(DEFAULT_OUT), help="output folder")
     p.add_argument(
@@ -46,6 +60,7 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--dt", type=float, default=0.001, help="control period [s]")
     p.add_argument("--solver", default="osqp", help="QP solver (any installed qpsolvers backend)")
+    add_gain_flags(p)
     p.add_argument("--fps", type=float, default=30.0, help="frame rate of the Meshcat replay [1/s]")
     p.add_argument(
         "--serve", action="store_true", help="keep a live Meshcat scene up (127.0.0.1) until Ctrl-C"
@@ -54,26 +69,36 @@ def register(subparsers: Any) -> None:
     p.set_defaults(func=run)
 
 
-def run(args: argparse.Namespace) -> int:
-    import robots
-    from planner.cli.validate import check_out_folder
+def check_flags(args: argparse.Namespace) -> float:
+    """Every flag that can be checked without the waypoint file, before any work; returns ``dt`` [s]."""
     from planner.errors import InputError
-    from planner.io.waypoints import load_waypoints
-    from planner.validation.report import format_summary, write_report
-    from planner.validation.tracking import reference_for_robot, track
-    from planner.viz import show_tracking
 
     if args.open and not args.serve:
         raise InputError("--open needs --serve (the headless run writes scene.html instead)", item="--open")
-    if not (args.fps > 0 and math.isfinite(args.fps)):
-        raise InputError(f"--fps must be finite and positive [1/s], got {args.fps}", item="--fps")
+    check_number(args.fps, "--fps", "1/s", positive=True)
+    dt = check_number(args.dt, "--dt", "s", positive=True)
+    check_gains(args, dt, "--dt")
     check_out_folder(args.out)
+    return dt
+
+
+def run(args: argparse.Namespace) -> int:
+    import robots
+    from planner.io.waypoints import load_waypoints
+    from planner.validation.report import begin_run, write_report
+    from planner.validation.tracking import reference_for_robot, reference_horizon, track
+    from planner.viz import show_tracking
+
+    dt = check_flags(args)
     path = args.waypoints if args.waypoints is not None else demo_waypoints_path()
     waypoints = load_waypoints(path)
     robot = robots.load(args.robot or waypoints.robot or "ur5")
 
     # plan: waypoints relative to the home tool pose are composed with it
     reference = reference_for_robot(waypoints, robot)
+    t0, t1 = reference_horizon(reference)
+    check_ticks(t0, t1, dt, 0)
+    check_replay(t1 - t0, args.fps)
     print(
         f"planned: {len(waypoints)} waypoints from {path.name}, {reference.duration:.3g} s, "
         f"method '{waypoints.method}', robot '{robot.name}'"
@@ -82,27 +107,71 @@ def run(args: argparse.Namespace) -> int:
     # track and validate
     start = time.perf_counter()
     # q0=None: start from the configuration near home that matches the first waypoint
-    result = track(robot, reference, q0=None, dt=args.dt, solver=args.solver)
+    result = track(robot, reference, q0=None, dt=dt, solver=args.solver, **check_gains(args, dt, "--dt"))
     elapsed = time.perf_counter() - start
-    print(f"tracked: {len(result.t)} ticks of {args.dt * 1e3:g} ms in {elapsed:.2f} s")
-    files = write_report(result, args.out)
+    print(f"tracked: {len(result.t)} ticks of {dt * 1e3:g} ms in {elapsed:.2f} s")
+    begin_run(args.out)
     summary = result.summary()
-    print(format_summary(summary))
 
-    # show
-    scene = show_tracking(result, robot, reference=reference, fps=args.fps, serve=args.serve)
-    files = {**files, "scene": scene.save_html(Path(args.out) / "scene.html")}
+    # show (the scene is part of the report folder's manifest)
+    if args.serve:
+        return _serve(args, result, robot, reference, summary)
+    scene = show_tracking(result, robot, reference=reference, fps=args.fps)
+    scene_path = scene.save_html(Path(args.out) / "scene.html")
+    files = write_report(result, args.out, extra_files={"scene": scene_path})
+    _print_result(summary, files)
+    return 0 if summary["passed"] else 1
+
+
+def _print_result(summary: dict[str, Any], files: dict[str, Path]) -> None:
+    from planner.validation.report import format_summary
+
+    print(format_summary(summary))
     print("wrote:")
     for name in sorted(files):
         print(f"  {files[name]}")
-    if args.serve:
+
+
+def _serve(args: argparse.Namespace, result: Any, robot: Any, reference: Any, summary: dict[str, Any]) -> int:
+    """Write the report, then keep a live scene up until Ctrl-C.
+
+    From the server's start to its stop, SIGINT only sets a flag (:func:`serve_until_interrupted`), so
+    a Ctrl-C at any moment, even during the "serving" print or the shutdown, ends the wait, stops the
+    server and exits 0.
+    """
+    from planner.validation.report import write_report
+    from planner.viz import show_tracking
+
+    stop = threading.Event()
+    with _sigint_sets(stop):
+        scene = show_tracking(result, robot, reference=reference, fps=args.fps, serve=True)
         with scene:
-            if args.open:
-                scene.open()
-            print(f"serving the live scene at {scene.url}; press Ctrl-C to stop", flush=True)
-            try:
-                while True:
-                    time.sleep(1.0)
-            except KeyboardInterrupt:
-                print()
+            scene_path = scene.save_html(Path(args.out) / "scene.html")
+            files = write_report(result, args.out, extra_files={"scene": scene_path})
+            _print_result(summary, files)
+            serve_until_interrupted(scene, stop, open_browser=args.open)
     return 0 if summary["passed"] else 1
+
+
+@contextlib.contextmanager
+def _sigint_sets(stop: threading.Event) -> Iterator[None]:
+    """While the block runs, SIGINT sets ``stop`` instead of raising KeyboardInterrupt."""
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: stop.set())
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def serve_until_interrupted(
+    scene: Any, stop: threading.Event, *, open_browser: bool = False, announce: Any = print
+) -> None:
+    """Announce the live scene's URL and wait until ``stop`` is set (by SIGINT, see ``_sigint_sets``).
+
+    ``announce`` prints the "serving" line (a test passes one that raises SIGINT right after it)."""
+    if open_browser:
+        scene.open()
+    announce(f"serving the live scene at {scene.url}; press Ctrl-C to stop", flush=True)
+    while not stop.wait(0.2):
+        pass
+    print()

@@ -141,13 +141,13 @@ def add_gain_flags(parser: argparse.ArgumentParser) -> None:
                              "rule")  # fmt: skip
 
 
-def check_gains(args: argparse.Namespace, dt: float, rate_flag: str) -> dict[str, float]:
+def check_gains(args: argparse.Namespace, dt: float, rate_flag: str) -> dict[str, Any]:
     """The gain overrides of the gain flags, checked (finite, > 0, ``gain * dt <= 1``) with the flags'
     names; returns the ``track`` keywords."""
     from planner.ik import IKGains
 
     defaults = IKGains()
-    out: dict[str, float] = {}
+    out: dict[str, Any] = {}
     for name in ("orientation_gain", "position_gain"):
         flag = "--" + name.replace("_", "-")
         value = getattr(args, name, None)
