@@ -277,7 +277,7 @@ class _Checker:
             q = self.vector(p, value, 4)
             if key == "quaternion_wxyz":
                 q = np.roll(q, -1)
-            norm = float(np.linalg.norm(q))
+            norm = _norm(q)
             if norm == 0.0:
                 raise self.fail(p, "zero quaternion")
             if abs(norm - 1.0) > UNIT_TOLERANCE:
@@ -287,15 +287,16 @@ class _Checker:
             rpy = self.vector(p, value, 3)
             rad = np.radians(rpy) if key == "rpy_deg" else rpy
             if np.max(np.abs(rad)) > MAX_ANGLE:
+                deg = key == "rpy_deg"
+                limit, unit = (math.degrees(MAX_ANGLE), "deg") if deg else (MAX_ANGLE, "rad")
                 raise self.fail(
-                    p, f"angle {float(np.max(np.abs(rpy))):.6g} beyond the supported {MAX_ANGLE:g} rad"
+                    p,
+                    f"angle {float(np.max(np.abs(rpy))):.6g} {unit} beyond the supported {limit:.6g} {unit}",
                 )
             return Rotation.from_euler("xyz", rad).as_matrix()
         if key == "rotvec":
             rv = self.vector(p, value, 3)
-            angle = float(np.sqrt(np.sum((rv / max(1.0, float(np.max(np.abs(rv))))) ** 2))) * max(
-                1.0, float(np.max(np.abs(rv)))
-            )
+            angle = _norm(rv)
             if angle > MAX_ANGLE:
                 raise self.fail(
                     p, f"rotation angle |rotvec| = {angle:.6g} rad beyond the supported {MAX_ANGLE:g} rad"
@@ -640,6 +641,12 @@ class WaypointSet:
         """Write the file; the format follows the suffix (``.json``, else YAML). Returns the path."""
         path = Path(path)
         return atomic_write(path, self.dumps("json" if path.suffix.lower() == ".json" else "yaml"))
+
+
+def _norm(v: np.ndarray) -> float:
+    """Euclidean norm without overflow for finite entries up to the largest double (scaled first)."""
+    scale = float(np.max(np.abs(v)))
+    return 0.0 if scale == 0.0 else float(np.linalg.norm(v / scale)) * scale
 
 
 def _num(x: float) -> str:
