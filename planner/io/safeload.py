@@ -293,7 +293,8 @@ class _Loader(yaml.composer.Composer, yaml.constructor.SafeConstructor, _Resolve
         elif getattr(event, "tag", None) not in (None, "!"):
             raise self.fail(event.start_mark, f"explicit tag {event.tag} is not allowed: write plain values")
         self.level += 1
-        if self.level > self.max_depth:
+        opens = isinstance(event, (yaml.SequenceStartEvent, yaml.MappingStartEvent))
+        if opens and self.level > self.max_depth:
             raise self.fail(event.start_mark, f"nesting deeper than {self.max_depth} levels")
         try:
             node = super().compose_node(parent, index)
