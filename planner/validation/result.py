@@ -200,6 +200,10 @@ class TrackingResult:
         tol = tolerances or Tolerances()
         if not isinstance(tol, Tolerances):
             raise InputError(f"tolerances must be a Tolerances, got {type(tol).__name__}", item="tolerances")
+        with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # NaN runs fail with a reason
+            return self._summary(tol)
+
+    def _summary(self, tol: Tolerances) -> dict[str, Any]:
         n = len(self)
         reasons: list[str] = []
         mask = self.t >= self.t[0] + tol.settle_time - 1e-12 if n else np.zeros(0, bool)
