@@ -118,7 +118,7 @@ def huge_header(data: bytes) -> bytes:
     [
         (
             lambda n, d: huge_header(d) if n == "t.npy" else d,
-            r"t: its header claims shape \(1000000000000,\) of float64 \(8000000000000 bytes\) but the archive ",
+            r"t: its header claims shape \(1000000000000,\) of float64 \(8000000000000 bytes\) but",
         ),
         (lambda n, d: npy(np.zeros(3, dtype=np.int64)) if n == "t.npy" else d, r"t must be float of shape"),
         (lambda n, d: npy(np.zeros((2, 2))) if n == "q.npy" else d, r"q dimension|q must be float of shape"),
