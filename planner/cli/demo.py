@@ -164,14 +164,14 @@ def _sigint_sets(stop: threading.Event) -> Iterator[None]:
 
 
 def serve_until_interrupted(
-    scene: Any, stop: threading.Event, *, open_browser: bool = False, announce: Any = print
+    scene: Any, stop: threading.Event, *, open_browser: bool = False, announce: Any = None
 ) -> None:
     """Announce the live scene's URL and wait until ``stop`` is set (by SIGINT, see ``_sigint_sets``).
 
     ``announce`` prints the "serving" line (a test passes one that raises SIGINT right after it)."""
     if open_browser:
         scene.open()
-    announce(f"serving the live scene at {scene.url}; press Ctrl-C to stop", flush=True)
+    (announce or print)(f"serving the live scene at {scene.url}; press Ctrl-C to stop", flush=True)
     while not stop.wait(0.2):
         pass
     print()

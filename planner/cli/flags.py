@@ -175,7 +175,8 @@ def _flush_c_streams() -> None:
 @contextlib.contextmanager
 def stdout_to_stderr(enabled: bool = True) -> Iterator[None]:
     """Route everything written to file descriptor 1 (Python's ``print`` and C code's ``printf`` alike,
-    e.g. a QP solver's banner) to file descriptor 2 while the block runs; restore it after."""
+    e.g. a QP solver's banner) to file descriptor 2, and ``sys.stdout`` to ``sys.stderr``, while the
+    block runs; restore both after (C's buffered output is flushed to fd 2 first)."""
     if not enabled:
         yield
         return
@@ -187,7 +188,8 @@ def stdout_to_stderr(enabled: bool = True) -> Iterator[None]:
         return
     try:
         os.dup2(2, 1)
-        yield
+        with contextlib.redirect_stdout(sys.stderr):  # also when sys.stdout is not fd 1 (captured)
+            yield
     finally:
         with contextlib.suppress(ValueError, OSError):
             sys.stdout.flush()
