@@ -212,3 +212,45 @@ def test_an_interrupted_write_leaves_no_report_beside_old_files(result, tmp_path
     # the old run's files went first: none is left to be mistaken for this run's
     assert not (tmp_path / "joint_velocities.png").exists()
     assert (tmp_path / "timeseries.npz").exists() == (stage == "plot")
+
+
+KILLED_MID_WRITE = """
+import os, signal, sys
+from planner.io import files
+from planner.validation import report
+from planner.validation.result import TrackingResult
+
+result = TrackingResult.load(sys.argv[1])
+real = files.atomic_write
+
+def dying(path, write, **kwargs):
+    if str(path).endswith("joint_positions.png"):
+        def half(fh):
+            fh.write(b"half a png")
+            fh.flush()
+            os.kill(os.getpid(), signal.SIGKILL)
+        return real(path, half, binary=True)
+    return real(path, write, **kwargs)
+
+report.atomic_write = dying
+report.write_report(result, sys.argv[2])
+"""
+
+
+def test_a_run_killed_mid_write_leaves_no_report_and_the_next_run_cleans_up(result, tmp_path):
+    import subprocess
+    import sys
+
+    series = result.save(tmp_path / "series")
+    out = tmp_path / "report"
+    write_report(result, out)
+    env = {**__import__("os").environ, "MPLBACKEND": "Agg"}
+    child = subprocess.run([sys.executable, "-c", KILLED_MID_WRITE, str(series), str(out)], env=env,
+                           capture_output=True, timeout=300)  # fmt: skip
+    assert child.returncode == -9, child.stderr
+    assert not (out / "report.json").exists()  # no report beside the half-written run
+    assert list(out.glob(".joint_positions.png.*.tmp"))  # what kill -9 leaves behind
+    paths = write_report(result, out)
+    assert not list(out.glob(".*.tmp"))
+    listed = {entry["path"] for entry in json.loads(paths["report"].read_text())["files"].values()}
+    assert listed == {p.name for p in out.iterdir()} - {"report.json"}
