@@ -255,3 +255,20 @@ def test_mocap_quaternions_rounded_to_4_decimals_load_in_the_api_and_the_files(q
                               for t, qi in zip(times, q, strict=True)]  # fmt: skip
     assert len(parse_waypoints("\n".join(lines) + "\n")) == len(q)
     assert UNIT_TOLERANCE == UNIT_QUATERNION_TOLERANCE == 1e-3
+
+
+def test_errors_of_the_planned_trajectory_come_back_with_file_line_and_waypoint():
+    text = """\
+max_angular_velocity: 1e300
+max_angular_acceleration: 1e300
+dwell: 1e-12
+waypoints:
+  - rotvec: [0, 0, 0]
+  - rotvec: [0, 0, 0]
+"""
+    waypoints = parse_waypoints(text, source="u.yaml")  # valid as a file: the limits are > 0
+    with pytest.raises(
+        WaypointFileError, match=r"u.yaml, line 6, waypoint 1: segment 0 .* lasts 1e-12 s"
+    ) as info:
+        waypoints.to_trajectory()
+    assert info.value.index == 1 and info.value.line == 6

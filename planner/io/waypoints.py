@@ -62,6 +62,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -512,9 +513,34 @@ class WaypointSet:
                 used as written).
 
         Raises:
-            InputError: a missing or unexpected base pose.
+            InputError: a missing or unexpected base pose; an error of the trajectory that names a
+                waypoint (``times[3]``, ``waypoint 3``) comes back as a :class:`WaypointFileError`
+                with this set's source and that waypoint's line.
         """
         rotations, positions, ends = self._in_world(base_rotation, base_position)
+        try:
+            return self._build(rotations, positions, ends, start_time)
+        except WaypointFileError:
+            raise
+        except InputError as exc:
+            raise self._located(exc) from None
+
+    def _located(self, exc: InputError) -> InputError:
+        """``exc`` with the file, line and waypoint where its item names a waypoint, else as it is."""
+        found = re.fullmatch(r"(?:waypoint |[a-z_]+\[)(\d+)\]?", str(exc.item or ""))
+        if found is None or int(found.group(1)) >= len(self):
+            return exc
+        i = int(found.group(1))
+        line = None if self.lines is None else self.lines[i]
+        where = ", ".join([self.source, *([f"line {line}"] if line else []), f"waypoint {i}"])
+        error = WaypointFileError(
+            f"{where}: {exc}", item=f"waypoint {i}", index=i, line=line, source=self.source
+        )
+        return error
+
+    def _build(
+        self, rotations: np.ndarray, positions: np.ndarray | None, ends: dict[str, Any], start_time: float
+    ):
         if self.times is None:
             from planner.trajectories.timing import allocate_times
 
