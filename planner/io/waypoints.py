@@ -56,6 +56,13 @@ mixed timed and untimed waypoints, and times not strictly increasing are errors.
 
 Errors are :class:`WaypointFileError` (an :class:`~planner.errors.InputError`) and name the waypoint
 (numbered from 0) and, for YAML, the file line (from the YAML node marks); JSON errors name the waypoint.
+
+Reading follows :mod:`planner.io.safeload`: regular files of at most 1 MiB, UTF-8 without control
+characters, nesting and alias expansion capped, YAML scalars by the 1.2 core schema with YAML
+1.1-ambiguous plain values (``010``, ``1:30``, ``yes``) refused, no explicit tags, integers of at most 18
+digits. After parsing, times are checked as :func:`planner.checks.check_times` does (within +-1e15 s,
+segments of 1e-9 s to 1e12 s), rotation angles must be within :data:`MAX_ANGLE` and positions within
+:data:`MAX_POSITION`, each with the line and the waypoint.
 """
 
 from __future__ import annotations
