@@ -26,6 +26,7 @@ _LAZY: dict[str, str] = {
     "AngleAxisTrajectory": "planner.trajectories.orientation",
     "WaypointSet": "planner.io.waypoints",
     "WaypointFileError": "planner.io.waypoints",
+    "FileFormatError": "planner.io.safeload",
     "load_waypoints": "planner.io.waypoints",
     "parse_waypoints": "planner.io.waypoints",
     "PositionSample": "planner.trajectories.samples",
