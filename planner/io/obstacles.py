@@ -30,7 +30,6 @@ file line: ``scene.yaml, line 4, obstacle 'table': box: expected a number > 0, g
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -40,14 +39,8 @@ import yaml
 
 from planner.collision.geometry import SHAPES, Obstacle
 from planner.errors import InputError
-from planner.io.waypoints import (
-    ORIENTATION_KEYS,
-    _Checker,
-    _DuplicateKey,
-    _json_object_without_duplicates,
-    _Loader,
-    _yaml_lines,
-)
+from planner.io.safeload import FileFormatError, is_json_path, load_json, load_yaml, read_text_file
+from planner.io.waypoints import ORIENTATION_KEYS, _Checker, _yaml_lines
 
 __all__ = ["OBSTACLE_KEYS", "ObstacleFileError", "load_obstacles", "obstacles_from_list", "parse_obstacles"]
 
@@ -211,37 +204,20 @@ def parse_obstacles(
         ObstacleFileError: a syntax error or an invalid obstacle (naming it and the line).
     """
     lines: dict[tuple, int] = {}
-    if format == "json":
-        try:
-            data = json.loads(text, object_pairs_hook=_json_object_without_duplicates)
-        except json.JSONDecodeError as exc:
-            raise ObstacleFileError(
-                f"{source}, line {exc.lineno}: invalid JSON: {exc.msg}", line=exc.lineno, source=source
-            ) from None
-        except _DuplicateKey as exc:
-            raise ObstacleFileError(
-                f"{source}: duplicate key '{exc.key}' in a JSON object", source=source
-            ) from None
-    elif format == "yaml":
-        loader = _Loader(text)
-        try:
-            node = loader.get_single_node()
+    try:
+        if format == "json":
+            data = load_json(text, source)
+        elif format == "yaml":
+            data, node = load_yaml(text, source)
             if node is None:
                 raise ObstacleFileError(f"{source}: empty file", source=source)
             _yaml_lines(node, ("obstacles",) if isinstance(node, yaml.SequenceNode) else (), lines, source)
-            data = loader.construct_document(node)
-        except yaml.MarkedYAMLError as exc:
-            mark = exc.problem_mark
-            line = None if mark is None else mark.line + 1
-            raise ObstacleFileError(
-                f"{source}, line {line}: invalid YAML: {exc.problem}", line=line, source=source
-            ) from None
-        except InputError as exc:  # a duplicate key, found by the waypoint files' line pass
-            raise ObstacleFileError(str(exc), line=getattr(exc, "line", None), source=source) from None
-        finally:
-            loader.dispose()
-    else:
-        raise InputError(f"unknown format {format!r}; known: yaml, json", item="format")
+        else:
+            raise InputError(f"unknown format {format!r}; known: yaml, json", item="format")
+    except FileFormatError as exc:  # the waypoint files' rules: caps, UTF-8, YAML 1.2, no duplicates
+        if isinstance(exc, ObstacleFileError):
+            raise
+        raise ObstacleFileError(str(exc), line=exc.line, source=source) from None
     if isinstance(data, list):
         data = {"obstacles": data}
     if not isinstance(data, Mapping) or "obstacles" not in data:
@@ -265,10 +241,10 @@ def load_obstacles(path: str | Path) -> tuple[Obstacle, ...]:
     """
     path = Path(path)
     try:
-        text = path.read_text()
-    except OSError as exc:
-        raise InputError(f"cannot read obstacle file {str(path)!r}: {exc.strerror}", item=str(path)) from None
-    fmt = "json" if path.suffix.lower() == ".json" else "yaml"
+        text = read_text_file(path, what="obstacle file")
+    except FileFormatError as exc:
+        raise ObstacleFileError(str(exc), line=exc.line, source=str(path)) from None
+    fmt = "json" if is_json_path(path) else "yaml"
     return parse_obstacles(text, format=fmt, source=str(path), base_dir=path.parent)
 
 

@@ -47,7 +47,15 @@ from scipy.linalg import solve_banded
 from scipy.spatial.transform import Rotation
 
 from planner import _kernels as _k
-from planner.checks import ROTATION_TOLERANCE, as_rotation, as_rotations, check_extrapolate, check_times
+from planner.checks import (
+    ROTATION_TOLERANCE,
+    UNIT_QUATERNION_TOLERANCE,
+    as_float_array,
+    as_rotation,
+    as_rotations,
+    check_extrapolate,
+    check_times,
+)
 from planner.errors import ConvergenceError, InputError
 from planner.trajectories.samples import OrientationSample
 from planner.trajectories.span import TimeSpan
@@ -55,8 +63,6 @@ from planner.trajectories.timescaling import TimeScaling, get_time_scaling
 
 __all__ = ["ROTATION_TOLERANCE", "UNIT_QUATERNION_TOLERANCE", "AngleAxisTrajectory", "OrientationSpline"]
 
-UNIT_QUATERNION_TOLERANCE = 1e-6
-"""Largest accepted ``abs(|q| - 1)`` of an input quaternion (then normalized)."""
 
 _METHODS = ("exact", "linear")
 _NATURAL = "natural"
@@ -79,8 +85,8 @@ def _as_end_velocity(value, name: str) -> np.ndarray | None:
             item=name,
         )
     try:
-        v = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
+        v = as_float_array(value, name)
+    except InputError:
         raise InputError(
             f"{name} must be a (3,) angular velocity [rad/s], None (rest) or 'natural', got {value!r}",
             item=name,
@@ -96,7 +102,11 @@ def _query_times(t, t0: float, tN: float, hold: bool) -> tuple[np.ndarray, bool]
     t0 = float(t0)
     tN = float(tN)
     if type(t) is float or type(t) is int or isinstance(t, np.floating):  # fast path: one time
-        tv = float(t)
+        try:
+            tv = float(t)
+        except OverflowError:
+            bits = int(t).bit_length()
+            raise InputError(f"time t: an integer of {bits} bits overflows a float", item="t") from None
         if tv != tv or tv in (math.inf, -math.inf):
             raise InputError(f"time t = {tv} is not finite", item="t")
         if not hold and not (t0 <= tv <= tN):
@@ -109,10 +119,7 @@ def _query_times(t, t0: float, tN: float, hold: bool) -> tuple[np.ndarray, bool]
     if t is None or isinstance(t, (str, bytes, bool, np.bool_)):
         raise InputError(f"t must be a time [s] or a 1-D array of times, got {t!r}", item="t")
     scalar = np.ndim(t) == 0
-    try:
-        tq = np.array(t, dtype=float)  # a copy: the sample's times are its own, not the caller's
-    except (TypeError, ValueError) as e:
-        raise InputError(f"t must be a time [s] or a 1-D array of times: {e}", item="t") from None
+    tq = as_float_array(t, "t")  # a copy: the sample's times are its own, not the caller's
     if scalar:
         tv = float(tq)
         if not math.isfinite(tv):
@@ -468,10 +475,7 @@ class OrientationSpline(TimeSpan):
 
 
 def _as_quaternions(quaternions) -> np.ndarray:
-    try:
-        q = np.asarray(quaternions, dtype=float)
-    except (TypeError, ValueError) as e:
-        raise InputError(f"quaternions must be an (n, 4) array: {e}", item="quaternions") from None
+    q = as_float_array(quaternions, "quaternions")
     if q.ndim != 2 or q.shape[1] != 4:
         raise InputError(f"quaternions must have shape (n, 4), got {q.shape}", item="quaternions")
     bad = ~np.isfinite(q).all(axis=1)

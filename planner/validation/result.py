@@ -11,6 +11,7 @@ All errors are measured on the true (noise-free) configuration:
 :meth:`TrackingResult.summary` checks a run against :class:`Tolerances`; ``save``/``load`` keep it in
 ``timeseries.npz``. The loop that records it is :func:`planner.validation.tracking.track`.
 """
+
 from __future__ import annotations
 
 import json
@@ -24,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from planner.checks import distinct_digits
 from planner.errors import InputError
 from planner.io.files import atomic_write
 
@@ -228,8 +230,20 @@ class TrackingResult:
         tol = tolerances or Tolerances()
         if not isinstance(tol, Tolerances):
             raise InputError(f"tolerances must be a Tolerances, got {type(tol).__name__}", item="tolerances")
+        with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # NaN runs fail with a reason
+            return self._summary(tol)
+
+    def _summary(self, tol: Tolerances) -> dict[str, Any]:
         n = len(self)
+        reasons: list[str] = []
         mask = self.t >= self.t[0] + tol.settle_time - 1e-12 if n else np.zeros(0, bool)
+        if n and tol.settle_time > 0 and not tol.settle_time < self.duration:
+            reasons.append(
+                f"settle_time {tol.settle_time:g} s is at or past the end of the run ({self.duration:g} s): "
+                "no error would be checked; the figures are over the whole run"
+            )
+            mask = np.ones(n, bool)
+        reasons.extend(self._non_finite())
         oe = self.orientation_error[mask]
         pe = self.position_error[mask]
         s: dict[str, Any] = {}
@@ -266,7 +280,6 @@ class TrackingResult:
         s["solve_time_median"] = float(np.median(self.solve_time)) if n else 0.0
         s["solve_time_p99"] = float(np.percentile(self.solve_time, 99)) if n else 0.0
         s["fallbacks"] = int(np.count_nonzero(self.fallback))
-        reasons: list[str] = []
         s.update(self._final_motion(reasons))
         if n == 0:
             reasons.append("empty run")
@@ -298,9 +311,10 @@ class TrackingResult:
             excess = np.maximum(lo - self.q, self.q - hi)
             k, i = (int(x) for x in np.unravel_index(int(np.argmax(excess - scale)), excess.shape))
             side, bound = ("below its lower", lo[i]) if self.q[k, i] < lo[i] else ("above its upper", hi[i])
+            shown = distinct_digits(self.q[k, i], bound)
             reasons.append(
                 f"joint position limit violated: joint '{self._joint(i)}' at t = {self.t[k]:.4g} s is "
-                f"{excess[k, i]:.3g} rad {side} limit ({self.q[k, i]:.6g} vs {bound:.6g} rad)"
+                f"{excess[k, i]:.3g} rad {side} limit ({shown[0]} vs {shown[1]} rad)"
             )
         acc = self.joint_acceleration() if n else np.zeros((0, 0))
         for key, what, usage, values, limit, unit in (
@@ -315,8 +329,11 @@ class TrackingResult:
                     f"|{values[k, i]:.6g}| {unit} > limit {limit[i]:.6g} {unit} ({usage[k, i]:.4g} of it)"
                 )
         missed = any(r.startswith(("orientation error", "position error")) for r in reasons)
+        off_start = self._off_start(tol)
+        if missed and off_start:
+            reasons.append(off_start)
         if missed and n:
-            reasons.extend(self._binding_reasons(vel_usage, acc_usage))
+            reasons.extend(self._binding_reasons(vel_usage, acc_usage, off_start=bool(off_start)))
         if s["fallbacks"] > tol.max_fallbacks:
             reasons.append(f"{s['fallbacks']} QP failures (fallback) > allowed {tol.max_fallbacks}")
         reasons.extend(self.notes)
@@ -367,15 +384,55 @@ class TrackingResult:
             "stops_within_position_limits": ok,
         }
 
+    def _off_start(self, tol: Tolerances) -> str:
+        """A reason when the run started off the reference (a given ``q0`` away from the first
+        waypoint): then the errors come from the start, not from the reference or the controller."""
+        what = []
+        if self.initial_orientation_error > tol.orientation_error_max:
+            what.append(
+                f"{self.initial_orientation_error:.3g} rad (tolerance {tol.orientation_error_max:.3g})"
+            )
+        if self.position_tracked and self.initial_position_error > tol.position_error_max:
+            what.append(f"{self.initial_position_error:.3g} m (tolerance {tol.position_error_max:.3g})")
+        if not what:
+            return ""
+        given = self.options.get("q0") is not None
+        cause = ("the given q0 does not put the tool on the first waypoint" if given else
+                 "the start solved from the home posture did not reach the first waypoint")  # fmt: skip
+        return f"the run started off the reference by {' and '.join(what)}: {cause}"
+
+    def _non_finite(self) -> list[str]:
+        """One reason per recorded array holding NaN or inf (a NaN compares false with every tolerance,
+        so it would otherwise pass)."""
+        reasons = []
+        for name in _ARRAYS:
+            a = getattr(self, name)
+            if a.dtype.kind != "f" or a.size == 0:
+                continue
+            bad = ~np.isfinite(a.reshape(a.shape[0], -1)).all(axis=1) if a.ndim else ~np.isfinite(a)
+            if np.any(bad):
+                count = int(np.count_nonzero(bad))
+                k = int(np.argmax(bad))
+                at = ""
+                if a.shape[:1] == self.t.shape and k < len(self) and np.isfinite(self.t[k]):
+                    at = f", first at t = {self.t[k]:.6g} s"
+                reasons.append(
+                    f"{name} is not finite ({count} of {a.shape[0]} rows{at}): the run is not checked"
+                )
+        return reasons
+
     def _joint(self, i: int) -> str:
         return self.joint_names[i] if i < len(self.joint_names) else str(i)
 
-    def _binding_reasons(self, vel_usage: np.ndarray, acc_usage: np.ndarray) -> list[str]:
+    def _binding_reasons(self, vel_usage: np.ndarray, acc_usage: np.ndarray, *,
+                         off_start: bool = False) -> list[str]:  # fmt: skip
         """Why the errors were missed while a limit held the command: from the solver's active set
         (:meth:`binding_ticks`: the limit bound longest per kind, position limits included), or, for a
         result without it, from the joints whose usage reached 1 (within 1e-6)."""
         n = len(self)
         out: list[str] = []
+        why = ("the arm was catching up from the off-reference start" if off_start else
+               "the reference asks for more than the joint limits allow")  # fmt: skip
         bound = self.binding_ticks()
         if self.binding is not None:
             for what in ("position", "velocity", "acceleration"):
@@ -390,7 +447,7 @@ class TrackingResult:
                 out.append(
                     f"joint {what} limit binding: joint '{joint}' held at its {what} limit {text} at t = "
                     f"{self.t[ticks[0]]:.4g} s and on {count} of {n} ticks ({count / n:.0%}, from the "
-                    "solver's active set): the reference asks for more than the joint limits allow"
+                    "solver's active set): " + why
                 )
             return out
         for what, usage, limit, unit in (
@@ -404,7 +461,7 @@ class TrackingResult:
                 out.append(
                     f"joint {what} limit binding: joint '{self._joint(ib)}' reached its limit "
                     f"{limit[ib]:.6g} {unit} at t = {self.t[kb]:.4g} s ({int(at.any(axis=1).sum())} "
-                    "ticks at a limit): the reference asks for more than the joint limits allow"
+                    "ticks at a limit): " + why
                 )
         return out
 
@@ -455,28 +512,149 @@ class TrackingResult:
         if not zipfile.is_zipfile(path):  # np.load would try it as a pickle and say so, misleadingly
             raise InputError(f"{path} is not a saved tracking result: not an .npz (zip) archive, as "
                              "TrackingResult.save writes", item=str(path))  # fmt: skip
+        _check_archive(path)
         try:
             z = np.load(path, allow_pickle=False)
         except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
             raise InputError(f"{path} is not a saved tracking result: unreadable .npz archive ({exc})",
                              item=str(path)) from None  # fmt: skip
         with z:
-            missing = [n for n in (*_ARRAYS, "meta_json") if n not in z.files]
-            if missing:
-                raise InputError(f"{path} is not a saved tracking result: missing {', '.join(missing)}",
-                                 item=str(path))
             try:
                 arrays: dict[str, Any] = {n: np.array(z[n]) for n in _ARRAYS}
                 if "binding" in z.files:
                     arrays["binding"] = np.array(z["binding"])
-                meta = json.loads(str(z["meta_json"]))
-                meta["joint_names"] = tuple(meta["joint_names"])
-                meta["notes"] = tuple(meta["notes"])
-                if meta.get("clearance") is not None:
-                    from planner.collision.clearance import Clearances
-
-                    meta["clearance"] = Clearances.from_dict(meta["clearance"])
-                return cls(**arrays, **meta)
+                meta_text = str(z["meta_json"])
             except (OSError, ValueError, EOFError, KeyError, TypeError, zipfile.BadZipFile) as exc:
                 raise InputError(f"{path} is not a saved tracking result (unreadable or damaged: "
                                  f"{type(exc).__name__}: {exc})", item=str(path)) from None  # fmt: skip
+        return cls(**arrays, **_check_meta(path, meta_text, arrays))
+
+
+# ------------------------------------------------------------------------------------- archive checks
+
+MAX_LOAD_TICKS = 100_000_000
+"""Most ticks :meth:`TrackingResult.load` accepts (ten times ``track``'s default cap)."""
+
+MAX_LOAD_JOINTS = 1000
+"""Most joints :meth:`TrackingResult.load` accepts."""
+
+# expected shape of each array: "N" ticks, "q"/"v" joint counts, digits literal
+_SHAPES: dict[str, tuple[Any, ...]] = {
+    "t": ("N",), "q": ("N", "q"), "v": ("N", "v"), "rotation": ("N", 3, 3), "position": ("N", 3),
+    "reference_rotation": ("N", 3, 3), "reference_position": ("N", 3),
+    "reference_angular_velocity": ("N", 3), "angular_velocity": ("N", 3), "orientation_error": ("N",),
+    "position_error": ("N",), "angular_velocity_error": ("N",), "manipulability": ("N",),
+    "solve_time": ("N",), "fallback": ("N",), "position_lower": ("q",), "position_upper": ("q",),
+    "velocity_limit": ("v",), "acceleration_limit": ("v",),
+}  # fmt: skip
+
+
+def _bad(path: Path, why: str) -> InputError:
+    return InputError(f"{path} is not a saved tracking result: {why}", item=str(path))
+
+
+def _headers(path: Path) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
+    """Shape and dtype of each member, from the .npy headers alone; a header whose data size does not
+    match the member's stored size is refused before any array is allocated."""
+    out: dict[str, tuple[tuple[int, ...], np.dtype]] = {}
+    try:
+        with zipfile.ZipFile(path) as zf:
+            for info in zf.infolist():
+                name = info.filename.removesuffix(".npy")
+                if name not in _SHAPES and name not in ("meta_json", "binding"):
+                    continue
+                with zf.open(info) as fh:
+                    version = np.lib.format.read_magic(fh)
+                    if version == (1, 0):
+                        shape, _, dtype = np.lib.format.read_array_header_1_0(fh)
+                    elif version == (2, 0):
+                        shape, _, dtype = np.lib.format.read_array_header_2_0(fh)
+                    else:
+                        raise _bad(path, f"{name}: unsupported .npy version {version}")
+                    header_len = fh.tell()
+                if dtype.hasobject:
+                    raise _bad(path, f"{name}: object arrays are not read (they would need pickle)")
+                nbytes = math.prod(shape) * dtype.itemsize
+                if nbytes != info.file_size - header_len:
+                    stored = info.file_size - header_len
+                    claim = f"shape {shape} of {dtype} ({nbytes} bytes)"
+                    raise _bad(
+                        path, f"{name}: its header claims {claim} but the archive stores {stored} bytes"
+                    )
+                out[name] = (tuple(shape), dtype)
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, RuntimeError) as exc:
+        if isinstance(exc, InputError):
+            raise
+        raise _bad(path, f"unreadable .npz archive ({type(exc).__name__}: {exc})") from None
+    return out
+
+
+def _check_archive(path: Path) -> None:
+    """Members, dtypes and shapes of a ``timeseries.npz`` before anything large is read."""
+    heads = _headers(path)
+    missing = [n for n in (*_ARRAYS, "meta_json") if n not in heads]
+    if missing:
+        raise _bad(path, f"missing {', '.join(missing)}")
+    shape, dtype = heads["meta_json"]
+    if shape != () or dtype.kind != "U":
+        raise _bad(path, f"meta_json must be one text, got shape {shape} of {dtype}")
+    sizes = {"N": heads["t"][0][:1], "q": heads["q"][0][1:2], "v": heads["v"][0][1:2]}
+    dims = {k: (v[0] if v else -1) for k, v in sizes.items()}
+    caps = {"N": MAX_LOAD_TICKS, "q": MAX_LOAD_JOINTS, "v": MAX_LOAD_JOINTS}
+    for key, cap in caps.items():
+        if not 0 <= dims[key] <= cap:
+            raise _bad(path, f"{key} dimension {dims[key]} outside [0, {cap}]")
+    if "binding" in heads:  # optional: the solver's active set per tick (results since the composable IK)
+        shape, dtype = heads["binding"]
+        if shape != (dims["N"],) or dtype.kind != "f":
+            raise _bad(path, f"binding must be float of shape ({dims['N']},), got {dtype} of shape {shape}")
+    for name, spec in _SHAPES.items():
+        want = tuple(dims[d] if isinstance(d, str) else d for d in spec)
+        shape, dtype = heads[name]
+        kind = "b" if name == "fallback" else "f"
+        if shape != want or dtype.kind != kind:
+            expected = "bool" if kind == "b" else "float"
+            raise _bad(path, f"{name} must be {expected} of shape {want}, got {dtype} of shape {shape}")
+
+
+_META_TYPES: dict[str, Any] = {
+    "robot_name": str, "tool_frame": str, "solver": str, "position_mode": str, "dt": numbers.Real,
+    "joint_names": list, "initial_orientation_error": numbers.Real,
+    "initial_position_error": numbers.Real, "notes": list, "options": dict,
+}  # fmt: skip
+
+
+def _check_meta(path: Path, text: str, arrays: dict[str, Any]) -> dict[str, Any]:
+    """The metadata of an archive, parsed under the file rules (nesting capped) and type-checked."""
+    from planner.io.safeload import FileFormatError, load_json
+
+    try:
+        meta = load_json(text, f"{path} (meta_json)", allow_nan=True)
+    except FileFormatError as exc:
+        raise _bad(path, str(exc)) from None
+    clearance = meta.pop("clearance", None) if isinstance(meta, dict) else None  # optional (collisions)
+    if not isinstance(meta, dict) or set(meta) != set(_META_TYPES):
+        got = sorted(meta) if isinstance(meta, dict) else type(meta).__name__
+        raise _bad(path, f"meta_json must hold exactly {', '.join(_META_TYPES)}; got {got}")
+    for key, kind in _META_TYPES.items():
+        value = meta[key]
+        if isinstance(value, bool) or not isinstance(value, kind):
+            raise _bad(path, f"meta_json {key} has the wrong type ({type(value).__name__})")
+    for key in ("joint_names", "notes"):
+        if not all(isinstance(x, str) for x in meta[key]):
+            raise _bad(path, f"meta_json {key} must be a list of text")
+        meta[key] = tuple(meta[key])
+    if len(meta["joint_names"]) != arrays["v"].shape[1]:
+        raise _bad(path, f"{len(meta['joint_names'])} joint names for {arrays['v'].shape[1]} joints")
+    if not (math.isfinite(meta["dt"]) and meta["dt"] > 0):
+        raise _bad(path, f"meta_json dt must be finite and > 0, got {meta['dt']!r}")
+    if clearance is not None:
+        from planner.collision.clearance import Clearances
+
+        if not isinstance(clearance, dict):
+            raise _bad(path, f"meta_json clearance must be a mapping, got {type(clearance).__name__}")
+        try:
+            meta["clearance"] = Clearances.from_dict(clearance)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise _bad(path, f"meta_json clearance is damaged ({type(exc).__name__}: {exc})") from None
+    return meta

@@ -19,12 +19,12 @@ A reference is any object whose ``sample(t)`` returns an object with ``rotation`
 ``start_time``/``end_time``, or ``duration`` (starting at 0), or the ``duration=`` argument.
 """
 
-
 from __future__ import annotations
 
 import dataclasses
 import json
 import math
+import numbers
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from planner.checks import as_float_array
 from planner.errors import InputError, QPSolveError
 from planner.ik import _kernels as K
 from planner.ik.limits import AccelerationLimit, ConfigurationLimit, VelocityLimit
@@ -41,6 +42,7 @@ from planner.validation.result import TrackingResult
 
 __all__ = [
     "MAX_TICKS",
+    "check_solver_options",
     "reference_for_robot",
     "reference_horizon",
     "sample_reference",
@@ -83,20 +85,20 @@ def reference_horizon(reference: Any, duration: float | None = None) -> tuple[fl
     t1: float | None = None
     times = getattr(reference, "times", None)
     if times is not None:
-        ts = np.asarray(times, dtype=float).ravel()
+        ts = as_float_array(times, "reference times").ravel()
         if ts.size >= 1:
             t0, t1 = float(ts[0]), float(ts[-1])
     if t0 is None and getattr(reference, "start_time", None) is not None:
-        t0 = float(reference.start_time)
+        t0 = _number(reference.start_time, "reference start_time", "a finite time [s]")
         if getattr(reference, "end_time", None) is not None:
-            t1 = float(reference.end_time)
+            t1 = _number(reference.end_time, "reference end_time", "a finite time [s]")
     if t1 is None and getattr(reference, "duration", None) is not None:
         t0 = 0.0 if t0 is None else t0
-        t1 = t0 + float(reference.duration)
+        t1 = t0 + _number(reference.duration, "reference duration", "a finite duration [s]")
     if duration is not None:
         t0 = 0.0 if t0 is None else t0
-        d = float(duration)
-        if not np.isfinite(d) or d < 0:
+        d = _number(duration, "duration", "a finite duration >= 0 [s]")
+        if d < 0:
             raise InputError(f"duration must be finite and >= 0, got {duration!r}", item="duration")
         t1 = t0 + d if t1 is None else min(t1, t0 + d)
     if t0 is None or t1 is None:
@@ -136,28 +138,16 @@ def sample_reference(reference: Any, times: np.ndarray) -> _RefArrays:
     Raises:
         InputError: a needed field is missing, of the wrong shape, or not finite.
     """
-    times = np.asarray(times, dtype=float)
+    times = as_float_array(times, "times")
+    if times.ndim != 1 or not np.all(np.isfinite(times)):
+        raise InputError(f"times must be a finite 1-D array [s], got shape {times.shape}", item="times")
     m = times.shape[0]
     out: dict[str, np.ndarray | None] = {}
-    batch = None
-    try:
-        batch = reference.sample(times)
-        for name, shape, need in _REF_FIELDS:
-            val = getattr(batch, name, None)
-            if val is None:
-                if need:
-                    batch = None
-                    break
-                continue
-            if np.shape(val) != (m, *shape):
-                batch = None
-                break
-    except (TypeError, ValueError, IndexError):
-        batch = None
+    batch = _batch_sample(reference, times)
     if batch is not None:
         for name, _shape, _need in _REF_FIELDS:
             val = getattr(batch, name, None)
-            out[name] = None if val is None else np.ascontiguousarray(val, dtype=float)
+            out[name] = None if val is None else np.ascontiguousarray(_real(val, name, times))
     else:
         samples = [reference.sample(float(t)) for t in times]
         for name, shape, need in _REF_FIELDS:
@@ -172,14 +162,14 @@ def sample_reference(reference: Any, times: np.ndarray) -> _RefArrays:
                     )
                 out[name] = None
                 continue
-            arr = np.asarray(vals, dtype=float)
-            if arr.shape != (m, *shape):
-                raise InputError(
-                    f"reference field '{name}' must have shape {shape} per sample, got "
-                    f"{np.shape(vals[0])}",
-                    item="reference",
-                )
-            out[name] = np.ascontiguousarray(arr)
+            for k, v in enumerate(vals):
+                if np.shape(v) != shape:
+                    raise InputError(
+                        f"reference field '{name}' must have shape {shape} per sample, got "
+                        f"{np.shape(v)} at t = {times[k]:.6g} s (sample {k})",
+                        item="reference",
+                    )
+            out[name] = np.ascontiguousarray(_real(vals, name, times))
     for name, val in out.items():
         if val is not None and not np.all(np.isfinite(val)):
             k = int(np.flatnonzero(~np.isfinite(val.reshape(m, -1)).all(axis=1))[0])
@@ -197,6 +187,33 @@ def sample_reference(reference: Any, times: np.ndarray) -> _RefArrays:
             item="reference",
         )
     return _RefArrays(**out)  # type: ignore[arg-type]
+
+
+def _batch_sample(reference: Any, times: np.ndarray) -> Any:
+    """``reference.sample(times)`` when it gives every field batched with the right shapes, else None
+    (the caller then samples one time at a time)."""
+    m = times.shape[0]
+    try:
+        batch = reference.sample(times)
+        for name, shape, need in _REF_FIELDS:
+            val = getattr(batch, name, None)
+            if val is None:
+                if need:
+                    return None
+                continue
+            if np.shape(val) != (m, *shape):
+                return None
+    except (TypeError, ValueError, IndexError, AttributeError):
+        return None
+    return batch
+
+
+def _real(value: Any, name: str, times: np.ndarray) -> np.ndarray:
+    """A reference field as float, refusing complex, text, dates and masked values (never truncated)."""
+    try:
+        return as_float_array(value, f"reference field '{name}'")
+    except InputError as exc:
+        raise InputError(str(exc), item="reference") from None
 
 
 # --------------------------------------------------------------------------------------------------
@@ -289,19 +306,9 @@ def track(
             non-positive ``dt`` or gains, ``gain * dt > 1``, more ticks than ``max_ticks``, a
             reference without the needed fields, a start time too large for ``dt``.
     """
-    try:
-        dt = float(dt)
-    except (TypeError, ValueError):
-        raise InputError(f"dt must be a positive number [s], got {dt!r}", item="dt") from None
-    if not np.isfinite(dt) or dt <= 0:
-        raise InputError(f"dt must be finite and positive [s], got {dt!r}", item="dt")
-    if not isinstance(latency, (int, np.integer)) or latency < 0:
-        raise InputError(f"latency must be a whole number of ticks >= 0, got {latency!r}", item="latency")
-    latency = int(latency)
-    noise_std = float(noise_std)
-    if not np.isfinite(noise_std) or noise_std < 0:
-        raise InputError(f"noise_std must be finite and >= 0 [rad], got {noise_std!r}", item="noise_std")
-    overrides: dict[str, Any] = gain_overrides  # passed through as given; DifferentialIK checks them
+    dt, latency, noise_std, seed = _check_track_args(dt, latency, noise_std, seed, gains, gain_overrides)
+    solver_options = check_solver_options(solver_options)
+    overrides: dict[str, Any] = gain_overrides  # numbers (checked above); DifferentialIK checks the names
     collision_limit = _collision_limit(robot, obstacles, self_collision, collision)
     if collision_limit is not None:
         limits = [*(limits or ()), collision_limit]
@@ -676,6 +683,99 @@ def _true_pose(ik, q, applied, R_ref, p_ref, rotation, position, oe, pe, omega, 
         omega[k] = J[3:] @ applied[k]
         rows = J if track_pos else J[3:]
         manip[k] = math.sqrt(max(np.linalg.det(rows @ rows.T), 0.0))
+
+
+def _number(value: Any, name: str, what: str) -> float:
+    """``value`` as a float when it is a finite real number (not bool, text or complex; a 0-d array of
+    one counts), else an InputError naming ``name``."""
+    if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf":
+        value = value.item()
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
+        raise InputError(f"{name} must be {what}, got {value!r} ({type(value).__name__})", item=name)
+    try:
+        x = float(value)
+    except OverflowError:
+        raise InputError(f"{name} must be {what}, got {value!r}: too large for a float", item=name) from None
+    if not math.isfinite(x):
+        raise InputError(f"{name} must be {what}, got {value!r}", item=name)
+    return x
+
+
+def _check_track_args(
+    dt: Any, latency: Any, noise_std: Any, seed: Any, gains: Any, overrides: dict[str, Any]
+) -> tuple[float, int, float, int | None]:
+    """The argument checks of :func:`track`, all before any work (types, then ranges)."""
+    from planner.ik import IKGains
+
+    dt = _number(dt, "dt", "finite and positive [s]")
+    if dt <= 0:
+        raise InputError(f"dt must be finite and positive [s], got {dt!r}", item="dt")
+    if isinstance(latency, (bool, np.bool_)) or not isinstance(latency, (int, np.integer)) or latency < 0:
+        raise InputError(f"latency must be a whole number of ticks >= 0, got {latency!r}", item="latency")
+    noise_std = _number(noise_std, "noise_std", "finite and >= 0 [rad]")
+    if noise_std < 0:
+        raise InputError(f"noise_std must be finite and >= 0 [rad], got {noise_std!r}", item="noise_std")
+    if seed is not None and (
+        isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0
+    ):
+        raise InputError(
+            f"seed must be None or a whole number >= 0 (it is saved with the run), got {seed!r} "
+            f"({type(seed).__name__})",
+            item="seed",
+        )
+    if gains is not None and not isinstance(gains, IKGains):
+        raise InputError(
+            f"gains must be an IKGains or None, got {gains!r} ({type(gains).__name__})", item="gains"
+        )
+    for key, value in overrides.items():
+        _number(value, key, "a finite number")
+    return dt, int(latency), noise_std, None if seed is None else int(seed)
+
+
+# value rules of the QP settings that any backend may take (OSQP, DAQP, qpsolvers' keywords), by name:
+# (kind, lower bound, lower bound included); other names get the generic rule (a bool, text or a finite
+# number) and the backend's own name check
+_SETTING_RULES: dict[str, tuple[str, float, bool]] = {
+    **{k: ("real", 0.0, False) for k in ("rho", "sigma", "pivot_tol", "rho_soft", "delta")},
+    **{k: ("real", 0.0, True) for k in ("eps_abs", "eps_rel", "eps_prim_inf", "eps_dual_inf", "time_limit",
+                                         "primal_tol", "dual_tol", "zero_tol", "progress_tol", "eps",
+                                         "abstol", "reltol", "feastol", "tol")},
+    **{k: ("int", 1.0, True) for k in ("max_iter", "maxiter", "iter_limit", "cycle_tol",
+                                       "polish_refine_iter")},
+    **{k: ("int", 0.0, True) for k in ("scaling", "check_termination", "adaptive_rho_interval")},
+    "alpha": ("real", 0.0, False),
+}  # fmt: skip
+
+
+def check_solver_options(options: Any) -> dict[str, Any]:
+    """``solver_options`` checked by value for every backend: a dict of text keys whose values are bools,
+    text or finite numbers, with the known settings in range (``rho``, ``sigma`` > 0, ``max_iter`` a
+    whole number >= 1, tolerances >= 0, ``alpha`` in (0, 2)). Names are the backend's to check."""
+    if options is None:
+        return {}
+    if not isinstance(options, dict):
+        raise InputError(
+            f"solver_options must be a dict of solver settings, got {type(options).__name__}",
+            item="solver_options",
+        )
+    for key, value in options.items():
+        item = f"solver_options[{key!r}]"
+        if not isinstance(key, str):
+            raise InputError(f"solver_options keys must be setting names (text), got {key!r}", item=item)
+        if key not in _SETTING_RULES and isinstance(value, (bool, np.bool_, str)):
+            continue
+        x = _number(
+            value, item, "a finite number" if key in _SETTING_RULES else "a bool, text or a finite number"
+        )
+        kind, low, closed = _SETTING_RULES.get(key, ("real", -math.inf, True))
+        ok = (x >= low if closed else x > low) and (kind != "int" or x == int(x))
+        if key == "alpha":
+            ok = ok and x < 2.0
+        if not ok:
+            want = "a whole number" if kind == "int" else "a number"
+            bound = f"{'>=' if closed else '>'} {low:g}" + (" and < 2" if key == "alpha" else "")
+            raise InputError(f"{item} must be {want} {bound}, got {value!r}", item=item)
+    return options
 
 
 def _jsonable(value: Any) -> bool:
