@@ -17,8 +17,8 @@ def arms():
     return {name: robots.load(name) for name in robots.available()}
 
 
-def test_registry_lists_the_three_arms():
-    assert {"ur5", "ur10", "panda"} <= set(robots.available())
+def test_registry_lists_the_arms():
+    assert {"ur3", "ur5", "ur10", "panda", "xarm7", "z1", "talos_arm"} <= set(robots.available())
     assert robots.available() == sorted(robots.available())
 
 
@@ -36,7 +36,7 @@ def test_model_frame_and_sizes(arms, name, nv, frame):
     assert r.visual_model.ngeoms > 0 and r.collision_model.ngeoms > 0
 
 
-@pytest.mark.parametrize("name", ["ur5", "ur10", "panda"])
+@pytest.mark.parametrize("name", robots.available())
 def test_limits_come_from_the_urdf_and_are_sane(arms, name):
     r = arms[name]
     np.testing.assert_array_equal(r.position_lower, r.model.lowerPositionLimit)
@@ -49,7 +49,7 @@ def test_limits_come_from_the_urdf_and_are_sane(arms, name):
     assert len(r.acceleration_limit_source) > 20  # the source is stated in words
 
 
-@pytest.mark.parametrize("name", ["ur5", "ur10", "panda"])
+@pytest.mark.parametrize("name", robots.available())
 def test_home_posture_is_inside_the_limits_and_not_singular(arms, name):
     r = arms[name]
     assert np.all(r.q_home > r.position_lower) and np.all(r.q_home < r.position_upper)
@@ -67,8 +67,10 @@ def test_arrays_are_read_only(ur5):
 
 
 def test_unknown_robot_lists_the_known_ones():
-    with pytest.raises(InputError, match=r"unknown robot 'ur3'; known robots: panda, ur10, ur5") as info:
-        robots.load("ur3")
+    known = ", ".join(robots.available())
+    match = rf"unknown robot 'kuka'; known robots: {known} \(or give a URDF"
+    with pytest.raises(InputError, match=match) as info:
+        robots.load("kuka")
     assert info.value.item == "robot"
 
 
