@@ -314,6 +314,25 @@ class TrackingResult:
         """Whether the run is within the default :class:`Tolerances`."""
         return bool(self.summary()["passed"])
 
+    def export(
+        self,
+        out_dir: str | os.PathLike[str],
+        formats: Any = None,
+        *,
+        tolerances: Tolerances | None = None,
+        force: bool = False,
+        **options: Any,
+    ) -> dict[str, Path]:
+        """Write ``joint_trajectory.csv``, ``trajectory.mcap``, ``program.script`` into ``out_dir``.
+
+        A thin call of :func:`planner.io.exports.export` (``formats``: ``"csv"``, ``"rosbag"``,
+        ``"urscript"``, default all that apply; a run that did not pass is refused unless ``force``;
+        ``urscript_period``, ``start_time_ns``: see there); returns ``{format: path}``.
+        """
+        from planner.io import exports
+
+        return exports.export(self, out_dir, formats, tolerances=tolerances, force=force, **options)
+
     # ----------------------------------------------------------------------------------------------
     def _meta(self) -> dict[str, Any]:
         return {
