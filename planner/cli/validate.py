@@ -16,6 +16,14 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from planner.cli.robot_export import (
+    add_export_options,
+    add_robot_options,
+    check_export_args,
+    export_from_args,
+    robot_from_args,
+)
+
 DEFAULT_OUT = "planner-validate"
 PROGRESS_MIN_TICKS = 5000  # shorter runs finish too fast for a progress bar to help
 
@@ -61,6 +69,9 @@ def register(subparsers: Any) -> None:
                    help="also write scene.html, the Meshcat replay of the run (self-contained)")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print the summary as JSON instead of a table")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    # robot from a URDF, tool offset, exports (planner/cli/robot_export.py)
+    add_robot_options(p)
+    add_export_options(p)
     p.set_defaults(func=run)
 
 
@@ -84,7 +95,6 @@ def _parse_q0(text: str | None) -> Any:
 
 
 def run(args: argparse.Namespace) -> int:
-    import robots
     from planner.errors import InputError
     from planner.io.waypoints import load_waypoints
     from planner.validation.report import format_summary, write_report
@@ -92,6 +102,7 @@ def run(args: argparse.Namespace) -> int:
     from planner.validation.tracking import reference_for_robot, reference_horizon, track
 
     check_out_folder(args.out)
+    check_export_args(args)
     if args.rate is not None:
         if not (args.rate > 0 and math.isfinite(args.rate)):
             raise InputError(f"--rate must be finite and positive [Hz], got {args.rate}", item="--rate")
@@ -105,7 +116,7 @@ def run(args: argparse.Namespace) -> int:
         min_manipulability=args.min_manipulability,
     )
     waypoints = load_waypoints(args.waypoints)
-    robot = robots.load(args.robot or waypoints.robot or "ur5")
+    robot = robot_from_args(args, args.robot or waypoints.robot or "ur5")
     reference = reference_for_robot(waypoints, robot)
 
     t0, t1 = reference_horizon(reference)
@@ -134,6 +145,7 @@ def run(args: argparse.Namespace) -> int:
 
         scene = show_tracking(result, robot, reference=reference)
         files = {**files, "scene": scene.save_html(Path(args.out) / "scene.html")}
+    files = {**files, **export_from_args(args, result, tolerances)}
     summary = result.summary(tolerances)
     if args.json:
         print(json.dumps(summary, indent=2))

@@ -44,7 +44,7 @@ import numpy as np
 from planner.errors import InputError, PlannerError
 from planner.io.files import atomic_write
 
-__all__ = ["FILE_NAMES", "FORMATS", "UR_JOINTS", "ExportRefusedError", "export", "write_csv",
+__all__ = ["FILE_NAMES", "FORMATS", "UR_JOINTS", "ExportRefusedError", "export", "parse_formats", "write_csv",
            "write_rosbag", "write_urscript"]  # fmt: skip
 
 #: export format -> file name in the output folder
@@ -240,7 +240,8 @@ def write_rosbag(result: Any, path: str | os.PathLike[str], summary: dict[str, A
     return path
 
 
-def _formats(formats: str | Sequence[str]) -> list[str]:
+def parse_formats(formats: str | Sequence[str]) -> list[str]:
+    """The export formats asked for (a list or a comma-separated string), checked, duplicates dropped."""
     items = [f.strip().lower() for f in (formats.split(",") if isinstance(formats, str) else formats)]
     bad = [f for f in items if f not in FILE_NAMES]
     if bad or not items:
@@ -274,7 +275,7 @@ def export(
         ExportRefusedError: the run did not pass and ``force`` is False (nothing is written).
         InputError: an unknown format, a URScript for a robot that is not a UR, a bad period.
     """
-    asked = _formats(FORMATS if formats is None else formats)
+    asked = parse_formats(FORMATS if formats is None else formats)
     summary = result.summary(tolerances)
     if not summary["passed"] and not force:
         raise ExportRefusedError("refusing to export a run that did not pass its validation ("
