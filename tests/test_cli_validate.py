@@ -110,7 +110,7 @@ def test_progress_bar_on_a_terminal(capsys, small, tmp_path, monkeypatch):
         (["{small}", "--q0", "0,-1.2,4,-1.97,-1.57,0"],
          "q0[2] (joint 'elbow_joint') = 4 rad is outside its limits [-3.14159, 3.14159] rad"),
         (["{small}", "--solver", "cplex"], "unknown or uninstalled QP solver 'cplex'; installed qpsolvers"),
-        (["{small}", "--robot", "ur3"], "unknown robot 'ur3'; known robots: panda, ur10, ur5"),
+        (["{small}", "--robot", "kuka"], "unknown robot 'kuka'; known robots: panda, talos_arm, ur10"),
         (["{small}", "--rate", "0"], "--rate must be finite and positive [Hz], got 0.0"),
         (["{small}", "--dt", "-1"], "dt must be finite and positive [s], got -1.0"),
         (["{small}", "--latency", "-2"], "latency must be a whole number of ticks >= 0"),
