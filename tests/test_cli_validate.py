@@ -46,7 +46,8 @@ def test_small_file_end_to_end(capsys, small, tmp_path):
     assert "tracking validation: robot ur5, frame tool0, solver osqp, position hold, 601 ticks" in out
     assert "result: PASSED" in out
     for name in ("report.json", "timeseries.npz", "orientation_error.png", "angular_velocity.png",
-                 "joint_positions.png", "joint_velocities.png"):  # fmt: skip
+                 "joint_positions.png", "joint_velocities.png", "joint_accelerations.png",
+                 "report.html"):  # fmt: skip
         assert (out_dir / name).is_file(), name
         assert str(out_dir / name) in out
     assert json.loads((out_dir / "report.json").read_text())["passed"] is True

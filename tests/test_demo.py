@@ -24,6 +24,8 @@ EXPECTED_FILES = {
     "angular_velocity.png",
     "joint_positions.png",
     "joint_velocities.png",
+    "joint_accelerations.png",
+    "report.html",
 }
 
 
@@ -115,7 +117,7 @@ def test_demo_exits_1_when_validation_fails(tmp_path, capsys):
     ("argv", "match"),
     [
         (["--open"], "--open needs --serve"),
-        (["--robot", "r2d2"], "unknown robot 'r2d2'; known robots: panda, ur10, ur5"),
+        (["--robot", "r2d2"], "unknown robot 'r2d2'; known robots: panda, talos_arm, ur10"),
         (["--waypoints", "no-such-file.yaml"], "cannot read waypoint file"),
         (["--fps", "0"], r"--fps must be finite and positive \[1/s\], got 0\.0"),
         (["--fps", "nan"], r"--fps must be finite and positive"),

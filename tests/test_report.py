@@ -32,10 +32,11 @@ def test_the_backend_is_agg():
 def test_write_report_writes_every_file(result, tmp_path):
     paths = write_report(result, tmp_path / "out")
     names = {"report", "timeseries", "orientation_error", "angular_velocity", "joint_positions",
-             "joint_velocities"}  # fmt: skip
+             "joint_velocities", "joint_accelerations", "page"}  # fmt: skip
     assert set(paths) == names
     assert paths["report"].name == "report.json" and paths["timeseries"].name == "timeseries.npz"
-    for name in names - {"report", "timeseries"}:
+    assert paths["page"].name == "report.html"
+    for name in names - {"report", "timeseries", "page"}:
         assert paths[name].suffix == ".png"
         assert paths[name].read_bytes()[:8] == PNG_MAGIC
         assert paths[name].stat().st_size > 10_000  # a real plot, not an empty canvas
@@ -44,7 +45,7 @@ def test_write_report_writes_every_file(result, tmp_path):
 
 def test_report_json_is_the_summary(result, tmp_path):
     tol = Tolerances(orientation_error_max=1e-12)
-    paths = write_report(result, tmp_path, tol, plots=False)
+    paths = write_report(result, tmp_path, tol, plots=False, page=False)
     assert set(paths) == {"report", "timeseries"}
     summary = json.loads(paths["report"].read_text())
     assert summary == json.loads(json.dumps(result.summary(tol)))
@@ -55,8 +56,8 @@ def test_report_json_is_the_summary(result, tmp_path):
 
 def test_rewriting_replaces_the_files_and_leaves_no_temporaries(result, tmp_path):
     (tmp_path / "report.json").write_text("stale")
-    write_report(result, tmp_path, plots=False)
-    write_report(result, tmp_path, plots=False)
+    write_report(result, tmp_path, plots=False, page=False)
+    write_report(result, tmp_path, plots=False, page=False)
     assert json.loads((tmp_path / "report.json").read_text())["ticks"] == len(result)
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
 

@@ -3,7 +3,8 @@
 Plans an orientation spline through the waypoint file (the built-in ``planner/data/ur5_demo.yaml`` by
 default: five UR5 tool attitudes relative to the tool at home), tracks it with the QP differential IK
 from the home posture (solved to match the first waypoint), validates the run, prints the summary
-table and writes ``report.json``, the time series, the plots and ``scene.html`` (the Meshcat replay,
+table and writes ``report.json``, the time series, the plots, ``report.html`` (the report page:
+summary, interactive plots, robot replay, one time cursor) and ``scene.html`` (the Meshcat replay,
 self-contained) to ``--out``. Headless by default; ``--serve`` keeps a live Meshcat scene up on
 127.0.0.1 until Ctrl-C. Exit code 0 when the validation passes, 1 when it fails (2 for bad input, from
 the dispatcher).
@@ -85,12 +86,12 @@ def run(args: argparse.Namespace) -> int:
     result = track(robot, reference, q0=None, dt=args.dt, solver=args.solver)
     elapsed = time.perf_counter() - start
     print(f"tracked: {len(result.t)} ticks of {args.dt * 1e3:g} ms in {elapsed:.2f} s")
-    files = write_report(result, args.out)
+    scene = show_tracking(result, robot, reference=reference, fps=args.fps, serve=args.serve)
+    files = write_report(result, args.out, scene=scene)  # report.html shows the scene beside the plots
     summary = result.summary()
     print(format_summary(summary))
 
     # show
-    scene = show_tracking(result, robot, reference=reference, fps=args.fps, serve=args.serve)
     files = {**files, "scene": scene.save_html(Path(args.out) / "scene.html")}
     print("wrote:")
     for name in sorted(files):

@@ -2,8 +2,9 @@
 
 Plans the trajectory of a waypoint file (YAML or JSON; ``frame: home_tool`` files are composed with
 the tool pose at the robot's home posture), tracks it with the QP differential IK in closed loop,
-prints the summary table and writes ``report.json``, ``timeseries.npz`` and the PNG plots to ``--out``
-(and ``scene.html``, the Meshcat replay, with ``--scene``).
+prints the summary table and writes ``report.json``, ``timeseries.npz``, the PNG plots and
+``report.html`` (summary, interactive plots and the robot replay under one time cursor) to ``--out``
+(and ``scene.html``, the Meshcat replay alone, with ``--scene``; the exports with ``--export``).
 Exit code 0 when the run is within the tolerances, 1 when it is not, 2 for bad input.
 """
 
@@ -64,7 +65,8 @@ def register(subparsers: Any) -> None:
                    help="tolerance on the maximum position error [m]")  # fmt: skip
     p.add_argument("--min-manipulability", type=float, default=tol.min_manipulability,
                    help="lowest allowed manipulability (closer to a singularity fails)")  # fmt: skip
-    p.add_argument("--no-plots", action="store_true", help="write report.json and the time series only")
+    p.add_argument("--no-plots", action="store_true",
+                   help="write report.json and the time series only (no PNG plots, no report.html)")
     p.add_argument("--scene", action="store_true",
                    help="also write scene.html, the Meshcat replay of the run (self-contained)")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print the summary as JSON instead of a table")
@@ -139,11 +141,14 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if bar is not None:
             bar.close()
-    files = write_report(result, args.out, tolerances, plots=not args.no_plots)
-    if args.scene:
+    scene = None
+    if args.scene or not args.no_plots:  # the replay, for scene.html and for report.html's robot view
         from planner.viz import show_tracking
 
         scene = show_tracking(result, robot, reference=reference)
+    files = write_report(result, args.out, tolerances, plots=not args.no_plots, page=not args.no_plots,
+                         scene=scene)  # fmt: skip
+    if args.scene and scene is not None:
         files = {**files, "scene": scene.save_html(Path(args.out) / "scene.html")}
     files = {**files, **export_from_args(args, result, tolerances)}
     summary = result.summary(tolerances)

@@ -6,10 +6,19 @@ place, so a reader never sees half a file):
 - ``report.json``: :meth:`TrackingResult.summary` (figures, verdict, reasons, tolerances used);
 - ``timeseries.npz``: every time series of the run (:meth:`TrackingResult.save`; read back with
   :meth:`TrackingResult.load`);
-- ``orientation_error.png``: attitude error angle [rad] (and position error [m]) over time;
-- ``angular_velocity.png``: reference vs achieved tool angular velocity, world frame [rad/s];
-- ``joint_positions.png``: each joint against its position limits [rad];
-- ``joint_velocities.png``: each joint velocity against its limits [rad/s].
+- ``orientation_error.png``: attitude error angle [rad] (and position error [m]) against the
+  tolerance, and the manipulability against its bound;
+- ``angular_velocity.png``: reference vs achieved tool angular velocity, world frame [rad/s], and the
+  error;
+- ``joint_positions.png``, ``joint_velocities.png``, ``joint_accelerations.png``: each joint against
+  its limits [rad], [rad/s], [rad/s^2];
+- ``report.html``: one self-contained page with the summary, interactive plots and the robot replay
+  under one time cursor (:mod:`planner.validation.report_page`).
+
+Every PNG panel has axis labels and a legend (limit and tolerance lines included); the intervals
+outside a tolerance or beyond a limit are shaded red. Curves are decimated for display
+(:mod:`planner.validation.decimate`: at most 2,000 points each, every bucket's minimum and maximum
+kept) and the five plots are drawn on one reused figure with a fixed layout.
 
 This is the only module that imports matplotlib, with the non-interactive Agg backend (no window
 ever opens).
@@ -23,92 +32,182 @@ from pathlib import Path
 from typing import Any
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")
 from matplotlib.figure import Figure
 
 from planner.io.files import atomic_write
+from planner.validation.decimate import MAX_POINTS, decimate, intervals
 from planner.validation.result import Tolerances, TrackingResult
 
-__all__ = ["format_summary", "plot_angular_velocity", "plot_joint_positions", "plot_joint_velocities",
-           "plot_orientation_error", "write_report"]  # fmt: skip
+__all__ = ["format_summary", "plot_angular_velocity", "plot_joint_accelerations", "plot_joint_positions",
+           "plot_joint_velocities", "plot_orientation_error", "summary_rows", "write_plots",
+           "write_report"]  # fmt: skip
 
 _AXES = ("x", "y", "z")
+_LIMIT = {"color": "tab:red", "lw": 0.9, "ls": "--"}
+_FAIL = {"color": "tab:red", "alpha": 0.15, "lw": 0}
+_MARGINS = {"left": 0.09, "right": 0.985, "bottom": 0.07, "top": 0.92, "hspace": 0.55, "wspace": 0.28}
 
 
-def plot_orientation_error(result: TrackingResult) -> Figure:
-    """Attitude error angle [rad] over time, with the position error [m] below when it is tracked."""
-    rows = 2 if result.position_tracked else 1
-    fig = Figure(figsize=(8, 2.6 * rows + 0.6), layout="constrained")
-    axs = fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]
-    axs[0].plot(result.t, result.orientation_error, lw=1.0)
-    axs[0].set_ylabel("orientation error [rad]")
-    axs[0].set_title(f"{result.robot_name} {result.tool_frame}: tracking error ({result.solver})")
-    if rows == 2:
-        axs[1].plot(result.t, result.position_error, lw=1.0, color="tab:orange")
-        axs[1].set_ylabel(f"position error [m] ({result.position_mode})")
-    for ax in axs:
-        ax.grid(True, alpha=0.3)
-        ax.ticklabel_format(axis="y", style="sci", scilimits=(-3, 3))
-    axs[-1].set_xlabel("t [s]")
-    return fig
-
-
-def plot_angular_velocity(result: TrackingResult) -> Figure:
-    """Reference (dashed) vs achieved tool angular velocity, world frame [rad/s], per axis."""
-    fig = Figure(figsize=(8, 6), layout="constrained")
-    axs = fig.subplots(3, 1, sharex=True)
-    for i, ax in enumerate(axs):
-        ax.plot(result.t, result.angular_velocity[:, i], lw=1.2, label="achieved")
-        ax.plot(result.t, result.reference_angular_velocity[:, i], "--", lw=1.0, label="reference")
-        ax.set_ylabel(f"omega_{_AXES[i]} [rad/s]")
-        ax.grid(True, alpha=0.3)
-    axs[0].legend(loc="upper right")
-    axs[0].set_title("tool angular velocity, world frame")
-    axs[-1].set_xlabel("t [s]")
-    return fig
-
-
-def _joint_grid(n: int) -> tuple[Figure, Any]:
-    cols = 2
-    rows = (n + cols - 1) // cols
-    fig = Figure(figsize=(10, 2.0 * rows + 0.6), layout="constrained")
+def _canvas(fig: Figure | None, rows: int, cols: int, size: tuple[float, float]) -> tuple[Figure, Any]:
+    """``rows x cols`` axes on ``fig`` (cleared and resized: one figure is reused for every plot)."""
+    if fig is None:
+        fig = Figure(figsize=size)
+    else:
+        fig.clear()
+        fig.set_size_inches(*size)
     axs = fig.subplots(rows, cols, sharex=True, squeeze=False).ravel()
-    for ax in axs[n:]:
-        ax.set_visible(False)
+    fig.subplots_adjust(**_MARGINS)  # a fixed layout: the constrained solver cost 0.3 s per figure
     return fig, axs
 
 
-def _plot_joints(result: TrackingResult, values, lower, upper, ylabel: str, title: str) -> Figure:
-    """One panel per joint: ``values[:, j]`` over time with its bounds as red dashed lines."""
+def _curve(ax: Any, t: np.ndarray, y: np.ndarray, max_points: int | None, *args: Any, **kw: Any) -> None:
+    idx = decimate(y, max_points)
+    ax.plot(t[idx], y[idx], *args, **kw)
+
+
+def _shade(ax: Any, t: np.ndarray, mask: np.ndarray, label: str = "outside tolerance") -> None:
+    for k, (a, b) in enumerate(intervals(t, mask)):
+        ax.axvspan(a, max(b, a + 1e-9), **_FAIL, label=label if k == 0 else None)
+
+
+def _finish(ax: Any, ylabel: str) -> None:
+    ax.set_ylabel(ylabel)
+    ax.set_xlabel("t [s]")
+    ax.grid(True, alpha=0.3)
+
+
+def _after_settle(result: TrackingResult, tol: Tolerances) -> np.ndarray:
+    return result.t >= result.t[0] + tol.settle_time - 1e-12
+
+
+def plot_orientation_error(
+    result: TrackingResult,
+    tolerances: Tolerances | None = None,
+    *,
+    fig: Figure | None = None,
+    max_points: int | None = MAX_POINTS,
+) -> Figure:
+    """Attitude error [rad] (and position error [m] when tracked) against the tolerance, and the
+    manipulability against its lower bound; intervals outside a tolerance shaded red."""
+    tol = tolerances or Tolerances()
+    rows = 3 if result.position_tracked else 2
+    fig, axs = _canvas(fig, rows, 1, (8, 2.3 * rows + 0.7))
+    t, settled = result.t, _after_settle(result, tol)
+    panels = [(result.orientation_error, tol.orientation_error_max, "orientation error [rad]", "tab:blue")]
+    if result.position_tracked:
+        panels.append((result.position_error, tol.position_error_max,
+                       f"position error [m] ({result.position_mode})", "tab:orange"))  # fmt: skip
+    for ax, (err, bound, label, color) in zip(axs, panels, strict=False):
+        # log scale: an error of 1e-8 and a tolerance of 1e-3 both show (zeros drawn at 1e-16)
+        _curve(ax, t, np.maximum(err, 1e-16), max_points, lw=1.0, color=color, label=label.split(" [")[0])
+        ax.axhline(bound, **_LIMIT, label=f"tolerance {bound:.3g}")
+        _shade(ax, t, settled & (err > bound))
+        ax.set_yscale("log")
+        _finish(ax, label)
+        ax.legend(loc="upper right", fontsize=8)
+    ax = axs[-1]
+    _curve(ax, t, result.manipulability, max_points, lw=1.0, color="tab:green", label="manipulability")
+    ax.axhline(tol.min_manipulability, **_LIMIT, label=f"lower bound {tol.min_manipulability:.3g}")
+    _shade(ax, t, result.manipulability < tol.min_manipulability, "below the bound")
+    _finish(ax, "manipulability")
+    ax.legend(loc="upper right", fontsize=8)
+    fig.suptitle(f"{result.robot_name} {result.tool_frame}: tracking error ({result.solver})")
+    return fig
+
+
+def plot_angular_velocity(
+    result: TrackingResult,
+    tolerances: Tolerances | None = None,
+    *,
+    fig: Figure | None = None,
+    max_points: int | None = MAX_POINTS,
+) -> Figure:
+    """Reference (dashed) vs achieved tool angular velocity, world frame [rad/s], per axis, and the
+    error ``|omega - omega_ref|`` [rad/s]."""
+    fig, axs = _canvas(fig, 4, 1, (8, 8))
+    t = result.t
+    for i, ax in enumerate(axs[:3]):
+        _curve(ax, t, result.angular_velocity[:, i], max_points, lw=1.2, label="achieved")
+        _curve(ax, t, result.reference_angular_velocity[:, i], max_points, "--", lw=1.0, label="reference")
+        _finish(ax, f"omega_{_AXES[i]} [rad/s]")
+        ax.legend(loc="upper right", fontsize=8)
+    _curve(axs[3], t, result.angular_velocity_error, max_points, lw=1.0, color="tab:purple", label="error")
+    axs[3].ticklabel_format(axis="y", style="sci", scilimits=(-3, 3))
+    _finish(axs[3], "|omega - omega_ref| [rad/s]")
+    axs[3].legend(loc="upper right", fontsize=8)
+    fig.suptitle("tool angular velocity, world frame")
+    return fig
+
+
+def _plot_joints(result: TrackingResult, values: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                 ylabel: str, title: str, fig: Figure | None, max_points: int | None,
+                 rel: float) -> Figure:  # fmt: skip
+    """One panel per joint: ``values[:, j]`` over time, its limits as red dashed lines (in the legend),
+    the ticks beyond a limit (relative slack ``rel``) shaded."""
     n = values.shape[1]
-    fig, axs = _joint_grid(n)
+    rows = (n + 1) // 2
+    fig, axs = _canvas(fig, rows, 2, (10, 2.2 * rows + 0.8))
+    for ax in axs[n:]:
+        ax.set_visible(False)
+    t = result.t
     for j in range(n):
         ax = axs[j]
-        ax.plot(result.t, values[:, j], lw=1.2)
-        for bound in (lower[j], upper[j]):
-            ax.axhline(bound, color="tab:red", lw=0.8, ls="--")
+        _curve(ax, t, values[:, j], max_points, lw=1.2, label=result.joint_names[j])
+        for k, bound in enumerate((lower[j], upper[j])):
+            if np.isfinite(bound):
+                ax.axhline(bound, **_LIMIT, label="limits" if k == 0 else None)
+        slack_lo = rel * max(1.0, abs(lower[j]))
+        slack_hi = rel * max(1.0, abs(upper[j]))
+        beyond = (values[:, j] < lower[j] - slack_lo) | (values[:, j] > upper[j] + slack_hi)
+        _shade(ax, t, beyond, "beyond limit")
         ax.set_title(result.joint_names[j], fontsize=9)
-        ax.set_ylabel(ylabel)
-        ax.grid(True, alpha=0.3)
+        _finish(ax, ylabel)
+        ax.legend(loc="upper right", fontsize=7)
     fig.suptitle(title)
     return fig
 
 
-def plot_joint_positions(result: TrackingResult) -> Figure:
+def plot_joint_positions(
+    result: TrackingResult,
+    tolerances: Tolerances | None = None,
+    *,
+    fig: Figure | None = None,
+    max_points: int | None = MAX_POINTS,
+) -> Figure:
     """Each joint position [rad] over time, with its lower and upper limits as red lines."""
-    return _plot_joints(
-        result, result.q, result.position_lower, result.position_upper, "q [rad]",
-        "joint positions against limits",
-    )  # fmt: skip
+    rel = (tolerances or Tolerances()).limit_tolerance
+    return _plot_joints(result, result.q, result.position_lower, result.position_upper, "q [rad]",
+                        "joint positions against limits", fig, max_points, rel)  # fmt: skip
 
 
-def plot_joint_velocities(result: TrackingResult) -> Figure:
+def plot_joint_velocities(
+    result: TrackingResult,
+    tolerances: Tolerances | None = None,
+    *,
+    fig: Figure | None = None,
+    max_points: int | None = MAX_POINTS,
+) -> Figure:
     """Each joint velocity [rad/s] over time, with its limits as red lines."""
-    return _plot_joints(
-        result, result.v, -result.velocity_limit, result.velocity_limit, "v [rad/s]",
-        "joint velocities against limits",
-    )  # fmt: skip
+    rel = (tolerances or Tolerances()).limit_tolerance
+    return _plot_joints(result, result.v, -result.velocity_limit, result.velocity_limit, "v [rad/s]",
+                        "joint velocities against limits", fig, max_points, rel)  # fmt: skip
+
+
+def plot_joint_accelerations(
+    result: TrackingResult,
+    tolerances: Tolerances | None = None,
+    *,
+    fig: Figure | None = None,
+    max_points: int | None = MAX_POINTS,
+) -> Figure:
+    """Each joint acceleration ``(v_k - v_{k-1}) / dt`` [rad/s^2] over time, with its limits."""
+    rel = max((tolerances or Tolerances()).limit_tolerance, 1e-9)
+    return _plot_joints(result, result.joint_acceleration(), -result.acceleration_limit,
+                        result.acceleration_limit, "a [rad/s^2]", "joint accelerations against limits",
+                        fig, max_points, rel)  # fmt: skip
 
 
 _PLOTS = {
@@ -116,7 +215,28 @@ _PLOTS = {
     "angular_velocity": plot_angular_velocity,
     "joint_positions": plot_joint_positions,
     "joint_velocities": plot_joint_velocities,
+    "joint_accelerations": plot_joint_accelerations,
 }
+
+
+def write_plots(
+    result: TrackingResult,
+    out_dir: str | os.PathLike[str],
+    tolerances: Tolerances | None = None,
+    *,
+    max_points: int | None = MAX_POINTS,
+) -> dict[str, Path]:
+    """Write the PNG plots (``<name>.png`` for each of :data:`_PLOTS`) on one reused figure."""
+    fig: Figure | None = None
+    paths: dict[str, Path] = {}
+    for name, make in _PLOTS.items():
+        fig = make(result, tolerances, fig=fig, max_points=max_points)
+
+        def write_png(fh: Any, fig: Figure = fig) -> None:
+            fig.savefig(fh, format="png", dpi=100)
+
+        paths[name] = atomic_write(Path(out_dir) / f"{name}.png", write_png, binary=True)
+    return paths
 
 
 def write_report(
@@ -125,12 +245,17 @@ def write_report(
     tolerances: Tolerances | None = None,
     *,
     plots: bool = True,
+    page: bool = True,
+    scene: Any = None,
 ) -> dict[str, Path]:
     """Write the report files into ``out_dir`` (created if needed); returns ``{name: path}``.
 
-    Names: ``"report"`` (report.json), ``"timeseries"`` (timeseries.npz) and, with ``plots``, one per
-    plot (``"orientation_error"``, ``"angular_velocity"``, ``"joint_positions"``,
-    ``"joint_velocities"``, each ``<name>.png``).
+    Names: ``"report"`` (report.json), ``"timeseries"`` (timeseries.npz), with ``plots`` one per
+    PNG plot (``"orientation_error"``, ``"angular_velocity"``, ``"joint_positions"``,
+    ``"joint_velocities"``, ``"joint_accelerations"``, each ``<name>.png``), and with ``page``
+    ``"page"`` (report.html, :func:`planner.validation.report_page.write_report_page`: the summary, the
+    interactive plots and, given ``scene`` (a :class:`planner.viz.RobotScene` with the run's replay),
+    the robot, under one time cursor).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -141,15 +266,11 @@ def write_report(
     paths["report"] = report
     paths["timeseries"] = result.save(out)
     if plots:
-        for name, make in _PLOTS.items():
-            fig = make(result)
-            path = out / f"{name}.png"
+        paths.update(write_plots(result, out, tolerances))
+    if page:
+        from planner.validation.report_page import write_report_page
 
-            def write_png(fh: Any, fig: Figure = fig) -> None:
-                fig.savefig(fh, format="png", dpi=100)
-
-            atomic_write(path, write_png, binary=True)
-            paths[name] = path
+        paths["page"] = write_report_page(result, out / "report.html", tolerances, scene=scene)
     return paths
 
 
@@ -180,15 +301,9 @@ _ROWS = (
 )
 
 
-def format_summary(summary: dict[str, Any]) -> str:
-    """A plain-text table of a summary (from :meth:`TrackingResult.summary`) for the terminal."""
+def summary_rows(summary: dict[str, Any]) -> list[tuple[str, str, str]]:
+    """The rows ``(quantity, value, tolerance)`` of a summary's table (terminal and report page)."""
     tol = summary.get("tolerances", {})
-    head = (
-        f"tracking validation: robot {summary.get('robot', '?')}, frame {summary.get('tool_frame', '?')}, "
-        f"solver {summary.get('solver', '?')}, position {summary.get('position_mode', '?')}, "
-        f"{summary.get('ticks', 0)} ticks of {_fmt(summary.get('dt', 0.0), 's')}"
-    )
-    lines = [head]
     rows = []
     for key, label, unit, tol_key in _ROWS:
         if key not in summary:
@@ -200,6 +315,18 @@ def format_summary(summary: dict[str, Any]) -> str:
             op = ">=" if key == "min_manipulability" else "<="
             bound = f"{op} {_fmt(tol[tol_key], unit)}"
         rows.append((label, _fmt(summary[key], unit), bound))
+    return rows
+
+
+def format_summary(summary: dict[str, Any]) -> str:
+    """A plain-text table of a summary (from :meth:`TrackingResult.summary`) for the terminal."""
+    head = (
+        f"tracking validation: robot {summary.get('robot', '?')}, frame {summary.get('tool_frame', '?')}, "
+        f"solver {summary.get('solver', '?')}, position {summary.get('position_mode', '?')}, "
+        f"{summary.get('ticks', 0)} ticks of {_fmt(summary.get('dt', 0.0), 's')}"
+    )
+    lines = [head]
+    rows = summary_rows(summary)
     w0 = max(len(r[0]) for r in rows)
     w1 = max(len(r[1]) for r in rows)
     lines.append(f"  {'quantity'.ljust(w0)}  {'value'.ljust(w1)}  tolerance")

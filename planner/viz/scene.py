@@ -291,8 +291,8 @@ class SceneRecorder:
         for path in sorted(self._nodes, key=lambda p: (p.count("/") if p != "/" else 0, p)):
             yield self._nodes[path]
 
-    def html(self, title: str = "MeshCat") -> str:
-        """The self-contained page: Meshcat's viewer script inline and every command as ``data:``."""
+    def commands_js(self) -> str:
+        """Every drawing command as script lines for a ``viewer`` variable (parents first)."""
         lines = []
         for node in self._walk():
             if node.object_packed is not None:
@@ -302,8 +302,16 @@ class SceneRecorder:
                 lines.append(_js_command(node.transform_packed))
             if node.animation_packed is not None:
                 lines.append(_js_command(node.animation_packed))
-        script = (Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js").read_text("utf-8")
-        return _PAGE.format(title=title, mainminjs=script, commands="".join(lines))
+        return "".join(lines)
+
+    @staticmethod
+    def viewer_js() -> str:
+        """Meshcat's viewer script (``MeshCat.Viewer``), to inline in a page."""
+        return (Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js").read_text("utf-8")
+
+    def html(self, title: str = "MeshCat") -> str:
+        """The self-contained page: Meshcat's viewer script inline and every command as ``data:``."""
+        return _PAGE.format(title=title, mainminjs=self.viewer_js(), commands=self.commands_js())
 
 
 def _slerp_keys(times: np.ndarray, quats_xyzw: np.ndarray, t: float) -> Rotation:

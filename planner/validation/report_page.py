@@ -1,0 +1,282 @@
+"""``report.html``: one self-contained page for a tracking run, a person's view of the report.
+
+The page holds, with no network access needed (every script and mesh inline):
+
+- the verdict, the reasons and the summary table (the rows of :func:`planner.format_summary`);
+- interactive time-series plots (plotly, its script inline): attitude and position error against
+  their tolerances (log scale), angular velocity reference vs achieved and its error, joint positions,
+  velocities and accelerations as fractions of their limits (``+-1`` is the limit; hovering shows the
+  value in rad, rad/s, rad/s^2), and the manipulability against its bound; intervals outside a
+  tolerance or beyond a limit shaded red;
+- the Meshcat replay of the run (the :class:`planner.viz.RobotScene` given as ``scene``: its
+  commands and Meshcat's viewer script inline);
+- one time cursor (a slider with a play button): moving it seeks the robot's replay to that time and
+  moves the vertical marker through every plot; clicking a plot moves the cursor there.
+
+Page size: each curve is decimated for display (:func:`planner.validation.decimate.decimate`, at most
+``max_points`` points, default 1,200: each bucket's minimum and maximum kept) and stored as float32;
+plotly's script is 4.8 MB and the UR5's meshes about 10 MB, so a 6 s run makes a page of about 16 MB.
+The files beside it (``timeseries.npz``) keep every tick. This module and :mod:`report` are the only
+ones importing the plotting libraries (plotly here, matplotlib there).
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from planner.io.files import atomic_write
+from planner.validation.decimate import decimate, intervals
+from planner.validation.result import Tolerances, TrackingResult
+
+__all__ = ["PAGE_MAX_POINTS", "build_figure", "page_html", "write_report_page"]
+
+PAGE_MAX_POINTS = 1200
+_AXIS_COLORS = ("#d62728", "#2ca02c", "#1f77b4")
+_JOINT_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f")
+
+
+def _f32(a: Any) -> np.ndarray:
+    return np.asarray(a, dtype=np.float32)
+
+
+def _panels(result: TrackingResult) -> list[tuple[str, str]]:
+    rows = [("attitude error [rad]", "log")]
+    if result.position_tracked:
+        rows.append(("position error [m]", "log"))
+    rows += [("angular velocity, world [rad/s]", "linear"), ("angular velocity error [rad/s]", "linear"),
+             ("joint position / range (+-1: limit)", "linear"), ("joint velocity / limit", "linear"),
+             ("joint acceleration / limit", "linear"), ("manipulability", "linear")]  # fmt: skip
+    return rows
+
+
+def _line(fig: Any, row: int, t: np.ndarray, y: np.ndarray, max_points: int, **kw: Any) -> None:
+    import plotly.graph_objects as go
+
+    idx = decimate(y, max_points)
+    custom = kw.pop("custom", None)
+    if custom is not None:
+        kw["customdata"] = _f32(custom[idx])
+    fig.add_trace(go.Scatter(x=_f32(t[idx]), y=_f32(y[idx]), mode="lines", **kw), row=row, col=1)
+
+
+def _bound(fig: Any, row: int, t: np.ndarray, y: float, name: str, first: bool) -> None:
+    import plotly.graph_objects as go
+
+    fig.add_trace(go.Scatter(x=[float(t[0]), float(t[-1])], y=[y, y], mode="lines", name=name,
+                             line={"color": "red", "dash": "dash", "width": 1}, legendgroup=name,
+                             showlegend=first, hoverinfo="skip"), row=row, col=1)  # fmt: skip
+
+
+def _shade(fig: Any, row: int, t: np.ndarray, mask: np.ndarray) -> None:
+    for a, b in intervals(t, mask):
+        fig.add_vrect(x0=a, x1=max(b, a + 1e-9), fillcolor="red", opacity=0.15, line_width=0, row=row, col=1)
+
+
+def _joint_rows(fig: Any, row: int, result: TrackingResult, tol: Tolerances, max_points: int) -> None:
+    t, names = result.t, result.joint_names
+    lo, hi = result.position_lower, result.position_upper
+    span = np.where(np.isfinite(hi - lo), hi - lo, np.inf)
+    scaled = (
+        (2.0 * (result.q - lo) / span - 1.0, result.q, "rad"),
+        (result.v / result.velocity_limit, result.v, "rad/s"),
+        (result.joint_acceleration() / result.acceleration_limit, result.joint_acceleration(), "rad/s^2"),
+    )
+    slack = 1.0 + max(tol.limit_tolerance, 1e-9)
+    for k, (frac, raw, unit) in enumerate(scaled):
+        for j, name in enumerate(names):
+            _line(fig, row + k, t, frac[:, j], max_points, custom=raw[:, j], name=name, legendgroup=name,
+                  showlegend=k == 0, line={"width": 1.2, "color": _JOINT_COLORS[j % len(_JOINT_COLORS)]},
+                  hovertemplate=f"{name}: %{{customdata:.5g}} {unit}<extra></extra>")  # fmt: skip
+        for b in (-1.0, 1.0):
+            _bound(fig, row + k, t, b, "limit", first=k == 0 and b < 0)
+        _shade(fig, row + k, t, np.any(np.abs(frac) > slack, axis=1))
+
+
+def build_figure(result: TrackingResult, tolerances: Tolerances | None = None, *,
+                 max_points: int = PAGE_MAX_POINTS) -> Any:  # fmt: skip
+    """The plotly figure of the page: one column of panels sharing the time axis (see the module doc).
+
+    ``layout.shapes[0]`` is the time cursor (named ``"cursor"``, at ``t[0]``)."""
+    from plotly.subplots import make_subplots
+
+    tol = tolerances or Tolerances()
+    panels = _panels(result)
+    fig = make_subplots(rows=len(panels), cols=1, shared_xaxes=True, vertical_spacing=0.04,
+                        subplot_titles=[p[0] for p in panels])  # fmt: skip
+    t = result.t
+    fig.add_shape(type="line", name="cursor", x0=float(t[0]), x1=float(t[0]), xref="x", y0=0, y1=1,
+                  yref="paper", line={"color": "black", "width": 1.5})  # fmt: skip
+    settled = t >= t[0] + tol.settle_time - 1e-12
+    row = 1
+    errors = [(result.orientation_error, tol.orientation_error_max, "attitude error")]
+    if result.position_tracked:
+        errors.append((result.position_error, tol.position_error_max, "position error"))
+    for err, bound, name in errors:
+        _line(fig, row, t, np.maximum(err, 1e-16), max_points, name=name, line={"width": 1.2})
+        _bound(fig, row, t, bound, "tolerance", first=row == 1)
+        _shade(fig, row, t, settled & (err > bound))
+        row += 1
+    for i, axis in enumerate("xyz"):
+        style = {"width": 1.2, "color": _AXIS_COLORS[i]}
+        _line(fig, row, t, result.angular_velocity[:, i], max_points, name=f"omega_{axis}", line=style)
+        _line(fig, row, t, result.reference_angular_velocity[:, i], max_points, name=f"omega_{axis} ref",
+              line={**style, "dash": "dot"})  # fmt: skip
+    _line(fig, row + 1, t, result.angular_velocity_error, max_points, name="|omega - omega_ref|",
+          line={"width": 1.2, "color": "#9467bd"})  # fmt: skip
+    _joint_rows(fig, row + 2, result, tol, max_points)
+    last = row + 5
+    _line(fig, last, t, result.manipulability, max_points, name="manipulability",
+          line={"width": 1.2, "color": "#2ca02c"})  # fmt: skip
+    _bound(fig, last, t, tol.min_manipulability, "lower bound", first=True)
+    _shade(fig, last, t, result.manipulability < tol.min_manipulability)
+    for r, (_, scale) in enumerate(panels, start=1):
+        fig.update_yaxes(type=scale, row=r, col=1, exponentformat="e" if scale == "log" else "none")
+        fig.update_xaxes(title_text="t [s]" if r == len(panels) else None, row=r, col=1, showticklabels=True)
+    fig.update_layout(height=260 * len(panels), margin={"l": 60, "r": 20, "t": 40, "b": 40},
+                      hovermode="x", template="plotly_white", legend={"orientation": "h", "y": 1.01,
+                                                                      "yanchor": "bottom"})  # fmt: skip
+    return fig
+
+
+_STYLE = """
+body { font-family: system-ui, sans-serif; margin: 0; color: #222; }
+header { padding: 10px 16px; border-bottom: 1px solid #ddd; }
+h1 { font-size: 20px; margin: 0 0 4px 0; }
+.passed { color: #1a7f37; font-weight: bold; } .failed { color: #c62828; font-weight: bold; }
+#summary { display: flex; gap: 24px; padding: 8px 16px; flex-wrap: wrap; }
+table { border-collapse: collapse; font-size: 13px; }
+td, th { padding: 2px 10px; border-bottom: 1px solid #eee; text-align: left; }
+#cursor-bar { position: sticky; top: 0; z-index: 10; background: #fafafa; padding: 6px 16px;
+              border-bottom: 1px solid #ddd; display: flex; gap: 12px; align-items: center; }
+#cursor { flex: 1; }
+#main { display: flex; gap: 8px; padding: 8px; align-items: flex-start; }
+#robot-pane { position: sticky; top: 48px; width: 42%; height: 520px; flex: none; border: 1px solid #ddd;
+              overflow: hidden; }
+#plots { flex: 1; min-width: 0; }
+.note { font-size: 12px; color: #666; padding: 0 16px 12px 16px; }
+"""
+
+_CURSOR_JS = """
+(function () {
+  const t0 = __T0__, t1 = __T1__;
+  const slider = document.getElementById("cursor"), label = document.getElementById("cursor-time");
+  const plots = document.getElementById("plots"), play = document.getElementById("play");
+  function seekRobot(t) {
+    if (typeof viewer === "undefined" || viewer.animator.actions.length === 0) return false;
+    viewer.animator.play(); viewer.animator.pause();
+    viewer.animator.seek(t - t0); viewer.set_dirty();
+    return true;
+  }
+  function setTime(t) {
+    t = Math.min(t1, Math.max(t0, t));
+    slider.value = t; label.textContent = t.toFixed(3);
+    const shapes = plots.layout.shapes;
+    const k = shapes.findIndex(s => s.name === "cursor");
+    const update = {}; update[`shapes[${k}].x0`] = t; update[`shapes[${k}].x1`] = t;
+    Plotly.relayout(plots, update);
+    seekRobot(t);
+  }
+  window.reportCursor = { setTime: setTime, t0: t0, t1: t1 };
+  slider.addEventListener("input", () => setTime(parseFloat(slider.value)));
+  plots.on("plotly_click", ev => { if (ev.points.length) setTime(ev.points[0].x); });
+  let playing = null;
+  play.addEventListener("click", () => {
+    if (playing !== null) {
+      cancelAnimationFrame(playing); playing = null; play.textContent = "play"; return;
+    }
+    play.textContent = "pause";
+    let last = performance.now();
+    if (parseFloat(slider.value) >= t1) setTime(t0);
+    const step = now => {
+      const t = parseFloat(slider.value) + (now - last) / 1000; last = now;
+      setTime(t);
+      if (t >= t1) { playing = null; play.textContent = "play"; return; }
+      playing = requestAnimationFrame(step);
+    };
+    playing = requestAnimationFrame(step);
+  });
+  // the replay's commands load asynchronously: once the animation is there, hold it at the cursor
+  const wait = setInterval(() => { if (seekRobot(parseFloat(slider.value))) clearInterval(wait); }, 100);
+})();
+"""
+
+
+def _summary_html(summary: dict[str, Any]) -> str:
+    from planner.validation.report import summary_rows
+
+    cell = "<td>{}</td>"
+    rows = "".join("<tr>" + "".join(cell.format(html.escape(x)) for x in row) + "</tr>"
+                   for row in summary_rows(summary))  # fmt: skip
+    reasons = "".join(f"<li>{html.escape(r)}</li>" for r in summary.get("reasons", []))
+    table = f"<table><tr><th>quantity</th><th>value</th><th>tolerance</th></tr>{rows}</table>"
+    return table + (f"<div><b>reasons</b><ul id='reasons'>{reasons}</ul></div>" if reasons else "")
+
+
+def page_html(result: TrackingResult, tolerances: Tolerances | None = None, *, scene: Any = None,
+              max_points: int = PAGE_MAX_POINTS) -> str:  # fmt: skip
+    """The page as one HTML string (see the module docstring); ``scene``: a RobotScene, or None."""
+    from plotly.offline import get_plotlyjs
+
+    summary = result.summary(tolerances)
+    fig = build_figure(result, tolerances, max_points=max_points)
+    t0, t1 = float(result.t[0]), float(result.t[-1])
+    verdict = "PASSED" if summary["passed"] else "FAILED"
+    title = f"tracking report: robot {result.robot_name}, frame {result.tool_frame}"
+    step = max(result.dt, (t1 - t0) / 2000.0) if t1 > t0 else 1.0
+    if scene is not None:
+        robot_js = (scene.recorder.viewer_js() + "\n</script><script>\n"
+                    'var viewer = new MeshCat.Viewer(document.getElementById("robot-pane"));\n'
+                    'const pane = document.getElementById("robot-pane");\n'
+                    "const fit = () => viewer.set_3d_pane_size(pane.clientWidth, pane.clientHeight);\n"
+                    'window.addEventListener("resize", fit); requestAnimationFrame(fit); fit();\n'
+                    + scene.recorder.commands_js())  # fmt: skip
+        robot_note = "the robot replay (Meshcat: drag to orbit, scroll to zoom)"
+    else:
+        robot_js = 'document.getElementById("robot-pane").textContent = "no robot scene in this report";'
+        robot_note = "no robot scene (write_report(..., scene=RobotScene) adds it; the CLI does)"
+    note = (f"Plots: each curve drawn with at most {max_points} points (every bucket of consecutive ticks "
+            f"by its minimum and maximum, so peaks stay); the run has {len(result)} ticks of "
+            f"{result.dt:g} s, all of them in timeseries.npz. Left: {robot_note}. Red bands: outside a "
+            "tolerance or beyond a limit. Click a plot or move the slider to set the time.")  # fmt: skip
+    cursor_js = _CURSOR_JS.replace("__T0__", repr(t0)).replace("__T1__", repr(t1))
+    return f"""<!DOCTYPE html>
+<html><head><meta charset="utf-8"><title>{html.escape(title)}</title><style>{_STYLE}</style></head>
+<body>
+<header><h1>{html.escape(title)}</h1>
+<div>solver {html.escape(result.solver)}, position {html.escape(result.position_mode)}, {len(result)} ticks of
+{result.dt:g} s, {result.duration:.3g} s: <span id="verdict" class="{verdict.lower()}">{verdict}</span></div>
+</header>
+<section id="summary">{_summary_html(summary)}</section>
+<div id="cursor-bar"><button id="play">play</button><span>t = <span id="cursor-time">{t0:.3f}</span> s</span>
+<input type="range" id="cursor" min="{t0!r}" max="{t1!r}" step="{step!r}" value="{t0!r}"></div>
+<div id="main"><div id="robot-pane"></div><div id="plots"></div></div>
+<p class="note">{html.escape(note)}</p>
+<script>{get_plotlyjs()}</script>
+<script>
+const figure = {fig.to_json()};
+Plotly.newPlot("plots", figure.data, figure.layout, {{responsive: true, displaylogo: false}});
+</script>
+<script>
+{robot_js}
+</script>
+<script>{cursor_js}</script>
+</body></html>
+"""
+
+
+def write_report_page(result: TrackingResult, path: str | os.PathLike[str],
+                      tolerances: Tolerances | None = None, *, scene: Any = None,
+                      max_points: int = PAGE_MAX_POINTS) -> Path:  # fmt: skip
+    """Write :func:`page_html` to ``path`` (atomically) and return the path."""
+    return atomic_write(path, page_html(result, tolerances, scene=scene, max_points=max_points))
+
+
+def figure_json(result: TrackingResult, tolerances: Tolerances | None = None) -> dict[str, Any]:
+    """The page's figure as a JSON-ready dict (for tests and other front ends)."""
+    return dict(json.loads(build_figure(result, tolerances).to_json()))
