@@ -82,3 +82,53 @@ def test_format_summary_says_when_the_position_is_free(ur5):
     spline = OrientationSpline([0.0, 0.2], np.array([R0, pin.exp3(np.array([0.0, 0.1, 0.0])) @ R0]))
     text = format_summary(track(ur5, spline, position="free").summary())
     assert "position free" in text and "not checked (position free)" in text
+
+
+def test_every_png_panel_has_axis_labels_and_the_limits_a_legend(result):
+    from planner.validation.report import _PLOTS
+
+    for name, make in _PLOTS.items():
+        fig = make(result)
+        axes = [ax for ax in fig.axes if ax.get_visible()]
+        assert axes, name
+        for ax in axes:
+            assert ax.get_xlabel() == "t [s]" and ax.get_ylabel(), (name, ax.get_title())
+        labels = [t.get_text() for leg in [*fig.legends, *(ax.get_legend() for ax in axes)] if leg
+                  for t in leg.get_texts()]  # fmt: skip
+        if name.startswith("joint_"):
+            assert "limits" in labels, name
+        elif name == "orientation_error":
+            assert any(lab.startswith("tolerance") for lab in labels)
+
+
+def test_failing_interval_is_shaded_where_the_error_exceeds_the_tolerance(result):
+    from matplotlib.patches import Rectangle  # axvspan draws a Rectangle (matplotlib >= 3.9)
+
+    from planner.validation.report import plot_orientation_error
+
+    bound = float(np.median(result.orientation_error))
+    fig = plot_orientation_error(result, Tolerances(orientation_error_max=bound))
+    ax = fig.axes[0]
+    spans = [p for p in ax.patches if isinstance(p, Rectangle)]
+    assert spans and any(lab.get_text() == "outside tolerance" for lab in ax.get_legend().get_texts())
+    over = result.t[result.orientation_error > bound]
+    lo = min(p.get_x() for p in spans)
+    hi = max(p.get_x() + p.get_width() for p in spans)
+    assert lo == pytest.approx(over.min()) and hi == pytest.approx(over.max(), abs=1e-8)
+    clean = plot_orientation_error(result)  # within the default tolerance: nothing shaded
+    assert not [p for p in clean.axes[0].patches if isinstance(p, Rectangle)]
+
+
+def test_one_figure_is_reused_for_every_plot(result, tmp_path, monkeypatch):
+    import planner.validation.report as report
+
+    made = []
+    original = report.Figure
+
+    def counting(*args, **kwargs):
+        made.append(1)
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(report, "Figure", counting)
+    paths = report.write_plots(result, tmp_path)
+    assert len(paths) == 5 and len(made) == 1

@@ -163,9 +163,17 @@ def _plot_joints(result: TrackingResult, values: np.ndarray, lower: np.ndarray, 
         slack_hi = rel * max(1.0, abs(upper[j]))
         beyond = (values[:, j] < lower[j] - slack_lo) | (values[:, j] > upper[j] + slack_hi)
         _shade(ax, t, beyond, "beyond limit")
-        ax.set_title(result.joint_names[j], fontsize=9)
+        ax.set_title(result.joint_names[j], fontsize=9, y=1.0)  # a given y skips the costly auto placement
         _finish(ax, ylabel)
-        ax.legend(loc="upper right", fontsize=7)
+    # one legend for the figure (the panel titles name the joints): limit lines and shaded intervals
+    handles, labels = axs[0].get_legend_handles_labels()
+    for ax in axs[1:n]:
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+            if lab not in labels and lab in ("limits", "beyond limit"):
+                handles.append(h)
+                labels.append(lab)
+    keep = [(h, lab) for h, lab in zip(handles, labels, strict=True) if lab in ("limits", "beyond limit")]
+    fig.legend([h for h, _ in keep], [lab for _, lab in keep], loc="upper right", fontsize=8, ncol=2)
     fig.suptitle(title)
     return fig
 
