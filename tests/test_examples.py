@@ -26,6 +26,11 @@ RUNS = {
     "03_track_ur5.py": (["--no-serve"], ["scene.html"], [r"result: PASSED"]),
     "04_validate_waypoint_file.py": (["--no-viz"], ["validate/report.json"], [r"exit code 0 \(passed\)"]),
     "05_time_allocation.py": ([], ["time_allocation.png"], [r"measured here: max \|w\| = [\d.]+ <= "]),
+    "07_export_urdf.py": (
+        ["--no-viz"],
+        ["export/joint_trajectory.csv", "export/trajectory.mcap", "export/program.script"],
+        [r"tracked 3001 ticks: passed True", r"q read back exactly: True", r"376 servoj points"],
+    ),
 }
 
 
