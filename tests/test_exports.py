@@ -159,3 +159,16 @@ def test_bad_export_requests(run, tmp_path, formats, options, match):
     with pytest.raises(InputError, match=match):
         export(run, tmp_path / "bad", formats, **options)
     assert not (tmp_path / "bad").exists()
+
+
+def test_readme_example_runs_and_prints_its_output(tmp_path, monkeypatch, capsys):
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    section = readme.split("<!-- section: exports -->")[1].split("<!-- /section: exports -->")[0]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    expected = re.search(r"```text\n(.*?)```", section, re.S).group(1)
+    monkeypatch.chdir(tmp_path)
+    exec(compile(code, "README exports", "exec"), {})
+    assert capsys.readouterr().out == expected
+    assert (tmp_path / "export-out" / "program.script").is_file()
