@@ -216,6 +216,10 @@ register(_ur("ur10_limited", "ur10_limited", _UR10_ACC, "UR10 (CB3), joints limi
 register(_ur("ur3", "", _UR5_ACC, "UR3 (CB3)", urdf="ur_description/urdf/ur3_robot.urdf"))
 register(_ur("ur3_limited", "", _UR5_ACC, "UR3 (CB3), joints limited to +-pi",
              urdf="ur_description/urdf/ur3_joint_limited_robot.urdf"))  # fmt: skip
+register(_ur("ur3_gripper", "ur3_gripper", _UR5_ACC, "UR3 (CB3), joints limited to +-pi, gripper meshes on "
+             "tool0 (tracked frame tool0: pass tool_offset= for the gripper's TCP)"))  # fmt: skip
+register(_ur("ur5_gripper", "ur5_gripper", _UR5_ACC, "UR5 (CB3), joints limited to +-pi, gripper meshes on "
+             "tool0 (tracked frame tool0: pass tool_offset= for the gripper's TCP)"))  # fmt: skip
 register(
     RobotSpec(
         name="panda",
@@ -265,8 +269,6 @@ UNSUPPORTED: dict[str, str] = {
     "bravo7_gripper": "continuous joints (nq 11 != nv 8) and joints without a velocity limit (inf)",
     "so100": "5 arm joints: cannot turn the tool about three axes while holding its position (6 needed)",
     "so101": "5 arm joints: cannot turn the tool about three axes while holding its position (6 needed)",
-    "ur3_gripper": "the same UR3 arm as 'ur3_limited', with a gripper mesh only (no extra joints)",
-    "ur5_gripper": "the same UR5 arm as 'ur5_limited', with a gripper mesh only (no extra joints)",
     "panda_collision": "the same Panda as 'panda' with collision capsules",
     "asr_twodof": "2 joints: a planar arm cannot hold a 3-D attitude",
     "finger_edu": "3 joints: cannot hold a 3-D attitude and a position",
