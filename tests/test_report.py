@@ -132,3 +132,17 @@ def test_one_figure_is_reused_for_every_plot(result, tmp_path, monkeypatch):
     monkeypatch.setattr(report, "Figure", counting)
     paths = report.write_plots(result, tmp_path)
     assert len(paths) == 5 and len(made) == 1
+
+
+def test_a_reused_joint_grid_shows_only_the_current_plot(result):
+    from planner.validation.report import plot_joint_accelerations, plot_joint_positions
+
+    fig = plot_joint_positions(result)
+    again = plot_joint_accelerations(result, fig=fig)
+    assert again is fig and len(fig.legends) == 1
+    acc = result.joint_acceleration()
+    for j, ax in enumerate(fig.axes[: result.v.shape[1]]):
+        assert len(ax.lines) == 3 and ax.get_ylabel() == "a [rad/s^2]"  # the curve and its two limits
+        ymin, ymax = ax.get_ylim()
+        assert ymin <= acc[:, j].min() and ymax >= acc[:, j].max()
+        assert result.acceleration_limit[j] <= ymax <= 1.11 * result.acceleration_limit[j]  # not q's range

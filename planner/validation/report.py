@@ -51,8 +51,24 @@ _FAIL = {"color": "tab:red", "alpha": 0.15, "lw": 0}
 _MARGINS = {"left": 0.09, "right": 0.985, "bottom": 0.07, "top": 0.92, "hspace": 0.55, "wspace": 0.28}
 
 
+_GRID = "_planner_grid"  # attribute of a figure made here: the (rows, cols) of its axes grid
+
+
 def _canvas(fig: Figure | None, rows: int, cols: int, size: tuple[float, float]) -> tuple[Figure, Any]:
-    """``rows x cols`` axes on ``fig`` (cleared and resized: one figure is reused for every plot)."""
+    """``rows x cols`` axes on ``fig``: one figure is reused for every plot. A figure that already has
+    this grid keeps its axes, emptied (their tick objects, a fifth of the drawing time, are kept)."""
+    if fig is not None and getattr(fig, _GRID, None) == (rows, cols):
+        axs = np.array(fig.axes).ravel()
+        for ax in axs:
+            for artist in [*ax.lines, *ax.patches, *ax.collections]:
+                artist.remove()
+            ax.set_prop_cycle(None)
+            ax.relim()
+            ax.set_visible(True)
+        for legend in list(fig.legends):
+            legend.remove()
+        fig.set_size_inches(*size)
+        return fig, axs
     if fig is None:
         fig = Figure(figsize=size)
     else:
@@ -60,6 +76,7 @@ def _canvas(fig: Figure | None, rows: int, cols: int, size: tuple[float, float])
         fig.set_size_inches(*size)
     axs = fig.subplots(rows, cols, sharex=True, squeeze=False).ravel()
     fig.subplots_adjust(**_MARGINS)  # a fixed layout: the constrained solver cost 0.3 s per figure
+    setattr(fig, _GRID, (rows, cols))
     return fig, axs
 
 
