@@ -161,6 +161,15 @@ def test_bad_export_requests(run, tmp_path, formats, options, match):
     assert not (tmp_path / "bad").exists()
 
 
+@pytest.mark.parametrize("options, match", [({"gain": 50}, r"servoj gain must be in \[100, 2000\]"),
+                                            ({"lookahead_time": 0.5}, r"servoj lookahead_time must be in")])
+def test_bad_servoj_settings(run, tmp_path, options, match):
+    from planner.io.exports import write_urscript
+
+    with pytest.raises(InputError, match=match):
+        write_urscript(run, tmp_path / "p.script", run.summary(), **options)
+
+
 def test_readme_example_runs_and_prints_its_output(tmp_path, monkeypatch, capsys):
     from pathlib import Path
 

@@ -141,10 +141,16 @@ def write_urscript(
 
     Args:
         period: servo period [s], a whole multiple of the run's ``dt`` (0.008: CB3, 125 Hz; 0.002:
-            e-Series, 500 Hz); the run's positions are taken every ``period / dt`` ticks (and the last).
+            e-Series, 500 Hz); the run's positions are taken every ``period / dt`` ticks, and the last
+            one (reached one servo step after the previous point, so the end is exact in position and
+            early by less than ``period``).
         lookahead_time: ``servoj``'s look-ahead [s] (0.03 to 0.2), smoothing the path.
         gain: ``servoj``'s proportional gain (100 to 2000).
     """
+    for name, value, lo, hi in (("lookahead_time", lookahead_time, 0.03, 0.2), ("gain", gain, 100.0, 2000.0)):
+        if not (isinstance(value, (int, float)) and lo <= value <= hi):
+            raise InputError(f"servoj {name} must be in [{lo:g}, {hi:g}] (URScript manual), got {value!r}",
+                             item=name)  # fmt: skip
     order = _ur_order(result)
     idx = _servo_indices(len(result), result.dt, period)
     q = np.asarray(result.q)[idx][:, order]
