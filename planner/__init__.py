@@ -62,7 +62,6 @@ _LAZY: dict[str, str] = {
     "retime": "planner.retiming",
     "RetimedReference": "planner.retiming",
     "LimitUsage": "planner.retiming",
-
     "collision": "planner.collision",
     "Obstacle": "planner.collision.geometry",
     "CollisionLimit": "planner.collision.limit",
@@ -72,6 +71,9 @@ _LAZY: dict[str, str] = {
     "ObstacleFileError": "planner.io.obstacles",
     "load_obstacles": "planner.io.obstacles",
     "parse_obstacles": "planner.io.obstacles",
+    "write_report_page": "planner.validation.report_page",
+    "exports": "planner.io.exports",
+    "ExportRefusedError": "planner.io.exports",
     "viz": "planner.viz",
     "RobotScene": "planner.viz",
     "show_tracking": "planner.viz",

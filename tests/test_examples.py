@@ -35,6 +35,11 @@ RUNS = {
             r"tracked jerk-limited: passed True",
         ],
     ),
+    "07_export_urdf.py": (
+        ["--no-viz"],
+        ["export/joint_trajectory.csv", "export/trajectory.mcap", "export/program.script"],
+        [r"tracked 3001 ticks: passed True", r"q read back exactly: True", r"376 servoj points"],
+    ),
 }
 
 

@@ -3,7 +3,8 @@
 Plans an orientation spline through the waypoint file (the built-in ``planner/data/ur5_demo.yaml`` by
 default: five UR5 tool attitudes relative to the tool at home), tracks it with the QP differential IK
 from the home posture (solved to match the first waypoint), validates the run, prints the summary
-table and writes ``report.json``, the time series, the plots and ``scene.html`` (the Meshcat replay,
+table and writes ``report.json``, the time series, the plots, ``report.html`` (the report page:
+summary, interactive plots, robot replay, one time cursor) and ``scene.html`` (the Meshcat replay,
 self-contained) to ``--out``. Headless by default; ``--serve`` keeps a live Meshcat scene up on
 127.0.0.1 until Ctrl-C. Exit code 0 when the validation passes, 1 when it fails (2 for bad input, from
 the dispatcher).
@@ -129,7 +130,7 @@ def run(args: argparse.Namespace) -> int:
         return _serve(args, result, robot, reference, summary, collision["obstacles"])
     scene = show_tracking(result, robot, reference=reference, fps=args.fps, obstacles=collision["obstacles"])
     scene_path = scene.save_html(Path(args.out) / "scene.html")
-    files = write_report(result, args.out, extra_files={"scene": scene_path})
+    files = write_report(result, args.out, scene=scene, extra_files={"scene": scene_path})
     _print_result(summary, files)
     return 0 if summary["passed"] else 1
 
@@ -160,7 +161,7 @@ def _serve(args: argparse.Namespace, result: Any, robot: Any, reference: Any, su
                               obstacles=obstacles)  # fmt: skip
         with scene:
             scene_path = scene.save_html(Path(args.out) / "scene.html")
-            files = write_report(result, args.out, extra_files={"scene": scene_path})
+            files = write_report(result, args.out, scene=scene, extra_files={"scene": scene_path})
             _print_result(summary, files)
             serve_until_interrupted(scene, stop, open_browser=args.open)
     return 0 if summary["passed"] else 1

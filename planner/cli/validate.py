@@ -2,8 +2,9 @@
 
 Plans the trajectory of a waypoint file (YAML or JSON; ``frame: home_tool`` files are composed with
 the tool pose at the robot's home posture), tracks it with the QP differential IK in closed loop,
-prints the summary table and writes ``report.json``, ``timeseries.npz`` and the PNG plots to ``--out``
-(and ``scene.html``, the Meshcat replay, with ``--scene``).
+prints the summary table and writes ``report.json``, ``timeseries.npz``, the PNG plots and
+``report.html`` (summary, interactive plots and the robot replay under one time cursor) to ``--out``
+(and ``scene.html``, the Meshcat replay alone, with ``--scene``; the exports with ``--export``).
 Exit code 0 when the run is within the tolerances, 1 when it is not, 2 for bad input.
 """
 
@@ -24,6 +25,13 @@ from planner.cli.flags import (
     check_ticks,
     plain,
     stdout_to_stderr,
+)
+from planner.cli.robot_export import (
+    add_export_options,
+    add_robot_options,
+    check_export_args,
+    export_from_args,
+    robot_from_args,
 )
 
 __all__ = ["check_flags", "check_out_folder", "check_run_flags", "register", "run"]
@@ -71,7 +79,8 @@ def register(subparsers: Any) -> None:
                    help="tolerance on the maximum position error [m]")  # fmt: skip
     p.add_argument("--min-manipulability", type=float, default=tol.min_manipulability,
                    help="lowest allowed manipulability (closer to a singularity fails)")  # fmt: skip
-    p.add_argument("--no-plots", action="store_true", help="write report.json and the time series only")
+    p.add_argument("--no-plots", action="store_true",
+                   help="write report.json and the time series only (no PNG plots, no report.html)")
     p.add_argument("--scene", action="store_true",
                    help="also write scene.html, the Meshcat replay of the run (self-contained)")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print the summary as JSON instead of a table")
@@ -80,6 +89,9 @@ def register(subparsers: Any) -> None:
                    help="retime the file time-optimally (joint limits and the file's tool limits) first; "
                         "also writes retiming.json and limit_usage.png")  # fmt: skip
     add_collision_options(p)
+    # robot from a URDF, tool offset, exports (planner/cli/robot_export.py)
+    add_robot_options(p)
+    add_export_options(p)
     p.set_defaults(func=run)
 
 
@@ -119,6 +131,7 @@ def check_flags(args: argparse.Namespace) -> tuple[float, Any]:
     from planner.validation.result import Tolerances
 
     check_out_folder(args.out)
+    check_export_args(args)
     if args.rate is not None:
         dt = 1.0 / check_number(args.rate, "--rate", "Hz", positive=True)
     else:
@@ -205,14 +218,13 @@ def _retime(robot: Any, reference: Any, waypoints: Any, q0: Any) -> Any:
 
 
 def run(args: argparse.Namespace) -> int:
-    import robots
     from planner.io.waypoints import load_waypoints
     from planner.validation.report import format_summary
     from planner.validation.tracking import reference_for_robot
 
     dt, tolerances = check_flags(args)
     waypoints = load_waypoints(args.waypoints)
-    robot = robots.load(args.robot or waypoints.robot or "ur5")
+    robot = robot_from_args(args, args.robot or waypoints.robot or "ur5")
     q0 = check_q0(robot, args.q0)
     reference = reference_for_robot(waypoints, robot)
     collision = collision_options(args, waypoints.obstacles)
@@ -268,16 +280,19 @@ def _track_and_report(
         if bar is not None:
             bar.close()
     extra: dict[str, Path] = {}
-    if args.scene or retimed is not None:
-        begin_run(args.out)  # the old report goes before new files are written beside it
-    if args.scene:
+    begin_run(args.out)  # the old report goes before new files are written beside it
+    scene = None
+    if args.scene or not args.no_plots:  # the replay, for scene.html and for report.html's robot view
         from planner.viz import show_tracking
 
         scene = show_tracking(result, robot, reference=reference, obstacles=collision["obstacles"])
+    if args.scene and scene is not None:
         extra["scene"] = scene.save_html(Path(args.out) / "scene.html")
+    extra.update(export_from_args(args, result, tolerances))
     if retimed is not None:
         from planner.retiming.report import write_retiming_report
 
         extra.update(write_retiming_report(retimed, args.out, plots=not args.no_plots))
-    files = write_report(result, args.out, tolerances, plots=not args.no_plots, extra_files=extra)
+    files = write_report(result, args.out, tolerances, plots=not args.no_plots, page=not args.no_plots,
+                         scene=scene, extra_files=extra)  # fmt: skip
     return result, files
