@@ -399,76 +399,108 @@ def relative_logs(R, out):
 
 
 # ----------------------------------------------------------------------------------------------------
-# Spline evaluation: R(t) = R_j Exp(x(t)), x(h) = c1 h + c2 h^2 + c3 h^3, h = t - t_j
+# Spline evaluation in each segment's local normalised time u = (t - t_j) / h_j in [0, 1]:
+# x(u) = dx H01(u) + (h v0) H10(u) + (h v1) H11(u) (cubic Hermite basis), so that x(0) = 0 and
+# x(1) = dx exactly whatever the sizes of h v0, h v1 and dx (no cancellation at the knots);
+# R(t) = R_j Exp(x), rates from xdot = x'(u) / h, xddot = x''(u) / h^2.
+#
+# Segment table (n, TABLE_WIDTH), one row per knot j (the last row: t_N, h = 0, R_N, zeros):
+#   [t_j, h_j, R_j (9, row-major), then the row's payload (dx_j, h v0_j, h v1_j for a rotation; p_j, v_j
+#   for a position)]. One array holds all a sample needs, so a call passes few arguments (the
+#   dispatcher's cost grows with their number).
+
+TABLE_WIDTH = 20  # orientation rows: t, h, R (9), dx (3), h v0 (3), h v1 (3)
+POSITION_WIDTH = 8  # position rows: t, h, p (3), v (3)
 
 
 @_jit_inline
-def _segment(tq, times, hint):
-    """Index j with times[j] <= tq < times[j+1], clipped to [0, n-2]; tries hint and hint+1 first."""
-    n1 = times.shape[0] - 1
+def _segment(tq, table, hint):
+    """Index j with table[j, 0] <= tq < table[j+1, 0], clipped to [0, n-2]; tries hint and hint+1
+    first (sorted queries), then bisects."""
+    n1 = table.shape[0] - 1
     j = hint
-    if j < n1 and times[j] <= tq:
-        if tq < times[j + 1]:
+    if j < n1 and table[j, 0] <= tq:
+        if tq < table[j + 1, 0]:
             return j
-        if j + 1 < n1 and tq < times[j + 2]:
+        if j + 1 < n1 and tq < table[j + 2, 0]:
             return j + 1
-    lo = 0
-    hi = n1  # times[lo] <= tq < times[hi] (searched); answer in [0, n1-1]
-    if tq < times[0]:
+    if tq < table[0, 0]:
         return 0
-    if tq >= times[n1]:
+    if tq >= table[n1, 0]:
         return n1 - 1
+    lo = 0
+    hi = n1  # table[lo, 0] <= tq < table[hi, 0]
     while hi - lo > 1:
         mid = (lo + hi) >> 1
-        if times[mid] <= tq:
+        if table[mid, 0] <= tq:
             lo = mid
         else:
             hi = mid
     return lo
 
 
+@_jit_inline
+def _hermite_basis(u):
+    """Cubic Hermite basis at u in [0, 1] and its first and second derivatives in u:
+    (H01, H10, H11), (H01', H10', H11'), (H01'', H10'', H11''), with H01 = u^2 (3 - 2u),
+    H10 = u (1-u)^2, H11 = -u^2 (1-u); exact 0 / 1 values at both ends."""
+    w = 1.0 - u
+    return (
+        u * u * (3.0 - 2.0 * u),
+        u * w * w,
+        -u * u * w,
+        6.0 * u * w,
+        w * (1.0 - 3.0 * u),
+        u * (3.0 * u - 2.0),
+        6.0 * (w - u),
+        6.0 * u - 4.0,
+        6.0 * u - 2.0,
+    )
+
+
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
-def eval_spline(tq, times, Rk, coef, hold, out_R, out_w, out_wd, out_wb, out_wdb):
-    """Evaluate the spline at tq (m,); writes rotation, world and body rates into the outputs.
+def eval_spline(tq, table, hold, lo, out_R, out_w, out_wd, out_wb, out_wdb):
+    """Evaluate the orientation spline at tq (m,) into rows lo .. lo+m-1 of the outputs: rotation
+    (M, 3, 3), world rates out_w, out_wd (M, 3) and, unless they have shape (0, 3), the body rates.
 
-    Body outputs of shape (0, 3) are skipped (the caller computes them on demand).
-
-    coef (n-1, 3, 3): rows c1, c2, c3 of each segment. With hold, times outside [t0, tN] give the end
-    rotation and zero rates (the caller has checked the range otherwise).
+    With hold, times outside [t_0, t_N] give the end rotation and zero rates (otherwise the caller has
+    checked the range). One signature: C-contiguous float64 arrays, a bool and an int64.
     """
-    t0 = times[0]
-    tN = times[times.shape[0] - 1]
-    last = Rk.shape[0] - 1
-    body = out_wb.shape[0] > 0  # (0, 3) outputs: the caller derives body rates lazily
+    last = table.shape[0] - 1
+    t0 = table[0, 0]
+    tN = table[last, 0]
+    body = out_wb.shape[0] > 0
     j = 0
     for i in range(tq.shape[0]):
         t = tq[i]
+        o = lo + i
         if hold and (t < t0 or t > tN):
             k = 0 if t < t0 else last
             for p in range(3):
                 for q in range(3):
-                    out_R[i, p, q] = Rk[k, p, q]
-                out_w[i, p] = 0.0
-                out_wd[i, p] = 0.0
+                    out_R[o, p, q] = table[k, 2 + 3 * p + q]
+                out_w[o, p] = 0.0
+                out_wd[o, p] = 0.0
                 if body:
-                    out_wb[i, p] = 0.0
-                    out_wdb[i, p] = 0.0
+                    out_wb[o, p] = 0.0
+                    out_wdb[o, p] = 0.0
             continue
-        j = _segment(t, times, j)
-        h = t - times[j]
-        cf = coef[j]
-        c10, c11, c12 = cf[0, 0], cf[0, 1], cf[0, 2]
-        c20, c21, c22 = cf[1, 0], cf[1, 1], cf[1, 2]
-        c30, c31, c32 = cf[2, 0], cf[2, 1], cf[2, 2]
-        x0 = ((c30 * h + c20) * h + c10) * h
-        x1 = ((c31 * h + c21) * h + c11) * h
-        x2 = ((c32 * h + c22) * h + c12) * h
-        v0 = (3.0 * c30 * h + 2.0 * c20) * h + c10
-        v1 = (3.0 * c31 * h + 2.0 * c21) * h + c11
-        v2 = (3.0 * c32 * h + 2.0 * c22) * h + c12
-        g0 = 6.0 * c30 * h + 2.0 * c20
-        g1 = 6.0 * c31 * h + 2.0 * c21
-        g2 = 6.0 * c32 * h + 2.0 * c22
+        j = _segment(t, table, j)
+        row = table[j]
+        h = row[1]
+        u = (t - row[0]) / h  # exactly 1 at t = t_{j+1} (h is that very difference)
+        B0, B1, B2, D0, D1, D2, S0, S1, S2 = _hermite_basis(u)
+        ih = 1.0 / h
+        ih2 = ih * ih
+        x0 = row[11] * B0 + row[14] * B1 + row[17] * B2
+        x1 = row[12] * B0 + row[15] * B1 + row[18] * B2
+        x2 = row[13] * B0 + row[16] * B1 + row[19] * B2
+        v0 = (row[11] * D0 + row[14] * D1 + row[17] * D2) * ih
+        v1 = (row[12] * D0 + row[15] * D1 + row[18] * D2) * ih
+        v2 = (row[13] * D0 + row[16] * D1 + row[19] * D2) * ih
+        g0 = (row[11] * S0 + row[14] * S1 + row[17] * S2) * ih2
+        g1 = (row[12] * S0 + row[15] * S1 + row[18] * S2) * ih2
+        g2 = (row[13] * S0 + row[16] * S1 + row[19] * S2) * ih2
         y = x0 * x0 + x1 * x1 + x2 * x2
         A, a, b, da, db = coef_all(y)
         # Exp(x)
@@ -499,27 +531,63 @@ def eval_spline(tq, times, Rk, coef, hold, out_R, out_w, out_wd, out_wb, out_wdb
         ab0 = g0 - a * u0 + b * (x1 * u2 - x2 * u1) + q0
         ab1 = g1 - a * u1 + b * (x2 * u0 - x0 * u2) + q1
         ab2 = g2 - a * u2 + b * (x0 * u1 - x1 * u0) + q2
-        Rj = Rk[j]
         for p in range(3):
-            r0 = Rj[p, 0]
-            r1 = Rj[p, 1]
-            r2 = Rj[p, 2]
-            out_R[i, p, 0] = r0 * e00 + r1 * e10 + r2 * e20
-            out_R[i, p, 1] = r0 * e01 + r1 * e11 + r2 * e21
-            out_R[i, p, 2] = r0 * e02 + r1 * e12 + r2 * e22
-        for p in range(3):
-            r0 = out_R[i, p, 0]
-            r1 = out_R[i, p, 1]
-            r2 = out_R[i, p, 2]
-            out_w[i, p] = r0 * wb0 + r1 * wb1 + r2 * wb2
-            out_wd[i, p] = r0 * ab0 + r1 * ab1 + r2 * ab2
+            r0 = row[2 + 3 * p]
+            r1 = row[3 + 3 * p]
+            r2 = row[4 + 3 * p]
+            R0 = r0 * e00 + r1 * e10 + r2 * e20
+            R1 = r0 * e01 + r1 * e11 + r2 * e21
+            R2 = r0 * e02 + r1 * e12 + r2 * e22
+            out_R[o, p, 0] = R0
+            out_R[o, p, 1] = R1
+            out_R[o, p, 2] = R2
+            out_w[o, p] = R0 * wb0 + R1 * wb1 + R2 * wb2
+            out_wd[o, p] = R0 * ab0 + R1 * ab1 + R2 * ab2
         if body:
-            out_wb[i, 0] = wb0
-            out_wb[i, 1] = wb1
-            out_wb[i, 2] = wb2
-            out_wdb[i, 0] = ab0
-            out_wdb[i, 1] = ab1
-            out_wdb[i, 2] = ab2
+            out_wb[o, 0] = wb0
+            out_wb[o, 1] = wb1
+            out_wb[o, 2] = wb2
+            out_wdb[o, 0] = ab0
+            out_wdb[o, 1] = ab1
+            out_wdb[o, 2] = ab2
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
+def eval_position(tq, table, hold, lo, out_p, out_v, out_a):
+    """Evaluate the cubic Hermite position spline at tq (m,) into rows lo .. lo+m-1 of out_p, out_v,
+    out_a (M, 3) [m, m/s, m/s^2]. table (n, POSITION_WIDTH) rows: t_j, h_j, p_j (3), v_j (3).
+
+    p(u) = p_j (1 - H01) + p_{j+1} H01 + h (v_j H10 + v_{j+1} H11): both knots held exactly. With hold,
+    times outside [t_0, t_N] give the end position and zero rates.
+    """
+    last = table.shape[0] - 1
+    t0 = table[0, 0]
+    tN = table[last, 0]
+    j = 0
+    for i in range(tq.shape[0]):
+        t = tq[i]
+        o = lo + i
+        if hold and (t < t0 or t > tN):
+            k = 0 if t < t0 else last
+            for p in range(3):
+                out_p[o, p] = table[k, 2 + p]
+                out_v[o, p] = 0.0
+                out_a[o, p] = 0.0
+            continue
+        j = _segment(t, table, j)
+        h = table[j, 1]
+        u = (t - table[j, 0]) / h
+        B0, B1, B2, D0, D1, D2, S0, S1, S2 = _hermite_basis(u)
+        ih = 1.0 / h
+        for p in range(3):
+            pa = table[j, 2 + p]
+            pb = table[j + 1, 2 + p]
+            va = h * table[j, 5 + p]
+            vb = h * table[j + 1, 5 + p]
+            d = pb - pa
+            out_p[o, p] = pa * (1.0 - B0) + pb * B0 + va * B1 + vb * B2
+            out_v[o, p] = (d * D0 + va * D1 + vb * D2) * ih
+            out_a[o, p] = (d * S0 + va * S1 + vb * S2) * (ih * ih)
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -729,17 +797,6 @@ def block_thomas(L, D, U, F, X, Cp, dp):
                 Cp[k, p, 0] * X[k + 1, 0] + Cp[k, p, 1] * X[k + 1, 1] + Cp[k, p, 2] * X[k + 1, 2]
             )
     return worst
-
-
-@_jit
-def hermite_coefficients(dx, h, v0, v1, out):
-    """out (n-1, 3, 3): rows c1 = v0, c2 = 3 dx/h^2 - (2 v0 + v1)/h, c3 = (v0 + v1)/h^2 - 2 dx/h^3."""
-    for j in range(dx.shape[0]):
-        ih = 1.0 / h[j]
-        for p in range(3):
-            out[j, 0, p] = v0[j, p]
-            out[j, 1, p] = (3.0 * dx[j, p] * ih - (2.0 * v0[j, p] + v1[j, p])) * ih
-            out[j, 2, p] = ((v0[j, p] + v1[j, p]) - 2.0 * dx[j, p] * ih) * ih * ih
 
 
 @_jit

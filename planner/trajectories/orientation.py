@@ -49,7 +49,8 @@ from scipy.spatial.transform import Rotation
 from planner import _kernels as _k
 from planner.checks import ROTATION_TOLERANCE, as_rotation, as_rotations, check_extrapolate, check_times
 from planner.errors import ConvergenceError, InputError
-from planner.trajectories.samples import OrientationSample
+from planner.trajectories import _sampling as _s
+from planner.trajectories.samples import OrientationSample, orientation_sample_fast
 from planner.trajectories.span import TimeSpan
 from planner.trajectories.timescaling import TimeScaling, get_time_scaling
 
@@ -59,6 +60,7 @@ UNIT_QUATERNION_TOLERANCE = 1e-6
 """Largest accepted ``abs(|q| - 1)`` of an input quaternion (then normalized)."""
 
 _METHODS = ("exact", "linear")
+_OUT_NAMES = ("rotation", "angular_velocity", "angular_acceleration")
 _NATURAL = "natural"
 _UNSET: Any = object()
 
@@ -271,9 +273,8 @@ class OrientationSpline(TimeSpan):
             v0 = np.ascontiguousarray(W[:-1])
             v1 = np.empty((n - 1, 3))
             _k.matvec_batch(Jinv, np.ascontiguousarray(W[1:]), v1)
-        coef = np.empty((n - 1, 3, 3))
-        _k.hermite_coefficients(dx, h, v0, v1, coef)
-        self._coef = coef
+        self._table = _segment_table(t, R, dx, h, v0, v1)
+        self._span = (float(t[0]), float(t[-1]))
         # true body rate at each waypoint: right limit (segment starting there), last: left limit
         wb = np.empty((n, 3))
         wb[:-1] = v0
@@ -395,34 +396,56 @@ class OrientationSpline(TimeSpan):
 
     # -- evaluation ------------------------------------------------------------------------------
 
-    def sample(self, t, *, extrapolate=_UNSET) -> OrientationSample:
+    def sample(self, t, *, extrapolate=_UNSET, out=None, workers=None) -> OrientationSample:
         """Attitude and exact rates at time(s) ``t`` [s] (float -> unbatched, ``(m,)`` -> batched).
 
         Args:
             t: a time or a 1-D array of times [s] within ``[times[0], times[-1]]``.
             extrapolate: override the constructor's ``extrapolate`` for this call.
+            out: for a batch, caller-owned buffers ``(rotation (m, 3, 3), angular_velocity (m, 3),
+                angular_acceleration (m, 3))``, C-contiguous float64, reused across calls (no
+                allocation, no first-touch page faults); the sample's fields are read-only views of
+                them, overwritten by the next call that gets the same buffers.
+            workers: threads for a batch (None: one per available CPU, at least 50,000 samples each).
 
         Raises:
-            InputError: a non-finite time, or a time outside the range without ``extrapolate="hold"``.
+            InputError: a non-finite time, a time outside the range without ``extrapolate="hold"``, or
+                bad ``out`` buffers or ``workers``.
         """
-        ex = self._extrapolate if extrapolate is _UNSET else check_extrapolate(extrapolate)
-        hold = ex == "hold"
-        t0 = self._times[0]
-        tN = self._times[-1]
-        tq, scalar = _query_times(t, t0, tN, hold)
-        m = tq.shape[0]
-        R = np.empty((m, 3, 3))
-        if scalar:  # one block for the four rate vectors: fewer allocations on the 1 kHz path
-            V = np.empty((4, 1, 3))
-            _k.eval_spline(tq, self._times, self._R, self._coef, hold, R, V[0], V[1], V[2], V[3])
+        table = self._table
+        if type(t) is float and extrapolate is _UNSET and out is None:  # the 1 kHz path: ~2 us
+            hold = self._extrapolate == "hold"
+            t0, tN = self._span
+            if not (t0 <= t <= tN) and not (hold and math.isfinite(t)):
+                _query_times(t, t0, tN, hold)  # raises with the message
+            R = np.empty((1, 3, 3))
+            V = np.empty((4, 3))
+            _k.eval_spline(np.array((t,)), table, hold, 0, R, V[0:1], V[1:2], V[2:3], V[3:4])
             R.flags.writeable = False
             V.flags.writeable = False  # views taken from here on are read-only too
-            return OrientationSample(float(tq[0]), R[0], V[0, 0], V[1, 0], V[2, 0], V[3, 0])
+            return orientation_sample_fast(t, R[0], V[0], V[1], V[2], V[3])
+        ex = self._extrapolate if extrapolate is _UNSET else check_extrapolate(extrapolate)
+        hold = ex == "hold"
+        tq, scalar = _query_times(t, table[0, 0], table[-1, 0], hold)
+        m = tq.shape[0]
+        if scalar:
+            if out is not None:
+                raise InputError("out= buffers are for a batch of times, got a scalar t", item="out")
+            R = np.empty((1, 3, 3))
+            V = np.empty((4, 3))
+            _k.eval_spline(tq, table, hold, 0, R, V[0:1], V[1:2], V[2:3], V[3:4])
+            R.flags.writeable = False
+            V.flags.writeable = False
+            return OrientationSample(float(tq[0]), R[0], V[0], V[1], V[2], V[3])
+        if out is None:
+            R, w, wd = np.empty((m, 3, 3)), np.empty((m, 3)), np.empty((m, 3))
+        else:
+            R, w, wd = _s.check_out(out, m, _OUT_NAMES, ((m, 3, 3), (m, 3), (m, 3)))
         # a batch derives its body rates lazily (R^T omega) on first access: less memory to fill
-        w = np.empty((m, 3))
-        wd = np.empty((m, 3))
         none = np.empty((0, 3))
-        _k.eval_spline(tq, self._times, self._R, self._coef, hold, R, w, wd, none, none)
+        _s.run_chunked(_k.eval_spline, tq, (table, hold), (R, w, wd, none, none), _s.check_workers(workers, m))
+        if out is not None:
+            R, w, wd = _readonly(R), _readonly(w), _readonly(wd)
         return _make_sample(tq, scalar, R, w, wd, none, none)
 
     __call__ = sample
@@ -465,6 +488,22 @@ class OrientationSpline(TimeSpan):
             f"OrientationSpline(n={len(self)}, t=[{self._times[0]:g}, {self._times[-1]:g}] s, "
             f"method={self._method!r}{it})"
         )
+
+
+def _segment_table(times, R, dx, h, v0, v1) -> np.ndarray:
+    """The evaluation table (n, ``_kernels.TABLE_WIDTH``): per knot ``t_j, h_j, R_j, dx_j, h_j v0_j,
+    h_j v1_j`` (last row ``t_N, 0, R_N, 0``), where ``v0_j, v1_j`` are the chart rates ``x'`` at both
+    ends of segment ``j``. The sampler evaluates each segment in its local time ``u = (t - t_j) / h_j``
+    from these (see :func:`planner._kernels.eval_spline`), so knots hold to rounding for any durations."""
+    n = times.shape[0]
+    table = np.zeros((n, _k.TABLE_WIDTH))
+    table[:, 0] = times
+    table[:-1, 1] = h
+    table[:, 2:11] = R.reshape(n, 9)
+    table[:-1, 11:14] = dx
+    table[:-1, 14:17] = h[:, None] * v0
+    table[:-1, 17:20] = h[:, None] * v1
+    return table
 
 
 def _as_quaternions(quaternions) -> np.ndarray:

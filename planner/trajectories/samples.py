@@ -125,6 +125,24 @@ class OrientationSample:
         return f"{type(self).__name__}({shape})"
 
 
+_SLOT_SET = {name: OrientationSample.__dict__[name].__set__ for name in OrientationSample.__slots__}
+_new = object.__new__
+
+
+def orientation_sample_fast(time, rotation, w, wd, w_body, wd_body) -> OrientationSample:
+    """An :class:`OrientationSample` built without ``__init__``'s generic path (the same fields; about
+    half the cost), for the producers' scalar hot path. The arrays are taken as they are."""
+    s = _new(OrientationSample)
+    _SLOT_SET["time"](s, time)
+    _SLOT_SET["rotation"](s, rotation)
+    _SLOT_SET["angular_velocity"](s, w)
+    _SLOT_SET["angular_acceleration"](s, wd)
+    _SLOT_SET["_w_body"](s, w_body)
+    _SLOT_SET["_wd_body"](s, wd_body)
+    _SLOT_SET["_quaternion"](s, None)
+    return s
+
+
 class PoseSample(OrientationSample):
     """Tool pose and its derivatives: an :class:`OrientationSample` plus the tool position.
 

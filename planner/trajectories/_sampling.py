@@ -1,0 +1,105 @@
+"""Sampling plumbing shared by the compiled splines: caller-owned ``out=`` buffers and the split of a
+large batch over threads.
+
+The evaluation kernels (:func:`planner._kernels.eval_spline`, :func:`~planner._kernels.eval_position`)
+release the GIL and write rows ``lo .. lo + m - 1`` of full-size outputs, so a batch is cut into
+contiguous chunks of times, each evaluated by one thread into the same output arrays (no copies, no
+second compiled signature). Every array reaching a kernel is C-contiguous float64: the one signature
+each kernel is compiled for.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+from planner.errors import InputError
+
+__all__ = ["MIN_CHUNK", "check_out", "default_workers", "run_chunked"]
+
+MIN_CHUNK = 50_000
+"""Fewest samples per thread: below it a thread's start-up (~0.1 ms) outweighs the work it saves."""
+
+
+def available_cpus() -> int:
+    """CPUs this process may run on (its affinity mask where the OS has one)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - platforms without affinity masks
+        return os.cpu_count() or 1
+
+
+def default_workers(m: int) -> int:
+    """Threads for ``m`` samples: one per available CPU, at least :data:`MIN_CHUNK` samples each."""
+    return max(1, min(available_cpus(), m // MIN_CHUNK))
+
+
+def check_workers(workers: Any, m: int) -> int:
+    """``workers`` (None: :func:`default_workers`; else an int >= 1) as a thread count for ``m`` samples."""
+    if workers is None:
+        return default_workers(m)
+    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
+        raise InputError(f"workers must be None or an int >= 1, got {workers!r}", item="workers")
+    return int(max(1, min(int(workers), m)))
+
+
+def check_out(out: Any, m: int, names: Sequence[str], shapes: Sequence[tuple[int, ...]]) -> list[np.ndarray]:
+    """Validate caller-owned output buffers: a tuple of writable, C-contiguous float64 arrays of the
+    given shapes (``m`` samples). Returns them as a list; raises InputError naming the bad one."""
+    if not isinstance(out, (tuple, list)) or len(out) != len(names):
+        raise InputError(
+            f"out must be a tuple of {len(names)} arrays ({', '.join(names)}), got {type(out).__name__}"
+            + (f" of length {len(out)}" if isinstance(out, (tuple, list)) else ""),
+            item="out",
+        )
+    arrays = []
+    for name, shape, a in zip(names, shapes, out):
+        item = f"out {name}"
+        if not isinstance(a, np.ndarray):
+            raise InputError(f"{item}: expected a numpy array, got {type(a).__name__}", item=item)
+        if a.shape != shape:
+            raise InputError(f"{item}: expected shape {shape} for {m} times, got {a.shape}", item=item)
+        if a.dtype != np.float64:
+            raise InputError(f"{item}: expected dtype float64, got {a.dtype}", item=item)
+        if not a.flags.c_contiguous:
+            raise InputError(f"{item}: expected a C-contiguous array (np.empty{shape})", item=item)
+        if not a.flags.writeable:
+            raise InputError(f"{item}: the array is read-only", item=item)
+        arrays.append(a)
+    for i in range(len(arrays)):
+        for k in range(i):
+            if np.shares_memory(arrays[i], arrays[k]):
+                raise InputError(f"out {names[i]} overlaps out {names[k]}", item=f"out {names[i]}")
+    return arrays
+
+
+def run_chunked(kernel: Callable[..., None], tq: np.ndarray, head: tuple, outs: Sequence[np.ndarray],
+                workers: int) -> None:
+    """``kernel(tq[lo:hi], *head, lo, *outs)`` over ``workers`` contiguous chunks, one thread each (the
+    calling thread takes the first). The kernel must release the GIL (``nogil=True``)."""
+    m = tq.shape[0]
+    if workers <= 1 or m < 2:
+        kernel(tq, *head, 0, *outs)
+        return
+    bounds = [m * k // workers for k in range(workers + 1)]
+    errors: list[BaseException] = []
+
+    def part(k: int) -> None:
+        try:
+            lo, hi = bounds[k], bounds[k + 1]
+            kernel(tq[lo:hi], *head, lo, *outs)
+        except BaseException as e:  # re-raised in the caller below
+            errors.append(e)
+
+    threads = [threading.Thread(target=part, args=(k,), daemon=True) for k in range(1, workers)]
+    for th in threads:
+        th.start()
+    part(0)
+    for th in threads:
+        th.join()
+    if errors:
+        raise errors[0]
