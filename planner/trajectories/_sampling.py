@@ -57,7 +57,7 @@ def check_out(out: Any, m: int, names: Sequence[str], shapes: Sequence[tuple[int
             item="out",
         )
     arrays = []
-    for name, shape, a in zip(names, shapes, out):
+    for name, shape, a in zip(names, shapes, out, strict=True):
         item = f"out {name}"
         if not isinstance(a, np.ndarray):
             raise InputError(f"{item}: expected a numpy array, got {type(a).__name__}", item=item)
@@ -77,8 +77,9 @@ def check_out(out: Any, m: int, names: Sequence[str], shapes: Sequence[tuple[int
     return arrays
 
 
-def run_chunked(kernel: Callable[..., None], tq: np.ndarray, head: tuple, outs: Sequence[np.ndarray],
-                workers: int) -> None:
+def run_chunked(
+    kernel: Callable[..., None], tq: np.ndarray, head: tuple, outs: Sequence[np.ndarray], workers: int
+) -> None:
     """``kernel(tq[lo:hi], *head, lo, *outs)`` over ``workers`` contiguous chunks, one thread each (the
     calling thread takes the first). The kernel must release the GIL (``nogil=True``)."""
     m = tq.shape[0]

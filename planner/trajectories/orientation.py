@@ -443,7 +443,8 @@ class OrientationSpline(TimeSpan):
             R, w, wd = _s.check_out(out, m, _OUT_NAMES, ((m, 3, 3), (m, 3), (m, 3)))
         # a batch derives its body rates lazily (R^T omega) on first access: less memory to fill
         none = np.empty((0, 3))
-        _s.run_chunked(_k.eval_spline, tq, (table, hold), (R, w, wd, none, none), _s.check_workers(workers, m))
+        threads = _s.check_workers(workers, m)
+        _s.run_chunked(_k.eval_spline, tq, (table, hold), (R, w, wd, none, none), threads)
         if out is not None:
             R, w, wd = _readonly(R), _readonly(w), _readonly(wd)
         return _make_sample(tq, scalar, R, w, wd, none, none)
