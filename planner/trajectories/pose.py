@@ -19,14 +19,16 @@ at a fixed position.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 
+from planner import _kernels as _k
 from planner.checks import check_extrapolate
 from planner.errors import InputError
 from planner.trajectories.position import PositionSpline
-from planner.trajectories.samples import PoseSample
+from planner.trajectories.samples import PoseSample, pose_sample_fast
 
 __all__ = ["SPAN_TOLERANCE", "PoseTrajectory"]
 
@@ -74,6 +76,7 @@ class PoseTrajectory:
                     )
         self._orientation = orientation
         self._position = position
+        self._fast = _fast_parts(orientation, position)
 
     @classmethod
     def from_waypoints(
@@ -178,6 +181,10 @@ class PoseTrajectory:
         Raises:
             InputError: a time outside the trajectory (never silently extrapolated).
         """
+        if type(t) is float and extrapolate is _UNSET and self._fast is not None:
+            fast = self._fast_sample(t)
+            if fast is not None:
+                return fast
         kw = {} if extrapolate is _UNSET else {"extrapolate": check_extrapolate(extrapolate)}
         o = self._orientation.sample(t, **kw)
         if self._position is None:
@@ -187,6 +194,25 @@ class PoseTrajectory:
             ps = self._position.sample(t if hold else self._clip_to_position(t), **kw)
             p, v, a = ps.position, ps.velocity, ps.acceleration
         return PoseSample.from_orientation(o, p, v, a)
+
+    def _fast_sample(self, t: float) -> PoseSample | None:
+        """The scalar path for an :class:`OrientationSpline` with a :class:`PositionSpline` (or none):
+        both compiled kernels on one buffer, no intermediate samples. None (take the general path, which
+        raises) for a time outside the orientation's span that it does not hold."""
+        o_table, o_hold, (t0, tN), p_table, p_hold, p_span = self._fast
+        if not (t0 <= t <= tN) and not (o_hold and math.isfinite(t)):
+            return None
+        R = np.empty((1, 3, 3))
+        V = np.empty((7, 3))
+        _k.eval_spline(np.array((t,)), o_table, o_hold, 0, R, V[0:1], V[1:2], V[2:3], V[3:4])
+        R.flags.writeable = False
+        if p_table is None:
+            V.flags.writeable = False
+            return pose_sample_fast(t, R[0], V[0], V[1], V[2], V[3], None, None, None)
+        tp = t if p_hold else min(max(t, p_span[0]), p_span[1])  # the spans agree to SPAN_TOLERANCE
+        _k.eval_position(np.array((tp,)), p_table, p_hold, 0, V[4:5], V[5:6], V[6:7])
+        V.flags.writeable = False
+        return pose_sample_fast(t, R[0], V[0], V[1], V[2], V[3], V[4], V[5], V[6])
 
     def _clip_to_position(self, t: Any) -> Any:
         # the orientation accepted t; its span matches the position's to SPAN_TOLERANCE
@@ -217,3 +243,17 @@ class PoseTrajectory:
         replaces any position trajectory."""
         hold = PositionSpline.constant(position, self.start_time, self.end_time, extrapolate="hold")
         return PoseTrajectory(self._orientation, hold)
+
+
+def _fast_parts(orientation: Any, position: Any) -> tuple | None:
+    """The compiled tables of the parts when both are this package's splines, for the scalar path."""
+    from planner.trajectories.orientation import OrientationSpline
+
+    if type(orientation) is not OrientationSpline or not (
+        position is None or type(position) is PositionSpline
+    ):
+        return None
+    o = (orientation._table, orientation.extrapolate == "hold", orientation._span)
+    if position is None:
+        return (*o, None, False, None)
+    return (*o, position._table, position.extrapolate == "hold", position._span)

@@ -1,29 +1,36 @@
 """Tool position trajectory: a cubic spline in R^3 through waypoints, C^2 at every knot.
 
 The position counterpart of the orientation spline (the design note's cubic per segment with waypoint
-velocities from a tridiagonal system, which in R^3 is exactly the classic C^2 cubic spline). It is built
-with :class:`scipy.interpolate.CubicSpline` (the field's library), whose ``bc_type`` gives the end
-conditions:
+velocities from a tridiagonal system, which in R^3 is exactly the classic C^2 cubic spline, the one
+:class:`scipy.interpolate.CubicSpline` builds with the same end conditions). The knot velocities ``v_k``
+solve, at every interior knot (the note's eq. 4c),
+``v_{k-1}/h_{k-1} + 2 (1/h_{k-1} + 1/h_k) v_k + v_{k+1}/h_k = 3 dp_{k-1}/h_{k-1}^2 + 3 dp_k/h_k^2``
+(``scipy.linalg.solve_banded``), with the end rows:
 
-| end condition | ``start_velocity`` / ``end_velocity`` | ``bc_type`` end |
+| end condition | ``start_velocity`` / ``end_velocity`` | row |
 | --- | --- | --- |
-| rest (default) | ``None`` | ``(1, [0, 0, 0])``: zero velocity |
-| given velocity | ``(3,)`` [m/s] | ``(1, v)`` |
-| natural | ``"natural"`` | ``(2, [0, 0, 0])``: zero acceleration |
+| rest (default) | ``None`` | ``v = 0`` |
+| given velocity | ``(3,)`` [m/s] | ``v`` given |
+| natural | ``"natural"`` | zero acceleration: ``2 v_0 + v_1 = 3 dp_0 / h_0`` (and mirrored at the end) |
 
-Times outside ``[times[0], times[-1]]`` raise :class:`~planner.errors.InputError`; the spline never
-extrapolates.
+Each segment is evaluated by a compiled kernel in its local time ``u = (t - t_j) / h_j`` with the cubic
+Hermite basis, ``p = p_j (1 - H01) + p_{j+1} H01 + h_j (v_j H10 + v_{j+1} H11)``, so the knots hold to
+rounding for segment durations of any size. Times outside ``[times[0], times[-1]]`` raise
+:class:`~planner.errors.InputError` unless ``extrapolate="hold"``; the spline never extrapolates.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
-from scipy.interpolate import CubicSpline
+from scipy.linalg import solve_banded
 
+from planner import _kernels as _k
 from planner.checks import as_float_array, check_extrapolate, check_sample_times, check_times
 from planner.errors import InputError
+from planner.trajectories import _sampling as _s
 from planner.trajectories.samples import PositionSample
 from planner.trajectories.span import TimeSpan
 
@@ -83,9 +90,14 @@ class PositionSpline(TimeSpan):
         if bad.size:
             raise InputError(f"positions[{bad[0]}] is {p[bad[0]]}: must be finite", item=f"waypoint {bad[0]}")
         bc = (_end_condition(start_velocity, "start_velocity"), _end_condition(end_velocity, "end_velocity"))
-        self._spline = CubicSpline(t, p, axis=0, bc_type=bc, extrapolate=False)
-        self._d1 = self._spline.derivative(1)
-        self._d2 = self._spline.derivative(2)
+        v = _knot_velocities(t, p, bc)
+        table = np.zeros((t.shape[0], _k.POSITION_WIDTH))
+        table[:, 0] = t
+        table[:-1, 1] = np.diff(t)
+        table[:, 2:5] = p
+        table[:, 5:8] = v
+        self._table = table
+        self._span = (float(t[0]), float(t[-1]))
         t.flags.writeable = False
         p.flags.writeable = False
         self._times = t
@@ -112,27 +124,81 @@ class PositionSpline(TimeSpan):
     def __repr__(self) -> str:
         return f"PositionSpline({len(self)} waypoints, {self.start_time:g}..{self.end_time:g} s)"
 
-    def sample(self, t: Any, *, extrapolate: Any = _UNSET) -> PositionSample:
+    @property
+    def knot_velocities(self) -> np.ndarray:
+        """Velocity at each knot ``(n, 3)`` [m/s] (the solution of the tridiagonal system; read-only)."""
+        v = self._table[:, 5:8]
+        v.flags.writeable = False
+        return v
+
+    def sample(
+        self, t: Any, *, extrapolate: Any = _UNSET, out: Any = None, workers: Any = None
+    ) -> PositionSample:
         """Position [m], velocity [m/s] and acceleration [m/s^2] at ``t`` [s] (scalar or ``(m,)``).
 
         Args:
             t: time(s) [s].
             extrapolate: override the constructor's option for this call.
+            out: for a batch, caller-owned ``(position, velocity, acceleration)`` buffers ``(m, 3)``,
+                C-contiguous float64, reused across calls (the sample's fields are these arrays).
+            workers: threads for a batch (None: one per available CPU, at least 50,000 samples each).
 
         Raises:
-            InputError: a time outside ``[times[0], times[-1]]`` (without ``"hold"``) or not finite.
+            InputError: a time outside ``[times[0], times[-1]]`` (without ``"hold"``) or not finite, or bad
+                ``out`` buffers or ``workers``.
         """
+        table = self._table
+        if type(t) is float and extrapolate is _UNSET and out is None:  # the 1 kHz path
+            hold = self._extrapolate == "hold"
+            t0, tN = self._span
+            if not (t0 <= t <= tN) and not (hold and math.isfinite(t)):
+                check_sample_times(t, t0, tN, hold=hold)  # raises with the message
+            P = np.empty((3, 3))
+            _k.eval_position(np.array((t,)), table, hold, 0, P[0:1], P[1:2], P[2:3])
+            return PositionSample(t, P[0], P[1], P[2])
         ex = self._extrapolate if extrapolate is _UNSET else check_extrapolate(extrapolate)
-        ta = check_sample_times(t, self.start_time, self.end_time, hold=ex == "hold")
-        tc = np.clip(ta, self.start_time, self.end_time)
-        v, a = self._d1(tc), self._d2(tc)
-        if ex == "hold":
-            outside = ((ta < self.start_time) | (ta > self.end_time))[..., None]
-            v = np.where(outside, 0.0, v)
-            a = np.where(outside, 0.0, a)
-        return PositionSample(
-            time=float(ta) if ta.ndim == 0 else ta,
-            position=self._spline(tc),
-            velocity=v,
-            acceleration=a,
-        )
+        hold = ex == "hold"
+        ta = check_sample_times(t, self.start_time, self.end_time, hold=hold)
+        tq = np.ascontiguousarray(ta, dtype=np.float64).reshape(-1)
+        m = tq.shape[0]
+        if ta.ndim == 0:
+            if out is not None:
+                raise InputError("out= buffers are for a batch of times, got a scalar t", item="out")
+            P = np.empty((3, 3))
+            _k.eval_position(tq, table, hold, 0, P[0:1], P[1:2], P[2:3])
+            return PositionSample(float(ta), P[0], P[1], P[2])
+        if out is None:
+            outs = [np.empty((m, 3)) for _ in range(3)]
+        else:
+            outs = _s.check_out(out, m, ("position", "velocity", "acceleration"), ((m, 3),) * 3)
+        _s.run_chunked(_k.eval_position, tq, (table, hold), outs, _s.check_workers(workers, m))
+        return PositionSample(time=ta, position=outs[0], velocity=outs[1], acceleration=outs[2])
+
+
+def _knot_velocities(t: np.ndarray, p: np.ndarray, ends) -> np.ndarray:
+    """Knot velocities ``(n, 3)`` [m/s] of the C^2 cubic spline (the module docstring's system)."""
+    n = t.shape[0]
+    ih = 1.0 / np.diff(t)
+    dp = np.diff(p, axis=0)
+    ab = np.zeros((3, n))  # solve_banded layout: ab[1 + i - j, j] = A[i, j]
+    rhs = np.zeros((n, 3))
+    ab[1, 1:-1] = 2.0 * (ih[:-1] + ih[1:])
+    ab[0, 2:] = ih[1:]
+    ab[2, :-2] = ih[:-1]
+    rhs[1:-1] = 3.0 * (dp[:-1] * (ih[:-1] ** 2)[:, None] + dp[1:] * (ih[1:] ** 2)[:, None])
+    (kind0, v0), (kind1, v1) = ends
+    if kind0 == 2:  # natural: 2 v_0 + v_1 = 3 dp_0 / h_0 (rows scaled by 1/h_0)
+        ab[1, 0] = 2.0 * ih[0]
+        ab[0, 1] = ih[0]
+        rhs[0] = 3.0 * dp[0] * ih[0] ** 2
+    else:
+        ab[1, 0] = 1.0
+        rhs[0] = v0
+    if kind1 == 2:
+        ab[1, -1] = 2.0 * ih[-1]
+        ab[2, -2] = ih[-1]
+        rhs[-1] = 3.0 * dp[-1] * ih[-1] ** 2
+    else:
+        ab[1, -1] = 1.0
+        rhs[-1] = v1
+    return solve_banded((1, 1), ab, rhs, check_finite=False)

@@ -232,6 +232,26 @@ class PoseSample(OrientationSample):
             )
 
 
+_POSE_SET = {name: PoseSample.__dict__[name].__set__ for name in PoseSample.__slots__}
+
+
+def pose_sample_fast(time, rotation, w, wd, w_body, wd_body, position, v, a) -> PoseSample:
+    """A :class:`PoseSample` built without ``__init__``'s generic path (see
+    :func:`orientation_sample_fast`)."""
+    s = _new(PoseSample)
+    _SLOT_SET["time"](s, time)
+    _SLOT_SET["rotation"](s, rotation)
+    _SLOT_SET["angular_velocity"](s, w)
+    _SLOT_SET["angular_acceleration"](s, wd)
+    _SLOT_SET["_w_body"](s, w_body)
+    _SLOT_SET["_wd_body"](s, wd_body)
+    _SLOT_SET["_quaternion"](s, None)
+    _POSE_SET["position"](s, position)
+    _POSE_SET["linear_velocity"](s, v)
+    _POSE_SET["linear_acceleration"](s, a)
+    return s
+
+
 @dataclass(frozen=True, eq=False)
 class PositionSample:
     """Tool position and its derivatives, world frame.
