@@ -459,9 +459,10 @@ def _hermite_basis(u):
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
-def eval_spline(tq, table, hold, lo, out_R, out_w, out_wd, out_wb, out_wdb):
+def eval_spline(tq, table, hold, lo, out_R, out_V):
     """Evaluate the orientation spline at tq (m,) into rows lo .. lo+m-1 of the outputs: rotation
-    (M, 3, 3), world rates out_w, out_wd (M, 3) and, unless they have shape (0, 3), the body rates.
+    out_R (M, 3, 3) and rates out_V (K, M, 3): V[0] omega, V[1] omegadot (world) and, if K = 4,
+    V[2] omega_body, V[3] omegadot_body.
 
     With hold, times outside [t_0, t_N] give the end rotation and zero rates (otherwise the caller has
     checked the range). One signature: C-contiguous float64 arrays, a bool and an int64.
@@ -469,7 +470,7 @@ def eval_spline(tq, table, hold, lo, out_R, out_w, out_wd, out_wb, out_wdb):
     last = table.shape[0] - 1
     t0 = table[0, 0]
     tN = table[last, 0]
-    body = out_wb.shape[0] > 0
+    body = out_V.shape[0] > 2
     j = 0
     for i in range(tq.shape[0]):
         t = tq[i]
@@ -479,11 +480,9 @@ def eval_spline(tq, table, hold, lo, out_R, out_w, out_wd, out_wb, out_wdb):
             for p in range(3):
                 for q in range(3):
                     out_R[o, p, q] = table[k, 2 + 3 * p + q]
-                out_w[o, p] = 0.0
-                out_wd[o, p] = 0.0
-                if body:
-                    out_wb[o, p] = 0.0
-                    out_wdb[o, p] = 0.0
+            for r in range(out_V.shape[0]):
+                for p in range(3):
+                    out_V[r, o, p] = 0.0
             continue
         j = _segment(t, table, j)
         row = table[j]
@@ -541,21 +540,22 @@ def eval_spline(tq, table, hold, lo, out_R, out_w, out_wd, out_wb, out_wdb):
             out_R[o, p, 0] = R0
             out_R[o, p, 1] = R1
             out_R[o, p, 2] = R2
-            out_w[o, p] = R0 * wb0 + R1 * wb1 + R2 * wb2
-            out_wd[o, p] = R0 * ab0 + R1 * ab1 + R2 * ab2
+            out_V[0, o, p] = R0 * wb0 + R1 * wb1 + R2 * wb2
+            out_V[1, o, p] = R0 * ab0 + R1 * ab1 + R2 * ab2
         if body:
-            out_wb[o, 0] = wb0
-            out_wb[o, 1] = wb1
-            out_wb[o, 2] = wb2
-            out_wdb[o, 0] = ab0
-            out_wdb[o, 1] = ab1
-            out_wdb[o, 2] = ab2
+            out_V[2, o, 0] = wb0
+            out_V[2, o, 1] = wb1
+            out_V[2, o, 2] = wb2
+            out_V[3, o, 0] = ab0
+            out_V[3, o, 1] = ab1
+            out_V[3, o, 2] = ab2
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
-def eval_position(tq, table, hold, lo, out_p, out_v, out_a):
-    """Evaluate the cubic Hermite position spline at tq (m,) into rows lo .. lo+m-1 of out_p, out_v,
-    out_a (M, 3) [m, m/s, m/s^2]. table (n, POSITION_WIDTH) rows: t_j, h_j, p_j (3), v_j (3).
+def eval_position(tq, table, hold, lo, out):
+    """Evaluate the cubic Hermite position spline at tq (m,) into rows lo .. lo+m-1 of out (3, M, 3):
+    position [m], velocity [m/s], acceleration [m/s^2]. table (n, POSITION_WIDTH) rows: t_j, h_j,
+    p_j (3), v_j (3).
 
     p(u) = p_j (1 - H01) + p_{j+1} H01 + h (v_j H10 + v_{j+1} H11): both knots held exactly. With hold,
     times outside [t_0, t_N] give the end position and zero rates.
@@ -570,9 +570,9 @@ def eval_position(tq, table, hold, lo, out_p, out_v, out_a):
         if hold and (t < t0 or t > tN):
             k = 0 if t < t0 else last
             for p in range(3):
-                out_p[o, p] = table[k, 2 + p]
-                out_v[o, p] = 0.0
-                out_a[o, p] = 0.0
+                out[0, o, p] = table[k, 2 + p]
+                out[1, o, p] = 0.0
+                out[2, o, p] = 0.0
             continue
         j = _segment(t, table, j)
         h = table[j, 1]
@@ -585,9 +585,9 @@ def eval_position(tq, table, hold, lo, out_p, out_v, out_a):
             va = h * table[j, 5 + p]
             vb = h * table[j + 1, 5 + p]
             d = pb - pa
-            out_p[o, p] = pa * (1.0 - B0) + pb * B0 + va * B1 + vb * B2
-            out_v[o, p] = (d * D0 + va * D1 + vb * D2) * ih
-            out_a[o, p] = (d * S0 + va * S1 + vb * S2) * (ih * ih)
+            out[0, o, p] = pa * (1.0 - B0) + pb * B0 + va * B1 + vb * B2
+            out[1, o, p] = (d * D0 + va * D1 + vb * D2) * ih
+            out[2, o, p] = (d * S0 + va * S1 + vb * S2) * (ih * ih)
 
 
 # ----------------------------------------------------------------------------------------------------

@@ -402,10 +402,11 @@ class OrientationSpline(TimeSpan):
         Args:
             t: a time or a 1-D array of times [s] within ``[times[0], times[-1]]``.
             extrapolate: override the constructor's ``extrapolate`` for this call.
-            out: for a batch, caller-owned buffers ``(rotation (m, 3, 3), angular_velocity (m, 3),
-                angular_acceleration (m, 3))``, C-contiguous float64, reused across calls (no
-                allocation, no first-touch page faults); the sample's fields are read-only views of
-                them, overwritten by the next call that gets the same buffers.
+            out: for a batch of ``m`` times, caller-owned buffers ``(rotation, rates)``: ``rotation``
+                ``(m, 3, 3)`` and ``rates`` ``(2, m, 3)`` (``rates[0]`` the angular velocity,
+                ``rates[1]`` the angular acceleration), C-contiguous float64 (see :meth:`empty_buffers`).
+                Reused across calls, they cost no allocation and no first-touch page faults; the
+                sample's fields are read-only views of them, overwritten by the next call given them.
             workers: threads for a batch (None: one per available CPU, at least 50,000 samples each).
 
         Raises:
@@ -413,17 +414,12 @@ class OrientationSpline(TimeSpan):
                 bad ``out`` buffers or ``workers``.
         """
         table = self._table
-        if type(t) is float and extrapolate is _UNSET and out is None:  # the 1 kHz path: ~2 us
+        if type(t) is float and extrapolate is _UNSET and out is None:  # the 1 kHz path
             hold = self._extrapolate == "hold"
             t0, tN = self._span
             if not (t0 <= t <= tN) and not (hold and math.isfinite(t)):
                 _query_times(t, t0, tN, hold)  # raises with the message
-            R = np.empty((1, 3, 3))
-            V = np.empty((4, 3))
-            _k.eval_spline(np.array((t,)), table, hold, 0, R, V[0:1], V[1:2], V[2:3], V[3:4])
-            R.flags.writeable = False
-            V.flags.writeable = False  # views taken from here on are read-only too
-            return orientation_sample_fast(t, R[0], V[0], V[1], V[2], V[3])
+            return self._sample_one(t, np.array((t,)), hold)
         ex = self._extrapolate if extrapolate is _UNSET else check_extrapolate(extrapolate)
         hold = ex == "hold"
         tq, scalar = _query_times(t, table[0, 0], table[-1, 0], hold)
@@ -431,23 +427,30 @@ class OrientationSpline(TimeSpan):
         if scalar:
             if out is not None:
                 raise InputError("out= buffers are for a batch of times, got a scalar t", item="out")
-            R = np.empty((1, 3, 3))
-            V = np.empty((4, 3))
-            _k.eval_spline(tq, table, hold, 0, R, V[0:1], V[1:2], V[2:3], V[3:4])
-            R.flags.writeable = False
-            V.flags.writeable = False
-            return OrientationSample(float(tq[0]), R[0], V[0], V[1], V[2], V[3])
+            return self._sample_one(float(tq[0]), tq, hold)
         if out is None:
-            R, w, wd = np.empty((m, 3, 3)), np.empty((m, 3)), np.empty((m, 3))
+            R, V = np.empty((m, 3, 3)), np.empty((2, m, 3))
         else:
-            R, w, wd = _s.check_out(out, m, _OUT_NAMES, ((m, 3, 3), (m, 3), (m, 3)))
+            R, V = _s.check_out(out, m, ("rotation", "rates"), ((m, 3, 3), (2, m, 3)))
         # a batch derives its body rates lazily (R^T omega) on first access: less memory to fill
-        none = np.empty((0, 3))
-        threads = _s.check_workers(workers, m)
-        _s.run_chunked(_k.eval_spline, tq, (table, hold), (R, w, wd, none, none), threads)
+        _s.run_chunked(_k.eval_spline, tq, (table, hold), (R, V), _s.check_workers(workers, m))
         if out is not None:
-            R, w, wd = _readonly(R), _readonly(w), _readonly(wd)
-        return _make_sample(tq, scalar, R, w, wd, none, none)
+            R, V = _readonly(R), _readonly(V)
+        none = np.empty((0, 3))
+        return _make_sample(tq, scalar, R, V[0], V[1], none, none)
+
+    def _sample_one(self, t: float, tq: np.ndarray, hold: bool) -> OrientationSample:
+        R = np.empty((1, 3, 3))
+        V = np.empty((4, 1, 3))  # omega, omegadot, and the body ones: one block
+        _k.eval_spline(tq, self._table, hold, 0, R, V)
+        R.flags.writeable = False
+        V.flags.writeable = False  # views taken from here on are read-only too
+        return orientation_sample_fast(t, R[0], V[0, 0], V[1, 0], V[2, 0], V[3, 0])
+
+    @staticmethod
+    def empty_buffers(m: int) -> tuple[np.ndarray, np.ndarray]:
+        """Fresh ``out=`` buffers for ``m`` samples: ``(rotation (m, 3, 3), rates (2, m, 3))``."""
+        return np.empty((m, 3, 3)), np.empty((2, m, 3))
 
     __call__ = sample
 

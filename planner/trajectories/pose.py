@@ -203,16 +203,17 @@ class PoseTrajectory:
         if not (t0 <= t <= tN) and not (o_hold and math.isfinite(t)):
             return None
         R = np.empty((1, 3, 3))
-        V = np.empty((7, 3))
-        _k.eval_spline(np.array((t,)), o_table, o_hold, 0, R, V[0:1], V[1:2], V[2:3], V[3:4])
+        V = np.empty((7, 1, 3))  # omega, omegadot, their body versions, position, velocity, acceleration
+        tq = np.array((t,))
+        _k.eval_spline(tq, o_table, o_hold, 0, R, V[:4])
         R.flags.writeable = False
         if p_table is None:
             V.flags.writeable = False
-            return pose_sample_fast(t, R[0], V[0], V[1], V[2], V[3], None, None, None)
+            return pose_sample_fast(t, R[0], V[0, 0], V[1, 0], V[2, 0], V[3, 0], None, None, None)
         tp = t if p_hold else min(max(t, p_span[0]), p_span[1])  # the spans agree to SPAN_TOLERANCE
-        _k.eval_position(np.array((tp,)), p_table, p_hold, 0, V[4:5], V[5:6], V[6:7])
+        _k.eval_position(tq if tp == t else np.array((tp,)), p_table, p_hold, 0, V[4:])
         V.flags.writeable = False
-        return pose_sample_fast(t, R[0], V[0], V[1], V[2], V[3], V[4], V[5], V[6])
+        return pose_sample_fast(t, R[0], V[0, 0], V[1, 0], V[2, 0], V[3, 0], V[4, 0], V[5, 0], V[6, 0])
 
     def _clip_to_position(self, t: Any) -> Any:
         # the orientation accepted t; its span matches the position's to SPAN_TOLERANCE

@@ -139,8 +139,9 @@ class PositionSpline(TimeSpan):
         Args:
             t: time(s) [s].
             extrapolate: override the constructor's option for this call.
-            out: for a batch, caller-owned ``(position, velocity, acceleration)`` buffers ``(m, 3)``,
-                C-contiguous float64, reused across calls (the sample's fields are these arrays).
+            out: for a batch of ``m`` times, a caller-owned ``(3, m, 3)`` C-contiguous float64 buffer
+                (position, velocity, acceleration), reused across calls (the sample's fields are views
+                of it).
             workers: threads for a batch (None: one per available CPU, at least 50,000 samples each).
 
         Raises:
@@ -153,9 +154,7 @@ class PositionSpline(TimeSpan):
             t0, tN = self._span
             if not (t0 <= t <= tN) and not (hold and math.isfinite(t)):
                 check_sample_times(t, t0, tN, hold=hold)  # raises with the message
-            P = np.empty((3, 3))
-            _k.eval_position(np.array((t,)), table, hold, 0, P[0:1], P[1:2], P[2:3])
-            return PositionSample(t, P[0], P[1], P[2])
+            return _sample_one(t, np.array((t,)), table, hold)
         ex = self._extrapolate if extrapolate is _UNSET else check_extrapolate(extrapolate)
         hold = ex == "hold"
         ta = check_sample_times(t, self.start_time, self.end_time, hold=hold)
@@ -164,15 +163,19 @@ class PositionSpline(TimeSpan):
         if ta.ndim == 0:
             if out is not None:
                 raise InputError("out= buffers are for a batch of times, got a scalar t", item="out")
-            P = np.empty((3, 3))
-            _k.eval_position(tq, table, hold, 0, P[0:1], P[1:2], P[2:3])
-            return PositionSample(float(ta), P[0], P[1], P[2])
+            return _sample_one(float(ta), tq, table, hold)
         if out is None:
-            outs = [np.empty((m, 3)) for _ in range(3)]
+            P = np.empty((3, m, 3))
         else:
-            outs = _s.check_out(out, m, ("position", "velocity", "acceleration"), ((m, 3),) * 3)
-        _s.run_chunked(_k.eval_position, tq, (table, hold), outs, _s.check_workers(workers, m))
-        return PositionSample(time=ta, position=outs[0], velocity=outs[1], acceleration=outs[2])
+            (P,) = _s.check_out((out,), m, ("rates",), ((3, m, 3),))
+        _s.run_chunked(_k.eval_position, tq, (table, hold), (P,), _s.check_workers(workers, m))
+        return PositionSample(time=ta, position=P[0], velocity=P[1], acceleration=P[2])
+
+
+def _sample_one(t: float, tq: np.ndarray, table: np.ndarray, hold: bool) -> PositionSample:
+    P = np.empty((3, 1, 3))
+    _k.eval_position(tq, table, hold, 0, P)
+    return PositionSample(t, P[0, 0], P[1, 0], P[2, 0])
 
 
 def _knot_velocities(t: np.ndarray, p: np.ndarray, ends) -> np.ndarray:
