@@ -204,4 +204,11 @@ def _knot_velocities(t: np.ndarray, p: np.ndarray, ends) -> np.ndarray:
     else:
         ab[1, -1] = 1.0
         rhs[-1] = v1
-    return solve_banded((1, 1), ab, rhs, check_finite=False)
+    v = solve_banded((1, 1), ab, rhs, check_finite=False)
+    # a given end velocity is its own row (v = v_end): write it back exactly, since the pivoted solve
+    # may have mixed that row with its neighbour's and returned it to within rounding only
+    if kind0 != 2:
+        v[0] = v0
+    if kind1 != 2:
+        v[-1] = v1
+    return v
