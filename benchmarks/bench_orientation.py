@@ -1,19 +1,37 @@
-"""OrientationSpline against scipy's RotationSpline, in the same process: speed and accuracy.
+"""OrientationSpline, PositionSpline and PoseTrajectory against scipy, in the same process: speed,
+first-call costs, the cold and warm ``python -m planner demo``, and accuracy.
 
-Run: ``python benchmarks/bench_orientation.py`` (a few seconds; ``--quick`` for smaller sizes).
+Run: ``python benchmarks/bench_orientation.py`` (about two minutes with the demo runs; ``--quick`` for
+smaller sizes, ``--no-cold`` to skip every empty-cache run, ``--no-demo`` to skip the demo runs).
 
-Speed (best of ``--repeat`` runs each):
-1. evaluating 1e6 samples with rotation, angular velocity and acceleration (ours: one ``sample(t)``
-   that also gives the body-frame rates; scipy: ``spline(t)``, ``spline(t, 1)``, ``spline(t, 2)``);
-2. one scalar ``sample(t)`` call with all three (the per-tick cost of a 1 kHz loop);
-3. building through 1e5 waypoints;
-4. the first-call cost in a fresh process: numba loading the cached kernels (warm) and compiling them
-   from nothing (cold, an empty ``NUMBA_CACHE_DIR``).
+Speed (best of ``--repeat`` runs each; each row also prints the floor, the bare cost of the calls no
+implementation can avoid, and our ratio to it):
 
-Accuracy on the same waypoints: the largest error of the reported body rates against central finite
-differences of ``R(t)`` on SO(3), and the largest jumps of the angular velocity and acceleration across
-the waypoints (``t_k -+ eps``), for ours (exact, linear) and scipy; also a case with consecutive
-durations differing by 20x.
+1. 1e6 samples with rotation, angular velocity and acceleration. scipy's ``RotationSpline`` needs
+   three calls (``spline(t)``, ``spline(t, 1)``, ``spline(t, 2)``); ours one ``sample(t)``, fresh
+   arrays on one thread, and then into reused ``out=`` buffers on all available CPUs. Floor: writing the
+   120 MB of results into existing memory (``ndarray.fill``).
+2. One scalar ``sample(t)`` (the per-tick cost of a 1 kHz loop). Floor: the bare kernel call on
+   preallocated arrays (numba's dispatch of its arguments plus the arithmetic).
+3. A pose: ``PoseTrajectory.sample(t)`` against scipy's ``RotationSpline`` (three calls) plus
+   ``CubicSpline`` (three calls); 1e6 positions against ``CubicSpline`` (three calls).
+4. Building through 1e5 waypoints. Floor: the relative rotations ``Log(R_j^T R_{j+1})`` alone.
+
+Fairness: scipy's ``RotationSpline`` has no end-condition option; it fixes the body rate at each end to
+the end segment's mean rate ``dx / h``. Our spline is given exactly those end rates, so both solve the
+same C2 problem (their rates are compared and must agree), and scipy evaluates sorted times as ours.
+
+Accuracy on the same waypoints: the largest error of the reported body rates against the derivative of
+the spline's own ``R(t)``, from central differences on SO(3) extrapolated (Richardson, steps 1, 2 and
+4 ms, error O(h^6)) so that the column measures the spline's error, not the stencil's O(h^2) (rows
+that agree to two digits are at the differences' own resolution: none of them is then distinguishable
+from exact);
+the largest jumps of the angular velocity and acceleration across the waypoints (``t_k -+ eps``,
+Richardson-extrapolated to 0), for ours (exact, linear) and scipy.
+
+Cold start: the stages of ``python -m planner demo`` (imports, plan, track, report, scene) in fresh
+processes, with an empty numba cache (``NUMBA_CACHE_DIR`` a new temporary folder) and then warm, and
+the whole command's wall time both ways.
 """
 
 from __future__ import annotations
@@ -28,9 +46,14 @@ import time
 import warnings
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation, RotationSpline
 
+from planner import _kernels as _k
+from planner.trajectories import _sampling
 from planner.trajectories.orientation import OrientationSpline
+from planner.trajectories.pose import PoseTrajectory
+from planner.trajectories.position import PositionSpline
 
 
 def best_time(fn, repeat: int) -> float:
@@ -40,6 +63,10 @@ def best_time(fn, repeat: int) -> float:
         fn()
         best = min(best, time.perf_counter() - t0)
     return best
+
+
+def per_call(fn, k: int, repeat: int) -> float:
+    return best_time(lambda: [fn() for _ in range(k)], repeat) / k
 
 
 def waypoints(n: int, seed: int, uneven: bool = False, step: float = 0.8):
@@ -57,19 +84,52 @@ def waypoints(n: int, seed: int, uneven: bool = False, step: float = 0.8):
     return times, Rotation.concatenate(r)
 
 
+def scipy_end_rates(times, rots) -> dict:
+    """scipy's RotationSpline end conditions as our (world-frame) end velocities: body rate dx/h of the
+    end segments at both ends (``dx`` is fixed by its own rotation, so start and end frames agree)."""
+    dx = (rots[:-1].inv() * rots[1:]).as_rotvec()
+    R = rots.as_matrix()
+    return {
+        "start_velocity": R[0] @ (dx[0] / (times[1] - times[0])),
+        "end_velocity": R[-1] @ (dx[-1] / (times[-1] - times[-2])),
+    }
+
+
 def log_batch(R):
     return Rotation.from_matrix(R).as_rotvec()
 
 
-def accuracy(times, rots, eps_fd=1e-5, eps_jump=1e-9):
-    """Rows of (name, fd error rate, fd error acceleration, jump rate, jump acceleration)."""
+# ------------------------------------------------------------------------------------------ accuracy
+
+
+def richardson_rates(f, t, h):
+    """Body rate and acceleration of f's R(t) by central differences at steps h, 2h and 4h, extrapolated
+    twice (Richardson; the central difference's expansion is even in the step, so each level removes
+    one power of h^2: error O(h^6)). What is left is the resolution of a difference of the float64 R(t)
+    (its rounding over h) and the h^6 term on the shortest, fastest segments."""
+
+    def central(e):
+        Rp, wp = f(t + e)[:2]
+        Rm, wm = f(t - e)[:2]
+        w = log_batch(np.einsum("nji,njk->nik", Rm, Rp)) / (2 * e)  # Log(Rm^T Rp), body frame
+        return np.stack([w, (wp - wm) / (2 * e)])
+
+    d1, d2, d4 = central(h), central(2 * h), central(4 * h)
+    r1, r2 = (4 * d1 - d2) / 3, (4 * d2 - d4) / 3
+    w, a = (16 * r1 - r2) / 15
+    return w, a
+
+
+def accuracy(times, rots, h_fd=1e-3, eps_jump=1e-9):
+    """Rows of (name, rate error, acceleration error, jump rate, jump acceleration)."""
     rows = []
     tq = np.linspace(times[0], times[-1], 2001)[1:-1]
-    mid = tq[np.abs(tq[:, None] - times[None, :]).min(axis=1) > 2 * eps_fd]
+    mid = tq[np.abs(tq[:, None] - times[None, :]).min(axis=1) > 5 * h_fd]  # stencils within a segment
     knots = times[1:-1]
+    ends = scipy_end_rates(times, rots)
 
     def ours(method):
-        sp = OrientationSpline(times, rots, method=method)
+        sp = OrientationSpline(times, rots, method=method, **ends)
 
         def f(t):
             s = sp.sample(t)
@@ -97,11 +157,8 @@ def accuracy(times, rots, eps_fd=1e-5, eps_jump=1e-9):
         except Exception as e:  # report any failure of a peer in the table
             rows.append((name, f"failed: {type(e).__name__}", "", "", ""))
             continue
-        Rp, wp, _ = f(mid + eps_fd)
-        Rm, wm, _ = f(mid - eps_fd)
+        w_ref, a_ref = richardson_rates(f, mid, h_fd)
         _, w, a = f(mid)
-        w_fd = log_batch(np.einsum("nji,njk->nik", Rm, Rp)) / (2 * eps_fd)  # body: Log(Rm^T Rp)
-        a_fd = (wp - wm) / (2 * eps_fd)
 
         def world_jump(eps, f=f):
             Rl, wl, al = f(knots - eps)
@@ -117,10 +174,18 @@ def accuracy(times, rots, eps_fd=1e-5, eps_jump=1e-9):
         jw = np.abs(2 * w1 - w2).max()
         ja = np.abs(2 * a1 - a2).max()
         rows.append(
-            (name, f"{np.abs(w_fd - w).max():.1e}", f"{np.abs(a_fd - a).max():.1e}", f"{jw:.1e}", f"{ja:.1e}")
+            (
+                name,
+                f"{np.abs(w_ref - w).max():.1e}",
+                f"{np.abs(a_ref - a).max():.1e}",
+                f"{jw:.1e}",
+                f"{ja:.1e}",
+            )
         )
     return rows
 
+
+# ---------------------------------------------------------------------------------- fresh processes
 
 FIRST_CALL = textwrap.dedent(
     """
@@ -137,75 +202,228 @@ FIRST_CALL = textwrap.dedent(
     """
 )
 
+# the stages of planner.cli.demo.run, timed one by one
+DEMO_STAGES = textwrap.dedent(
+    """
+    import time, sys
+    from pathlib import Path
+    T = [("start", time.perf_counter())]
+    import robots
+    from planner.cli.demo import demo_waypoints_path
+    from planner.io.waypoints import load_waypoints
+    from planner.validation.report import format_summary, write_report
+    from planner.validation.tracking import reference_for_robot, track
+    from planner.viz import show_tracking
+    T.append(("imports", time.perf_counter()))
+    waypoints = load_waypoints(demo_waypoints_path())
+    robot = robots.load(waypoints.robot or "ur5")
+    T.append(("load waypoints + robot", time.perf_counter()))
+    reference = reference_for_robot(waypoints, robot)
+    T.append(("plan (spline build)", time.perf_counter()))
+    result = track(robot, reference, q0=None, dt=0.001, solver="osqp")
+    T.append(("track (IK loop)", time.perf_counter()))
+    out = Path(sys.argv[1])
+    write_report(result, out)
+    T.append(("report (json, npz, PNG plots)", time.perf_counter()))
+    format_summary(result.summary())
+    T.append(("summary", time.perf_counter()))
+    show_tracking(result, robot, reference=reference, fps=30.0).save_html(out / "scene.html")
+    T.append(("scene (Meshcat html)", time.perf_counter()))
+    for (_, a), (name, b) in zip(T, T[1:]):
+        print(f"{name}={b - a}")
+    """
+)
 
-def first_call(cold: bool) -> tuple[float, float, float]:
+
+def fresh(code_or_args, cache: str | None, *args: str) -> subprocess.CompletedProcess:
     env = dict(os.environ)
-    with tempfile.TemporaryDirectory() as d:
-        if cold:
-            env["NUMBA_CACHE_DIR"] = d
-        out = subprocess.run(
-            [sys.executable, "-c", FIRST_CALL], env=env, capture_output=True, text=True, check=True
-        ).stdout
-    a, b, c = (float(x) for x in out.split())
-    return a, b, c
+    if cache is not None:
+        env["NUMBA_CACHE_DIR"] = cache
+    argv = [sys.executable, *code_or_args] if isinstance(code_or_args, list) else [sys.executable, "-c"]
+    if not isinstance(code_or_args, list):
+        argv.append(code_or_args)
+    return subprocess.run([*argv, *args], env=env, capture_output=True, text=True, check=True)
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="smaller sizes (1e5 samples, 1e4 waypoints)")
-    ap.add_argument("--repeat", type=int, default=3, help="runs per timing, best kept")
-    ap.add_argument("--no-cold", action="store_true", help="skip the cold-compile first-call measurement")
-    args = ap.parse_args(argv)
+def first_call(cache: str | None) -> tuple[float, ...]:
+    return tuple(float(x) for x in fresh(FIRST_CALL, cache).stdout.split())
+
+
+def demo_stages(cache: str | None) -> list[tuple[str, float]]:
+    with tempfile.TemporaryDirectory() as out:
+        lines = fresh(DEMO_STAGES, cache, out).stdout.strip().splitlines()
+    return [(a, float(b)) for a, b in (line.rsplit("=", 1) for line in lines)]
+
+
+def demo_wall(cache: str | None) -> tuple[float, str]:
+    with tempfile.TemporaryDirectory() as out:
+        t0 = time.perf_counter()
+        r = fresh(["-m", "planner", "demo", "--out", out], cache)
+        wall = time.perf_counter() - t0
+    note = "; ".join(line for line in r.stderr.splitlines() if "compiling" in line)
+    return wall, note
+
+
+# ------------------------------------------------------------------------------------------- speed
+
+
+def fmt(s):
+    return f"{s * 1e3:10.3f} ms" if s >= 1e-3 else f"{s * 1e6:10.2f} us"
+
+
+def speed_rows(args) -> list[tuple[str, float, float, float]]:
+    """(case, scipy, ours, floor) rows."""
     m_eval = 100_000 if args.quick else 1_000_000
     n_build = 10_000 if args.quick else 100_000
-
+    rep = args.repeat
     times, rots = waypoints(1000, seed=1)
-    ours = OrientationSpline(times, rots)
+    ends = scipy_end_rates(times, rots)
+    ours = OrientationSpline(times, rots, **ends)
     ref = RotationSpline(times, rots)
     tq = np.sort(np.random.default_rng(2).uniform(times[0], times[-1], m_eval))
-    ours.sample(tq[:10])  # load the kernels before timing
-
+    dev = max(np.abs(ours.sample(tq[::97]).angular_velocity_body - ref(tq[::97], 1)).max(), 0.0)
+    print(f"same problem check: max |omega_body ours - scipy| = {dev:.1e} rad/s over {tq[::97].size} times")
     rows = []
-    t_ours = best_time(lambda: ours.sample(tq), args.repeat)
-    t_ref = best_time(lambda: (ref(tq), ref(tq, 1), ref(tq, 2)), args.repeat)
-    rows.append((f"evaluate {m_eval:.0e} samples (R, w, wdot)", t_ref, t_ours))
+
+    t_ref = best_time(lambda: (ref(tq), ref(tq, 1), ref(tq, 2)), rep)
+    R, V = ours.empty_buffers(m_eval)
+    t_fill = best_time(lambda: (R.fill(0.0), V.fill(0.0)), rep)
+    name = f"evaluate {m_eval:.0e} samples (R, w, wdot)"
+    rows.append(
+        (name + ", fresh arrays, 1 thread", t_ref, best_time(lambda: ours.sample(tq, workers=1), rep), t_fill)
+    )
+    w = _sampling.default_workers(m_eval)
+    t_out = best_time(lambda: ours.sample(tq, out=(R, V)), rep)
+    rows.append((name + f", out= buffers, {w} thread(s)", t_ref, t_out, t_fill))
 
     ts = float(tq[len(tq) // 3])
     k = 2000
-    t_ours = best_time(lambda: [ours.sample(ts) for _ in range(k)], args.repeat) / k
-    t_ref = best_time(lambda: [(ref(ts), ref(ts, 1), ref(ts, 2)) for _ in range(200)], args.repeat) / 200
-    rows.append(("one scalar sample(t) (R, w, wdot)", t_ref, t_ours))
+    tq1, R1, V1 = np.array((ts,)), np.empty((1, 3, 3)), np.empty((4, 1, 3))
+    floor1 = per_call(lambda: _k.eval_spline(tq1, ours._table, False, 0, R1, V1), k, rep)
+    rows.append(
+        (
+            "one scalar sample(t) (R, w, wdot)",
+            per_call(lambda: (ref(ts), ref(ts, 1), ref(ts, 2)), 200, rep),
+            per_call(lambda: ours.sample(ts), k, rep),
+            floor1,
+        )
+    )
+
+    pos = np.random.default_rng(7).normal(size=(times.size, 3))
+    cs = CubicSpline(times, pos, bc_type=((1, np.zeros(3)), (1, np.zeros(3))))
+    ps = PositionSpline(times, pos)
+    pose = PoseTrajectory(ours, ps)
+    P1 = np.empty((3, 1, 3))
+    floor_pose = per_call(
+        lambda: (
+            _k.eval_spline(tq1, ours._table, False, 0, R1, V1),
+            _k.eval_position(tq1, ps._table, False, 0, P1),
+        ),
+        k,
+        rep,
+    )
+    rows.append(
+        (
+            "one scalar pose sample(t) (R, w, wdot, p, v, a)",
+            per_call(lambda: (ref(ts), ref(ts, 1), ref(ts, 2), cs(ts), cs(ts, 1), cs(ts, 2)), 200, rep),
+            per_call(lambda: pose.sample(ts), k, rep),
+            floor_pose,
+        )
+    )
+    P = np.empty((3, m_eval, 3))
+    rows.append(
+        (
+            f"evaluate {m_eval:.0e} positions (p, v, a), out=, {w} thread(s)",
+            best_time(lambda: (cs(tq), cs(tq, 1), cs(tq, 2)), rep),
+            best_time(lambda: ps.sample(tq, out=P), rep),
+            best_time(lambda: P.fill(0.0), rep),
+        )
+    )
 
     tb, rb = waypoints(n_build, seed=3)
     rb_m = rb.as_matrix()
-    t_ref = best_time(lambda: RotationSpline(tb, rb), max(1, args.repeat - 1))
-    t_ours = best_time(lambda: OrientationSpline(tb, rb_m), args.repeat)
-    it = OrientationSpline(tb, rb_m).iterations
-    rows.append((f"build through {n_build:.0e} waypoints (exact, {it} Newton it.)", t_ref, t_ours))
-    t_lin = best_time(lambda: OrientationSpline(tb, rb_m, method="linear"), args.repeat)
-    rows.append((f"build through {n_build:.0e} waypoints (linear)", t_ref, t_lin))
+    ends_b = scipy_end_rates(tb, rb)
+    dx = np.empty((n_build - 1, 3))
+    t_log = best_time(lambda: _k.relative_logs(rb_m, dx), rep)
+    t_ref = best_time(lambda: RotationSpline(tb, rb), max(1, rep - 1))
+    t_ours = best_time(lambda: OrientationSpline(tb, rb_m, **ends_b), rep)
+    it = OrientationSpline(tb, rb_m, **ends_b).iterations
+    rows.append((f"build through {n_build:.0e} waypoints (exact, {it} Newton it.)", t_ref, t_ours, t_log))
+    t_lin = best_time(lambda: OrientationSpline(tb, rb_m, method="linear", **ends_b), rep)
+    rows.append((f"build through {n_build:.0e} waypoints (linear)", t_ref, t_lin, t_log))
+    return rows
 
-    def fmt(s):
-        return f"{s * 1e3:10.3f} ms" if s >= 1e-3 else f"{s * 1e6:10.2f} us"
 
-    print(f"numpy {np.__version__}, python {sys.version.split()[0]}, {os.cpu_count()} CPUs")
+def print_speed(rows) -> None:
+    head = ("scipy", "ours", "speed-up", "floor", "ours/floor")
+    print(
+        f"| {'case':62s} | {head[0]:>13s} | {head[1]:>13s} | {head[2]:>8s} | {head[3]:>13s} "
+        f"| {head[4]:>10s} |"
+    )
+    print(f"| {'-' * 62} | {'-' * 13} | {'-' * 13} | {'-' * 8} | {'-' * 13} | {'-' * 10} |")
+    for name, a, b, f in rows:
+        print(
+            f"| {name:62s} | {fmt(a):>13s} | {fmt(b):>13s} | {a / b:7.1f}x | {fmt(f):>13s} | {b / f:9.2f}x |"
+        )
+
+
+def print_cold_start(args) -> None:
     print()
-    print(f"| {'case':52s} | {'scipy':>13s} | {'ours':>13s} | {'speed-up':>8s} |")
-    print(f"| {'-' * 52} | {'-' * 13} | {'-' * 13} | {'-' * 8} |")
-    for name, a, b in rows:
-        print(f"| {name:52s} | {fmt(a):>13s} | {fmt(b):>13s} | {a / b:7.1f}x |")
-    print()
-    warm = first_call(cold=False)
+    warm = first_call(None)
     print(
         f"first call, fresh process, cached kernels: import {warm[0] * 1e3:.0f} ms, "
         f"first build {warm[1] * 1e3:.0f} ms, first sample {warm[2] * 1e3:.0f} ms"
     )
     if not args.no_cold:
-        cold = first_call(cold=True)
+        with tempfile.TemporaryDirectory() as cache:
+            cold = first_call(cache)
         print(
             f"first call, fresh process, empty numba cache (compile): import {cold[0] * 1e3:.0f} ms, "
             f"first build {cold[1] * 1e3:.0f} ms, first sample {cold[2] * 1e3:.0f} ms"
         )
+    if args.no_demo:
+        return
+    print()
+    print("python -m planner demo, stages in fresh processes [s]:")
+    with tempfile.TemporaryDirectory() as cache:
+        runs = []
+        if not args.no_cold:
+            runs.append(("cold (empty numba cache)", demo_stages(cache)))
+        runs.append(("warm (cached kernels)", demo_stages(cache if not args.no_cold else None)))
+        names = [n for n, _ in runs[0][1]]
+        print(f"| {'stage':30s} | " + " | ".join(f"{label:>24s}" for label, _ in runs) + " |")
+        print(f"| {'-' * 30} | " + " | ".join("-" * 24 for _ in runs) + " |")
+        for i, n in enumerate(names):
+            print(f"| {n:30s} | " + " | ".join(f"{r[i][1]:24.2f}" for _, r in runs) + " |")
+        print(f"| {'total':30s} | " + " | ".join(f"{sum(v for _, v in r):24.2f}" for _, r in runs) + " |")
+    with tempfile.TemporaryDirectory() as cache:
+        if not args.no_cold:
+            wall, note = demo_wall(cache)
+            print(
+                f"whole `python -m planner demo`, cold: {wall:.2f} s" + (f" (stderr: {note})" if note else "")
+            )
+        wall, _ = demo_wall(cache if not args.no_cold else None)
+        print(f"whole `python -m planner demo`, warm: {wall:.2f} s")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="smaller sizes (1e5 samples, 1e4 waypoints)")
+    ap.add_argument("--repeat", type=int, default=5, help="runs per timing, best kept")
+    ap.add_argument("--no-cold", action="store_true", help="skip the empty-cache (compile) runs")
+    ap.add_argument("--no-demo", action="store_true", help="skip the demo runs")
+    args = ap.parse_args(argv)
+
+    print(
+        f"numpy {np.__version__}, python {sys.version.split()[0]}, {os.cpu_count()} CPUs "
+        f"({_sampling.available_cpus()} available), load average {os.getloadavg()[0]:.1f}"
+    )
+    warm_up = OrientationSpline([0.0, 1.0, 2.0], np.stack([np.eye(3)] * 3))
+    warm_up.sample(np.linspace(0, 2, 5))
+    PositionSpline([0.0, 1.0], np.zeros((2, 3))).sample(0.5)
+    print()
+    print_speed(speed_rows(args))
+    print_cold_start(args)
 
     cases = (
         ("50 random waypoints, steps ~1.3 rad, durations 0.5-1.5 s", waypoints(50, seed=4)),
@@ -220,14 +438,16 @@ def main(argv=None) -> int:
     )
     for title, (t_a, r_a) in cases:
         print()
-        print(f"accuracy, {title}:")
-        print("body rates vs central differences of R(t) (eps 1e-5); jumps across the waypoints")
-        print("(world frame, t_k -+ 1e-9, Richardson-extrapolated to 0)")
-        head = ("spline", "fd err w", "fd err wdot", "jump w", "jump wdot")
-        print(f"| {head[0]:12s} | {head[1]:>9s} | {head[2]:>11s} | {head[3]:>9s} | {head[4]:>9s} |")
-        print(f"| {'-' * 12} | {'-' * 9} | {'-' * 11} | {'-' * 9} | {'-' * 9} |")
+        print(f"accuracy, {title}, scipy's end rates for all:")
+        print("body rates vs the derivative of the spline's own R(t) (central differences on SO(3), steps")
+        print(
+            "1e-3 / 2e-3 s, Richardson); jumps across the waypoints (world, t_k -+ 1e-9, extrapolated to 0)"
+        )
+        head = ("spline", "err w", "err wdot", "jump w", "jump wdot")
+        print(f"| {head[0]:12s} | {head[1]:>9s} | {head[2]:>9s} | {head[3]:>9s} | {head[4]:>9s} |")
+        print(f"| {'-' * 12} | {'-' * 9} | {'-' * 9} | {'-' * 9} | {'-' * 9} |")
         for name, a, b, c, d in accuracy(t_a, r_a):
-            print(f"| {name:12s} | {a:>9s} | {b:>11s} | {c:>9s} | {d:>9s} |")
+            print(f"| {name:12s} | {a:>9s} | {b:>9s} | {c:>9s} | {d:>9s} |")
     return 0
 
 
