@@ -26,10 +26,15 @@ divided by ``theta`` so that ``d/dt a(theta) = da * (x . xdot)`` needs no divisi
 from __future__ import annotations
 
 import math
+import os
 from fractions import Fraction
 
 import numba as nb
 import numpy as np
+
+from planner import _numba_cache
+
+_numba_cache.configure(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 SERIES_THRESHOLD = 1.0  # theta below which the series are used [rad]
 PI_AXIS_TOLERANCE = 1e-10  # |cos(theta/2)| below which Log picks the canonical axis sign (see log)
@@ -813,3 +818,25 @@ def matTvec_batch(M, v, out):
     for i in range(M.shape[0]):
         for p in range(3):
             out[i, p] = M[i, 0, p] * v[i, 0] + M[i, 1, p] * v[i, 1] + M[i, 2, p] * v[i, 2]
+
+
+# ----------------------------------------------------------------------------------------------------
+# The kernels a first build and sample compile, for the one notice a cold cache gives
+# (planner._numba_cache.announce, called by the spline constructors); the compile times together as
+# measured by bench_orientation's cold first call on the project's 2-core machine.
+
+SPLINE_KERNELS = (
+    rotation_check,
+    project_batch,
+    relative_logs,
+    jr_inv_batch,
+    jr_batch,
+    segment_coefficients,
+    exact_system,
+    block_thomas,
+    matvec_batch,
+    eval_spline,
+)
+SPLINE_COMPILE_SECONDS = 6.0
+POSITION_KERNELS = (eval_position,)
+POSITION_COMPILE_SECONDS = 0.5

@@ -47,6 +47,7 @@ from scipy.linalg import solve_banded
 from scipy.spatial.transform import Rotation
 
 from planner import _kernels as _k
+from planner import _numba_cache
 from planner.checks import ROTATION_TOLERANCE, as_rotation, as_rotations, check_extrapolate, check_times
 from planner.errors import ConvergenceError, InputError
 from planner.trajectories import _sampling as _s
@@ -225,6 +226,7 @@ class OrientationSpline(TimeSpan):
         tol: float = 1e-12,
         max_iterations: int = 50,
     ) -> None:
+        _numba_cache.announce("spline", _k.SPLINE_KERNELS, _k.SPLINE_COMPILE_SECONDS)
         if method not in _METHODS:
             raise InputError(f"unknown method {method!r}; known: {', '.join(_METHODS)}", item="method")
         self._extrapolate = check_extrapolate(extrapolate)

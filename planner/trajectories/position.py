@@ -28,6 +28,7 @@ import numpy as np
 from scipy.linalg import solve_banded
 
 from planner import _kernels as _k
+from planner import _numba_cache
 from planner.checks import as_float_array, check_extrapolate, check_sample_times, check_times
 from planner.errors import InputError
 from planner.trajectories import _sampling as _s
@@ -81,6 +82,7 @@ class PositionSpline(TimeSpan):
         end_velocity: Any = None,
         extrapolate: str | None = None,
     ) -> None:
+        _numba_cache.announce("position spline", _k.POSITION_KERNELS, _k.POSITION_COMPILE_SECONDS)
         self._extrapolate = check_extrapolate(extrapolate)
         p = as_float_array(positions, "positions")
         if p.ndim != 2 or p.shape[1] != 3:
