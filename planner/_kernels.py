@@ -416,6 +416,7 @@ def relative_logs(R, out):
 
 TABLE_WIDTH = 20  # orientation rows: t, h, R (9), dx (3), h v0 (3), h v1 (3)
 POSITION_WIDTH = 8  # position rows: t, h, p (3), v (3)
+POSE_WIDTH = TABLE_WIDTH + 6  # a pose on shared knots: an orientation row, then p (3), v (3)
 
 
 @_jit_inline
@@ -463,11 +464,28 @@ def _hermite_basis(u):
     )
 
 
+@_jit_inline
+def _position_into(table, j, c, h, ih, B0, B1, B2, D0, D1, D2, S0, S1, S2, out, r, o):
+    """Cubic Hermite position of segment j (columns c .. c+2: p, c+3 .. c+5: v of the table) into
+    out[r, o], its velocity into out[r+1, o], its acceleration into out[r+2, o]:
+    p = p_j (1 - H01) + p_{j+1} H01 + h (v_j H10 + v_{j+1} H11), both knots held exactly."""
+    for p in range(3):
+        pa = table[j, c + p]
+        pb = table[j + 1, c + p]
+        va = h * table[j, c + 3 + p]
+        vb = h * table[j + 1, c + 3 + p]
+        d = pb - pa
+        out[r, o, p] = pa * (1.0 - B0) + pb * B0 + va * B1 + vb * B2
+        out[r + 1, o, p] = (d * D0 + va * D1 + vb * D2) * ih
+        out[r + 2, o, p] = (d * S0 + va * S1 + vb * S2) * (ih * ih)
+
+
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
 def eval_spline(tq, table, hold, lo, out_R, out_V):
     """Evaluate the orientation spline at tq (m,) into rows lo .. lo+m-1 of the outputs: rotation
-    out_R (M, 3, 3) and rates out_V (K, M, 3): V[0] omega, V[1] omegadot (world) and, if K = 4,
-    V[2] omega_body, V[3] omegadot_body.
+    out_R (M, 3, 3) and rates out_V (K, M, 3): V[0] omega, V[1] omegadot (world) and, if K >= 4,
+    V[2] omega_body, V[3] omegadot_body; with a pose table (POSE_WIDTH columns) and K = 7, also
+    V[4] position, V[5] velocity, V[6] acceleration (as eval_position).
 
     With hold, times outside [t_0, t_N] give the end rotation and zero rates (otherwise the caller has
     checked the range). One signature: C-contiguous float64 arrays, a bool and an int64.
@@ -476,6 +494,7 @@ def eval_spline(tq, table, hold, lo, out_R, out_V):
     t0 = table[0, 0]
     tN = table[last, 0]
     body = out_V.shape[0] > 2
+    pose = out_V.shape[0] > 6 and table.shape[1] >= POSE_WIDTH
     j = 0
     for i in range(tq.shape[0]):
         t = tq[i]
@@ -488,6 +507,9 @@ def eval_spline(tq, table, hold, lo, out_R, out_V):
             for r in range(out_V.shape[0]):
                 for p in range(3):
                     out_V[r, o, p] = 0.0
+            if pose:
+                for p in range(3):
+                    out_V[4, o, p] = table[k, TABLE_WIDTH + p]
             continue
         j = _segment(t, table, j)
         row = table[j]
@@ -554,6 +576,8 @@ def eval_spline(tq, table, hold, lo, out_R, out_V):
             out_V[3, o, 0] = ab0
             out_V[3, o, 1] = ab1
             out_V[3, o, 2] = ab2
+        if pose:
+            _position_into(table, j, TABLE_WIDTH, h, ih, B0, B1, B2, D0, D1, D2, S0, S1, S2, out_V, 4, o)
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
@@ -583,16 +607,7 @@ def eval_position(tq, table, hold, lo, out):
         h = table[j, 1]
         u = (t - table[j, 0]) / h
         B0, B1, B2, D0, D1, D2, S0, S1, S2 = _hermite_basis(u)
-        ih = 1.0 / h
-        for p in range(3):
-            pa = table[j, 2 + p]
-            pb = table[j + 1, 2 + p]
-            va = h * table[j, 5 + p]
-            vb = h * table[j + 1, 5 + p]
-            d = pb - pa
-            out[0, o, p] = pa * (1.0 - B0) + pb * B0 + va * B1 + vb * B2
-            out[1, o, p] = (d * D0 + va * D1 + vb * D2) * ih
-            out[2, o, p] = (d * S0 + va * S1 + vb * S2) * (ih * ih)
+        _position_into(table, j, 2, h, 1.0 / h, B0, B1, B2, D0, D1, D2, S0, S1, S2, out, 0, o)
 
 
 # ----------------------------------------------------------------------------------------------------

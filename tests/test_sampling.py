@@ -189,18 +189,23 @@ def test_one_compiled_signature_whatever_the_input_layout(rng):
 def test_scalar_paths_equal_the_batch_paths(rng):
     sp, ps = _random_spline(rng)
     held = OrientationSpline(sp.times, sp.rotations, extrapolate="hold")
-    for pose in (
-        PoseTrajectory(sp, ps),
+    other_knots = PositionSpline(np.append(sp.times[:-1:2], sp.end_time), rng.normal(size=(21, 3)))
+    poses = (
+        PoseTrajectory(sp, ps),  # shared knots: one pose table, one kernel call
         PoseTrajectory(sp),
-        PoseTrajectory(held, ps.__class__(ps.times, ps.positions, extrapolate="hold")),
-    ):
+        PoseTrajectory(held, PositionSpline(ps.times, ps.positions, extrapolate="hold")),
+        PoseTrajectory(sp, other_knots),  # two kernel calls
+        PoseTrajectory(held, ps),  # different extrapolation: two kernel calls
+    )
+    assert [p._fast[5] is None for p in poses] == [True, True, True, False, False]
+    for pose in poses:
         for t in (*rng.uniform(sp.start_time, sp.end_time, 5), sp.start_time, sp.end_time):
             one, batch = pose.sample(float(t)), pose.sample(np.array([t]))
             for name in ("rotation", "angular_velocity", "angular_acceleration", "angular_velocity_body"):
                 np.testing.assert_allclose(getattr(one, name), getattr(batch, name)[0], atol=1e-14)
             if pose.has_position:
-                np.testing.assert_array_equal(one.position, batch.position[0])
-                np.testing.assert_array_equal(one.linear_acceleration, batch.linear_acceleration[0])
+                for name in ("position", "linear_velocity", "linear_acceleration"):  # one kernel or two
+                    np.testing.assert_allclose(getattr(one, name), getattr(batch, name)[0], atol=1e-13)
             else:
                 assert one.position is None and not one.has_position
             assert isinstance(one.time, float)

@@ -445,8 +445,8 @@ class OrientationSpline(TimeSpan):
         R = np.empty((1, 3, 3))
         V = np.empty((4, 1, 3))  # omega, omegadot, and the body ones: one block
         _k.eval_spline(tq, self._table, hold, 0, R, V)
-        R.flags.writeable = False
-        V.flags.writeable = False  # views taken from here on are read-only too
+        R.setflags(write=False)
+        V.setflags(write=False)  # views taken from here on are read-only too
         return orientation_sample_fast(t, R[0], V[0, 0], V[1, 0], V[2, 0], V[3, 0])
 
     @staticmethod

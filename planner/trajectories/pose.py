@@ -197,22 +197,25 @@ class PoseTrajectory:
 
     def _fast_sample(self, t: float) -> PoseSample | None:
         """The scalar path for an :class:`OrientationSpline` with a :class:`PositionSpline` (or none):
-        both compiled kernels on one buffer, no intermediate samples. None (take the general path, which
-        raises) for a time outside the orientation's span that it does not hold."""
+        compiled kernels on one buffer, no intermediate samples; one kernel call when both share their
+        knots (a pose table). None (take the general path, which raises) for a time outside the
+        orientation's span that it does not hold."""
         o_table, o_hold, (t0, tN), p_table, p_hold, p_span = self._fast
         if not (t0 <= t <= tN) and not (o_hold and math.isfinite(t)):
             return None
         R = np.empty((1, 3, 3))
         V = np.empty((7, 1, 3))  # omega, omegadot, their body versions, position, velocity, acceleration
         tq = np.array((t,))
-        _k.eval_spline(tq, o_table, o_hold, 0, R, V[:4])
-        R.flags.writeable = False
+        if p_span is None:  # one pose table (shared knots, same extrapolation), or no position
+            _k.eval_spline(tq, o_table, o_hold, 0, R, V)
+        else:
+            _k.eval_spline(tq, o_table, o_hold, 0, R, V[:4])
+            tp = t if p_hold else min(max(t, p_span[0]), p_span[1])  # spans agree to SPAN_TOLERANCE
+            _k.eval_position(tq if tp == t else np.array((tp,)), p_table, p_hold, 0, V[4:])
+        R.setflags(write=False)
+        V.setflags(write=False)
         if p_table is None:
-            V.flags.writeable = False
             return pose_sample_fast(t, R[0], V[0, 0], V[1, 0], V[2, 0], V[3, 0], None, None, None)
-        tp = t if p_hold else min(max(t, p_span[0]), p_span[1])  # the spans agree to SPAN_TOLERANCE
-        _k.eval_position(tq if tp == t else np.array((tp,)), p_table, p_hold, 0, V[4:])
-        V.flags.writeable = False
         return pose_sample_fast(t, R[0], V[0, 0], V[1, 0], V[2, 0], V[3, 0], V[4, 0], V[5, 0], V[6, 0])
 
     def _clip_to_position(self, t: Any) -> Any:
@@ -247,14 +250,21 @@ class PoseTrajectory:
 
 
 def _fast_parts(orientation: Any, position: Any) -> tuple | None:
-    """The compiled tables of the parts when both are this package's splines, for the scalar path."""
+    """What the scalar path needs when the parts are this package's splines: (orientation table, its
+    hold, its span, position table or None, its hold, its span or None when the position rides in a
+    pose table of the orientation's knots); None for other parts."""
     from planner.trajectories.orientation import OrientationSpline
 
     if type(orientation) is not OrientationSpline or not (
         position is None or type(position) is PositionSpline
     ):
         return None
-    o = (orientation._table, orientation.extrapolate == "hold", orientation._span)
+    o_hold = orientation.extrapolate == "hold"
     if position is None:
-        return (*o, None, False, None)
-    return (*o, position._table, position.extrapolate == "hold", position._span)
+        return (orientation._table, o_hold, orientation._span, None, False, None)
+    p_hold = position.extrapolate == "hold"
+    ot, pt = orientation._table, position._table
+    if p_hold == o_hold and ot.shape[0] == pt.shape[0] and np.array_equal(ot[:, 0], pt[:, 0]):
+        pose_table = np.ascontiguousarray(np.concatenate([ot, pt[:, 2:8]], axis=1))
+        return (pose_table, o_hold, orientation._span, pose_table, p_hold, None)
+    return (ot, o_hold, orientation._span, pt, p_hold, position._span)
