@@ -502,13 +502,15 @@ def _segment_table(times, R, dx, h, v0, v1) -> np.ndarray:
     ends of segment ``j``. The sampler evaluates each segment in its local time ``u = (t - t_j) / h_j``
     from these (see :func:`planner._kernels.eval_spline`), so knots hold to rounding for any durations."""
     n = times.shape[0]
-    table = np.zeros((n, _k.TABLE_WIDTH))
+    table = np.empty((n, _k.TABLE_WIDTH))
     table[:, 0] = times
     table[:-1, 1] = h
     table[:, 2:11] = R.reshape(n, 9)
     table[:-1, 11:14] = dx
-    table[:-1, 14:17] = h[:, None] * v0
-    table[:-1, 17:20] = h[:, None] * v1
+    np.multiply(h[:, None], v0, out=table[:-1, 14:17])
+    np.multiply(h[:, None], v1, out=table[:-1, 17:20])
+    table[-1, 1] = 0.0
+    table[-1, 11:] = 0.0
     return table
 
 
