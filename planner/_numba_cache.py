@@ -47,7 +47,8 @@ def configure(package_dir: str) -> str | None:
     cache). Must run before the ``cache=True`` kernels are defined."""
     import numba
 
-    if numba.config.CACHE_DIR:
+    config: Any = numba.config
+    if config.CACHE_DIR:
         return None
     if _writable(os.path.join(package_dir, "__pycache__")) or _writable(_user_wide()):
         return None
@@ -55,7 +56,7 @@ def configure(package_dir: str) -> str | None:
     folder = os.path.join(tempfile.gettempdir(), f"planner-numba-cache-{uid}")
     if not _writable(folder):
         return None  # nothing writable at all: numba reports it at the first kernel definition
-    numba.config.CACHE_DIR = folder
+    config.CACHE_DIR = folder
     os.environ["NUMBA_CACHE_DIR"] = folder  # subprocesses (a sweep's workers) find the same cache
     return folder
 

@@ -200,6 +200,8 @@ class PoseTrajectory:
         compiled kernels on one buffer, no intermediate samples; one kernel call when both share their
         knots (a pose table). None (take the general path, which raises) for a time outside the
         orientation's span that it does not hold."""
+        if self._fast is None:
+            return None
         o_table, o_hold, (t0, tN), p_table, p_hold, p_span = self._fast
         if not (t0 <= t <= tN) and not (o_hold and math.isfinite(t)):
             return None
