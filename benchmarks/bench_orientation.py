@@ -441,7 +441,7 @@ def main(argv=None) -> int:
         print(f"accuracy, {title}, scipy's end rates for all:")
         print("body rates vs the derivative of the spline's own R(t) (central differences on SO(3), steps")
         print(
-            "1e-3 / 2e-3 s, Richardson); jumps across the waypoints (world, t_k -+ 1e-9, extrapolated to 0)"
+            "1, 2, 4 ms, Richardson to O(h^6)); jumps across the waypoints (world, t_k -+ 1e-9, to 0)"
         )
         head = ("spline", "err w", "err wdot", "jump w", "jump wdot")
         print(f"| {head[0]:12s} | {head[1]:>9s} | {head[2]:>9s} | {head[3]:>9s} | {head[4]:>9s} |")
