@@ -11,10 +11,12 @@ implementation can avoid, and our ratio to it):
    three calls (``spline(t)``, ``spline(t, 1)``, ``spline(t, 2)``); ours one ``sample(t)``, fresh
    arrays on one thread, and then into reused ``out=`` buffers on all available CPUs. Floor: writing the
    120 MB of results into existing memory (``ndarray.fill``).
-2. One scalar ``sample(t)`` (the per-tick cost of a 1 kHz loop). Floor: the bare kernel call on
+2. One scalar ``sample(t)`` (the per-tick cost of a 1 kHz loop), the best of 40 bursts of ~2 ms (so
+   that preemption on a shared machine is left out, for both). Floor: the bare kernel call on
    preallocated arrays (numba's dispatch of its arguments plus the arithmetic).
 3. A pose: ``PoseTrajectory.sample(t)`` against scipy's ``RotationSpline`` (three calls) plus
-   ``CubicSpline`` (three calls); 1e6 positions against ``CubicSpline`` (three calls).
+   ``CubicSpline`` (three calls; floor: our one kernel call on the pose table); 1e6 positions against
+   ``CubicSpline`` (three calls).
 4. Building through 1e5 waypoints. Floor: the relative rotations ``Log(R_j^T R_{j+1})`` alone.
 
 Fairness: scipy's ``RotationSpline`` has no end-condition option; it fixes the body rate at each end to
@@ -65,7 +67,12 @@ def best_time(fn, repeat: int) -> float:
     return best
 
 
-def per_call(fn, k: int, repeat: int) -> float:
+def per_call(fn, budget: float = 2e-3, repeat: int = 40) -> float:
+    """Seconds per call of a short ``fn``: the best of ``repeat`` bursts of about ``budget`` seconds
+    each (short bursts fit between the scheduler's preemptions on a shared machine)."""
+    t0 = time.perf_counter()
+    fn()
+    k = max(1, int(budget / max(time.perf_counter() - t0, 1e-7)))
     return best_time(lambda: [fn() for _ in range(k)], repeat) / k
 
 
@@ -297,14 +304,13 @@ def speed_rows(args) -> list[tuple[str, float, float, float]]:
     rows.append((name + f", out= buffers, {w} thread(s)", t_ref, t_out, t_fill))
 
     ts = float(tq[len(tq) // 3])
-    k = 2000
     tq1, R1, V1 = np.array((ts,)), np.empty((1, 3, 3)), np.empty((4, 1, 3))
-    floor1 = per_call(lambda: _k.eval_spline(tq1, ours._table, False, 0, R1, V1), k, rep)
+    floor1 = per_call(lambda: _k.eval_spline(tq1, ours._table, False, 0, R1, V1))
     rows.append(
         (
             "one scalar sample(t) (R, w, wdot)",
-            per_call(lambda: (ref(ts), ref(ts, 1), ref(ts, 2)), 200, rep),
-            per_call(lambda: ours.sample(ts), k, rep),
+            per_call(lambda: (ref(ts), ref(ts, 1), ref(ts, 2))),
+            per_call(lambda: ours.sample(ts)),
             floor1,
         )
     )
@@ -313,20 +319,14 @@ def speed_rows(args) -> list[tuple[str, float, float, float]]:
     cs = CubicSpline(times, pos, bc_type=((1, np.zeros(3)), (1, np.zeros(3))))
     ps = PositionSpline(times, pos)
     pose = PoseTrajectory(ours, ps)
-    P1 = np.empty((3, 1, 3))
-    floor_pose = per_call(
-        lambda: (
-            _k.eval_spline(tq1, ours._table, False, 0, R1, V1),
-            _k.eval_position(tq1, ps._table, False, 0, P1),
-        ),
-        k,
-        rep,
-    )
+    V7 = np.empty((7, 1, 3))
+    pose_table = pose._fast[0]  # shared knots: orientation and position in one table, one call
+    floor_pose = per_call(lambda: _k.eval_spline(tq1, pose_table, False, 0, R1, V7))
     rows.append(
         (
             "one scalar pose sample(t) (R, w, wdot, p, v, a)",
-            per_call(lambda: (ref(ts), ref(ts, 1), ref(ts, 2), cs(ts), cs(ts, 1), cs(ts, 2)), 200, rep),
-            per_call(lambda: pose.sample(ts), k, rep),
+            per_call(lambda: (ref(ts), ref(ts, 1), ref(ts, 2), cs(ts), cs(ts, 1), cs(ts, 2))),
+            per_call(lambda: pose.sample(ts)),
             floor_pose,
         )
     )
@@ -440,9 +440,7 @@ def main(argv=None) -> int:
         print()
         print(f"accuracy, {title}, scipy's end rates for all:")
         print("body rates vs the derivative of the spline's own R(t) (central differences on SO(3), steps")
-        print(
-            "1, 2, 4 ms, Richardson to O(h^6)); jumps across the waypoints (world, t_k -+ 1e-9, to 0)"
-        )
+        print("1, 2, 4 ms, Richardson to O(h^6)); jumps across the waypoints (world, t_k -+ 1e-9, to 0)")
         head = ("spline", "err w", "err wdot", "jump w", "jump wdot")
         print(f"| {head[0]:12s} | {head[1]:>9s} | {head[2]:>9s} | {head[3]:>9s} | {head[4]:>9s} |")
         print(f"| {'-' * 12} | {'-' * 9} | {'-' * 9} | {'-' * 9} | {'-' * 9} |")

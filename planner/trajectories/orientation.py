@@ -417,11 +417,16 @@ class OrientationSpline(TimeSpan):
         """
         table = self._table
         if type(t) is float and extrapolate is _UNSET and out is None:  # the 1 kHz path
-            hold = self._extrapolate == "hold"
+            hold = self._extrapolate is not None  # "hold" (checked at construction)
             t0, tN = self._span
             if not (t0 <= t <= tN) and not (hold and math.isfinite(t)):
                 _query_times(t, t0, tN, hold)  # raises with the message
-            return self._sample_one(t, np.array((t,)), hold)
+            R = np.empty((1, 3, 3))
+            V = np.empty((4, 1, 3))  # omega, omegadot, and the body ones: one block
+            _k.eval_spline(np.array((t,)), table, hold, 0, R, V)
+            R.setflags(write=False)
+            V.setflags(write=False)  # views taken from here on are read-only too
+            return orientation_sample_fast(t, R[0], V[0, 0], V[1, 0], V[2, 0], V[3, 0])
         ex = self._extrapolate if extrapolate is _UNSET else check_extrapolate(extrapolate)
         hold = ex == "hold"
         tq, scalar = _query_times(t, table[0, 0], table[-1, 0], hold)
