@@ -32,7 +32,7 @@ from planner import _numba_cache
 from planner.checks import as_float_array, check_extrapolate, check_sample_times, check_times
 from planner.errors import InputError
 from planner.trajectories import _sampling as _s
-from planner.trajectories.samples import PositionSample
+from planner.trajectories.samples import PositionSample, position_sample_fast
 from planner.trajectories.span import TimeSpan
 
 _UNSET: Any = object()
@@ -177,7 +177,7 @@ class PositionSpline(TimeSpan):
 def _sample_one(t: float, tq: np.ndarray, table: np.ndarray, hold: bool) -> PositionSample:
     P = np.empty((3, 1, 3))
     _k.eval_position(tq, table, hold, 0, P)
-    return PositionSample(t, P[0, 0], P[1, 0], P[2, 0])
+    return position_sample_fast(t, P[0, 0], P[1, 0], P[2, 0])
 
 
 def _knot_velocities(t: np.ndarray, p: np.ndarray, ends) -> np.ndarray:

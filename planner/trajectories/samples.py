@@ -267,3 +267,14 @@ class PositionSample:
     position: np.ndarray
     velocity: np.ndarray
     acceleration: np.ndarray
+
+
+def position_sample_fast(time, position, velocity, acceleration) -> PositionSample:
+    """A :class:`PositionSample` built without the frozen dataclass's ``__init__`` (the same fields)."""
+    s = _new(PositionSample)
+    _set = object.__setattr__
+    _set(s, "time", time)
+    _set(s, "position", position)
+    _set(s, "velocity", velocity)
+    _set(s, "acceleration", acceleration)
+    return s
