@@ -4,13 +4,16 @@ first-call costs, the cold and warm ``python -m planner demo``, and accuracy.
 Run: ``python benchmarks/bench_orientation.py`` (about two minutes with the demo runs; ``--quick`` for
 smaller sizes, ``--no-cold`` to skip every empty-cache run, ``--no-demo`` to skip the demo runs).
 
-Speed (best of ``--repeat`` runs each; each row also prints the floor, the bare cost of the calls no
-implementation can avoid, and our ratio to it):
+Speed (best of ``--repeat`` runs each, on the process's CPU clock, which on a shared machine leaves
+out the time other processes hold the CPU; the threaded rows on the wall clock, best of 4x as many
+runs, against scipy's CPU time: a ratio that can only understate ours, and as the critical path, the
+largest CPU time of the threads, which is the wall time when each thread has a free core; each row
+also prints the floor, the bare cost of the calls no implementation can avoid, and our ratio to it):
 
 1. 1e6 samples with rotation, angular velocity and acceleration. scipy's ``RotationSpline`` needs
    three calls (``spline(t)``, ``spline(t, 1)``, ``spline(t, 2)``); ours one ``sample(t)``, fresh
-   arrays on one thread, and then into reused ``out=`` buffers on all available CPUs. Floor: writing the
-   120 MB of results into existing memory (``ndarray.fill``).
+   arrays on one thread, then into reused ``out=`` buffers on one thread and on all available CPUs.
+   Floor: writing the 120 MB of results into existing memory (``ndarray.fill``, one thread).
 2. One scalar ``sample(t)`` (the per-tick cost of a 1 kHz loop), the best of 40 bursts of ~2 ms (so
    that preemption on a shared machine is left out, for both). Floor: the bare kernel call on
    preallocated arrays (numba's dispatch of its arguments plus the arithmetic).
@@ -44,6 +47,7 @@ import subprocess
 import sys
 import tempfile
 import textwrap
+import threading
 import time
 import warnings
 
@@ -58,13 +62,41 @@ from planner.trajectories.pose import PoseTrajectory
 from planner.trajectories.position import PositionSpline
 
 
-def best_time(fn, repeat: int) -> float:
+def best_time(fn, repeat: int, clock=time.process_time) -> float:
+    """Best of ``repeat`` runs of ``fn`` [s]. By default on the process's CPU clock: on a shared machine
+    it leaves out the time other processes hold the CPU (valid for single-threaded work only)."""
     best = np.inf
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = clock()
         fn()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, clock() - t0)
     return best
+
+
+def best_wall(fn, repeat: int) -> float:
+    """Best wall time of ``repeat`` runs [s], for work spread over threads (the CPU clock sums them)."""
+    return best_time(fn, repeat, time.perf_counter)
+
+
+def critical_path(kernel, tq, head, outs, workers: int) -> float:
+    """Run ``kernel`` over ``workers`` chunks in threads as ``planner.trajectories._sampling.run_chunked``
+    does, and return the largest thread CPU time [s]: the wall time of the split when every thread has a
+    core of its own (on a shared machine the wall clock also counts other processes' turns)."""
+    m = tq.shape[0]
+    bounds = [m * k // workers for k in range(workers + 1)]
+    spent = [0.0] * workers
+
+    def part(k):
+        t0 = time.thread_time()
+        kernel(tq[bounds[k] : bounds[k + 1]], *head, bounds[k], *outs)
+        spent[k] = time.thread_time() - t0
+
+    threads = [threading.Thread(target=part, args=(k,)) for k in range(workers)]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    return max(spent)
 
 
 def per_call(fn, budget: float = 2e-3, repeat: int = 40) -> float:
@@ -73,7 +105,7 @@ def per_call(fn, budget: float = 2e-3, repeat: int = 40) -> float:
     t0 = time.perf_counter()
     fn()
     k = max(1, int(budget / max(time.perf_counter() - t0, 1e-7)))
-    return best_time(lambda: [fn() for _ in range(k)], repeat) / k
+    return best_wall(lambda: [fn() for _ in range(k)], repeat) / k
 
 
 def waypoints(n: int, seed: int, uneven: bool = False, step: float = 0.8):
@@ -299,9 +331,19 @@ def speed_rows(args) -> list[tuple[str, float, float, float]]:
     rows.append(
         (name + ", fresh arrays, 1 thread", t_ref, best_time(lambda: ours.sample(tq, workers=1), rep), t_fill)
     )
+    rows.append(
+        (
+            name + ", out= buffers, 1 thread",
+            t_ref,
+            best_time(lambda: ours.sample(tq, out=(R, V), workers=1), rep),
+            t_fill,
+        )
+    )
     w = _sampling.default_workers(m_eval)
-    t_out = best_time(lambda: ours.sample(tq, out=(R, V)), rep)
-    rows.append((name + f", out= buffers, {w} thread(s)", t_ref, t_out, t_fill))
+    t_out = best_wall(lambda: ours.sample(tq, out=(R, V)), 4 * rep)
+    rows.append((name + f", out= buffers, {w} threads, wall", t_ref, t_out, t_fill))
+    t_crit = min(critical_path(_k.eval_spline, tq, (ours._table, False), (R, V), w) for _ in range(rep))
+    rows.append((name + f", out= buffers, {w} threads, crit. path", t_ref, t_crit, t_fill))
 
     ts = float(tq[len(tq) // 3])
     tq1, R1, V1 = np.array((ts,)), np.empty((1, 3, 3)), np.empty((4, 1, 3))
@@ -335,7 +377,7 @@ def speed_rows(args) -> list[tuple[str, float, float, float]]:
         (
             f"evaluate {m_eval:.0e} positions (p, v, a), out=, {w} thread(s)",
             best_time(lambda: (cs(tq), cs(tq, 1), cs(tq, 2)), rep),
-            best_time(lambda: ps.sample(tq, out=P), rep),
+            best_wall(lambda: ps.sample(tq, out=P), 4 * rep),
             best_time(lambda: P.fill(0.0), rep),
         )
     )
