@@ -373,14 +373,12 @@ def speed_rows(args) -> list[tuple[str, float, float, float]]:
         )
     )
     P = np.empty((3, m_eval, 3))
-    rows.append(
-        (
-            f"evaluate {m_eval:.0e} positions (p, v, a), out=, {w} thread(s)",
-            best_time(lambda: (cs(tq), cs(tq, 1), cs(tq, 2)), rep),
-            best_wall(lambda: ps.sample(tq, out=P), 4 * rep),
-            best_time(lambda: P.fill(0.0), rep),
-        )
-    )
+    t_cs = best_time(lambda: (cs(tq), cs(tq, 1), cs(tq, 2)), rep)
+    t_pfill = best_time(lambda: P.fill(0.0), rep)
+    name = f"evaluate {m_eval:.0e} positions (p, v, a), out= buffers"
+    rows.append((name + ", 1 thread", t_cs, best_time(lambda: ps.sample(tq, out=P, workers=1), rep), t_pfill))
+    t_pcrit = min(critical_path(_k.eval_position, tq, (ps._table, False), (P,), w) for _ in range(rep))
+    rows.append((name + f", {w} threads, crit. path", t_cs, t_pcrit, t_pfill))
 
     tb, rb = waypoints(n_build, seed=3)
     rb_m = rb.as_matrix()
@@ -399,13 +397,13 @@ def speed_rows(args) -> list[tuple[str, float, float, float]]:
 def print_speed(rows) -> None:
     head = ("scipy", "ours", "speed-up", "floor", "ours/floor")
     print(
-        f"| {'case':62s} | {head[0]:>13s} | {head[1]:>13s} | {head[2]:>8s} | {head[3]:>13s} "
+        f"| {'case':72s} | {head[0]:>13s} | {head[1]:>13s} | {head[2]:>8s} | {head[3]:>13s} "
         f"| {head[4]:>10s} |"
     )
-    print(f"| {'-' * 62} | {'-' * 13} | {'-' * 13} | {'-' * 8} | {'-' * 13} | {'-' * 10} |")
+    print(f"| {'-' * 72} | {'-' * 13} | {'-' * 13} | {'-' * 8} | {'-' * 13} | {'-' * 10} |")
     for name, a, b, f in rows:
         print(
-            f"| {name:62s} | {fmt(a):>13s} | {fmt(b):>13s} | {a / b:7.1f}x | {fmt(f):>13s} | {b / f:9.2f}x |"
+            f"| {name:72s} | {fmt(a):>13s} | {fmt(b):>13s} | {a / b:7.1f}x | {fmt(f):>13s} | {b / f:9.2f}x |"
         )
 
 
