@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -246,30 +247,32 @@ DEMO_STAGES = textwrap.dedent(
     """
     import time, sys
     from pathlib import Path
-    T = [("start", time.perf_counter())]
+    def now():
+        return time.perf_counter(), time.process_time()
+    T = [("start", now())]
     import robots
     from planner.cli.demo import demo_waypoints_path
     from planner.io.waypoints import load_waypoints
     from planner.validation.report import format_summary, write_report
     from planner.validation.tracking import reference_for_robot, track
     from planner.viz import show_tracking
-    T.append(("imports", time.perf_counter()))
+    T.append(("imports", now()))
     waypoints = load_waypoints(demo_waypoints_path())
     robot = robots.load(waypoints.robot or "ur5")
-    T.append(("load waypoints + robot", time.perf_counter()))
+    T.append(("load waypoints + robot", now()))
     reference = reference_for_robot(waypoints, robot)
-    T.append(("plan (spline build)", time.perf_counter()))
+    T.append(("plan (spline build)", now()))
     result = track(robot, reference, q0=None, dt=0.001, solver="osqp")
-    T.append(("track (IK loop)", time.perf_counter()))
+    T.append(("track (IK loop)", now()))
     out = Path(sys.argv[1])
     write_report(result, out)
-    T.append(("report (json, npz, PNG plots)", time.perf_counter()))
+    T.append(("report (json, npz, PNG plots)", now()))
     format_summary(result.summary())
-    T.append(("summary", time.perf_counter()))
+    T.append(("summary", now()))
     show_tracking(result, robot, reference=reference, fps=30.0).save_html(out / "scene.html")
-    T.append(("scene (Meshcat html)", time.perf_counter()))
-    for (_, a), (name, b) in zip(T, T[1:]):
-        print(f"{name}={b - a}")
+    T.append(("scene (Meshcat html)", now()))
+    for (_, (wa, ca)), (name, (wb, cb)) in zip(T, T[1:]):
+        print(f"{name}={wb - wa}={cb - ca}")
     """
 )
 
@@ -288,19 +291,24 @@ def first_call(cache: str | None) -> tuple[float, ...]:
     return tuple(float(x) for x in fresh(FIRST_CALL, cache).stdout.split())
 
 
-def demo_stages(cache: str | None) -> list[tuple[str, float]]:
+def demo_stages(cache: str | None) -> list[tuple[str, float, float]]:
+    """(stage, wall [s], CPU [s]) of the demo's stages in a fresh process."""
     with tempfile.TemporaryDirectory() as out:
         lines = fresh(DEMO_STAGES, cache, out).stdout.strip().splitlines()
-    return [(a, float(b)) for a, b in (line.rsplit("=", 1) for line in lines)]
+    return [(a, float(b), float(c)) for a, b, c in (line.split("=") for line in lines)]
 
 
-def demo_wall(cache: str | None) -> tuple[float, str]:
+def demo_wall(cache: str | None) -> tuple[float, float, str]:
+    """Wall and CPU time [s] of a whole ``python -m planner demo`` in a fresh process, and its notice."""
     with tempfile.TemporaryDirectory() as out:
+        c0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
         r = fresh(["-m", "planner", "demo", "--out", out], cache)
         wall = time.perf_counter() - t0
+        c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (c1.ru_utime - c0.ru_utime) + (c1.ru_stime - c0.ru_stime)
     note = "; ".join(line for line in r.stderr.splitlines() if "compiling" in line)
-    return wall, note
+    return wall, cpu, note
 
 
 # ------------------------------------------------------------------------------------------- speed
@@ -424,26 +432,27 @@ def print_cold_start(args) -> None:
     if args.no_demo:
         return
     print()
-    print("python -m planner demo, stages in fresh processes [s]:")
+    print("python -m planner demo, stages in fresh processes, wall / CPU [s]:")
     with tempfile.TemporaryDirectory() as cache:
         runs = []
         if not args.no_cold:
             runs.append(("cold (empty numba cache)", demo_stages(cache)))
         runs.append(("warm (cached kernels)", demo_stages(cache if not args.no_cold else None)))
-        names = [n for n, _ in runs[0][1]]
         print(f"| {'stage':30s} | " + " | ".join(f"{label:>24s}" for label, _ in runs) + " |")
         print(f"| {'-' * 30} | " + " | ".join("-" * 24 for _ in runs) + " |")
-        for i, n in enumerate(names):
-            print(f"| {n:30s} | " + " | ".join(f"{r[i][1]:24.2f}" for _, r in runs) + " |")
-        print(f"| {'total':30s} | " + " | ".join(f"{sum(v for _, v in r):24.2f}" for _, r in runs) + " |")
+        for i, (n, _, _) in enumerate(runs[0][1]):
+            cells = [f"{r[i][1]:11.2f} / {r[i][2]:10.2f}" for _, r in runs]
+            print(f"| {n:30s} | " + " | ".join(cells) + " |")
+        totals = [f"{sum(x[1] for x in r):11.2f} / {sum(x[2] for x in r):10.2f}" for _, r in runs]
+        print(f"| {'total':30s} | " + " | ".join(totals) + " |")
     with tempfile.TemporaryDirectory() as cache:
         if not args.no_cold:
-            wall, note = demo_wall(cache)
-            print(
-                f"whole `python -m planner demo`, cold: {wall:.2f} s" + (f" (stderr: {note})" if note else "")
-            )
-        wall, _ = demo_wall(cache if not args.no_cold else None)
-        print(f"whole `python -m planner demo`, warm: {wall:.2f} s")
+            wall, cpu, note = demo_wall(cache)
+            print(f"whole `python -m planner demo`, cold: {wall:.2f} s wall, {cpu:.2f} s CPU")
+            if note:
+                print(f"  its stderr: {note}")
+        wall, cpu, _ = demo_wall(cache if not args.no_cold else None)
+        print(f"whole `python -m planner demo`, warm: {wall:.2f} s wall, {cpu:.2f} s CPU")
 
 
 def main(argv=None) -> int:
