@@ -34,7 +34,7 @@ import numpy as np
 
 from planner import _numba_cache
 
-_numba_cache.configure(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+_numba_cache.configure(os.path.dirname(os.path.abspath(__file__)))  # planner/, where __pycache__ goes
 
 SERIES_THRESHOLD = 1.0  # theta below which the series are used [rad]
 PI_AXIS_TOLERANCE = 1e-10  # |cos(theta/2)| below which Log picks the canonical axis sign (see log)

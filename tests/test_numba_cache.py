@@ -40,7 +40,7 @@ def _set_read_only(path: Path, on: bool) -> None:
 
 @pytest.fixture
 def read_only_tree(tmp_path):
-    """A copy of the package without compiled caches, made read-only; and a read-only folder."""
+    """A copy of the package without compiled caches, its folder made read-only; a read-only folder."""
     if os.geteuid() == 0 and shutil.which("chattr") is None:
         pytest.skip("running as root without chattr: no way to make a folder read-only for root")
     root = tmp_path / "site"
@@ -49,12 +49,13 @@ def read_only_tree(tmp_path):
     )
     locked = tmp_path / "locked-cache"
     locked.mkdir()
-    _set_read_only(root, True)
+    # the package folder only: its parent (site-packages, say) may well be writable
+    _set_read_only(root / "planner", True)
     _set_read_only(locked, True)
     try:
         yield root, locked
     finally:
-        _set_read_only(root, False)
+        _set_read_only(root / "planner", False)
         _set_read_only(locked, False)
 
 

@@ -61,7 +61,6 @@ UNIT_QUATERNION_TOLERANCE = 1e-6
 """Largest accepted ``abs(|q| - 1)`` of an input quaternion (then normalized)."""
 
 _METHODS = ("exact", "linear")
-_OUT_NAMES = ("rotation", "angular_velocity", "angular_acceleration")
 _NATURAL = "natural"
 _UNSET: Any = object()
 
