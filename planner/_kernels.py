@@ -1,10 +1,11 @@
-"""Compiled (numba) kernels behind :mod:`planner.trajectories.so3` and
-:mod:`planner.trajectories.orientation`.
+"""Compiled (numba) kernels behind :mod:`planner.trajectories.so3`,
+:mod:`planner.trajectories.orientation` and :mod:`planner.trajectories.position`.
 
 Private: the public, validated API is in those modules. Every kernel is compiled with ``cache=True``
-(the compiled code is written next to this file, so only the very first call on a machine compiles),
-takes C-contiguous float64 arrays and writes into caller-allocated outputs: the per-sample loops
-allocate nothing.
+(the compiled code is written next to this file, or where :mod:`planner._numba_cache` finds room when
+this folder is read-only, so only the very first call on a machine compiles), for one signature:
+C-contiguous float64 arrays (the callers enforce it), writing into caller-allocated outputs; the
+per-sample loops allocate nothing.
 
 Coefficient functions of the rotation angle ``theta`` (all even, evaluated from ``y = theta^2``):
 
