@@ -1,10 +1,11 @@
-"""Compiled (numba) kernels behind :mod:`planner.trajectories.so3` and
-:mod:`planner.trajectories.orientation`.
+"""Compiled (numba) kernels behind :mod:`planner.trajectories.so3`,
+:mod:`planner.trajectories.orientation` and :mod:`planner.trajectories.position`.
 
 Private: the public, validated API is in those modules. Every kernel is compiled with ``cache=True``
-(the compiled code is written next to this file, so only the very first call on a machine compiles),
-takes C-contiguous float64 arrays and writes into caller-allocated outputs: the per-sample loops
-allocate nothing.
+(the compiled code is written next to this file, or where :mod:`planner._numba_cache` finds room when
+this folder is read-only, so only the very first call on a machine compiles), for one signature:
+C-contiguous float64 arrays (the callers enforce it), writing into caller-allocated outputs; the
+per-sample loops allocate nothing.
 
 Coefficient functions of the rotation angle ``theta`` (all even, evaluated from ``y = theta^2``):
 
@@ -26,10 +27,15 @@ divided by ``theta`` so that ``d/dt a(theta) = da * (x . xdot)`` needs no divisi
 from __future__ import annotations
 
 import math
+import os
 from fractions import Fraction
 
 import numba as nb
 import numpy as np
+
+from planner import _numba_cache
+
+_numba_cache.configure(os.path.dirname(os.path.abspath(__file__)))  # planner/, where __pycache__ goes
 
 SERIES_THRESHOLD = 1.0  # theta below which the series are used [rad]
 PI_AXIS_TOLERANCE = 1e-10  # |cos(theta/2)| below which Log picks the canonical axis sign (see log)
@@ -399,76 +405,129 @@ def relative_logs(R, out):
 
 
 # ----------------------------------------------------------------------------------------------------
-# Spline evaluation: R(t) = R_j Exp(x(t)), x(h) = c1 h + c2 h^2 + c3 h^3, h = t - t_j
+# Spline evaluation in each segment's local normalised time u = (t - t_j) / h_j in [0, 1]:
+# x(u) = dx H01(u) + (h v0) H10(u) + (h v1) H11(u) (cubic Hermite basis), so that x(0) = 0 and
+# x(1) = dx exactly whatever the sizes of h v0, h v1 and dx (no cancellation at the knots);
+# R(t) = R_j Exp(x), rates from xdot = x'(u) / h, xddot = x''(u) / h^2.
+#
+# Segment table (n, TABLE_WIDTH), one row per knot j (the last row: t_N, h = 0, R_N, zeros):
+#   [t_j, h_j, R_j (9, row-major), then the row's payload (dx_j, h v0_j, h v1_j for a rotation; p_j, v_j
+#   for a position)]. One array holds all a sample needs, so a call passes few arguments (the
+#   dispatcher's cost grows with their number).
+
+TABLE_WIDTH = 20  # orientation rows: t, h, R (9), dx (3), h v0 (3), h v1 (3)
+POSITION_WIDTH = 8  # position rows: t, h, p (3), v (3)
+POSE_WIDTH = TABLE_WIDTH + 6  # a pose on shared knots: an orientation row, then p (3), v (3)
 
 
 @_jit_inline
-def _segment(tq, times, hint):
-    """Index j with times[j] <= tq < times[j+1], clipped to [0, n-2]; tries hint and hint+1 first."""
-    n1 = times.shape[0] - 1
+def _segment(tq, table, hint):
+    """Index j with table[j, 0] <= tq < table[j+1, 0], clipped to [0, n-2]; tries hint and hint+1
+    first (sorted queries), then bisects."""
+    n1 = table.shape[0] - 1
     j = hint
-    if j < n1 and times[j] <= tq:
-        if tq < times[j + 1]:
+    if j < n1 and table[j, 0] <= tq:
+        if tq < table[j + 1, 0]:
             return j
-        if j + 1 < n1 and tq < times[j + 2]:
+        if j + 1 < n1 and tq < table[j + 2, 0]:
             return j + 1
-    lo = 0
-    hi = n1  # times[lo] <= tq < times[hi] (searched); answer in [0, n1-1]
-    if tq < times[0]:
+    if tq < table[0, 0]:
         return 0
-    if tq >= times[n1]:
+    if tq >= table[n1, 0]:
         return n1 - 1
+    lo = 0
+    hi = n1  # table[lo, 0] <= tq < table[hi, 0]
     while hi - lo > 1:
         mid = (lo + hi) >> 1
-        if times[mid] <= tq:
+        if table[mid, 0] <= tq:
             lo = mid
         else:
             hi = mid
     return lo
 
 
+@_jit_inline
+def _hermite_basis(u):
+    """Cubic Hermite basis at u in [0, 1] and its first and second derivatives in u:
+    (H01, H10, H11), (H01', H10', H11'), (H01'', H10'', H11''), with H01 = u^2 (3 - 2u),
+    H10 = u (1-u)^2, H11 = -u^2 (1-u); exact 0 / 1 values at both ends."""
+    w = 1.0 - u
+    return (
+        u * u * (3.0 - 2.0 * u),
+        u * w * w,
+        -u * u * w,
+        6.0 * u * w,
+        w * (1.0 - 3.0 * u),
+        u * (3.0 * u - 2.0),
+        6.0 * (w - u),
+        6.0 * u - 4.0,
+        6.0 * u - 2.0,
+    )
+
+
+@_jit_inline
+def _position_into(table, j, c, h, ih, B0, B1, B2, D0, D1, D2, S0, S1, S2, out, r, o):
+    """Cubic Hermite position of segment j (columns c .. c+2: p, c+3 .. c+5: v of the table) into
+    out[r, o], its velocity into out[r+1, o], its acceleration into out[r+2, o]:
+    p = p_j (1 - H01) + p_{j+1} H01 + h (v_j H10 + v_{j+1} H11), both knots held exactly."""
+    for p in range(3):
+        pa = table[j, c + p]
+        pb = table[j + 1, c + p]
+        va = h * table[j, c + 3 + p]
+        vb = h * table[j + 1, c + 3 + p]
+        d = pb - pa
+        out[r, o, p] = pa * (1.0 - B0) + pb * B0 + va * B1 + vb * B2
+        out[r + 1, o, p] = (d * D0 + va * D1 + vb * D2) * ih
+        out[r + 2, o, p] = (d * S0 + va * S1 + vb * S2) * (ih * ih)
+
+
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
-def eval_spline(tq, times, Rk, coef, hold, out_R, out_w, out_wd, out_wb, out_wdb):
-    """Evaluate the spline at tq (m,); writes rotation, world and body rates into the outputs.
+def eval_spline(tq, table, hold, lo, out_R, out_V):
+    """Evaluate the orientation spline at tq (m,) into rows lo .. lo+m-1 of the outputs: rotation
+    out_R (M, 3, 3) and rates out_V (K, M, 3): V[0] omega, V[1] omegadot (world) and, if K >= 4,
+    V[2] omega_body, V[3] omegadot_body; with a pose table (POSE_WIDTH columns) and K = 7, also
+    V[4] position, V[5] velocity, V[6] acceleration (as eval_position).
 
-    Body outputs of shape (0, 3) are skipped (the caller computes them on demand).
-
-    coef (n-1, 3, 3): rows c1, c2, c3 of each segment. With hold, times outside [t0, tN] give the end
-    rotation and zero rates (the caller has checked the range otherwise).
+    With hold, times outside [t_0, t_N] give the end rotation and zero rates (otherwise the caller has
+    checked the range). One signature: C-contiguous float64 arrays, a bool and an int64.
     """
-    t0 = times[0]
-    tN = times[times.shape[0] - 1]
-    last = Rk.shape[0] - 1
-    body = out_wb.shape[0] > 0  # (0, 3) outputs: the caller derives body rates lazily
+    last = table.shape[0] - 1
+    t0 = table[0, 0]
+    tN = table[last, 0]
+    body = out_V.shape[0] > 2
+    pose = out_V.shape[0] > 6 and table.shape[1] >= POSE_WIDTH
     j = 0
     for i in range(tq.shape[0]):
         t = tq[i]
+        o = lo + i
         if hold and (t < t0 or t > tN):
             k = 0 if t < t0 else last
             for p in range(3):
                 for q in range(3):
-                    out_R[i, p, q] = Rk[k, p, q]
-                out_w[i, p] = 0.0
-                out_wd[i, p] = 0.0
-                if body:
-                    out_wb[i, p] = 0.0
-                    out_wdb[i, p] = 0.0
+                    out_R[o, p, q] = table[k, 2 + 3 * p + q]
+            for r in range(out_V.shape[0]):
+                for p in range(3):
+                    out_V[r, o, p] = 0.0
+            if pose:
+                for p in range(3):
+                    out_V[4, o, p] = table[k, TABLE_WIDTH + p]
             continue
-        j = _segment(t, times, j)
-        h = t - times[j]
-        cf = coef[j]
-        c10, c11, c12 = cf[0, 0], cf[0, 1], cf[0, 2]
-        c20, c21, c22 = cf[1, 0], cf[1, 1], cf[1, 2]
-        c30, c31, c32 = cf[2, 0], cf[2, 1], cf[2, 2]
-        x0 = ((c30 * h + c20) * h + c10) * h
-        x1 = ((c31 * h + c21) * h + c11) * h
-        x2 = ((c32 * h + c22) * h + c12) * h
-        v0 = (3.0 * c30 * h + 2.0 * c20) * h + c10
-        v1 = (3.0 * c31 * h + 2.0 * c21) * h + c11
-        v2 = (3.0 * c32 * h + 2.0 * c22) * h + c12
-        g0 = 6.0 * c30 * h + 2.0 * c20
-        g1 = 6.0 * c31 * h + 2.0 * c21
-        g2 = 6.0 * c32 * h + 2.0 * c22
+        j = _segment(t, table, j)
+        row = table[j]
+        h = row[1]
+        u = (t - row[0]) / h  # exactly 1 at t = t_{j+1} (h is that very difference)
+        B0, B1, B2, D0, D1, D2, S0, S1, S2 = _hermite_basis(u)
+        ih = 1.0 / h
+        ih2 = ih * ih
+        x0 = row[11] * B0 + row[14] * B1 + row[17] * B2
+        x1 = row[12] * B0 + row[15] * B1 + row[18] * B2
+        x2 = row[13] * B0 + row[16] * B1 + row[19] * B2
+        v0 = (row[11] * D0 + row[14] * D1 + row[17] * D2) * ih
+        v1 = (row[12] * D0 + row[15] * D1 + row[18] * D2) * ih
+        v2 = (row[13] * D0 + row[16] * D1 + row[19] * D2) * ih
+        g0 = (row[11] * S0 + row[14] * S1 + row[17] * S2) * ih2
+        g1 = (row[12] * S0 + row[15] * S1 + row[18] * S2) * ih2
+        g2 = (row[13] * S0 + row[16] * S1 + row[19] * S2) * ih2
         y = x0 * x0 + x1 * x1 + x2 * x2
         A, a, b, da, db = coef_all(y)
         # Exp(x)
@@ -499,27 +558,57 @@ def eval_spline(tq, times, Rk, coef, hold, out_R, out_w, out_wd, out_wb, out_wdb
         ab0 = g0 - a * u0 + b * (x1 * u2 - x2 * u1) + q0
         ab1 = g1 - a * u1 + b * (x2 * u0 - x0 * u2) + q1
         ab2 = g2 - a * u2 + b * (x0 * u1 - x1 * u0) + q2
-        Rj = Rk[j]
         for p in range(3):
-            r0 = Rj[p, 0]
-            r1 = Rj[p, 1]
-            r2 = Rj[p, 2]
-            out_R[i, p, 0] = r0 * e00 + r1 * e10 + r2 * e20
-            out_R[i, p, 1] = r0 * e01 + r1 * e11 + r2 * e21
-            out_R[i, p, 2] = r0 * e02 + r1 * e12 + r2 * e22
-        for p in range(3):
-            r0 = out_R[i, p, 0]
-            r1 = out_R[i, p, 1]
-            r2 = out_R[i, p, 2]
-            out_w[i, p] = r0 * wb0 + r1 * wb1 + r2 * wb2
-            out_wd[i, p] = r0 * ab0 + r1 * ab1 + r2 * ab2
+            r0 = row[2 + 3 * p]
+            r1 = row[3 + 3 * p]
+            r2 = row[4 + 3 * p]
+            R0 = r0 * e00 + r1 * e10 + r2 * e20
+            R1 = r0 * e01 + r1 * e11 + r2 * e21
+            R2 = r0 * e02 + r1 * e12 + r2 * e22
+            out_R[o, p, 0] = R0
+            out_R[o, p, 1] = R1
+            out_R[o, p, 2] = R2
+            out_V[0, o, p] = R0 * wb0 + R1 * wb1 + R2 * wb2
+            out_V[1, o, p] = R0 * ab0 + R1 * ab1 + R2 * ab2
         if body:
-            out_wb[i, 0] = wb0
-            out_wb[i, 1] = wb1
-            out_wb[i, 2] = wb2
-            out_wdb[i, 0] = ab0
-            out_wdb[i, 1] = ab1
-            out_wdb[i, 2] = ab2
+            out_V[2, o, 0] = wb0
+            out_V[2, o, 1] = wb1
+            out_V[2, o, 2] = wb2
+            out_V[3, o, 0] = ab0
+            out_V[3, o, 1] = ab1
+            out_V[3, o, 2] = ab2
+        if pose:
+            _position_into(table, j, TABLE_WIDTH, h, ih, B0, B1, B2, D0, D1, D2, S0, S1, S2, out_V, 4, o)
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
+def eval_position(tq, table, hold, lo, out):
+    """Evaluate the cubic Hermite position spline at tq (m,) into rows lo .. lo+m-1 of out (3, M, 3):
+    position [m], velocity [m/s], acceleration [m/s^2]. table (n, POSITION_WIDTH) rows: t_j, h_j,
+    p_j (3), v_j (3).
+
+    p(u) = p_j (1 - H01) + p_{j+1} H01 + h (v_j H10 + v_{j+1} H11): both knots held exactly. With hold,
+    times outside [t_0, t_N] give the end position and zero rates.
+    """
+    last = table.shape[0] - 1
+    t0 = table[0, 0]
+    tN = table[last, 0]
+    j = 0
+    for i in range(tq.shape[0]):
+        t = tq[i]
+        o = lo + i
+        if hold and (t < t0 or t > tN):
+            k = 0 if t < t0 else last
+            for p in range(3):
+                out[0, o, p] = table[k, 2 + p]
+                out[1, o, p] = 0.0
+                out[2, o, p] = 0.0
+            continue
+        j = _segment(t, table, j)
+        h = table[j, 1]
+        u = (t - table[j, 0]) / h
+        B0, B1, B2, D0, D1, D2, S0, S1, S2 = _hermite_basis(u)
+        _position_into(table, j, 2, h, 1.0 / h, B0, B1, B2, D0, D1, D2, S0, S1, S2, out, 0, o)
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -732,17 +821,6 @@ def block_thomas(L, D, U, F, X, Cp, dp):
 
 
 @_jit
-def hermite_coefficients(dx, h, v0, v1, out):
-    """out (n-1, 3, 3): rows c1 = v0, c2 = 3 dx/h^2 - (2 v0 + v1)/h, c3 = (v0 + v1)/h^2 - 2 dx/h^3."""
-    for j in range(dx.shape[0]):
-        ih = 1.0 / h[j]
-        for p in range(3):
-            out[j, 0, p] = v0[j, p]
-            out[j, 1, p] = (3.0 * dx[j, p] * ih - (2.0 * v0[j, p] + v1[j, p])) * ih
-            out[j, 2, p] = ((v0[j, p] + v1[j, p]) - 2.0 * dx[j, p] * ih) * ih * ih
-
-
-@_jit
 def matvec_batch(M, v, out):
     """out[i] = M[i] @ v[i] for M (n, 3, 3), v (n, 3)."""
     for i in range(M.shape[0]):
@@ -756,3 +834,25 @@ def matTvec_batch(M, v, out):
     for i in range(M.shape[0]):
         for p in range(3):
             out[i, p] = M[i, 0, p] * v[i, 0] + M[i, 1, p] * v[i, 1] + M[i, 2, p] * v[i, 2]
+
+
+# ----------------------------------------------------------------------------------------------------
+# The kernels a first build and sample compile, for the one notice a cold cache gives
+# (planner._numba_cache.announce, called by the spline constructors); the compile times together as
+# measured by bench_orientation's cold first call on the project's 2-core machine.
+
+SPLINE_KERNELS = (
+    rotation_check,
+    project_batch,
+    relative_logs,
+    jr_inv_batch,
+    jr_batch,
+    segment_coefficients,
+    exact_system,
+    block_thomas,
+    matvec_batch,
+    eval_spline,
+)
+SPLINE_COMPILE_SECONDS = 6.0
+POSITION_KERNELS = (eval_position,)
+POSITION_COMPILE_SECONDS = 0.5

@@ -125,6 +125,24 @@ class OrientationSample:
         return f"{type(self).__name__}({shape})"
 
 
+_SLOT_SET = {name: OrientationSample.__dict__[name].__set__ for name in OrientationSample.__slots__}
+_new = object.__new__
+
+
+def orientation_sample_fast(time, rotation, w, wd, w_body, wd_body) -> OrientationSample:
+    """An :class:`OrientationSample` built without ``__init__``'s generic path (the same fields; about
+    half the cost), for the producers' scalar hot path. The arrays are taken as they are."""
+    s = _new(OrientationSample)
+    _SLOT_SET["time"](s, time)
+    _SLOT_SET["rotation"](s, rotation)
+    _SLOT_SET["angular_velocity"](s, w)
+    _SLOT_SET["angular_acceleration"](s, wd)
+    _SLOT_SET["_w_body"](s, w_body)
+    _SLOT_SET["_wd_body"](s, wd_body)
+    _SLOT_SET["_quaternion"](s, None)
+    return s
+
+
 class PoseSample(OrientationSample):
     """Tool pose and its derivatives: an :class:`OrientationSample` plus the tool position.
 
@@ -214,6 +232,26 @@ class PoseSample(OrientationSample):
             )
 
 
+_POSE_SET = {name: PoseSample.__dict__[name].__set__ for name in PoseSample.__slots__}
+
+
+def pose_sample_fast(time, rotation, w, wd, w_body, wd_body, position, v, a) -> PoseSample:
+    """A :class:`PoseSample` built without ``__init__``'s generic path (see
+    :func:`orientation_sample_fast`)."""
+    s = _new(PoseSample)
+    _SLOT_SET["time"](s, time)
+    _SLOT_SET["rotation"](s, rotation)
+    _SLOT_SET["angular_velocity"](s, w)
+    _SLOT_SET["angular_acceleration"](s, wd)
+    _SLOT_SET["_w_body"](s, w_body)
+    _SLOT_SET["_wd_body"](s, wd_body)
+    _SLOT_SET["_quaternion"](s, None)
+    _POSE_SET["position"](s, position)
+    _POSE_SET["linear_velocity"](s, v)
+    _POSE_SET["linear_acceleration"](s, a)
+    return s
+
+
 @dataclass(frozen=True, eq=False)
 class PositionSample:
     """Tool position and its derivatives, world frame.
@@ -229,3 +267,14 @@ class PositionSample:
     position: np.ndarray
     velocity: np.ndarray
     acceleration: np.ndarray
+
+
+def position_sample_fast(time, position, velocity, acceleration) -> PositionSample:
+    """A :class:`PositionSample` built without the frozen dataclass's ``__init__`` (the same fields)."""
+    s = _new(PositionSample)
+    _set = object.__setattr__
+    _set(s, "time", time)
+    _set(s, "position", position)
+    _set(s, "velocity", velocity)
+    _set(s, "acceleration", acceleration)
+    return s
