@@ -571,10 +571,15 @@ def segment_coefficients(dx, out):
 
 
 @_jit
-def exact_system(W, dx, h, Jr, Jinv, cf, natural_start, natural_end, w_start, w_end, F, L, D, U, want_jac):
+def exact_system(
+    W, dx, h, Jr, Jinv, cf, natural_start, natural_end, w_start, w_end, F, L, D, U, want_jac, qscale
+):
     """Residual F (n, 3) of the exact continuity conditions at W (n, 3), and (if want_jac) the blocks
     of G = -dF/dW: row k reads L[k] W[k-1] + D[k] W[k] + U[k] W[k+1]. Returns (max |F| over the
     non-fixed rows, max row magnitude of the terms) for the convergence test.
+
+    ``qscale`` multiplies the quadratic term ``q`` (1: the exact system; in [0, 1): the homotopy from
+    the linear part, ``qscale = 0``, used by the globalised solver).
     """
     n = W.shape[0]
     v = np.empty(3)
@@ -626,6 +631,8 @@ def exact_system(W, dx, h, Jr, Jinv, cf, natural_start, natural_end, w_start, w_
             db = cf[m, 2]
             qv[0], qv[1], qv[2] = _jr_dot_v(dx[m, 0], dx[m, 1], dx[m, 2], v[0], v[1], v[2], b, da, db)
             for p in range(3):
+                qv[p] *= qscale
+            for p in range(3):
                 jw = Jr[m, p, 0] * W[m, 0] + Jr[m, p, 1] * W[m, 1] + Jr[m, p, 2] * W[m, 2]
                 t1 = 6.0 * dx[m, p] * ih * ih
                 t2 = 2.0 * jw * ih
@@ -643,7 +650,7 @@ def exact_system(W, dx, h, Jr, Jinv, cf, natural_start, natural_end, w_start, w_
                     D[k, p, p] += 4.0 * ih
                     for q in range(3):
                         L[k, p, q] = 2.0 * Jr[m, p, q] * ih
-                        D[k, p, q] += tmp[p, q]
+                        D[k, p, q] += qscale * tmp[p, q]
         for p in range(3):
             res = max(res, abs(F[k, p]))
         scale = max(scale, rowmag)

@@ -345,7 +345,12 @@ def test_hold_option_in_constructor(rng):
 
 def test_non_convergence_raises(rng):
     times, R = _waypoints(rng, 6, step=2.5)
-    with pytest.raises(ConvergenceError, match="did not converge in 1 iterations") as info:
+    with pytest.raises(
+        ConvergenceError,
+        match=r"no C2 solution found \(Newton; 1 linear solves, the limit max_iterations=1\): the smallest "
+        r"relative residual reached is .* > tol 1e-15, largest in the acceleration-continuity row of "
+        r"waypoint \d",
+    ) as info:
         OrientationSpline(times, R, max_iterations=1, tol=1e-15)
     assert info.value.iterations == 1 and info.value.residual > 1e-15
 
@@ -438,7 +443,7 @@ def test_bad_two_orientation_input(args, kwargs, match):
 def test_block_solvers_agree(rng):
     """The compiled block-Thomas solve and its pivoted banded fallback give the same solution."""
     from planner import _kernels
-    from planner.trajectories.orientation import _solve_block_banded
+    from planner.trajectories.exact_rates import _solve_block_banded
 
     n = 7
     L, D, U = rng.normal(size=(3, n, 3, 3))
@@ -491,7 +496,7 @@ def test_newton_jacobian_against_finite_differences(rng, ends):
     def F(Wc):
         out = np.empty((n, 3))
         blocks = np.empty((3, n, 3, 3))
-        _kernels.exact_system(Wc, dx, h, Jr, Jinv, cf, *ends, ws, we, out, *blocks, True)
+        _kernels.exact_system(Wc, dx, h, Jr, Jinv, cf, *ends, ws, we, out, *blocks, True, 1.0)
         return out, blocks
 
     _, (L, D, U) = F(W)

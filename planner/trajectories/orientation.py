@@ -15,10 +15,13 @@ Two classes, both with ``sample(t) -> OrientationSample`` (``planner.trajectorie
     "Orientation splines on SO(3): the exact rates"):
     ``6 dx_k/h_k^2 + 6 dx_{k-1}/h_{k-1}^2 - 2 J_r(dx_{k-1}) w_{k-1}/h_{k-1} - 4 (1/h_{k-1} + 1/h_k) w_k
     - 2 J_r^-1(dx_k) w_{k+1}/h_k - q(dx_{k-1}, J_r^-1(dx_{k-1}) w_k) = 0``,
-    with ``q(x, xdot) = (d/dt J_r(x)) xdot``, quadratic in the rates. It is solved by Newton's method
-    (with a backtracking line search) on this block-tridiagonal system, whose Jacobian is
-    block-tridiagonal too and is solved in O(n) by a compiled block-Thomas algorithm (falling back to
-    ``scipy.linalg.solve_banded`` if a pivot breaks down); the start is the solution of the linear part.
+    with ``q(x, xdot) = (d/dt J_r(x)) xdot``, quadratic in the rates. The system's Jacobian is
+    block-tridiagonal, solved in O(n) by a compiled block-Thomas algorithm (falling back to
+    ``scipy.linalg.solve_banded`` if a pivot breaks down). The solver
+    (:mod:`planner.trajectories.exact_rates`) is globalised: Newton's method with a line search from
+    the solution of the linear part, then (if that stalls) pseudo-arclength continuation in the
+    quadratic term from ``q = 0`` to the full ``q`` (through folds), then a dogleg trust region from
+    the best point met and from rest; every step is O(n).
     The result is C2 on SO(3): angular velocity and acceleration continuous at every waypoint. End
     rows: a given end rate fixes ``w_0`` (``w_{n-1}``); ``"natural"`` asks for zero true angular
     acceleration there (``xddot_0(t_0) = 0``; ``J_r(dx) xddot + q = 0`` at ``t_{n-1}``).
@@ -48,7 +51,8 @@ from scipy.spatial.transform import Rotation
 
 from planner import _kernels as _k
 from planner.checks import ROTATION_TOLERANCE, as_rotation, as_rotations, check_extrapolate, check_times
-from planner.errors import ConvergenceError, InputError
+from planner.errors import InputError
+from planner.trajectories.exact_rates import solve_exact_rates
 from planner.trajectories.samples import OrientationSample
 from planner.trajectories.span import TimeSpan
 from planner.trajectories.timescaling import TimeScaling, get_time_scaling
@@ -194,21 +198,25 @@ class OrientationSpline(TimeSpan):
             acceleration there (``"linear"``: zero ``xddot`` in the end segment's chart).
         extrapolate: what :meth:`sample` does outside ``[times[0], times[-1]]``: ``None`` (default)
             raises InputError; ``"hold"`` returns the end attitude with zero rates.
-        tol: Newton tolerance (``"exact"``): the largest residual of the acceleration-continuity
+        tol: solver tolerance (``"exact"``): the largest residual of the acceleration-continuity
             conditions relative to the largest magnitude of their terms.
-        max_iterations: Newton iteration limit (``"exact"``); ConvergenceError beyond.
+        max_iterations: limit on the solver's linear solves (``"exact"``, all strategies together);
+            ConvergenceError beyond.
 
     Attributes:
         times, rotations (read-only arrays), method, duration, start_time, end_time, extrapolate,
-        iterations (Newton steps after the start from the solution of the linear part; 0 for
-        ``"linear"``), residual (final relative residual: the largest continuity residual over the
-        largest magnitude of its terms), waypoint_angular_velocities (world, ``(n, 3)``) and
+        iterations (the solver's linear solves after the start from the solution of the linear part,
+        each O(n); 0 for ``"linear"``), solver (which strategy converged: ``"newton"``,
+        ``"continuation"`` or ``"trust region"``; None for ``"linear"``), residual (final relative
+        residual: the largest continuity residual over the largest magnitude of its terms),
+        waypoint_angular_velocities (world, ``(n, 3)``) and
         waypoint_angular_velocities_body, segment_rotvecs ``dx_j`` ``(n-1, 3)``. ``len(traj)`` is the
         number of waypoints; ``traj(t)`` is ``traj.sample(t)``.
 
     Raises:
         InputError: bad shapes, counts, NaN/inf, non-rotations, non-increasing times, unknown method.
-        ConvergenceError: ``"exact"`` did not converge (waypoints too far apart for their durations).
+        ConvergenceError: ``"exact"`` found no solution within ``max_iterations``; the message gives the
+            smallest relative residual reached and the waypoint (and segments) where it is largest.
     """
 
     def __init__(
@@ -221,7 +229,7 @@ class OrientationSpline(TimeSpan):
         end_velocity=None,
         extrapolate: str | None = None,
         tol: float = 1e-12,
-        max_iterations: int = 50,
+        max_iterations: int = 300,
     ) -> None:
         if method not in _METHODS:
             raise InputError(f"unknown method {method!r}; known: {', '.join(_METHODS)}", item="method")
@@ -262,12 +270,13 @@ class OrientationSpline(TimeSpan):
             v1 = np.ascontiguousarray(xdot[1:])
             self.iterations = 0
             self.residual = 0.0
+            self.solver: str | None = None
         else:
             Jr = np.empty((n - 1, 3, 3))
             _k.jr_batch(dx, Jr)
-            W, self.iterations, self.residual = self._solve_exact(
-                dx, h, Jr, Jinv, wb_start, wb_end, tol, int(max_iterations)
-            )
+            sol = solve_exact_rates(dx, h, Jr, Jinv, wb_start, wb_end, tol, int(max_iterations))
+            W, self.iterations, self.residual = sol.rates, sol.iterations, sol.residual
+            self.solver = sol.strategy
             v0 = np.ascontiguousarray(W[:-1])
             v1 = np.empty((n - 1, 3))
             _k.matvec_batch(Jinv, np.ascontiguousarray(W[1:]), v1)
@@ -313,70 +322,6 @@ class OrientationSpline(TimeSpan):
             ab[1, -1] = 1.0
             rhs[-1] = Jinv[-1] @ wb_end  # body rate J_r(dx) xdot_{n-1} equals the given end rate
         return solve_banded((1, 1), ab, rhs, check_finite=False)
-
-    @staticmethod
-    def _solve_exact(dx, h, Jr, Jinv, wb_start, wb_end, tol, max_iterations):
-        n = dx.shape[0] + 1
-        nat_s = wb_start is None
-        nat_e = wb_end is None
-        ws = np.zeros(3) if nat_s else np.ascontiguousarray(wb_start)
-        we = np.zeros(3) if nat_e else np.ascontiguousarray(wb_end)
-        W = np.zeros((n, 3))
-        F = np.empty((n, 3))
-        L = np.empty((n, 3, 3))
-        D = np.empty((n, 3, 3))
-        U = np.empty((n, 3, 3))
-        Cp = np.empty((n, 3, 3))
-        dp = np.empty((n, 3))
-        step = np.empty((n, 3))
-
-        cf = np.empty((n - 1, 3))
-        _k.segment_coefficients(dx, cf)
-
-        def system(Wc, jac):
-            return _k.exact_system(Wc, dx, h, Jr, Jinv, cf, nat_s, nat_e, ws, we, F, L, D, U, jac)
-
-        def solve(out):
-            if _k.block_thomas(L, D, U, F, out, Cp, dp) == 0.0 or not np.isfinite(out).all():
-                out[:] = _solve_block_banded(L, D, U, F)
-
-        # start: the solution of the linear part (q = 0), which is one Newton step from W = 0 (the
-        # Jacobian of q vanishes there); `iterations` counts the Newton steps after it
-        res, scale = system(W, True)
-        solve(step)
-        W += step
-        iterations = 0
-        res, scale = system(W, True)
-        rel = res / scale if scale > 0 else 0.0
-        while rel > tol:
-            if iterations >= max_iterations or not math.isfinite(rel):
-                raise ConvergenceError(
-                    f"exact OrientationSpline: Newton did not converge in {iterations} iterations "
-                    f"(relative residual {rel:.3g} > tol {tol:g}); the waypoints may be too far apart for "
-                    "their durations, or use method='linear'",
-                    iterations=iterations,
-                    residual=rel,
-                )
-            solve(step)
-            iterations += 1
-            lam = 1.0
-            W_old = W.copy()
-            while True:
-                W[:] = W_old + lam * step
-                res_new, scale_new = system(W, True)  # the Jacobian is needed if accepted (usual)
-                rel_new = res_new / scale_new if scale_new > 0 else 0.0
-                if rel_new < (1.0 - 1e-4 * lam) * rel or rel_new <= tol or lam < 1e-6:
-                    break
-                lam *= 0.5
-            if lam < 1e-6 and not rel_new < rel:
-                raise ConvergenceError(
-                    f"exact OrientationSpline: Newton stalled after {iterations} iterations (relative "
-                    f"residual {rel:.3g}); the waypoints may be too far apart for their durations",
-                    iterations=iterations,
-                    residual=rel,
-                )
-            rel = rel_new  # F, L, D, U now hold the residual and Jacobian at the accepted W
-        return W, iterations, rel
 
     # -- construction helpers --------------------------------------------------------------------
 
@@ -488,21 +433,6 @@ def _as_quaternions(quaternions) -> np.ndarray:
             item=f"waypoint {i}",
         )
     return q / norm[:, None]
-
-
-def _solve_block_banded(L, D, U, F) -> np.ndarray:
-    """The block-tridiagonal system as a banded (5, 5) system for scipy's pivoted solve_banded
-    (storage ``ab[5 + i - j, j] = A[i, j]``); the fallback when block-Thomas meets a tiny pivot."""
-    n = F.shape[0]
-    N = 3 * n
-    ab = np.zeros((11, N))
-    for p in range(3):
-        for q in range(3):
-            # A[3k+p, 3k+q] = D[k,p,q];  A[3k+p, 3(k+1)+q] = U[k,p,q];  A[3k+p, 3(k-1)+q] = L[k,p,q]
-            ab[5 + p - q, 3 * np.arange(n) + q] = D[:, p, q]
-            ab[5 + p - q - 3, 3 * np.arange(1, n) + q] = U[:-1, p, q]
-            ab[5 + p - q + 3, 3 * np.arange(n - 1) + q] = L[1:, p, q]
-    return solve_banded((5, 5), ab, F.reshape(-1), check_finite=False).reshape(n, 3)
 
 
 class AngleAxisTrajectory(TimeSpan):

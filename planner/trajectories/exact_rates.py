@@ -1,0 +1,416 @@
+"""The globalised solver of the exact spline's waypoint rates (``OrientationSpline(method="exact")``).
+
+The unknowns are the body angular velocities ``W = (w_0 .. w_{n-1})`` ``(n, 3)`` [rad/s] at the
+waypoints; the equations ``F(W) = 0`` are the continuity of the true angular acceleration at every
+interior waypoint plus the two end rows (module docstring of :mod:`planner.trajectories.orientation`).
+``F`` is the sum of a linear part and a term ``q`` quadratic in the rates; its Jacobian is
+block-tridiagonal (3x3 blocks), so every step below costs O(n): one compiled evaluation
+(``_kernels.exact_system``), one block-Thomas solve (pivoted ``solve_banded`` if a pivot breaks down) and,
+for the trust region, two block matrix-vector products.
+
+Strategies, in order, each started only if the previous one failed, within one iteration budget
+(``max_iterations`` counts every linear solve):
+
+1. **Newton** with a backtracking line search, started from the solution of the linear part (``q = 0``).
+2. **Continuation in the quadratic term** (homotopy): ``F_s(W) = linear(W) - s q(W)`` from ``s = 0`` (the
+   linear start, solved exactly) to ``s = 1``, a secant predictor and a Newton corrector at each ``s``,
+   the step in ``s`` halved when the corrector fails and grown when it succeeds quickly.
+3. **Powell's dogleg trust region** on the scaled least-squares merit ``|r F|^2 / 2`` (row weights
+   ``r_k`` [s^2] and column scales ``c_k`` [s] from the adjacent durations make the scaled system
+   dimensionless), from the best point met so far and then from a second start (the rest rates
+   ``W = 0``).
+
+The result is accepted when the relative residual (the largest residual of a continuity row over the
+largest magnitude of the terms of a row) is at most ``tol``; otherwise :class:`ConvergenceError` reports
+the smallest residual reached, the waypoint whose row it is largest at, and the strategies tried.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import solve_banded
+
+from planner import _kernels as _k
+from planner.errors import ConvergenceError
+
+__all__ = ["ExactRates", "solve_exact_rates"]
+
+NEWTON_STEPS = 40
+"""Newton steps of the first strategy before the continuation takes over."""
+
+TRUST_REGION_STEPS = 100
+"""Steps of each trust-region run."""
+
+CORRECTOR_TOLERANCE = 1e-6
+"""Relative residual an intermediate continuation point is solved to."""
+
+
+@dataclass(frozen=True, eq=False)
+class ExactRates:
+    """The solved waypoint body rates ``(n, 3)`` [rad/s], the linear solves used after the start
+    (``iterations``), the final relative residual and the strategy that converged."""
+
+    rates: np.ndarray
+    iterations: int
+    residual: float
+    strategy: str
+
+
+class _System:
+    """The exact continuity system at fixed waypoints: residual, Jacobian blocks and O(n) solves."""
+
+    def __init__(self, dx, h, Jr, Jinv, wb_start, wb_end):
+        n = dx.shape[0] + 1
+        self.n = n
+        self.args = (dx, h, Jr, Jinv)
+        self.nat_s = wb_start is None
+        self.nat_e = wb_end is None
+        self.ws = np.zeros(3) if self.nat_s else np.ascontiguousarray(wb_start, dtype=float)
+        self.we = np.zeros(3) if self.nat_e else np.ascontiguousarray(wb_end, dtype=float)
+        self.cf = np.empty((n - 1, 3))
+        _k.segment_coefficients(dx, self.cf)
+        self.F = np.empty((n, 3))
+        self.L = np.empty((n, 3, 3))
+        self.D = np.empty((n, 3, 3))
+        self.U = np.empty((n, 3, 3))
+        self._Cp = np.empty((n, 3, 3))
+        self._dp = np.empty((n, 3))
+        # scales of the trust region: c_k [s] (rates -> angles), r_k [s^2] (rows -> angles)
+        ih = 1.0 / h
+        inv = np.zeros(n)
+        inv[:-1] += ih
+        inv[1:] += ih
+        inv2 = np.zeros(n)
+        inv2[:-1] += ih * ih
+        inv2[1:] += ih * ih
+        self.c = 1.0 / inv
+        self.r = 1.0 / inv2
+        if not self.nat_s:
+            self.r[0] = self.c[0]
+        if not self.nat_e:
+            self.r[-1] = self.c[-1]
+        self.fixed = np.zeros(n, dtype=bool)
+        self.fixed[0] = not self.nat_s
+        self.fixed[-1] = not self.nat_e
+
+    def evaluate(self, W: np.ndarray, s: float = 1.0, jac: bool = True) -> float:
+        """Fill F (and the blocks of G = -dF/dW) at W for the homotopy parameter s; return the
+        relative residual (inf when not finite)."""
+        dx, h, Jr, Jinv = self.args
+        res, scale = _k.exact_system(
+            W, dx, h, Jr, Jinv, self.cf, self.nat_s, self.nat_e, self.ws, self.we,
+            self.F, self.L, self.D, self.U, jac, s,
+        )  # fmt: skip
+        if not (math.isfinite(res) and math.isfinite(scale)):
+            return math.inf
+        return res / scale if scale > 0.0 else 0.0
+
+    def newton_step(self, out: np.ndarray) -> bool:
+        """out = G^-1 F (so that W + out zeroes the linearised F); False if not finite."""
+        if _k.block_thomas(self.L, self.D, self.U, self.F, out, self._Cp, self._dp) == 0.0 or not (
+            np.isfinite(out).all()
+        ):
+            out[:] = _solve_block_banded(self.L, self.D, self.U, self.F)
+        return bool(np.isfinite(out).all())
+
+    def G(self, x: np.ndarray) -> np.ndarray:
+        """G x for x (n, 3)."""
+        y = np.einsum("kpq,kq->kp", self.D, x)
+        y[1:] += np.einsum("kpq,kq->kp", self.L[1:], x[:-1])
+        y[:-1] += np.einsum("kpq,kq->kp", self.U[:-1], x[1:])
+        return y
+
+    def GT(self, y: np.ndarray) -> np.ndarray:
+        """G^T y for y (n, 3)."""
+        x = np.einsum("kqp,kq->kp", self.D, y)
+        x[:-1] += np.einsum("kqp,kq->kp", self.L[1:], y[1:])
+        x[1:] += np.einsum("kqp,kq->kp", self.U[:-1], y[:-1])
+        return x
+
+    def worst_row(self) -> int:
+        """The waypoint whose row has the largest scaled residual |r_k F_k| at the last evaluation."""
+        return int(np.argmax(np.abs(self.F).max(axis=1) * self.r))
+
+
+def _solve_block_banded(L, D, U, F) -> np.ndarray:
+    """The block-tridiagonal system as a banded (5, 5) system for scipy's pivoted solve_banded
+    (storage ``ab[5 + i - j, j] = A[i, j]``); the fallback when block-Thomas meets a tiny pivot."""
+    n = F.shape[0]
+    N = 3 * n
+    ab = np.zeros((11, N))
+    for p in range(3):
+        for q in range(3):
+            # A[3k+p, 3k+q] = D[k,p,q];  A[3k+p, 3(k+1)+q] = U[k,p,q];  A[3k+p, 3(k-1)+q] = L[k,p,q]
+            ab[5 + p - q, 3 * np.arange(n) + q] = D[:, p, q]
+            ab[5 + p - q - 3, 3 * np.arange(1, n) + q] = U[:-1, p, q]
+            ab[5 + p - q + 3, 3 * np.arange(n - 1) + q] = L[1:, p, q]
+    with np.errstate(all="ignore"):
+        try:
+            return solve_banded((5, 5), ab, F.reshape(-1), check_finite=False).reshape(n, 3)
+        except (np.linalg.LinAlgError, ValueError):
+            return np.full((n, 3), np.nan)
+
+
+class _Budget:
+    """Counts linear solves against ``max_iterations`` and remembers the best point met."""
+
+    def __init__(self, max_iterations: int, n: int):
+        self.left = max_iterations
+        self.used = 0
+        self.best_rel = math.inf
+        self.best_W = np.zeros((n, 3))
+        self.best_row = 0
+
+    def spend(self) -> bool:
+        if self.left <= 0:
+            return False
+        self.left -= 1
+        self.used += 1
+        return True
+
+    def note(self, system: _System, W: np.ndarray, rel: float) -> None:
+        if rel < self.best_rel:
+            self.best_rel = rel
+            self.best_W[:] = W
+            self.best_row = system.worst_row()
+
+
+def _newton(system, W, s, tol, budget, max_steps) -> tuple[float, bool]:
+    """Damped Newton on F_s from W (in place); returns (relative residual, converged)."""
+    rel = system.evaluate(W, s)
+    if s == 1.0:
+        budget.note(system, W, rel)
+    step = np.empty_like(W)
+    W_old = np.empty_like(W)
+    for _ in range(max_steps):
+        if rel <= tol:
+            return rel, True
+        if not (math.isfinite(rel) and budget.spend() and system.newton_step(step)):
+            return rel, False
+        W_old[:] = W
+        lam = 1.0
+        while True:
+            W[:] = W_old + lam * step
+            rel_new = system.evaluate(W, s)
+            if rel_new < (1.0 - 1e-4 * lam) * rel or rel_new <= tol or lam < 1e-6:
+                break
+            lam *= 0.5
+        if not rel_new < rel:
+            W[:] = W_old
+            system.evaluate(W, s)
+            return rel, False
+        rel = rel_new
+        if s == 1.0:
+            budget.note(system, W, rel)
+    return rel, rel <= tol
+
+
+def _quadratic(system, W) -> np.ndarray:
+    """q(W) stacked per row (the s-derivative of -F_s): F_0(W) - F_1(W)."""
+    system.evaluate(W, 0.0, False)
+    F0 = system.F.copy()
+    system.evaluate(W, 1.0, False)
+    return F0 - system.F
+
+
+def _tangent(system, W, s, c, orient) -> tuple[np.ndarray, float] | None:
+    """Unit tangent (tW, ts) of the path F_s(W) = 0 at (W, s), in the norm |W / c|^2 + s^2, oriented
+    along ``orient`` (or towards increasing s)."""
+    Q = _quadratic(system, W)
+    system.evaluate(W, s)
+    system.F[:] = Q
+    z = np.empty_like(W)
+    if not system.newton_step(z):  # z = G^-1 q; the tangent is (-ts z, ts)
+        return None
+    ts = 1.0 / math.sqrt(1.0 + float(np.sum((z / c) ** 2)))
+    tW = -ts * z
+    if orient is None:
+        sign = 1.0
+    else:
+        sign = 1.0 if float(np.sum(tW * orient[0] / (c * c))) + ts * orient[1] >= 0.0 else -1.0
+    return sign * tW, sign * ts
+
+
+def _corrector(system, W, s, tangent, c, budget, max_steps) -> tuple[float, bool]:
+    """Newton on (F_s(W) = 0, (W, s) - predicted orthogonal to the tangent), W in place; returns (s, ok)."""
+    tW, ts = tangent
+    W_pred, s_pred = W.copy(), s
+    a = np.empty_like(W)
+    z = np.empty_like(W)
+    for _ in range(max_steps):
+        Q = _quadratic(system, W)
+        rel = system.evaluate(W, s)
+        if rel <= CORRECTOR_TOLERANCE:
+            return s, True
+        if not (math.isfinite(rel) and budget.spend() and system.newton_step(a)):
+            return s, False
+        system.F[:] = Q
+        if not system.newton_step(z):
+            return s, False
+        # F_s(W + dW) ~ F - G dW - q ds = 0  ->  dW = a - ds z;  the plane: <tW, W + dW - W_pred>_c + ts (...)
+        plane = float(np.sum(tW * (W - W_pred) / (c * c))) + ts * (s - s_pred)
+        den = ts - float(np.sum(tW * z / (c * c)))
+        if den == 0.0 or not math.isfinite(den):
+            return s, False
+        ds = -(plane + float(np.sum(tW * a / (c * c)))) / den
+        W += a - ds * z
+        s += ds
+    return s, system.evaluate(W, s) <= CORRECTOR_TOLERANCE
+
+
+def _continuation(system, W, tol, budget) -> bool:
+    """Follow the path F_s(W) = 0 by pseudo-arclength continuation (through folds, where s turns back)
+    from s = 0 (W must solve the linear part) until it crosses s = 1; W in place."""
+    c = system.c[:, None]
+    s = 0.0
+    length, h_arc = 0.0, 0.25
+    tangent = _tangent(system, W, s, c, None)
+    trial = np.empty_like(W)
+    while tangent is not None and budget.left > 0 and length < 1e3 and h_arc > 1e-6:
+        tW, ts = tangent
+        trial[:] = W + h_arc * tW
+        s_try, ok = _corrector(system, trial, s + h_arc * ts, tangent, c, budget, 8)
+        if not ok:
+            h_arc *= 0.5
+            continue
+        if (s_try - 1.0) * (s - 1.0) <= 0.0:  # crossed s = 1: interpolate, then Newton on the exact F
+            f = (1.0 - s) / (s_try - s) if s_try != s else 1.0
+            W_end = W + f * (trial - W)
+            if _newton(system, W_end, 1.0, tol, budget, 20)[1]:
+                W[:] = W_end
+                return True
+        length += h_arc
+        W_prev = W.copy()
+        W[:], s = trial, s_try
+        new = _tangent(system, W, s, c, tangent)
+        if new is None:
+            return False
+        turn = float(np.sum(new[0] * tangent[0] / (c * c))) + new[1] * tangent[1]
+        tangent = new
+        h_arc = min(2.0 * h_arc, 2.0) if turn > 0.99 else (h_arc if turn > 0.9 else 0.5 * h_arc)
+        del W_prev
+    return False
+
+
+def _dogleg(system, W, tol, budget, max_steps) -> bool:
+    """Powell's dogleg trust region on |r F|^2 / 2 in the scaled rates u = W / c (W in place)."""
+    c = system.c[:, None]
+    r = system.r[:, None]
+    rel = system.evaluate(W)
+    budget.note(system, W, rel)
+    f = r * system.F
+    phi = 0.5 * float(np.sum(f * f))
+    step = np.empty_like(W)
+    radius = None
+    for _ in range(max_steps):
+        if rel <= tol:
+            return True
+        if not (math.isfinite(rel) and budget.spend()):
+            return False
+        g = -c * system.GT(r * f)  # gradient of phi in u
+        Jg = -r * system.G(c * g)
+        gg = float(np.sum(g * g))
+        if gg == 0.0:
+            return False
+        newton_ok = system.newton_step(step)
+        su_n = step / c if newton_ok else None
+        su_c = -(gg / float(np.sum(Jg * Jg))) * g
+        if radius is None:
+            radius = float(np.linalg.norm(su_n)) if su_n is not None else float(np.linalg.norm(su_c))
+        F0, L0, D0, U0 = system.F.copy(), system.L.copy(), system.D.copy(), system.U.copy()
+        while True:
+            p = _dogleg_point(su_n, su_c, g, radius)
+            Jp = -r * system.G(c * p)  # the model at the blocks of W (restored below if rejected)
+            pred = phi - 0.5 * float(np.sum((f + Jp) ** 2))
+            W_new = W + c * p
+            rel_new = system.evaluate(W_new)
+            f_new = r * system.F
+            phi_new = 0.5 * float(np.sum(f_new * f_new)) if math.isfinite(rel_new) else math.inf
+            rho = (phi - phi_new) / pred if pred > 0.0 else -1.0
+            if rho > 1e-4:
+                W[:] = W_new
+                rel, f, phi = rel_new, f_new, phi_new
+                budget.note(system, W, rel)
+                pn = float(np.linalg.norm(p))
+                radius = max(radius, 3.0 * pn) if rho > 0.75 else (radius if rho > 0.25 else 0.5 * pn)
+                break
+            system.F[:], system.L[:], system.D[:], system.U[:] = F0, L0, D0, U0
+            radius = 0.25 * float(np.linalg.norm(p))
+            if radius < 1e-14 * (1.0 + float(np.linalg.norm(W / c))):
+                return False
+    return rel <= tol
+
+
+def _dogleg_point(su_n, su_c, g, radius) -> np.ndarray:
+    if su_n is not None and float(np.linalg.norm(su_n)) <= radius:
+        return su_n
+    nc = float(np.linalg.norm(su_c))
+    if su_n is None or nc >= radius:
+        return -(radius / math.sqrt(float(np.sum(g * g)))) * g
+    d = su_n - su_c  # su_c + t d with |.| = radius, t in [0, 1]
+    a = float(np.sum(d * d))
+    b = 2.0 * float(np.sum(su_c * d))
+    cc = nc * nc - radius * radius
+    t = (-b + math.sqrt(b * b - 4.0 * a * cc)) / (2.0 * a)
+    return su_c + t * d
+
+
+def solve_exact_rates(dx, h, Jr, Jinv, wb_start, wb_end, tol: float, max_iterations: int) -> ExactRates:
+    """Solve the exact continuity system for the waypoint body rates (see the module docstring).
+
+    Args:
+        dx: segment rotation vectors ``(n-1, 3)`` [rad]; h: durations ``(n-1,)`` [s]; Jr, Jinv: ``J_r(dx)``
+            and its inverse ``(n-1, 3, 3)``; wb_start, wb_end: given body end rates ``(3,)`` [rad/s] or
+            None (natural end); tol: relative residual accepted; max_iterations: linear solves allowed
+            after the start.
+
+    Raises:
+        ConvergenceError: no strategy reached ``tol``; the message gives the smallest relative residual
+            reached, where it is largest (which waypoint, which segments) and the strategies tried.
+    """
+    system = _System(dx, h, Jr, Jinv, wb_start, wb_end)
+    n = system.n
+    W = np.zeros((n, 3))
+    step = np.empty((n, 3))
+    # the start: the solution of the linear part, one Newton step from W = 0 (where dq/dW vanishes)
+    system.evaluate(W, 1.0)
+    if system.newton_step(step):
+        W += step
+    linear = W.copy()
+    budget = _Budget(max_iterations, n)
+    tried = ["Newton"]
+    if _newton(system, W, 1.0, tol, budget, NEWTON_STEPS)[1]:
+        return ExactRates(W, budget.used, budget.best_rel, "newton")
+    if budget.left > 0:
+        tried.append("continuation in the quadratic term")
+        W[:] = linear
+        if _continuation(system, W, tol, budget) and system.evaluate(W, 1.0, False) <= tol:
+            return ExactRates(W, budget.used, system.evaluate(W, 1.0, False), "continuation")
+    starts = (("trust region from the best point", budget.best_W), ("trust region from rest", None))
+    for name, start in starts:
+        if budget.left <= 0:
+            break
+        tried.append(name)
+        W[:] = 0.0 if start is None else start
+        if _dogleg(system, W, tol, budget, TRUST_REGION_STEPS):
+            return ExactRates(W, budget.used, system.evaluate(W, 1.0, False), "trust region")
+    raise _failure(system, budget, tol, max_iterations, tried)
+
+
+def _failure(system, budget, tol, max_iterations, tried) -> ConvergenceError:
+    k = budget.best_row
+    n = system.n
+    around = [f"the end of segment {k - 1} (waypoints {k - 1} to {k})"] if k > 0 else []
+    around += [f"the start of segment {k} (waypoints {k} to {k + 1})"] if k < n - 1 else []
+    limit = f", the limit max_iterations={max_iterations}" if budget.left <= 0 else ""
+    return ConvergenceError(
+        f"exact OrientationSpline: no C2 solution found ({', '.join(tried)}; {budget.used} linear "
+        f"solves{limit}): the smallest relative residual reached is {budget.best_rel:.3g} > tol {tol:g}, "
+        f"largest in the acceleration-continuity row of waypoint {k} ({' and '.join(around)}); "
+        "method='linear' (C1) solves without iterations",
+        iterations=budget.used,
+        residual=budget.best_rel,
+    )
