@@ -1,0 +1,188 @@
+"""The exact spline's globalised solver: the hard class (large steps, natural ends, extreme duration
+ratios) converges, each strategy solves the true system on its own, and a failure says what is known.
+
+Independent truth: the angular acceleration sampled on both sides of every interior waypoint (one ulp
+before ``t_k`` against ``t_k``) and the natural ends' zero acceleration, measured on the built spline,
+not the solver's own residual."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from planner.errors import ConvergenceError
+from planner.trajectories import exact_rates as er
+from planner.trajectories import so3
+from planner.trajectories.orientation import OrientationSpline
+
+ISSUE_ROTVECS = [
+    [-1.736219, -1.567155, 2.007965],
+    [-2.358065, 1.215841, -0.86803],
+    [1.119128, -0.200872, -2.490636],
+]
+ISSUE_TIMES = [0.0, 5.739104, 36.52254]
+
+
+def _hard_set(rng):
+    """The hard class of issue #8 (as in benchmarks/bench_spline_convergence.py)."""
+    n = int(rng.integers(3, 9))
+    axes = rng.normal(size=(n - 1, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    steps = axes * rng.uniform(2.0, 3.14, size=(n - 1, 1))
+    R = [Rotation.random(random_state=rng).as_matrix()]
+    for s in so3.exp(steps):
+        R.append(R[-1] @ s)
+    h = 10.0 ** rng.uniform(-1.0, 1.0) * 3000.0 ** rng.uniform(0.0, 1.0, size=n - 1)
+    return np.concatenate([[0.0], np.cumsum(h)]), np.array(R)
+
+
+def _acceleration_jump(traj) -> float:
+    """Largest interior jump of the world angular acceleration over the largest one at the waypoints."""
+    inner = traj.times[1:-1]
+    right = traj.sample(inner).angular_acceleration
+    left = traj.sample(np.nextafter(inner, -np.inf)).angular_acceleration
+    scale = max(np.abs(right).max(), np.abs(left).max())
+    return float(np.abs(right - left).max() / scale)
+
+
+def _natural_end_acceleration(traj) -> float:
+    s = traj.sample(traj.times[[0, -1]])
+    scale = np.abs(traj.sample(traj.times).angular_acceleration).max()
+    return float(np.abs(s.angular_acceleration).max() / scale)
+
+
+def test_issue_example_converges_to_a_c2_spline():
+    """The issue's example (Newton alone stalled at a relative residual of 0.008) now converges: the
+    acceleration is continuous at the middle waypoint and zero at both natural ends."""
+    traj = OrientationSpline(
+        ISSUE_TIMES, Rotation.from_rotvec(ISSUE_ROTVECS), start_velocity="natural", end_velocity="natural"
+    )
+    assert traj.residual <= 1e-12 and traj.solver in ("continuation", "trust region")
+    assert _acceleration_jump(traj) < 1e-9
+    assert _natural_end_acceleration(traj) < 1e-9
+    np.testing.assert_allclose(
+        traj.sample(traj.times).rotation, Rotation.from_rotvec(ISSUE_ROTVECS).as_matrix(), atol=1e-12
+    )
+
+
+def test_hard_class_converges_with_continuous_acceleration():
+    """400 seeded sets of the hard class: every one converges (the benchmark measures 10000), a part of
+    them only thanks to the globalisation, and every spline is C2 by independent sampling."""
+    rng = np.random.default_rng(8)
+    strategies = []
+    for _ in range(400):
+        times, R = _hard_set(rng)
+        traj = OrientationSpline(times, R, start_velocity="natural", end_velocity="natural")
+        strategies.append(traj.solver)
+        assert _acceleration_jump(traj) < 1e-8, (times, traj.solver)
+        assert _natural_end_acceleration(traj) < 1e-8
+    assert strategies.count("newton") < 400 and strategies.count("continuation") >= 5
+
+
+def _system(times, R, ends=(None, None)):
+    dx = so3.log(np.einsum("nji,njk->nik", R[:-1], R[1:]))
+    h = np.diff(times)
+    return dx, h, so3.right_jacobian(dx), so3.right_jacobian_inverse(dx), ends
+
+
+def _linear_start(system):
+    W = np.zeros((system.n, 3))
+    step = np.empty_like(W)
+    system.evaluate(W, 1.0)
+    assert system.newton_step(step)
+    return W + step
+
+
+def test_continuation_alone_solves_the_issue_example():
+    """Pseudo-arclength continuation from the linear start reaches the true root on its own (Newton from
+    the same start stalls at 0.008): the full system's residual is below tol, the rates are the spline's."""
+    R = Rotation.from_rotvec(ISSUE_ROTVECS).as_matrix()
+    dx, h, Jr, Jinv, _ = _system(np.array(ISSUE_TIMES), R)
+    system = er._System(dx, h, Jr, Jinv, None, None)
+    W = _linear_start(system)
+    assert not er._newton(system, W.copy(), 1.0, 1e-12, er._Budget(300, system.n), 40)[1]
+    assert er._continuation(system, W, 1e-12, er._Budget(300, system.n))
+    assert system.evaluate(W, 1.0, False) <= 1e-12
+    ref = OrientationSpline(ISSUE_TIMES, R, start_velocity="natural", end_velocity="natural")
+    np.testing.assert_allclose(W, ref.waypoint_angular_velocities_body, rtol=1e-8, atol=1e-10)
+
+
+def test_trust_region_alone_reaches_the_root_from_rest(rng):
+    """The dogleg trust region from W = 0 converges to the same rates as Newton where Newton needs no
+    help (attitudes with rotation vectors of std 0.9 rad per component, durations within 10x); on the issue's example it stops at a local minimum of the merit (0.006), which
+    is why continuation comes first."""
+    for _ in range(10):
+        times = np.concatenate([[0.0], np.cumsum(10.0 ** rng.uniform(-0.5, 0.5, 4))])
+        R = so3.exp(rng.normal(scale=0.9, size=(5, 3)))
+        dx, h, Jr, Jinv, _ = _system(times, R)
+        system = er._System(dx, h, Jr, Jinv, None, None)
+        W = np.zeros((system.n, 3))
+        assert er._dogleg(system, W, 1e-12, er._Budget(300, system.n), 300)
+        ref = OrientationSpline(times, R, start_velocity="natural", end_velocity="natural")
+        assert ref.solver == "newton"
+        np.testing.assert_allclose(W, ref.waypoint_angular_velocities_body, rtol=1e-8, atol=1e-10)
+
+
+def test_homotopy_parameter_scales_only_the_quadratic_term(rng):
+    """F_s = linear - s q: F_s is affine in s, F_0 is the linear part (zero at W = 0's Newton step)."""
+    times, R = _hard_set(rng)
+    dx, h, Jr, Jinv, _ = _system(times, R)
+    system = er._System(dx, h, Jr, Jinv, None, None)
+    W = rng.normal(size=(system.n, 3))
+    F = {}
+    for s in (0.0, 0.3, 1.0):
+        system.evaluate(W, s, False)
+        F[s] = system.F.copy()
+    np.testing.assert_allclose(
+        F[0.3], 0.7 * F[0.0] + 0.3 * F[1.0], rtol=1e-12, atol=1e-12 * np.abs(F[1.0]).max()
+    )
+    W0 = _linear_start(system)
+    assert system.evaluate(W0, 0.0, False) < 1e-12
+
+
+def test_block_transpose_products_match_the_dense_jacobian(rng):
+    """G x and G^T y of the trust region equal the dense block-tridiagonal matrix's products."""
+    times, R = _hard_set(rng)
+    dx, h, Jr, Jinv, _ = _system(times, R)
+    system = er._System(dx, h, Jr, Jinv, None, np.zeros(3))
+    n = system.n
+    system.evaluate(rng.normal(size=(n, 3)), 1.0)
+    G = np.zeros((3 * n, 3 * n))
+    for k in range(n):
+        G[3 * k : 3 * k + 3, 3 * k : 3 * k + 3] = system.D[k]
+        if k > 0:
+            G[3 * k : 3 * k + 3, 3 * k - 3 : 3 * k] = system.L[k]
+        if k < n - 1:
+            G[3 * k : 3 * k + 3, 3 * k + 3 : 3 * k + 6] = system.U[k]
+    x = rng.normal(size=(n, 3))
+    np.testing.assert_allclose(system.G(x).reshape(-1), G @ x.reshape(-1), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(system.GT(x).reshape(-1), G.T @ x.reshape(-1), rtol=1e-12, atol=1e-12)
+
+
+def test_failure_names_residual_and_waypoint():
+    """Out of budget: the message gives the smallest residual reached, the strategies tried and the
+    waypoint row where the residual is largest, and the exception carries them."""
+    R = Rotation.from_rotvec(ISSUE_ROTVECS)
+    with pytest.raises(
+        ConvergenceError,
+        match=r"no C2 solution found \(Newton, continuation in the quadratic term; 14 linear solves, the "
+        r"limit max_iterations=14\): the smallest relative residual reached is [0-9.e-]+ > tol 1e-12, "
+        r"largest in the acceleration-continuity row of waypoint [0-2] \(",
+    ) as info:
+        OrientationSpline(ISSUE_TIMES, R, start_velocity="natural", end_velocity="natural", max_iterations=14)
+    assert info.value.iterations == 14 and 1e-12 < info.value.residual < 1.0
+
+
+def test_given_end_rates_are_kept_exactly_by_every_strategy():
+    """With given end rates the fixed rows hold exactly, whichever strategy converged."""
+    rng = np.random.default_rng(3)
+    seen = set()
+    for _ in range(150):
+        times, R = _hard_set(rng)
+        w0, w1 = rng.normal(scale=0.3, size=(2, 3))
+        traj = OrientationSpline(times, R, start_velocity=w0, end_velocity=w1)
+        seen.add(traj.solver)
+        np.testing.assert_allclose(traj.waypoint_angular_velocities[[0, -1]], [w0, w1], atol=1e-12)
+        assert _acceleration_jump(traj) < 1e-8
+    assert "continuation" in seen
