@@ -2,6 +2,19 @@
 sample times and the ``extrapolate`` option. Each raises :class:`~planner.errors.InputError` naming the
 offending item (which time, expected vs. got), so all trajectory classes fail the same way on the same
 bad input.
+
+**The range rule.** Every finite input inside the supported ranges gives finite results; a finite input
+outside them is refused, never silently clipped or turned into NaN/inf. The ranges, in one place:
+
+| quantity | accepted | checked by |
+| --- | --- | --- |
+| knot or start time ``abs(t)`` | ``<= MAX_TIME = 1e15 s`` | ``check_times``, ``check_time`` |
+| segment or trajectory duration | 1e-9 to 1e12 s (``MIN_/MAX_SEGMENT_DURATION``) | ``check_duration`` |
+| given angular rate ``abs(w)`` | ``<= MAX_ANGULAR_RATE = 1e12 rad/s`` | ``check_angular_rate`` |
+| rotation vector or angle ``abs(phi)`` | ``<= MAX_ANGLE = 1e15 rad`` | ``check_angles`` |
+
+A duration computed by the library (a time allocation from limits) meets the same duration rule, so
+limits so small that the duration would leave the range are refused as well.
 """
 
 from __future__ import annotations
@@ -16,6 +29,8 @@ from planner.errors import InputError
 
 __all__ = [
     "EXTRAPOLATE",
+    "MAX_ANGLE",
+    "MAX_ANGULAR_RATE",
     "MAX_SEGMENT_DURATION",
     "MAX_TIME",
     "MIN_SEGMENT_DURATION",
@@ -23,8 +38,14 @@ __all__ = [
     "as_float_array",
     "as_rotation",
     "as_rotations",
+    "check_angles",
+    "check_angular_rate",
+    "check_duration",
     "check_extrapolate",
+    "check_magnitudes",
     "check_sample_times",
+    "check_span",
+    "check_time",
     "check_times",
 ]
 
@@ -40,6 +61,17 @@ at control rates loses the time's resolution)."""
 
 MAX_TIME = 1e15
 """Largest accepted ``|t|`` of a knot [s]: beyond it a double resolves the time to worse than 0.1 s."""
+
+MAX_ANGLE = 1e15
+"""Largest accepted ``|phi|`` of a rotation vector or angle [rad]: beyond it a double resolves the angle to
+worse than 0.1 rad (the rotation it stands for is not defined), and far before ``|phi|^2`` overflows
+(1.3e154 rad, where Exp and J_r would give NaN)."""
+
+MAX_ANGULAR_RATE = 1e12
+"""Largest accepted given angular rate ``|w|`` [rad/s] (e.g. a spline's end rates): 300x the fastest rate
+the time rules allow between waypoints (pi rad in 1e-9 s); with it every product inside the spline
+(``|w|^2`` in the acceleration, ``|w| dt`` in the rotation vector) stays far below overflow, where rates
+of 1e155 rad/s gave NaN samples."""
 
 
 def as_float_array(value: Any, name: str) -> np.ndarray:
@@ -100,6 +132,118 @@ def check_times(
             item=f"{name}[{k + 1}]",
         )
     return t
+
+
+def _is_number(value: Any) -> bool:
+    return not isinstance(value, bool) and isinstance(value, (int, float, np.integer, np.floating))
+
+
+def check_duration(value: Any, name: str = "duration") -> float:
+    """A duration [s]: a number, finite, in ``[MIN_SEGMENT_DURATION, MAX_SEGMENT_DURATION]``.
+
+    Raises:
+        LimitError: not a number, not finite, ``<= 0`` or outside the supported range (naming ``name``).
+    """
+    from planner.errors import LimitError
+
+    if not _is_number(value):
+        raise LimitError(f"{name} must be a number > 0 s, got {value!r}", item=name, value=value)
+    v = float(value)
+    if not (v > 0.0 and v != np.inf):  # also NaN
+        raise LimitError(f"{name} must be finite and > 0 s, got {value!r}", item=name, value=v, lower=0.0)
+    if not (MIN_SEGMENT_DURATION <= v <= MAX_SEGMENT_DURATION):
+        raise LimitError(
+            f"{name} = {v:.6g} s is outside the supported [{MIN_SEGMENT_DURATION:g}, "
+            f"{MAX_SEGMENT_DURATION:g}] s (the range rule of planner.checks)",
+            item=name,
+            value=v,
+            lower=MIN_SEGMENT_DURATION,
+            upper=MAX_SEGMENT_DURATION,
+        )
+    return v
+
+
+def check_time(value: Any, name: str = "start_time") -> float:
+    """A time [s]: a number, finite, ``|t| <= MAX_TIME``.
+
+    Raises:
+        InputError: naming ``name``.
+    """
+    if not _is_number(value) or not np.isfinite(value):
+        raise InputError(f"{name} must be a finite time [s], got {value!r}", item=name)
+    t = float(value)
+    if abs(t) > MAX_TIME:
+        raise InputError(f"{name} = {t!r} s is beyond the supported +-{MAX_TIME:g} s", item=name)
+    return t
+
+
+def check_span(start_time: Any, duration: Any) -> tuple[float, float]:
+    """The span of a two-orientation trajectory: ``start_time`` [s] (finite, ``|t| <= MAX_TIME``, also at
+    its end) and ``duration`` [s] (:func:`check_duration`); the same rule as :func:`check_times`.
+
+    Returns:
+        ``(start_time, duration)`` as floats.
+
+    Raises:
+        InputError (LimitError for the duration): naming ``start_time`` or ``duration``.
+    """
+    t0 = check_time(start_time, "start_time")
+    T = check_duration(duration)
+    if abs(t0 + T) > MAX_TIME:
+        raise InputError(
+            f"start_time + duration = {t0 + T!r} s is beyond the supported +-{MAX_TIME:g} s", item="duration"
+        )
+    if not (t0 + T) - t0 > 0.0:
+        raise InputError(
+            f"duration {T:g} s is below the time resolution at start_time = {t0:.6g} s", item="duration"
+        )
+    return t0, T
+
+
+def check_magnitudes(v: np.ndarray, name: str, limit: float, unit: str) -> None:
+    """Finite vectors ``(n, 3)`` whose norms must not exceed ``limit`` [unit]; norms are taken without
+    overflow (scaled by the largest component).
+
+    Raises:
+        InputError: naming the first offending vector (``name[i]``, or ``name`` for one), its norm and
+            the limit.
+    """
+    if not v.size:
+        return
+    big = np.max(np.abs(v), axis=-1)
+    rows = np.flatnonzero(big > limit / np.sqrt(3.0))
+    if not rows.size:
+        return
+    norms = big[rows] * np.linalg.norm(v[rows] / big[rows, None], axis=-1)
+    over = np.flatnonzero(norms > limit)
+    if over.size:
+        i = int(rows[over[0]])
+        which = name if v.shape[0] == 1 else f"{name}[{i}]"
+        raise InputError(
+            f"{which}: |{name}| = {float(norms[over[0]]):.6g} {unit} is beyond the supported "
+            f"{limit:g} {unit}",
+            item=which,
+        )
+
+
+def check_angular_rate(value: Any, name: str) -> np.ndarray:
+    """A ``(3,)`` angular velocity [rad/s]: numbers, finite, ``|w| <= MAX_ANGULAR_RATE``; returns a copy.
+
+    Raises:
+        InputError: naming ``name`` (shape, NaN/inf, or the magnitude against the limit).
+    """
+    v = as_float_array(value, name)
+    if v.shape != (3,):
+        raise InputError(f"{name} must have shape (3,), got {v.shape}", item=name)
+    if not np.isfinite(v).all():
+        raise InputError(f"{name} contains NaN or inf: {v}", item=name)
+    check_magnitudes(v[None], name, MAX_ANGULAR_RATE, "rad/s")
+    return v
+
+
+def check_angles(phi: np.ndarray, name: str) -> None:
+    """Rotation vectors ``(n, 3)`` (finite, already checked) within ``|phi| <= MAX_ANGLE`` [rad]."""
+    check_magnitudes(phi, name, MAX_ANGLE, "rad")
 
 
 EXTRAPOLATE = (None, "hold")

@@ -110,8 +110,9 @@ def test_continuation_alone_solves_the_issue_example():
 
 def test_trust_region_alone_reaches_the_root_from_rest(rng):
     """The dogleg trust region from W = 0 converges to the same rates as Newton where Newton needs no
-    help (attitudes with rotation vectors of std 0.9 rad per component, durations within 10x); on the issue's example it stops at a local minimum of the merit (0.006), which
-    is why continuation comes first."""
+    help (attitudes with rotation vectors of std 0.9 rad per component, durations within 10x); on the
+    issue's example it stops at a local minimum of the merit (0.006), which is why continuation comes
+    first."""
     for _ in range(10):
         times = np.concatenate([[0.0], np.cumsum(10.0 ** rng.uniform(-0.5, 0.5, 4))])
         R = so3.exp(rng.normal(scale=0.9, size=(5, 3)))

@@ -40,7 +40,14 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from planner.checks import as_float_array, as_rotation, check_extrapolate, check_sample_times
+from planner.checks import (
+    as_float_array,
+    as_rotation,
+    check_angles,
+    check_extrapolate,
+    check_sample_times,
+    check_span,
+)
 from planner.errors import InputError, LimitError, SingularityError
 from planner.trajectories.samples import OrientationSample
 from planner.trajectories.span import TimeSpan
@@ -64,24 +71,6 @@ _UNSET: Any = object()
 HALF_TURN_TOLERANCE = 1e-10
 """``|cos(theta/2)|`` below which a rotation is a half turn and the deterministic axis is used (as in
 :func:`planner.trajectories.so3.log`)."""
-
-
-def _span(start_time: Any, duration: Any) -> tuple[float, float]:
-    t0 = float(start_time)
-    if not math.isfinite(t0):
-        raise InputError(f"start_time must be finite, got {start_time!r}", item="start_time")
-    if isinstance(duration, bool) or not isinstance(duration, (int, float, np.integer, np.floating)):
-        raise LimitError(
-            f"duration must be a number > 0 [s], got {duration!r}", item="duration", value=duration
-        )
-    if not math.isfinite(duration) or duration <= 0.0:
-        raise LimitError(
-            f"duration must be finite and > 0 [s], got {duration!r}",
-            item="duration",
-            value=duration,
-            lower=0.0,
-        )
-    return t0, float(duration)
 
 
 class _TwoOrientation(TimeSpan):
@@ -126,8 +115,9 @@ class SlerpTrajectory(_TwoOrientation):
 
     Args:
         start_rotation, end_rotation: ``(3, 3)`` tool-to-world matrices or scipy ``Rotation``.
-        duration: ``T`` [s], > 0.
-        start_time: ``t0`` [s].
+        duration: ``T`` [s], in the supported ``[1e-9, 1e12]`` s.
+        start_time: ``t0`` [s], ``|t| <= 1e15`` s at both ends (:func:`planner.checks.check_span`, the
+            rule every trajectory shares).
         time_scaling: ``"cubic"`` (rest to rest), ``"quintic"``, ``"linear"`` or a ``TimeScaling``.
         long_way: go the long way round the same axis (rotation ``2 pi - theta``); default the short way.
         extrapolate: None (default: sampling outside the span raises InputError) or ``"hold"`` (the end
@@ -152,7 +142,7 @@ class SlerpTrajectory(_TwoOrientation):
         self._extrapolate = check_extrapolate(extrapolate)
         r0 = as_rotation(start_rotation, "start_rotation")
         rf = as_rotation(end_rotation, "end_rotation")
-        self._t0, self._duration = _span(start_time, duration)
+        self._t0, self._duration = check_span(start_time, duration)
         self._times = np.array([self._t0, self._t0 + self._duration])
         self._scaling = get_time_scaling(time_scaling)
         q0 = Rotation.from_matrix(r0).as_quat()
@@ -238,8 +228,9 @@ class RPYTrajectory(_TwoOrientation):
     Args:
         start_rotation, end_rotation: ``(3, 3)`` tool-to-world matrices or scipy ``Rotation``;
             converted to angles with pitch in ``[-pi/2, pi/2]``.
-        duration: ``T`` [s], > 0.
-        start_time: ``t0`` [s].
+        duration: ``T`` [s], in the supported ``[1e-9, 1e12]`` s.
+        start_time: ``t0`` [s], ``|t| <= 1e15`` s at both ends (:func:`planner.checks.check_span`, the
+            rule every trajectory shares).
         time_scaling: ``"cubic"`` (default), ``"quintic"``, ``"linear"`` or a ``TimeScaling``.
         wrap: wrap each angle difference to ``[-pi, pi)`` (default True).
         gimbal_tolerance: smallest allowed ``pi/2 - |pitch|`` at a waypoint [rad].
@@ -291,6 +282,7 @@ class RPYTrajectory(_TwoOrientation):
             a = as_float_array(v, name)
             if a.shape != (3,) or not np.all(np.isfinite(a)):
                 raise InputError(f"{name}: expected 3 finite angles [rad], got {v!r}", item=f"waypoint {k}")
+            check_angles(a[None], name)
             ends.append(a)
         self._init(ends[0], ends[1], duration, start_time, time_scaling, wrap, gimbal_tolerance)
         return self
@@ -302,7 +294,7 @@ class RPYTrajectory(_TwoOrientation):
             )
         for k, a in enumerate((rpy0, rpyf)):
             _check_gimbal(float(a[1]), k, tol)
-        self._t0, self._duration = _span(start_time, duration)
+        self._t0, self._duration = check_span(start_time, duration)
         self._times = np.array([self._t0, self._t0 + self._duration])
         self._scaling = get_time_scaling(time_scaling)
         d = rpyf - rpy0

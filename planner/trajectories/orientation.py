@@ -50,7 +50,15 @@ from scipy.linalg import solve_banded
 from scipy.spatial.transform import Rotation
 
 from planner import _kernels as _k
-from planner.checks import ROTATION_TOLERANCE, as_rotation, as_rotations, check_extrapolate, check_times
+from planner.checks import (
+    ROTATION_TOLERANCE,
+    as_rotation,
+    as_rotations,
+    check_angular_rate,
+    check_extrapolate,
+    check_span,
+    check_times,
+)
 from planner.errors import InputError
 from planner.trajectories.exact_rates import solve_exact_rates
 from planner.trajectories.samples import OrientationSample
@@ -72,7 +80,7 @@ _UNSET: Any = object()
 
 
 def _as_end_velocity(value, name: str) -> np.ndarray | None:
-    """None (natural) or a (3,) finite world angular velocity; None input means zero."""
+    """None (natural) or a (3,) finite world angular velocity within the range rule; None means zero."""
     if value is None:
         return np.zeros(3)
     if isinstance(value, str):
@@ -83,17 +91,13 @@ def _as_end_velocity(value, name: str) -> np.ndarray | None:
             item=name,
         )
     try:
-        v = np.asarray(value, dtype=float)
+        np.asarray(value, dtype=float)
     except (TypeError, ValueError):
         raise InputError(
             f"{name} must be a (3,) angular velocity [rad/s], None (rest) or 'natural', got {value!r}",
             item=name,
         ) from None
-    if v.shape != (3,):
-        raise InputError(f"{name} must have shape (3,), got {v.shape}", item=name)
-    if not np.isfinite(v).all():
-        raise InputError(f"{name} contains NaN or inf: {v}", item=name)
-    return v
+    return check_angular_rate(value, name)
 
 
 def _query_times(t, t0: float, tN: float, hold: bool) -> tuple[np.ndarray, bool]:
@@ -449,8 +453,8 @@ class AngleAxisTrajectory(TimeSpan):
     Args:
         start_rotation, end_rotation: the two attitudes (tool to world), ``(3, 3)`` matrices or single
             scipy Rotations.
-        duration: ``T`` [s], finite and > 0.
-        start_time: time of ``start_rotation`` [s].
+        duration: ``T`` [s], in the supported ``[1e-9, 1e12]`` s (:func:`planner.checks.check_span`).
+        start_time: time of ``start_rotation`` [s], ``|t| <= 1e15`` s (at the end too).
         time_scaling: ``"cubic"`` (default, the note's ``3 tau^2 - 2 tau^3``), ``"quintic"`` (zero end
             accelerations too), ``"linear"``, or a :class:`planner.trajectories.timescaling.TimeScaling`.
         extrapolate: None (default: times outside ``[start_time, start_time + T]`` raise InputError) or
@@ -473,17 +477,12 @@ class AngleAxisTrajectory(TimeSpan):
     ) -> None:
         R0 = as_rotation(start_rotation, "start_rotation")
         Rf = as_rotation(end_rotation, "end_rotation")
-        if not (isinstance(duration, (int, float, np.integer, np.floating)) and math.isfinite(duration)) or (
-            duration <= 0
-        ):
-            raise InputError(f"duration must be finite and > 0 s, got {duration!r}", item="duration")
-        if not (isinstance(start_time, (int, float, np.integer, np.floating)) and math.isfinite(start_time)):
-            raise InputError(f"start_time must be a finite time [s], got {start_time!r}", item="start_time")
+        t0, T = check_span(start_time, duration)
         self._scaling = get_time_scaling(time_scaling)
         self._extrapolate = check_extrapolate(extrapolate)
         self._R = np.stack([R0, Rf])
-        self._T = float(duration)
-        self._times = np.array([float(start_time), float(start_time) + self._T])
+        self._T = T
+        self._times = np.array([t0, t0 + T])
         dx = np.empty((1, 3))
         _k.relative_logs(self._R, dx)
         self._dx = dx[0]

@@ -21,6 +21,11 @@ Notation (Sola, Deray, Atchuthan, "A micro Lie theory for state estimation in ro
 - ``right_jacobian_dot(x, xdot) = (d/dt J_r(x)) xdot``, the term that makes the body angular
   acceleration ``omega_body_dot = J_r(x) xddot + (d/dt J_r(x)) xdot``.
 
+Range (the shared rule of :mod:`planner.checks`): rotation vectors up to ``|phi| <= MAX_ANGLE = 1e15``
+rad (beyond it a double does not resolve the angle; ``|phi|^2`` would overflow at 1.3e154 and give
+NaN) and rates ``xdot`` up to ``MAX_ANGULAR_RATE = 1e12`` rad/s are accepted, larger ones raise
+InputError: every accepted input gives a finite result.
+
 Small angles: the coefficient functions switch to Taylor series below ``theta = 1`` rad
 (:data:`SERIES_THRESHOLD`): measured against 50-digit references, ~1e-16 relative below it and at
 most ~1e-14 relative (the ``b'/theta`` term, from cancellation in its closed form) above it.
@@ -31,10 +36,11 @@ from __future__ import annotations
 import numpy as np
 
 from planner import _kernels as _k
-from planner.checks import ROTATION_TOLERANCE
+from planner.checks import MAX_ANGLE, MAX_ANGULAR_RATE, ROTATION_TOLERANCE, check_angles, check_magnitudes
 from planner.errors import InputError
 
 __all__ = [
+    "MAX_ANGLE",
     "SERIES_THRESHOLD",
     "exp",
     "hat",
@@ -48,7 +54,9 @@ __all__ = [
 SERIES_THRESHOLD = _k.SERIES_THRESHOLD
 
 
-def _vectors(v, name: str) -> tuple[np.ndarray, bool]:
+def _vectors(v, name: str, limited: bool = True) -> tuple[np.ndarray, bool]:
+    """``(n, 3)`` finite vectors (and whether one was given); with ``limited``, rotation vectors within
+    :data:`planner.checks.MAX_ANGLE` (the shared range rule)."""
     try:
         a = np.asarray(v, dtype=float)
     except (TypeError, ValueError) as e:
@@ -58,7 +66,10 @@ def _vectors(v, name: str) -> tuple[np.ndarray, bool]:
     if not np.all(np.isfinite(a)):
         raise InputError(f"{name} contains NaN or inf", item=name)
     single = a.ndim == 1
-    return np.ascontiguousarray(a.reshape(-1, 3)), single
+    out = np.ascontiguousarray(a.reshape(-1, 3))
+    if limited:
+        check_angles(out, name)
+    return out, single
 
 
 def _matrices(m, name: str) -> tuple[np.ndarray, bool]:
@@ -101,7 +112,7 @@ def vee(m) -> np.ndarray:
 
 def exp(phi) -> np.ndarray:
     """Rotation matrix ``Exp(phi)`` of rotation vectors ``phi`` [rad], ``(3,)`` -> ``(3, 3)`` or
-    ``(n, 3)`` -> ``(n, 3, 3)``."""
+    ``(n, 3)`` -> ``(n, 3, 3)``; ``|phi| <= MAX_ANGLE`` (InputError beyond)."""
     p, single = _vectors(phi, "phi")
     out = np.empty((p.shape[0], 3, 3))
     _k.exp_batch(p, out)
@@ -136,7 +147,8 @@ def log(R) -> np.ndarray:
 
 
 def right_jacobian(phi) -> np.ndarray:
-    """Right Jacobian ``J_r(phi)`` of Exp, ``(3,)`` -> ``(3, 3)`` or ``(n, 3)`` -> ``(n, 3, 3)``."""
+    """Right Jacobian ``J_r(phi)`` of Exp, ``(3,)`` -> ``(3, 3)`` or ``(n, 3)`` -> ``(n, 3, 3)``;
+    ``|phi| <= MAX_ANGLE`` (InputError beyond)."""
     p, single = _vectors(phi, "phi")
     out = np.empty((p.shape[0], 3, 3))
     _k.jr_batch(p, out)
@@ -163,7 +175,8 @@ def right_jacobian_dot(x, xdot) -> np.ndarray:
     theta``: ``-a'(theta) thetadot (x x xdot) + b'(theta) thetadot x x (x x xdot) + b xdot x (x x xdot)``.
     """
     p, single = _vectors(x, "x")
-    v, single_v = _vectors(xdot, "xdot")
+    v, single_v = _vectors(xdot, "xdot", limited=False)
+    check_magnitudes(v, "xdot", MAX_ANGULAR_RATE, "rad/s")
     if p.shape != v.shape or single != single_v:
         raise InputError(
             f"x and xdot must have the same shape, got {np.shape(x)} and {np.shape(xdot)}", item="xdot"

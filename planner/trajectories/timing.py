@@ -12,7 +12,9 @@ rates couple the segments. The procedure:
 
 1. each segment ``j`` gets the rest-to-rest cubic duration of its own angle ``theta_j`` (and, with
    positions, of its distance under the linear limits), at least ``dwell`` for a zero-motion segment;
-2. build the spline, sample every segment at ``samples_per_segment`` points, and measure each segment's
+2. build the spline, sample every segment at ``samples_per_segment`` points (both ends included, the
+   end one ulp before the next waypoint: both one-sided values at every waypoint, where
+   ``method="linear"``'s rates jump), and measure each segment's
    peak ``|omega|``, ``|omega_dot|`` (and ``|v|``, ``|a|``); its ratio is
    ``r_j = max(peak_w / w_max, sqrt(peak_a / a_max), ...)`` (the factor by which stretching that segment's
    time would meet the limits);
@@ -40,7 +42,16 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from planner.checks import as_float_array, as_rotation, as_rotations
+from planner.checks import (
+    MAX_SEGMENT_DURATION,
+    MIN_SEGMENT_DURATION,
+    as_float_array,
+    as_rotation,
+    as_rotations,
+    check_duration,
+    check_time,
+    check_times,
+)
 from planner.errors import ConvergenceError, InputError, LimitError
 from planner.trajectories.timescaling import CUBIC, TimeScaling, get_time_scaling
 
@@ -172,24 +183,56 @@ def two_orientation_times(
         ``times = [t0, t0 + T]`` with the exact peaks ``s'_max theta / T`` and ``s''_max theta / T^2``.
 
     Raises:
-        LimitError: a non-positive limit or dwell.
+        LimitError: a non-positive limit or dwell, or limits that give a duration outside the supported
+            ``[1e-9, 1e12]`` s (the range rule of :mod:`planner.checks`).
+        InputError: a start time beyond ``+-1e15`` s.
     """
     w = _positive("max_angular_velocity", max_angular_velocity)
     a = _positive("max_angular_acceleration", max_angular_acceleration)
-    dwell = _positive("dwell", dwell)
+    dwell = check_duration(dwell, "dwell")
+    t0 = check_time(start_time, "start_time")
     scaling = get_time_scaling(time_scaling)
     r = _rotations(
         np.stack([as_rotation(start_rotation, "start_rotation"), as_rotation(end_rotation, "end_rotation")])
     )
     theta = float(_segment_angles(r)[0])
-    duration = scaling.min_duration(theta, w, a) if theta > ZERO_ANGLE else dwell
-    t0 = float(start_time)
+    if theta > ZERO_ANGLE:
+        duration = scaling.min_duration(theta, w, a)
+        _check_allocated(np.array([duration]), np.array([theta]), w, a, scaling)
+    else:
+        duration = dwell
+    check_times([t0, t0 + duration], "times")
     return TimeAllocation(
         times=np.array([t0, t0 + duration]),
         peak_angular_velocity=scaling.peak_velocity * theta / duration,
         peak_angular_acceleration=scaling.peak_acceleration * theta / duration**2,
         max_angular_velocity=w,
         max_angular_acceleration=a,
+    )
+
+
+def _check_allocated(
+    durations: np.ndarray, angles: np.ndarray, w: float, a: float, scaling: TimeScaling = CUBIC
+) -> None:
+    """The range rule for durations computed from limits: each within the supported segment range.
+
+    Raises:
+        LimitError: naming the binding limit (the one whose term sets the duration), the angle and the
+            duration it gives.
+    """
+    bad = np.flatnonzero(~((durations >= MIN_SEGMENT_DURATION) & (durations <= MAX_SEGMENT_DURATION)))
+    if not bad.size:
+        return
+    j = int(bad[0])
+    th, T = float(angles[j]), float(durations[j])
+    by_speed = scaling.peak_velocity * th / w  # the speed term of min_duration (Python floats: inf, no error)
+    speed_binds = by_speed >= T * (1.0 - 1e-12) or scaling.peak_acceleration == 0.0
+    name, value = ("max_angular_velocity", w) if speed_binds else ("max_angular_acceleration", a)
+    raise LimitError(
+        f"{name} = {value:.6g} gives a duration of {T:.6g} s for a rotation of {th:.6g} rad, outside the "
+        f"supported [{MIN_SEGMENT_DURATION:g}, {MAX_SEGMENT_DURATION:g}] s",
+        item=name,
+        value=value,
     )
 
 
@@ -237,14 +280,18 @@ class _Measure:
     ) -> tuple[np.ndarray, np.ndarray]:
         """Per-segment peaks ``(n-1, 4)`` (|w|, |wdot|, |v|, |a|; NaN where unlimited) and ratios.
 
-        Each segment is sampled at ``k`` evenly spaced times, ends included; with ``refine`` an interior
-        maximum is refined by the parabola through it and its two neighbours.
+        Each segment is sampled at ``k`` evenly spaced times, ends included: its first sample is the
+        right limit at its start waypoint, its last one the left limit at its end waypoint (the time one
+        ulp before it, in that segment), so both one-sided values at every waypoint are seen where the
+        rates jump (``method="linear"``, whose angular velocity and acceleration jump there). With
+        ``refine`` an interior maximum is refined by the parabola through it and its two neighbours.
         """
         k = k or self.k
         times, spline, pos = self.build(durations)
         tau = np.linspace(0.0, 1.0, k)
-        t = (times[:-1, None] + durations[:, None] * tau[None, :]).reshape(-1)
-        t = np.clip(t, times[0], times[-1])
+        t = times[:-1, None] + durations[:, None] * tau[None, :]
+        t[:, -1] = np.nextafter(times[1:], -np.inf)  # the left limit at each segment's end waypoint
+        t = np.clip(t.reshape(-1), times[0], times[-1])
         s = spline.sample(t)
         m = durations.shape[0]
         peaks = np.full((m, 4), np.nan)
@@ -324,7 +371,8 @@ def allocate_times(
     """
     w = _positive("max_angular_velocity", max_angular_velocity)
     a = _positive("max_angular_acceleration", max_angular_acceleration)
-    dwell = _positive("dwell", dwell)
+    dwell = check_duration(dwell, "dwell")
+    t_start = check_time(start_time, "start_time")
     r = _rotations(rotations)
     n = r.shape[0]
     if (
@@ -380,12 +428,13 @@ def allocate_times(
         "start_linear_velocity": start_linear_velocity,
         "end_linear_velocity": end_linear_velocity,
     }
-    meas = _Measure(r, p, (w, a, v, la), options, float(start_time), samples_per_segment)
+    meas = _Measure(r, p, (w, a, v, la), options, t_start, samples_per_segment)
 
     # 1. per-segment rest-to-rest cubic durations
     angles = _segment_angles(r)
     durations = np.array([CUBIC.min_duration(float(th), w, a) for th in angles])
     moving = angles > ZERO_ANGLE
+    _check_allocated(durations[moving], angles[moving], w, a)
     if p is not None:
         assert v is not None  # set together with p above
         dist = np.linalg.norm(np.diff(p, axis=0), axis=1)
