@@ -23,7 +23,10 @@ rates couple the segments. The procedure:
 4. scale all durations by ``max r``: with rest or natural ends the spline is the same path in scaled
    time, so velocities scale by ``1/c`` and accelerations by ``1/c^2`` and the binding ratio becomes 1;
    with given nonzero end rates the path changes with the scale, so the scale is found by bracketing
-   and bisection until ``1 - rtol <= max r <= 1`` (or the fastest scale found within the limits);
+   and bisection until ``1 - rtol <= max r <= 1`` (or the fastest scale found within the limits),
+   never beyond the longest supported segment; if no scale of the balanced durations fits (some
+   peaks then do not fall as time stretches), the unbalanced durations of step 1 and then equal
+   durations are scaled instead, and ConvergenceError is raised only if none fits;
 5. the reported peaks are measured again at 4 times the resolution, each segment's interior maximum
    refined by a parabola through its neighbours; if they exceed a limit the durations are scaled once
    more, so the reported peaks are within the limits (to the refined sampling's accuracy).
@@ -441,6 +444,7 @@ def allocate_times(
         durations = np.maximum(durations, [CUBIC.min_duration(float(d), v, la) for d in dist])
         moving |= dist > ZERO_ANGLE
     durations = np.where(moving, durations, np.maximum(durations, dwell))
+    initial = durations.copy()
 
     # 2-3. measure, balance segments, keep the shortest after a global scale
     peaks, ratio = meas.peaks(durations)
@@ -478,7 +482,17 @@ def allocate_times(
             durations = durations * top
             durations = np.where(moving, durations, np.maximum(durations, dwell))
     else:
-        durations = _bracket_scale(lambda d: meas.peaks(d)[1], durations, rtol, int(max_iterations))
+        # with given end rates some peaks do not fall as time stretches (the path changes with the
+        # scale): if no global scale of the balanced durations fits, try the unbalanced start, then
+        # equal durations
+        starts = (durations, initial, np.full_like(initial, initial.max()))
+        for k, start in enumerate(starts):
+            try:
+                durations = _bracket_scale(lambda d: meas.peaks(d)[1], start, rtol, int(max_iterations))
+                break
+            except ConvergenceError:
+                if k == len(starts) - 1:
+                    raise
 
     # 5. report peaks at a finer resolution; rescale if the finer look exceeds a limit
     fine = 4 * samples_per_segment
@@ -514,13 +528,18 @@ def _bracket_scale(
     With given nonzero end rates the path changes with the time scale, so the ratio is not simply
     proportional to ``1/c``: bracket the crossing (a ``c`` within the limits and one beyond) and bisect
     it geometrically. If the band is not reached, the fastest ``c`` found within the limits is kept (its
-    binding ratio is reported); only when none is found does it raise.
+    binding ratio is reported); only when none is found does it raise. ``c`` never stretches a segment
+    beyond the supported ``MAX_SEGMENT_DURATION`` (the range rule): if the limits are still exceeded
+    there, it raises.
     """
-    c, feasible, infeasible = 1.0, None, None
+    c_max = MAX_SEGMENT_DURATION / float(durations.max())
+    c, feasible, infeasible = min(1.0, c_max), None, None
     top = float("nan")
     grow = shrink = 0.0  # step factors while the crossing is not bracketed yet (escalating)
+    tried = 0
     for _ in range(max_iterations):
         top = float(measure(durations * c).max())
+        tried += 1
         if 1.0 - rtol <= top <= 1.0:
             return durations * c
         if top > 1.0:
@@ -530,16 +549,19 @@ def _bracket_scale(
         if feasible is not None and infeasible is not None:
             c = math.sqrt(feasible * infeasible)
         elif feasible is None:  # too fast: stretch, by more each time the ratio stays above 1
+            if c >= c_max:
+                break
             grow = min(max(top, 1.0 + rtol, grow * grow), 10.0)
-            c *= grow
+            c = min(c * grow, c_max)
         else:  # too slow: compress, by more each time the ratio stays below the band
             shrink = max(min(top, 1.0 - rtol, shrink * shrink if shrink else 1.0), 0.1)
             c *= shrink
     if feasible is None:
+        where = f" up to the longest supported segment ({MAX_SEGMENT_DURATION:g} s)" if c >= c_max else ""
         raise ConvergenceError(
-            f"time allocation: no time scale within the limits found in {max_iterations} scalings "
-            f"(binding peak/limit ratio {top:.4g})",
-            iterations=max_iterations,
+            f"time allocation: no time scale within the limits found in {tried} scalings{where} "
+            f"(binding peak/limit ratio {top:.4g} at the last scale tried)",
+            iterations=tried,
             residual=abs(top - 1.0),
         )
     return durations * feasible
