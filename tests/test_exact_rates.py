@@ -7,6 +7,8 @@ not the solver's own residual."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -187,3 +189,68 @@ def test_given_end_rates_are_kept_exactly_by_every_strategy():
         np.testing.assert_allclose(traj.waypoint_angular_velocities[[0, -1]], [w0, w1], atol=1e-12)
         assert _acceleration_jump(traj) < 1e-8
     assert "continuation" in seen
+
+
+EDGE_ANGLES = [
+    1e-8,
+    1e-3,
+    so3.SERIES_THRESHOLD * (1 - 1e-9),
+    so3.SERIES_THRESHOLD * (1 + 1e-9),
+    3.14159,
+    math.pi,
+]
+
+
+def _chain(angle, n=4, seed=0):
+    """Waypoints whose every step turns by ``angle`` about a random axis (exactly pi: a half turn)."""
+    rng = np.random.default_rng(seed)
+    axes = rng.normal(size=(n - 1, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    R = [Rotation.random(random_state=rng).as_matrix()]
+    for s in so3.exp(angle * axes):
+        R.append(R[-1] @ s)
+    return np.array(R)
+
+
+@pytest.mark.parametrize("angle", EDGE_ANGLES)
+@pytest.mark.parametrize("ends", [("natural", "natural"), (None, [0.2, -0.1, 0.3])])
+def test_both_sides_of_the_series_threshold_and_half_turns_are_c2(angle, ends):
+    """Segment angles on both sides of the series switch (1 rad) and at / just below 180 degrees, with
+    3000x duration ratios: the spline converges, hits the knots and its acceleration is continuous."""
+    R = _chain(angle)
+    times = np.concatenate([[0.0], np.cumsum([0.01, 30.0, 0.05])])
+    traj = OrientationSpline(times, R, start_velocity=ends[0], end_velocity=ends[1])
+    np.testing.assert_allclose(traj.sample(times).rotation, R, atol=1e-11)
+    assert _acceleration_jump(traj) < 1e-8
+    np.testing.assert_allclose(np.linalg.norm(traj.segment_rotvecs, axis=1), angle, rtol=1e-9, atol=3e-10)
+
+
+@pytest.mark.parametrize("angle", EDGE_ANGLES)
+def test_exact_jacobian_against_finite_differences_at_edge_angles(angle):
+    """-dF/dW of the exact system (with the homotopy's s) by central differences, at the edge angles."""
+    from planner import _kernels
+
+    R = _chain(angle, n=4, seed=1)
+    dx, h, Jr, Jinv, _ = _system(np.array([0.0, 0.3, 2.0, 2.1]), R)
+    system = er._System(dx, h, Jr, Jinv, None, None)
+    rng = np.random.default_rng(2)
+    W = rng.normal(size=(system.n, 3))
+    for s in (0.4, 1.0):
+        system.evaluate(W, s)
+        L, D, U = system.L.copy(), system.D.copy(), system.U.copy()
+        eps = 1e-6
+        for k in range(system.n):
+            for q in range(3):
+                Wp, Wm = W.copy(), W.copy()
+                Wp[k, q] += eps
+                Wm[k, q] -= eps
+                system.evaluate(Wp, s, False)
+                Fp = system.F.copy()
+                system.evaluate(Wm, s, False)
+                col = -(Fp - system.F) / (2 * eps)  # column (k, q) of G
+                np.testing.assert_allclose(col[k], D[k][:, q], atol=2e-6)
+                if k > 0:
+                    np.testing.assert_allclose(col[k - 1], U[k - 1][:, q], atol=2e-6)
+                if k < system.n - 1:
+                    np.testing.assert_allclose(col[k + 1], L[k + 1][:, q], atol=2e-6)
+    assert _kernels.SERIES_THRESHOLD == so3.SERIES_THRESHOLD
