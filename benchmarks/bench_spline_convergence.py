@@ -10,6 +10,8 @@ of angle uniform in [2, 3.14] rad about a uniformly random axis, segment duratio
 Rows, on the same waypoints and times:
 
 - ours, ``"natural"`` ends (zero angular acceleration at both ends), the default ``tol=1e-12``;
+- Newton alone on the same system (the solver before the globalisation: line search, 50 steps from
+  the linear start), natural ends;
 - ours and scipy with scipy's end conditions: scipy's ``RotationSpline`` fixes the end rates to the
   chord rates ``dx_0 / h_0`` and ``dx_{n-2} / h_{n-2}`` (body frame) and has no other option; ours gets
   the same rates as ``start_velocity``/``end_velocity`` (world frame);
@@ -38,6 +40,7 @@ import scipy.spatial.transform._rotation_spline as scipy_spline
 from scipy.spatial.transform import Rotation, RotationSpline
 
 from planner.errors import ConvergenceError
+from planner.trajectories import exact_rates
 from planner.trajectories.orientation import OrientationSpline
 
 
@@ -85,6 +88,25 @@ def run_ours(t, rot, **ends):
     return s, s.iterations, jump
 
 
+def run_newton_alone(t, rot):
+    """The former solver: damped Newton from the linear start, at most 50 steps (natural ends)."""
+    probe = OrientationSpline(t, rot, method="linear")  # dx and the Jacobians, computed the same way
+    dx = np.ascontiguousarray(probe.segment_rotvecs)
+    jr = np.empty((dx.shape[0], 3, 3))
+    jinv = np.empty((dx.shape[0], 3, 3))
+    exact_rates._k.jr_batch(dx, jr)
+    exact_rates._k.jr_inv_batch(dx, jinv)
+    system = exact_rates._System(dx, np.ascontiguousarray(np.diff(t)), jr, jinv, None, None)
+    W = np.zeros((system.n, 3))
+    step = np.empty_like(W)
+    system.evaluate(W)
+    system.newton_step(step)
+    W += step
+    budget = exact_rates._Budget(50, system.n)
+    ok = exact_rates._newton(system, W, 1.0, 1e-12, budget, 50)[1]
+    return (None, budget.used, 0.0) if ok else None
+
+
 def run_scipy(t, rot, max_iter: int, counter: _CountingSolve):
     """(spline or None if it raised, iterations, stopped by its own test, jump or None)."""
     counter.calls = 0
@@ -106,14 +128,16 @@ def run_scipy(t, rot, max_iter: int, counter: _CountingSolve):
 def row(name, ok, its, jumps, silent=None):
     """One table line; ``silent``: sets where a spline was returned without converging."""
     its = np.asarray(its if its else [np.nan])
+    built = bool(jumps)
     jumps = np.asarray(jumps if jumps else [np.nan])
     bad = int(np.sum(~np.isfinite(jumps)))
     jumps = jumps[np.isfinite(jumps)] if bad < jumps.size else np.array([np.nan])
+    jump = f"{np.median(jumps):.1e} / {np.max(jumps):.1e}{f' ({bad} non-finite)' if bad else ''}"
     quiet = "0 (raises)" if silent is None else str(silent)
     print(
         f"| {name} | {100.0 * np.mean(ok):.2f} % ({int(np.sum(ok))}/{len(ok)}) | {quiet} | "
         f"{np.median(its):.0f} / {np.percentile(its, 99):.0f} / {np.max(its):.0f} | "
-        f"{np.median(jumps):.1e} / {np.max(jumps):.1e}{f' ({bad} non-finite)' if bad else ''} |"
+        f"{jump if built else 'n/a (rates only)'} |"
     )
 
 
@@ -127,12 +151,16 @@ def main() -> None:
     counter = _CountingSolve()
     scipy_spline.solve_banded = counter
     rng = np.random.default_rng(args.seed)
-    res = {k: ([], [], []) for k in ("nat", "ours", "sp10", "sp1000")}
+    res = {k: ([], [], []) for k in ("nat", "newton", "ours", "sp10", "sp1000")}
     silent = {"sp10": 0, "sp1000": 0}
     agree = 0.0
     for _ in range(n_sets):
         t, rot = hard_set(rng)
         _record(res["nat"], run_ours(t, rot, start_velocity="natural", end_velocity="natural"))
+        newton = run_newton_alone(t, rot)
+        res["newton"][0].append(newton is not None)
+        if newton is not None:
+            res["newton"][1].append(newton[1])
         # scipy's end conditions: the chord rates, body frame -> world frame
         dx = (rot[:-1].inv() * rot[1:]).as_rotvec()
         h = np.diff(t)
@@ -162,6 +190,7 @@ def main() -> None:
     )
     print("| --- | --- | --- | --- | --- |")
     row("ours, natural ends", *res["nat"])
+    row("Newton alone (the former solver), natural ends", *res["newton"])
     row("ours, scipy's chord-rate ends", *res["ours"])
     row("scipy RotationSpline as installed (MAX_ITER=10)", *res["sp10"], silent=silent["sp10"])
     row("scipy RotationSpline, MAX_ITER=1000", *res["sp1000"], silent=silent["sp1000"])
