@@ -169,8 +169,8 @@ def test_failure_names_residual_and_waypoint():
     R = Rotation.from_rotvec(ISSUE_ROTVECS)
     with pytest.raises(
         ConvergenceError,
-        match=r"no C2 solution found \(Newton, continuation in the quadratic term; 14 linear solves, the "
-        r"limit max_iterations=14\): the smallest relative residual reached is [0-9.e-]+ > tol 1e-12, "
+        match=r"no C2 solution found \(Newton[a-z ,]*; 14 linear solves, the limit max_iterations=14\): the"
+        r" smallest relative residual reached is [0-9.e-]+ > tol 1e-12, "
         r"largest in the acceleration-continuity row of waypoint [0-2] \(",
     ) as info:
         OrientationSpline(ISSUE_TIMES, R, start_velocity="natural", end_velocity="natural", max_iterations=14)

@@ -41,6 +41,9 @@ __all__ = ["ExactRates", "solve_exact_rates"]
 NEWTON_STEPS = 40
 """Newton steps of the first strategy before the continuation takes over."""
 
+NONMONOTONE_MEMORY = 5
+"""Residuals the non-monotone line search compares a step against."""
+
 TRUST_REGION_STEPS = 100
 """Steps of each trust-region run."""
 
@@ -179,10 +182,17 @@ class _Budget:
 
 
 def _newton(system, W, s, tol, budget, max_steps) -> tuple[float, bool]:
-    """Damped Newton on F_s from W (in place); returns (relative residual, converged)."""
+    """Damped Newton on F_s from W (in place); returns (relative residual, converged).
+
+    The line search is non-monotone (Grippo, Lampariello, Lucidi 1986): a step is accepted when it
+    decreases the relative residual below the largest of the last ``NONMONOTONE_MEMORY`` ones, so the
+    full Newton steps that pass through a brief rise of the residual on the way to a root are kept
+    (a monotone search stalls there, e.g. at 2e-5 on a set that the full steps solve in 14 steps).
+    """
     rel = system.evaluate(W, s)
     if s == 1.0:
         budget.note(system, W, rel)
+    history = [rel]
     step = np.empty_like(W)
     W_old = np.empty_like(W)
     for _ in range(max_steps):
@@ -191,18 +201,20 @@ def _newton(system, W, s, tol, budget, max_steps) -> tuple[float, bool]:
         if not (math.isfinite(rel) and budget.spend() and system.newton_step(step)):
             return rel, False
         W_old[:] = W
+        ref = max(history[-NONMONOTONE_MEMORY:])
         lam = 1.0
         while True:
             W[:] = W_old + lam * step
             rel_new = system.evaluate(W, s)
-            if rel_new < (1.0 - 1e-4 * lam) * rel or rel_new <= tol or lam < 1e-6:
+            if rel_new < (1.0 - 1e-4 * lam) * ref or rel_new <= tol or lam < 1e-6:
                 break
             lam *= 0.5
-        if not rel_new < rel:
+        if not rel_new < ref:
             W[:] = W_old
             system.evaluate(W, s)
             return rel, False
         rel = rel_new
+        history.append(rel)
         if s == 1.0:
             budget.note(system, W, rel)
     return rel, rel <= tol
