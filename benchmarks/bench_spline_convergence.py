@@ -10,8 +10,8 @@ of angle uniform in [2, 3.14] rad about a uniformly random axis, segment duratio
 Rows, on the same waypoints and times:
 
 - ours, ``"natural"`` ends (zero angular acceleration at both ends), the default ``tol=1e-12``;
-- Newton alone on the same system (the solver before the globalisation: line search, 50 steps from
-  the linear start), natural ends;
+- Newton alone on the same system (the solver before the globalisation: a monotone backtracking line
+  search, 50 steps from the linear start), natural ends;
 - ours and scipy with scipy's end conditions: scipy's ``RotationSpline`` fixes the end rates to the
   chord rates ``dx_0 / h_0`` and ``dx_{n-2} / h_{n-2}`` (body frame) and has no other option; ours gets
   the same rates as ``start_velocity``/``end_velocity`` (world frame);
@@ -89,7 +89,8 @@ def run_ours(t, rot, **ends):
 
 
 def run_newton_alone(t, rot):
-    """The former solver: damped Newton from the linear start, at most 50 steps (natural ends)."""
+    """The former solver: damped Newton with a monotone line search from the linear start, at most 50
+    steps (natural ends)."""
     probe = OrientationSpline(t, rot, method="linear")  # dx and the Jacobians, computed the same way
     dx = np.ascontiguousarray(probe.segment_rotvecs)
     jr = np.empty((dx.shape[0], 3, 3))
@@ -103,7 +104,7 @@ def run_newton_alone(t, rot):
     system.newton_step(step)
     W += step
     budget = exact_rates._Budget(50, system.n)
-    ok = exact_rates._newton(system, W, 1.0, 1e-12, budget, 50)[1]
+    ok = exact_rates._newton(system, W, 1.0, 1e-12, budget, 50, memory=1)[1]
     return (None, budget.used, 0.0) if ok else None
 
 

@@ -181,14 +181,16 @@ class _Budget:
             self.best_row = system.worst_row()
 
 
-def _newton(system, W, s, tol, budget, max_steps) -> tuple[float, bool]:
+def _newton(system, W, s, tol, budget, max_steps, memory=None) -> tuple[float, bool]:
     """Damped Newton on F_s from W (in place); returns (relative residual, converged).
 
     The line search is non-monotone (Grippo, Lampariello, Lucidi 1986): a step is accepted when it
     decreases the relative residual below the largest of the last ``NONMONOTONE_MEMORY`` ones, so the
     full Newton steps that pass through a brief rise of the residual on the way to a root are kept
     (a monotone search stalls there, e.g. at 2e-5 on a set that the full steps solve in 14 steps).
+    ``memory=1`` is the monotone search.
     """
+    memory = NONMONOTONE_MEMORY if memory is None else memory
     rel = system.evaluate(W, s)
     if s == 1.0:
         budget.note(system, W, rel)
@@ -201,7 +203,7 @@ def _newton(system, W, s, tol, budget, max_steps) -> tuple[float, bool]:
         if not (math.isfinite(rel) and budget.spend() and system.newton_step(step)):
             return rel, False
         W_old[:] = W
-        ref = max(history[-NONMONOTONE_MEMORY:])
+        ref = max(history[-memory:])
         lam = 1.0
         while True:
             W[:] = W_old + lam * step
