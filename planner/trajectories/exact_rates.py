@@ -230,14 +230,14 @@ def _quadratic(system, W) -> np.ndarray:
     return F0 - system.F
 
 
-def _tangent(system, W, s, c, orient) -> tuple[np.ndarray, float] | None:
+def _tangent(system, W, s, c, orient, budget) -> tuple[np.ndarray, float] | None:
     """Unit tangent (tW, ts) of the path F_s(W) = 0 at (W, s), in the norm |W / c|^2 + s^2, oriented
     along ``orient`` (or towards increasing s)."""
     Q = _quadratic(system, W)
     system.evaluate(W, s)
     system.F[:] = Q
     z = np.empty_like(W)
-    if not system.newton_step(z):  # z = G^-1 q; the tangent is (-ts z, ts)
+    if not (budget.spend() and system.newton_step(z)):  # z = G^-1 q; the tangent is (-ts z, ts)
         return None
     ts = 1.0 / math.sqrt(1.0 + float(np.sum((z / c) ** 2)))
     tW = -ts * z
@@ -262,7 +262,7 @@ def _corrector(system, W, s, tangent, c, budget, max_steps) -> tuple[float, bool
         if not (math.isfinite(rel) and budget.spend() and system.newton_step(a)):
             return s, False
         system.F[:] = Q
-        if not system.newton_step(z):
+        if not (budget.spend() and system.newton_step(z)):
             return s, False
         # F_s(W + dW) ~ F - G dW - q ds = 0  ->  dW = a - ds z;  the plane: <tW, W + dW - W_pred>_c + ts (...)
         plane = float(np.sum(tW * (W - W_pred) / (c * c))) + ts * (s - s_pred)
@@ -281,7 +281,7 @@ def _continuation(system, W, tol, budget) -> bool:
     c = system.c[:, None]
     s = 0.0
     length, h_arc = 0.0, 0.25
-    tangent = _tangent(system, W, s, c, None)
+    tangent = _tangent(system, W, s, c, None, budget)
     trial = np.empty_like(W)
     while tangent is not None and budget.left > 0 and length < 1e3 and h_arc > 1e-6:
         tW, ts = tangent
@@ -297,15 +297,13 @@ def _continuation(system, W, tol, budget) -> bool:
                 W[:] = W_end
                 return True
         length += h_arc
-        W_prev = W.copy()
         W[:], s = trial, s_try
-        new = _tangent(system, W, s, c, tangent)
+        new = _tangent(system, W, s, c, tangent, budget)
         if new is None:
             return False
         turn = float(np.sum(new[0] * tangent[0] / (c * c))) + new[1] * tangent[1]
         tangent = new
         h_arc = min(2.0 * h_arc, 2.0) if turn > 0.99 else (h_arc if turn > 0.9 else 0.5 * h_arc)
-        del W_prev
     return False
 
 
