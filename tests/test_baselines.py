@@ -275,3 +275,31 @@ def test_slerp_takes_the_deterministic_axis_at_a_half_turn(seed):
     np.testing.assert_allclose(slerp.rotation_vector, angle_axis.rotvec, atol=1e-9)
     t = np.linspace(0.0, 1.0, 11)
     np.testing.assert_allclose(slerp.sample(t).rotation, angle_axis.sample(t).rotation, atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    "angle",
+    [1e-13, 1.9e-12, 2.1e-12, 1e-11, math.pi - 1e-9, math.pi - 1e-10, math.pi - 1e-11, math.pi],
+    ids=["1e-13", "below-2e-12", "above-2e-12", "1e-11", "pi-1e-9", "pi-1e-10", "pi-1e-11", "pi"],
+)
+def test_slerp_on_both_sides_of_its_thresholds(angle, rng):
+    """Both sides of slerp's small-angle switch (sin(alpha) = 1e-12, a rotation of 2e-12 rad) and of
+    the half-turn tolerance (|q0 . qf| = 1e-10, pi - 2e-10 rad): the attitude is R0 Exp(s phi) by the
+    independent closed form, phi is the rotation (up to its sign at a half turn), all rates finite."""
+    from planner.trajectories import so3
+
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    r0 = Rotation.random(random_state=rng).as_matrix()
+    rf = r0 @ so3.exp(angle * axis)
+    traj = SlerpTrajectory(r0, rf, 2.0, time_scaling="quintic")
+    phi = traj.rotation_vector
+    assert np.linalg.norm(phi) == pytest.approx(angle, rel=1e-6, abs=1e-15)
+    assert abs(abs(float(phi @ axis)) - angle) <= 1e-6 * angle + 1e-15
+    t = np.linspace(0.0, 2.0, 9)
+    s = traj.sample(t)
+    tau = t / 2.0
+    expected = r0 @ so3.exp(np.outer(10 * tau**3 - 15 * tau**4 + 6 * tau**5, phi))
+    np.testing.assert_allclose(s.rotation, expected, atol=1e-12)
+    np.testing.assert_allclose(s.rotation[-1], rf, atol=1e-9)
+    assert all(np.isfinite(a).all() for a in (s.angular_velocity, s.angular_acceleration))
