@@ -165,7 +165,6 @@ class _Budget:
         self.used = 0
         self.best_rel = math.inf
         self.best_W = np.zeros((n, 3))
-        self.best_row = 0
 
     def spend(self) -> bool:
         if self.left <= 0:
@@ -178,7 +177,6 @@ class _Budget:
         if rel < self.best_rel:
             self.best_rel = rel
             self.best_W[:] = W
-            self.best_row = system.worst_row()
 
 
 def _newton(system, W, s, tol, budget, max_steps, memory=None) -> tuple[float, bool]:
@@ -413,7 +411,8 @@ def solve_exact_rates(dx, h, Jr, Jinv, wb_start, wb_end, tol: float, max_iterati
 
 
 def _failure(system, budget, tol, max_iterations, tried) -> ConvergenceError:
-    k = budget.best_row
+    system.evaluate(budget.best_W, 1.0, False)
+    k = system.worst_row()
     n = system.n
     around = [f"the end of segment {k - 1} (waypoints {k - 1} to {k})"] if k > 0 else []
     around += [f"the start of segment {k} (waypoints {k} to {k + 1})"] if k < n - 1 else []
