@@ -253,6 +253,6 @@ def test_allocation_that_no_time_scale_fits_raises_instead_of_claiming_the_limit
     with pytest.raises(
         ConvergenceError,
         match=r"no time scale within the limits found in \d+ scalings up to the longest supported segment "
-        r"\(1e\+12 s\) \(binding peak/limit ratio 1\.0\d+",
+        r"\(1e\+12 s\) \(binding peak/limit ratio 1\.0\d+ in segment \d, waypoints \d to \d, at",
     ):
         allocate_times(R, 2.0, a_max, method="linear", start_velocity=sv, end_velocity=ev)

@@ -535,10 +535,13 @@ def _bracket_scale(
     c_max = MAX_SEGMENT_DURATION / float(durations.max())
     c, feasible, infeasible = min(1.0, c_max), None, None
     top = float("nan")
+    worst = 0
     grow = shrink = 0.0  # step factors while the crossing is not bracketed yet (escalating)
     tried = 0
     for _ in range(max_iterations):
-        top = float(measure(durations * c).max())
+        ratios = measure(durations * c)
+        top = float(ratios.max())
+        worst = int(np.argmax(ratios))
         tried += 1
         if 1.0 - rtol <= top <= 1.0:
             return durations * c
@@ -560,7 +563,8 @@ def _bracket_scale(
         where = f" up to the longest supported segment ({MAX_SEGMENT_DURATION:g} s)" if c >= c_max else ""
         raise ConvergenceError(
             f"time allocation: no time scale within the limits found in {tried} scalings{where} "
-            f"(binding peak/limit ratio {top:.4g} at the last scale tried)",
+            f"(binding peak/limit ratio {top:.4g} in segment {worst}, waypoints {worst} to {worst + 1}, at "
+            "the last scale tried)",
             iterations=tried,
             residual=abs(top - 1.0),
         )
