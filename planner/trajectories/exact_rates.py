@@ -11,10 +11,14 @@ for the trust region, two block matrix-vector products.
 Strategies, in order, each started only if the previous one failed, within one iteration budget
 (``max_iterations`` counts every linear solve):
 
-1. **Newton** with a backtracking line search, started from the solution of the linear part (``q = 0``).
-2. **Continuation in the quadratic term** (homotopy): ``F_s(W) = linear(W) - s q(W)`` from ``s = 0`` (the
-   linear start, solved exactly) to ``s = 1``, a secant predictor and a Newton corrector at each ``s``,
-   the step in ``s`` halved when the corrector fails and grown when it succeeds quickly.
+1. **Newton** with a non-monotone backtracking line search (at most ``NEWTON_STEPS``), started from
+   the solution of the linear part (``q = 0``).
+2. **Continuation in the quadratic term** (homotopy): the path ``F_s(W) = linear(W) - s q(W) = 0`` from
+   ``s = 0`` (the linear start, solved exactly) to ``s = 1``, followed by pseudo-arclength
+   continuation (Keller): a tangent predictor and a Newton corrector on the path and the plane
+   orthogonal to the tangent (a bordered system solved by two block solves), so the path is followed
+   through folds where ``s`` turns back; the arclength step is halved when the corrector fails and
+   grown when the path is straight. Where the path crosses ``s = 1`` Newton finishes on the true ``F``.
 3. **Powell's dogleg trust region** on the scaled least-squares merit ``|r F|^2 / 2`` (row weights
    ``r_k`` [s^2] and column scales ``c_k`` [s] from the adjacent durations make the scaled system
    dimensionless), from the best point met so far and then from a second start (the rest rates
