@@ -21,9 +21,13 @@ Strategies, in order, each started only if the previous one failed, within one i
    grown when the path is straight. Where the path crosses ``s = 1`` Newton finishes on the true ``F``.
 3. **Powell's dogleg trust region** on the scaled least-squares merit ``|r F|^2 / 2`` (row weights
    ``r_k`` [s^2] and column scales ``c_k`` [s] from the adjacent durations make the scaled system
-   dimensionless), from the best point met so far and then from a second start (the rest rates
-   ``W = 0``).
+   dimensionless), from the best point met so far (at most ``TRUST_REGION_STEPS``).
+4. **Newton from seeded second starts** until the budget is spent: rates of random directions (a
+   local, seeded generator: the result is deterministic) of 0.1, 1 and 10 times ``max |dx| / h`` of
+   the segment after each waypoint: for roots the continuation path from the linear start does not
+   reach (on the benchmark's one such set, a generic root finder also needed a random start).
 
+The continuation may spend ``CONTINUATION_SHARE`` of the budget, so the later strategies keep theirs.
 The result is accepted when the relative residual (the largest residual of a continuity row over the
 largest magnitude of the terms of a row) is at most ``tol``; otherwise :class:`ConvergenceError` reports
 the smallest residual reached, the waypoint whose row it is largest at, and the strategies tried.
@@ -45,6 +49,9 @@ __all__ = ["ExactRates", "solve_exact_rates"]
 NEWTON_STEPS = 40
 """Newton steps of the first strategy before the continuation takes over."""
 
+CONTINUATION_SHARE = 0.4
+"""Share of ``max_iterations`` the continuation may spend."""
+
 NONMONOTONE_MEMORY = 5
 """Residuals the non-monotone line search compares a step against."""
 
@@ -58,7 +65,8 @@ CORRECTOR_TOLERANCE = 1e-6
 @dataclass(frozen=True, eq=False)
 class ExactRates:
     """The solved waypoint body rates ``(n, 3)`` [rad/s], the linear solves used after the start
-    (``iterations``), the final relative residual and the strategy that converged."""
+    (``iterations``), the final relative residual and the strategy that converged (``"newton"``,
+    ``"continuation"``, ``"trust region"`` or ``"restart"``)."""
 
     rates: np.ndarray
     iterations: int
@@ -170,12 +178,23 @@ class _Budget:
         self.best_rel = math.inf
         self.best_W = np.zeros((n, 3))
 
+    ceiling: int | None = None  # a strategy's own share: spend() refuses beyond it (see share())
+
     def spend(self) -> bool:
-        if self.left <= 0:
+        if self.left <= 0 or (self.ceiling is not None and self.used >= self.ceiling):
             return False
         self.left -= 1
         self.used += 1
         return True
+
+    def share(self, k: int | None) -> None:
+        """Let the next strategy spend at most ``k`` more solves (None: no own limit)."""
+        self.ceiling = None if k is None else self.used + k
+
+    @property
+    def open(self) -> bool:
+        """Solves left for the current strategy."""
+        return self.left > 0 and (self.ceiling is None or self.used < self.ceiling)
 
     def note(self, system: _System, W: np.ndarray, rel: float) -> None:
         if rel < self.best_rel:
@@ -285,7 +304,7 @@ def _continuation(system, W, tol, budget) -> bool:
     length, h_arc = 0.0, 0.25
     tangent = _tangent(system, W, s, c, None, budget)
     trial = np.empty_like(W)
-    while tangent is not None and budget.left > 0 and length < 1e3 and h_arc > 1e-6:
+    while tangent is not None and budget.open and length < 1e3 and h_arc > 1e-6:
         tW, ts = tangent
         trial[:] = W + h_arc * tW
         s_try, ok = _corrector(system, trial, s + h_arc * ts, tangent, c, budget, 8)
@@ -401,16 +420,27 @@ def solve_exact_rates(dx, h, Jr, Jinv, wb_start, wb_end, tol: float, max_iterati
     if budget.left > 0:
         tried.append("continuation in the quadratic term")
         W[:] = linear
+        budget.share(int(CONTINUATION_SHARE * max_iterations))
         if _continuation(system, W, tol, budget) and system.evaluate(W, 1.0, False) <= tol:
             return ExactRates(W, budget.used, system.evaluate(W, 1.0, False), "continuation")
-    starts = (("trust region from the best point", budget.best_W), ("trust region from rest", None))
-    for name, start in starts:
-        if budget.left <= 0:
-            break
-        tried.append(name)
-        W[:] = 0.0 if start is None else start
+    if budget.left > 0:
+        tried.append("trust region from the best point")
+        budget.share(TRUST_REGION_STEPS)
+        W[:] = budget.best_W
         if _dogleg(system, W, tol, budget, TRUST_REGION_STEPS):
             return ExactRates(W, budget.used, system.evaluate(W, 1.0, False), "trust region")
+    budget.share(None)
+    scale = np.abs(dx).max() / np.r_[h, h[-1]]  # |dx| / h of the segment after each waypoint
+    seed = 0
+    while budget.left > 0:
+        if seed == 0:
+            tried.append("Newton from seeded starts")
+        # a deterministic second start: rates of random directions, 0.1x, 1x or 10x |dx| / h
+        rng = np.random.default_rng(seed)
+        W[:] = rng.normal(size=(n, 3)) * scale[:, None] * 10.0 ** (seed % 3 - 1)
+        seed += 1
+        if _newton(system, W, 1.0, tol, budget, NEWTON_STEPS)[1]:
+            return ExactRates(W, budget.used, system.evaluate(W, 1.0, False), "restart")
     raise _failure(system, budget, tol, max_iterations, tried)
 
 

@@ -21,7 +21,7 @@ Two classes, both with ``sample(t) -> OrientationSample`` (``planner.trajectorie
     (:mod:`planner.trajectories.exact_rates`) is globalised: Newton's method with a line search from
     the solution of the linear part, then (if that stalls) pseudo-arclength continuation in the
     quadratic term from ``q = 0`` to the full ``q`` (through folds), then a dogleg trust region from
-    the best point met and from rest; every step is O(n).
+    the best point met, then Newton from seeded second starts; every step is O(n).
     The result is C2 on SO(3): angular velocity and acceleration continuous at every waypoint. End
     rows: a given end rate fixes ``w_0`` (``w_{n-1}``); ``"natural"`` asks for zero true angular
     acceleration there (``xddot_0(t_0) = 0``; ``J_r(dx) xddot + q = 0`` at ``t_{n-1}``).
@@ -211,8 +211,9 @@ class OrientationSpline(TimeSpan):
         times, rotations (read-only arrays), method, duration, start_time, end_time, extrapolate,
         iterations (the solver's linear solves after the start from the solution of the linear part,
         each O(n); 0 for ``"linear"``), solver (which strategy converged: ``"newton"``,
-        ``"continuation"`` or ``"trust region"``; None for ``"linear"``), residual (final relative
-        residual: the largest continuity residual over the largest magnitude of its terms),
+        ``"continuation"``, ``"trust region"`` or ``"restart"``; None for ``"linear"``), residual
+        (final relative residual: the largest continuity residual over the largest magnitude of its
+        terms),
         waypoint_angular_velocities (world, ``(n, 3)``) and
         waypoint_angular_velocities_body, segment_rotvecs ``dx_j`` ``(n-1, 3)``. ``len(traj)`` is the
         number of waypoints; ``traj(t)`` is ``traj.sample(t)``.
@@ -233,7 +234,7 @@ class OrientationSpline(TimeSpan):
         end_velocity=None,
         extrapolate: str | None = None,
         tol: float = 1e-12,
-        max_iterations: int = 300,
+        max_iterations: int = 500,
     ) -> None:
         if method not in _METHODS:
             raise InputError(f"unknown method {method!r}; known: {', '.join(_METHODS)}", item="method")
