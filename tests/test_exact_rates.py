@@ -254,3 +254,40 @@ def test_exact_jacobian_against_finite_differences_at_edge_angles(angle):
                 if k < system.n - 1:
                     np.testing.assert_allclose(col[k + 1], L[k + 1][:, q], atol=2e-6)
     assert _kernels.SERIES_THRESHOLD == so3.SERIES_THRESHOLD
+
+
+# set 6873 of benchmarks/bench_spline_convergence.py (seed 2026): continuation and the trust region miss
+# its root (they stop at ~1e-5); Newton from a seeded second start reaches it
+RESTART_TIMES = [
+    0.0,
+    13.515878816682955,
+    385.55338992195004,
+    387.0134728737774,
+    491.77807277237656,
+    523.3685909247691,
+    2374.5420515172723,
+    2580.2241618403004,
+]
+RESTART_QUATS = [
+    [0.7130939230675091, -0.3716248059776859, 0.16239033949372997, 0.5718578827867531],
+    [-0.01769466002448766, -0.2205498167556506, 0.7988539502337451, 0.5593541307004067],
+    [-0.548612406414858, 0.2698879280255386, 0.19328310978495927, 0.7673503589010928],
+    [-0.37869014833220327, 0.6271179340729582, -0.6727166960653869, 0.10377434728808888],
+    [-0.6209746822108674, -0.3956099941927089, 0.04530392868498251, 0.6751523758335324],
+    [-0.2662762033591896, -0.3332984323779327, -0.8594965887143078, -0.2815577249650526],
+    [-0.30027717074922805, 0.7028796941547568, -0.6406595056537236, -0.07313791142274317],
+    [0.2516780740242338, 0.5672325657434291, 0.3567816292098635, 0.6982923689071323],
+]
+
+
+def test_seeded_second_start_reaches_a_root_the_continuation_misses():
+    """The set the benchmark could not solve before the second starts: converges (solver 'restart'),
+    deterministically, to a C2 spline with zero acceleration at both natural ends."""
+    kw = dict(start_velocity="natural", end_velocity="natural")
+    traj = OrientationSpline.from_quaternions(RESTART_TIMES, RESTART_QUATS, **kw)
+    again = OrientationSpline.from_quaternions(RESTART_TIMES, RESTART_QUATS, **kw)
+    assert traj.solver == "restart" and traj.residual <= 1e-12
+    np.testing.assert_array_equal(traj.waypoint_angular_velocities, again.waypoint_angular_velocities)
+    assert _acceleration_jump(traj) < 1e-8 and _natural_end_acceleration(traj) < 1e-8
+    with pytest.raises(ConvergenceError, match="Newton from seeded starts"):
+        OrientationSpline.from_quaternions(RESTART_TIMES, RESTART_QUATS, max_iterations=350, **kw)
