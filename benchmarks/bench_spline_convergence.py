@@ -27,7 +27,10 @@ largest jump of the angular acceleration across the interior waypoints (``t_k`` 
 ``nextafter(t_k, -inf)``) relative to the largest angular acceleration at the waypoints (median and
 max over the finite ones; ours: the converged sets; scipy: every spline it returned, converged or
 not). "agree" is the largest attitude difference [rad] between ours and scipy's at the segment
-midpoints where both converged (both solve the same equations; scipy to its looser stopping test).
+midpoints where both converged: both solve the same equations (scipy to its looser stopping test),
+but in this class the equations can have several roots, so a large value means a different C2
+solution was found, not an error (on seed 7, ten sets needing our continuation end on another root
+than scipy's, with peak rates within 2 %).
 """
 
 from __future__ import annotations
