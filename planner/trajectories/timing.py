@@ -12,7 +12,9 @@ rates couple the segments. The procedure:
 
 1. each segment ``j`` gets the rest-to-rest cubic duration of its own angle ``theta_j`` (and, with
    positions, of its distance under the linear limits), at least ``dwell`` for a zero-motion segment;
-2. build the spline, sample every segment at ``samples_per_segment`` points, and measure each segment's
+2. build the spline, sample every segment at ``samples_per_segment`` points (both ends included, the
+   end one ulp before the next waypoint: both one-sided values at every waypoint, where
+   ``method="linear"``'s rates jump), and measure each segment's
    peak ``|omega|``, ``|omega_dot|`` (and ``|v|``, ``|a|``); its ratio is
    ``r_j = max(peak_w / w_max, sqrt(peak_a / a_max), ...)`` (the factor by which stretching that segment's
    time would meet the limits);
@@ -21,7 +23,10 @@ rates couple the segments. The procedure:
 4. scale all durations by ``max r``: with rest or natural ends the spline is the same path in scaled
    time, so velocities scale by ``1/c`` and accelerations by ``1/c^2`` and the binding ratio becomes 1;
    with given nonzero end rates the path changes with the scale, so the scale is found by bracketing
-   and bisection until ``1 - rtol <= max r <= 1`` (or the fastest scale found within the limits);
+   and bisection until ``1 - rtol <= max r <= 1`` (or the fastest scale found within the limits),
+   never beyond the longest supported segment; if no scale of the balanced durations fits (some
+   peaks then do not fall as time stretches), the unbalanced durations of step 1 and then equal
+   durations are scaled instead, and ConvergenceError is raised only if none fits;
 5. the reported peaks are measured again at 4 times the resolution, each segment's interior maximum
    refined by a parabola through its neighbours; if they exceed a limit the durations are scaled once
    more, so the reported peaks are within the limits (to the refined sampling's accuracy).
@@ -40,7 +45,16 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from planner.checks import as_float_array, as_rotation, as_rotations
+from planner.checks import (
+    MAX_SEGMENT_DURATION,
+    MIN_SEGMENT_DURATION,
+    as_float_array,
+    as_rotation,
+    as_rotations,
+    check_duration,
+    check_time,
+    check_times,
+)
 from planner.errors import ConvergenceError, InputError, LimitError
 from planner.trajectories.timescaling import CUBIC, TimeScaling, get_time_scaling
 
@@ -172,24 +186,56 @@ def two_orientation_times(
         ``times = [t0, t0 + T]`` with the exact peaks ``s'_max theta / T`` and ``s''_max theta / T^2``.
 
     Raises:
-        LimitError: a non-positive limit or dwell.
+        LimitError: a non-positive limit or dwell, or limits that give a duration outside the supported
+            ``[1e-9, 1e12]`` s (the range rule of :mod:`planner.checks`).
+        InputError: a start time beyond ``+-1e15`` s.
     """
     w = _positive("max_angular_velocity", max_angular_velocity)
     a = _positive("max_angular_acceleration", max_angular_acceleration)
-    dwell = _positive("dwell", dwell)
+    dwell = check_duration(dwell, "dwell")
+    t0 = check_time(start_time, "start_time")
     scaling = get_time_scaling(time_scaling)
     r = _rotations(
         np.stack([as_rotation(start_rotation, "start_rotation"), as_rotation(end_rotation, "end_rotation")])
     )
     theta = float(_segment_angles(r)[0])
-    duration = scaling.min_duration(theta, w, a) if theta > ZERO_ANGLE else dwell
-    t0 = float(start_time)
+    if theta > ZERO_ANGLE:
+        duration = scaling.min_duration(theta, w, a)
+        _check_allocated(np.array([duration]), np.array([theta]), w, a, scaling)
+    else:
+        duration = dwell
+    check_times([t0, t0 + duration], "times")
     return TimeAllocation(
         times=np.array([t0, t0 + duration]),
         peak_angular_velocity=scaling.peak_velocity * theta / duration,
         peak_angular_acceleration=scaling.peak_acceleration * theta / duration**2,
         max_angular_velocity=w,
         max_angular_acceleration=a,
+    )
+
+
+def _check_allocated(
+    durations: np.ndarray, angles: np.ndarray, w: float, a: float, scaling: TimeScaling = CUBIC
+) -> None:
+    """The range rule for durations computed from limits: each within the supported segment range.
+
+    Raises:
+        LimitError: naming the binding limit (the one whose term sets the duration), the angle and the
+            duration it gives.
+    """
+    bad = np.flatnonzero(~((durations >= MIN_SEGMENT_DURATION) & (durations <= MAX_SEGMENT_DURATION)))
+    if not bad.size:
+        return
+    j = int(bad[0])
+    th, T = float(angles[j]), float(durations[j])
+    by_speed = scaling.peak_velocity * th / w  # the speed term of min_duration (Python floats: inf, no error)
+    speed_binds = by_speed >= T * (1.0 - 1e-12) or scaling.peak_acceleration == 0.0
+    name, value = ("max_angular_velocity", w) if speed_binds else ("max_angular_acceleration", a)
+    raise LimitError(
+        f"{name} = {value:.6g} gives a duration of {T:.6g} s for a rotation of {th:.6g} rad, outside the "
+        f"supported [{MIN_SEGMENT_DURATION:g}, {MAX_SEGMENT_DURATION:g}] s",
+        item=name,
+        value=value,
     )
 
 
@@ -237,14 +283,18 @@ class _Measure:
     ) -> tuple[np.ndarray, np.ndarray]:
         """Per-segment peaks ``(n-1, 4)`` (|w|, |wdot|, |v|, |a|; NaN where unlimited) and ratios.
 
-        Each segment is sampled at ``k`` evenly spaced times, ends included; with ``refine`` an interior
-        maximum is refined by the parabola through it and its two neighbours.
+        Each segment is sampled at ``k`` evenly spaced times, ends included: its first sample is the
+        right limit at its start waypoint, its last one the left limit at its end waypoint (the time one
+        ulp before it, in that segment), so both one-sided values at every waypoint are seen where the
+        rates jump (``method="linear"``, whose angular velocity and acceleration jump there). With
+        ``refine`` an interior maximum is refined by the parabola through it and its two neighbours.
         """
         k = k or self.k
         times, spline, pos = self.build(durations)
         tau = np.linspace(0.0, 1.0, k)
-        t = (times[:-1, None] + durations[:, None] * tau[None, :]).reshape(-1)
-        t = np.clip(t, times[0], times[-1])
+        t = times[:-1, None] + durations[:, None] * tau[None, :]
+        t[:, -1] = np.nextafter(times[1:], -np.inf)  # the left limit at each segment's end waypoint
+        t = np.clip(t.reshape(-1), times[0], times[-1])
         s = spline.sample(t)
         m = durations.shape[0]
         peaks = np.full((m, 4), np.nan)
@@ -324,7 +374,8 @@ def allocate_times(
     """
     w = _positive("max_angular_velocity", max_angular_velocity)
     a = _positive("max_angular_acceleration", max_angular_acceleration)
-    dwell = _positive("dwell", dwell)
+    dwell = check_duration(dwell, "dwell")
+    t_start = check_time(start_time, "start_time")
     r = _rotations(rotations)
     n = r.shape[0]
     if (
@@ -380,18 +431,20 @@ def allocate_times(
         "start_linear_velocity": start_linear_velocity,
         "end_linear_velocity": end_linear_velocity,
     }
-    meas = _Measure(r, p, (w, a, v, la), options, float(start_time), samples_per_segment)
+    meas = _Measure(r, p, (w, a, v, la), options, t_start, samples_per_segment)
 
     # 1. per-segment rest-to-rest cubic durations
     angles = _segment_angles(r)
     durations = np.array([CUBIC.min_duration(float(th), w, a) for th in angles])
     moving = angles > ZERO_ANGLE
+    _check_allocated(durations[moving], angles[moving], w, a)
     if p is not None:
         assert v is not None  # set together with p above
         dist = np.linalg.norm(np.diff(p, axis=0), axis=1)
         durations = np.maximum(durations, [CUBIC.min_duration(float(d), v, la) for d in dist])
         moving |= dist > ZERO_ANGLE
     durations = np.where(moving, durations, np.maximum(durations, dwell))
+    initial = durations.copy()
 
     # 2-3. measure, balance segments, keep the shortest after a global scale
     peaks, ratio = meas.peaks(durations)
@@ -429,7 +482,17 @@ def allocate_times(
             durations = durations * top
             durations = np.where(moving, durations, np.maximum(durations, dwell))
     else:
-        durations = _bracket_scale(lambda d: meas.peaks(d)[1], durations, rtol, int(max_iterations))
+        # with given end rates some peaks do not fall as time stretches (the path changes with the
+        # scale): if no global scale of the balanced durations fits, try the unbalanced start, then
+        # equal durations
+        starts = (durations, initial, np.full_like(initial, initial.max()))
+        for k, start in enumerate(starts):
+            try:
+                durations = _bracket_scale(lambda d: meas.peaks(d)[1], start, rtol, int(max_iterations))
+                break
+            except ConvergenceError:
+                if k == len(starts) - 1:
+                    raise
 
     # 5. report peaks at a finer resolution; rescale if the finer look exceeds a limit
     fine = 4 * samples_per_segment
@@ -465,13 +528,21 @@ def _bracket_scale(
     With given nonzero end rates the path changes with the time scale, so the ratio is not simply
     proportional to ``1/c``: bracket the crossing (a ``c`` within the limits and one beyond) and bisect
     it geometrically. If the band is not reached, the fastest ``c`` found within the limits is kept (its
-    binding ratio is reported); only when none is found does it raise.
+    binding ratio is reported); only when none is found does it raise. ``c`` never stretches a segment
+    beyond the supported ``MAX_SEGMENT_DURATION`` (the range rule): if the limits are still exceeded
+    there, it raises.
     """
-    c, feasible, infeasible = 1.0, None, None
+    c_max = MAX_SEGMENT_DURATION / float(durations.max())
+    c, feasible, infeasible = min(1.0, c_max), None, None
     top = float("nan")
+    worst = 0
     grow = shrink = 0.0  # step factors while the crossing is not bracketed yet (escalating)
+    tried = 0
     for _ in range(max_iterations):
-        top = float(measure(durations * c).max())
+        ratios = measure(durations * c)
+        top = float(ratios.max())
+        worst = int(np.argmax(ratios))
+        tried += 1
         if 1.0 - rtol <= top <= 1.0:
             return durations * c
         if top > 1.0:
@@ -481,16 +552,20 @@ def _bracket_scale(
         if feasible is not None and infeasible is not None:
             c = math.sqrt(feasible * infeasible)
         elif feasible is None:  # too fast: stretch, by more each time the ratio stays above 1
+            if c >= c_max:
+                break
             grow = min(max(top, 1.0 + rtol, grow * grow), 10.0)
-            c *= grow
+            c = min(c * grow, c_max)
         else:  # too slow: compress, by more each time the ratio stays below the band
             shrink = max(min(top, 1.0 - rtol, shrink * shrink if shrink else 1.0), 0.1)
             c *= shrink
     if feasible is None:
+        where = f" up to the longest supported segment ({MAX_SEGMENT_DURATION:g} s)" if c >= c_max else ""
         raise ConvergenceError(
-            f"time allocation: no time scale within the limits found in {max_iterations} scalings "
-            f"(binding peak/limit ratio {top:.4g})",
-            iterations=max_iterations,
+            f"time allocation: no time scale within the limits found in {tried} scalings{where} "
+            f"(binding peak/limit ratio {top:.4g} in segment {worst}, waypoints {worst} to {worst + 1}, at "
+            "the last scale tried)",
+            iterations=tried,
             residual=abs(top - 1.0),
         )
     return durations * feasible
