@@ -43,7 +43,7 @@ def test_small_file_end_to_end(capsys, small, tmp_path):
     out_dir = tmp_path / "report"
     code, out, err = run(capsys, small, "--robot", "ur5", "--out", out_dir)
     assert code == 0, out + err
-    assert "tracking validation: robot ur5, frame tool0, solver osqp, position hold, 601 ticks" in out
+    assert "tracking validation: robot ur5, frame tool0, solver box, position hold, 601 ticks" in out
     assert "result: PASSED" in out
     for name in ("report.json", "timeseries.npz", "orientation_error.png", "angular_velocity.png",
                  "joint_positions.png", "joint_velocities.png", "joint_accelerations.png",

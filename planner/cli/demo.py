@@ -61,7 +61,8 @@ def register(subparsers: Any) -> None:
         "--robot", default=None, help="robot name (robots.available()); default: the file's, else ur5"
     )
     p.add_argument("--dt", type=float, default=0.001, help="control period [s]")
-    p.add_argument("--solver", default="osqp", help="QP solver (any installed qpsolvers backend)")
+    p.add_argument("--solver", default="box",
+                   help="QP solver: box (the compiled exact box-QP solver) or a qpsolvers backend")
     add_gain_flags(p)
     p.add_argument("--fps", type=float, default=30.0, help="frame rate of the Meshcat replay [1/s]")
     p.add_argument(

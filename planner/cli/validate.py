@@ -54,7 +54,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("waypoints", type=Path, help="waypoint file (YAML or JSON)")
     p.add_argument("--robot", default=None, help="robot name; default: the file's 'robot', else ur5")
     p.add_argument("--out", type=Path, default=Path(DEFAULT_OUT), help="output folder for the report")
-    p.add_argument("--solver", default="osqp", help="QP solver (any installed qpsolvers backend)")
+    p.add_argument("--solver", default="box",
+                   help="QP solver: box (the compiled exact box-QP solver) or a qpsolvers backend")
     rate = p.add_mutually_exclusive_group()
     rate.add_argument("--dt", type=float, default=None, help="control period [s] (default 0.001)")
     rate.add_argument("--rate", type=float, default=None, help="control rate [Hz] (sets dt = 1/rate)")
