@@ -54,6 +54,12 @@ _LAZY: dict[str, str] = {
     "viz": "planner.viz",
     "RobotScene": "planner.viz",
     "show_tracking": "planner.viz",
+    "sweep": "planner.sweep",
+    "run_sweep": "planner.sweep.driver",
+    "SweepResult": "planner.sweep.driver",
+    "SweepSpec": "planner.sweep.spec",
+    "SweepSpecError": "planner.sweep.spec",
+    "load_sweep_spec": "planner.sweep.spec",
 }
 
 __all__ = sorted(_LAZY)

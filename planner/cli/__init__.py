@@ -12,7 +12,7 @@ import sys
 from collections.abc import Sequence
 
 # command modules, in the order the help lists them
-COMMANDS = ("demo", "validate")
+COMMANDS = ("demo", "validate", "sweep")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,285 @@
+"""Where a sweep's runs execute: in this process, in a local process pool, or on a Dask cluster.
+
+Each engine maps :func:`~planner.sweep.run.run_one` over the configs and yields the rows as runs finish
+(completion order), keeping only a bounded number of runs in flight, so the driver's memory does not
+grow with the number of runs.
+
+- :class:`SerialEngine`: in this process, one after the other (debugging, and the benchmarks' floor).
+- :class:`LocalEngine` (the default): ``workers`` processes (default: every core), started with
+  ``spawn`` and fed one run at a time through a pipe. A worker that dies (a crash, the OOM killer)
+  costs only its run, which is retried once on a fresh worker and else becomes a row with the error
+  ``WorkerLost``; a run that overruns its time limit by the grace margin (a run stuck inside one call,
+  beyond the reach of the cooperative check in :func:`run_one`) has its worker killed and becomes a
+  ``RunTimeLimit`` row. Workers ignore Ctrl-C; the driver stops them.
+- :class:`DaskEngine`: ``client.submit(run_one, config)`` on a ``dask.distributed`` cluster (the
+  ``[dask]`` extra, imported only here). Dask re-runs the tasks of a lost worker elsewhere; a task
+  that keeps killing workers (``KilledWorker``) becomes a row with that error. Time limits are the
+  cooperative ones of :func:`run_one`.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import collections
+import multiprocessing as mp
+import os
+import signal
+import time
+from collections.abc import Iterable, Iterator
+from multiprocessing.connection import Connection, wait
+from typing import Any
+
+from planner.errors import InputError
+from planner.sweep.grid import RunConfig
+from planner.sweep.run import SUMMARY_FIELDS, inputs_of, run_one
+
+__all__ = ["ENGINES", "DaskEngine", "LocalEngine", "SerialEngine", "make_engine"]
+
+ENGINES = ("local", "dask", "serial")
+#: extra time a run may take beyond its limit before the local engine kills its worker [s]
+KILL_GRACE = 5.0
+
+
+def error_row(config: RunConfig, error_type: str, message: str) -> dict[str, Any]:
+    """The row of a run that produced none itself (its worker was lost or killed)."""
+    out = inputs_of(config)
+    out.update(dict.fromkeys(SUMMARY_FIELDS))
+    out.update(passed=False, reasons=[f"{error_type}: {message}"], error=message, error_type=error_type,
+               summary_extra="{}", wall_time=None, worker=None)  # fmt: skip
+    return out
+
+
+class SerialEngine:
+    """Runs in this process, one after the other."""
+
+    workers = 1
+
+    def run(self, configs: Iterable[RunConfig]) -> Iterator[dict[str, Any]]:
+        for config in configs:
+            yield run_one(config)
+
+    def close(self) -> None:
+        pass
+
+
+# ----------------------------------------------------------------------------------- local processes
+
+
+def _worker_main(conn: Connection) -> None:
+    """A worker process: receive a config, send back its row, until told to stop (None)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the driver decides what Ctrl-C stops
+    while True:
+        config = conn.recv()
+        if config is None:
+            return
+        conn.send(run_one(config))
+
+
+class _Worker:
+    def __init__(self, ctx: Any) -> None:
+        self.conn, child = ctx.Pipe()
+        self.process = ctx.Process(target=_worker_main, args=(child,), daemon=True)
+        self.process.start()
+        child.close()
+        self.config: RunConfig | None = None
+        self.started = 0.0
+
+    def submit(self, config: RunConfig) -> None:
+        self.config, self.started = config, time.monotonic()
+        self.conn.send(config)
+
+    def stop(self, *, kill: bool = False) -> None:
+        if not kill and self.process.is_alive():
+            try:
+                self.conn.send(None)
+            except OSError:
+                kill = True
+            self.process.join(2.0)
+        if self.process.is_alive():
+            self.process.kill()
+        self.process.join()
+        self.conn.close()
+
+
+class LocalEngine:
+    """A pool of ``workers`` local processes (default: every core) fed one run at a time."""
+
+    def __init__(self, workers: int | None = None) -> None:
+        if workers is None:
+            workers = os.cpu_count() or 1
+        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+            raise InputError(f"workers must be a whole number >= 1, got {workers!r}", item="workers")
+        self.workers = workers
+        self._ctx = mp.get_context("spawn")
+        self._pool: list[_Worker] = []
+
+    def run(self, configs: Iterable[RunConfig]) -> Iterator[dict[str, Any]]:
+        pending: collections.deque[RunConfig] = collections.deque()
+        retried: set[str] = set()
+        source = iter(configs)
+        try:
+            yield from self._loop(source, pending, retried)
+        finally:
+            self.close(kill=True)
+
+    def _next(self, source: Iterator[RunConfig], pending: collections.deque) -> RunConfig | None:
+        if pending:
+            return pending.popleft()
+        return next(source, None)
+
+    def _loop(self, source: Iterator[RunConfig], pending: collections.deque,
+              retried: set[str]) -> Iterator[dict[str, Any]]:  # fmt: skip
+        idle: list[_Worker] = []
+        exhausted = False
+        while True:
+            while not exhausted and (idle or len(self._pool) < self.workers):
+                config = self._next(source, pending)
+                if config is None:
+                    exhausted = True
+                    break
+                worker = idle.pop() if idle else self._spawn()
+                worker.submit(config)
+            busy = [w for w in self._pool if w.config is not None]
+            if not busy:
+                return
+            ready = wait([w.conn for w in busy] + [w.process.sentinel for w in busy], timeout=0.5)
+            for worker in busy:
+                row = self._collect(worker, ready, pending, retried)
+                if row is not None:
+                    yield row
+                if worker in self._pool and worker.config is None:
+                    idle.append(worker)
+            exhausted = exhausted and not pending
+
+    def _spawn(self) -> _Worker:
+        worker = _Worker(self._ctx)
+        self._pool.append(worker)
+        return worker
+
+    def _collect(self, worker: _Worker, ready: list, pending: collections.deque,
+                 retried: set[str]) -> dict[str, Any] | None:  # fmt: skip
+        config = worker.config
+        assert config is not None  # only busy workers are collected
+        if worker.conn in ready:
+            try:
+                row = worker.conn.recv()
+            except (EOFError, OSError):
+                row = None
+            if row is not None:
+                worker.config = None
+                return row
+        elapsed = time.monotonic() - worker.started
+        died = worker.process.sentinel in ready or not worker.process.is_alive()
+        overrun = elapsed > config.time_limit + max(KILL_GRACE, 0.2 * config.time_limit)
+        if not (died or overrun):
+            return None
+        code = worker.process.exitcode
+        self._pool.remove(worker)
+        worker.stop(kill=True)
+        if overrun and not died:
+            return error_row(config, "RunTimeLimit", f"run exceeded its time limit of {config.time_limit:g} "
+                             f"s (stopped after {elapsed:.3g} s, its worker killed)")  # fmt: skip
+        if config.hash not in retried:
+            retried.add(config.hash)
+            pending.appendleft(config)
+            return None
+        return error_row(config, "WorkerLost", f"the worker process died twice running this run "
+                         f"(exit code {code})")  # fmt: skip
+
+    def close(self, *, kill: bool = False) -> None:
+        for worker in self._pool:
+            worker.stop(kill=kill or worker.config is not None)
+        self._pool = []
+
+
+# ------------------------------------------------------------------------------------------------ dask
+
+
+class DaskEngine:
+    """Runs on a ``dask.distributed`` cluster: a given ``client``, or one connected to ``scheduler``.
+
+    Args:
+        client: a ``dask.distributed.Client`` (left open), or None.
+        scheduler: the scheduler's address (``tcp://HOST:PORT``) when no client is given.
+        connect_timeout: how long to wait for the scheduler to answer [s].
+
+    Raises:
+        InputError: neither or both given, dask missing, or a scheduler that does not answer (named).
+    """
+
+    def __init__(self, client: Any = None, scheduler: str | None = None, *,
+                 connect_timeout: float = 5.0) -> None:  # fmt: skip
+        if (client is None) == (scheduler is None):
+            raise InputError("the dask engine needs a client= or a scheduler address (tcp://HOST:PORT), "
+                             "exactly one of them", item="scheduler")  # fmt: skip
+        try:
+            from dask import distributed
+        except ImportError as exc:
+            raise InputError(f"the dask engine needs dask[distributed] (pip install 'orientation-planner"
+                             f"[dask]'): {exc}", item="engine") from None  # fmt: skip
+        self._distributed = distributed
+        self._own = client is None
+        if client is None:
+            try:
+                client = distributed.Client(scheduler, timeout=connect_timeout, set_as_default=False)
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise InputError(f"cannot reach the Dask scheduler at {scheduler}: no answer within "
+                                 f"{connect_timeout:g} s ({type(exc).__name__}: {exc})",
+                                 item="scheduler") from None  # fmt: skip
+        self.client = client
+        self.workers = max(1, sum(client.nthreads().values()))
+
+    def run(self, configs: Iterable[RunConfig]) -> Iterator[dict[str, Any]]:
+        window = 2 * max(1, sum(self.client.nthreads().values()))
+        source = iter(configs)
+        running: dict[Any, RunConfig] = {}
+        done = self._distributed.as_completed()
+        try:
+            for config in source:
+                self._submit(config, running, done)
+                if len(running) >= window:
+                    break
+            for future in done:
+                config = running.pop(future)
+                yield self._row(future, config)
+                nxt = next(source, None)
+                if nxt is not None:
+                    self._submit(nxt, running, done)
+        finally:
+            for future in running:
+                future.cancel()
+
+    def _submit(self, config: RunConfig, running: dict, done: Any) -> None:
+        key = f"run_one-{config.hash[:16]}-{config.index}"
+        future = self.client.submit(run_one, config, pure=False, key=key)
+        running[future] = config
+        done.add(future)
+
+    def _row(self, future: Any, config: RunConfig) -> dict[str, Any]:
+        try:
+            row = future.result()
+        except (Exception, asyncio.CancelledError) as exc:  # KilledWorker, a cancelled task: its row says so
+            row = error_row(config, type(exc).__name__, str(exc) or repr(exc))
+        future.release()
+        return row
+
+    def close(self) -> None:
+        if self._own:
+            self.client.close()
+
+
+def make_engine(engine: str | None = None, *, workers: int | None = None, client: Any = None,
+                scheduler: str | None = None) -> Any:  # fmt: skip
+    """The engine for the given options (``client``/``scheduler`` imply ``"dask"``)."""
+    if engine is None:
+        engine = "dask" if client is not None or scheduler is not None else "local"
+    if engine not in ENGINES:
+        raise InputError(f"unknown engine {engine!r}; known: {', '.join(ENGINES)}", item="engine")
+    if engine == "dask":
+        if workers is not None:
+            raise InputError("workers= is for the local engine; a Dask cluster has its own workers",
+                             item="workers")  # fmt: skip
+        return DaskEngine(client=client, scheduler=scheduler)
+    if client is not None or scheduler is not None:
+        raise InputError(f"client= and scheduler= are for the dask engine, not {engine!r}", item="engine")
+    return SerialEngine() if engine == "serial" else LocalEngine(workers)
