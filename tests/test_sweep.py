@@ -1,0 +1,251 @@
+"""Sweeps end to end: rows against single track runs, engines agree, lost workers, resume, bad input."""
+
+from __future__ import annotations
+
+import inspect
+import json
+import os
+import signal
+import socket
+import time
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+import planner
+from planner.errors import InputError
+from planner.sweep import expand, load_sweep_spec, run_one
+from planner.sweep.engines import DaskEngine, LocalEngine
+from planner.sweep.run import SUMMARY_FIELDS, TIMING_FIELDS
+
+WAYPOINTS = """\
+version: 1
+frame: home_tool
+waypoints:
+  - {time: 0.0, rpy_deg: [0, 0, 0]}
+  - {time: 0.6, rpy_deg: [10, 5, 0]}
+"""
+SPEC = """\
+description: test sweep
+trajectories: ["paths/*.yaml"]
+random: {count: 2, seed: 7, max_angle_deg: 12, duration: 0.5, waypoints: 3}
+robots: [ur5]
+dt: [0.004, 0.002]
+solver: [osqp]
+latency: [0]
+noise: [0.0, 1.0e-4]
+seeds: [3]
+"""
+
+
+@pytest.fixture(scope="module")
+def spec_file(tmp_path_factory):
+    root = tmp_path_factory.mktemp("sweep")
+    (root / "paths").mkdir()
+    (root / "paths" / "good.yaml").write_text(WAYPOINTS)
+    (root / "paths" / "bad.yaml").write_text(WAYPOINTS.replace("[10, 5, 0]", "[10, 5]"))
+    (root / "spec.yaml").write_text(SPEC)
+    return root / "spec.yaml"
+
+
+@pytest.fixture(scope="module")
+def serial(spec_file, tmp_path_factory):
+    out = tmp_path_factory.mktemp("serial")
+    result = planner.sweep(spec_file, out, engine="serial", progress=False, keep="worst:1")
+    return result, rows_by_hash(result.table)
+
+
+def rows_by_hash(path):
+    return {r["hash"]: r for r in pq.read_table(path).to_pylist()}
+
+
+def same_apart_from_timings(a, b):
+    assert a.keys() == b.keys()
+    for h in a:
+        for key in a[h]:
+            if key not in TIMING_FIELDS:
+                assert a[h][key] == b[h][key], (key, a[h][key], b[h][key])
+
+
+def test_rows_match_single_track_runs(serial, spec_file):
+    result, rows = serial
+    spec = load_sweep_spec(spec_file)
+    assert result.runs == result.ran == result.rows == spec.run_count == 16
+    import robots
+
+    ur5 = robots.load("ur5")
+    checked = 0
+    for config in expand(spec):
+        row = rows[config.hash]
+        if config.trajectory == "paths/bad.yaml":
+            with pytest.raises(InputError) as info:
+                planner.load_waypoints(config.trajectory_path)
+            assert row["error_type"] == "WaypointFileError" and row["error"] == str(info.value)
+            assert row["passed"] is False and row["orientation_error_max"] is None
+            continue
+        if config.noise == 0.0 and config.dt == 0.002:
+            continue  # the other three corners of each trajectory are enough
+        if config.random is not None:
+            waypoints = planner.sweep.random_waypoints(config.random)
+        else:
+            waypoints = planner.load_waypoints(config.trajectory_path)
+        reference = planner.reference_for_robot(waypoints, ur5)
+        truth = planner.track(ur5, reference, dt=config.dt, solver=config.solver, latency=config.latency,
+                              noise_std=config.noise, seed=config.seed).summary()  # fmt: skip
+        assert row["error"] is None
+        for key in SUMMARY_FIELDS:
+            if key not in TIMING_FIELDS:
+                assert row[key] == truth[key], key
+        assert row["passed"] == truth["passed"] and row["reasons"] == truth["reasons"]
+        assert (row["robot"], row["dt"], row["noise"], row["seed"]) == ("ur5", config.dt, config.noise, 3)
+        checked += 1
+    assert checked == 9
+    assert rows[next(iter(rows))]["wall_time"] > 0
+
+
+def test_summary_page_and_kept_report(serial):
+    result, rows = serial
+    page = result.summary.read_text()
+    assert f"{result.rows} runs, {result.passed} passed" in page
+    assert "WaypointFileError: 4" in page and "<svg" in page
+    assert len(result.kept) == 1
+    kept = result.kept[0]
+    for name in ("report.json", "orientation_error.png", "scene.html", "timeseries.npz"):
+        assert (kept / name).is_file(), name
+    report = json.loads((kept / "report.json").read_text())
+    row = next(r for h, r in rows.items() if kept.name.endswith(h[:12]))
+    assert report["orientation_error_max"] == row["orientation_error_max"]
+    assert f"{kept.relative_to(result.out)}/report.json" in page
+
+
+def test_dask_gives_the_same_table_even_when_a_worker_is_lost(serial, spec_file, tmp_path):
+    distributed = pytest.importorskip("dask.distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        result = planner.sweep(spec_file, tmp_path / "dask", client=client, progress=False)
+        same_apart_from_timings(rows_by_hash(result.table), serial[1])
+        # a worker lost mid-sweep: Dask runs its task elsewhere; every finished row stays
+        rows, lost = [], None
+        for row in DaskEngine(client=client).run(expand(load_sweep_spec(spec_file))):
+            rows.append(row)
+            if lost is None:
+                busy = [name for name, w in cluster.workers.items() if w.state.executing]
+                assert busy, "a worker has a run in flight"
+                lost = busy[0]
+                worker = cluster.workers[lost]
+                cluster.sync(worker.close, executor_wait=False)
+        assert len(client.nthreads()) == 1
+    same_apart_from_timings({r["hash"]: r for r in rows}, serial[1])
+
+
+def test_local_pool_same_rows_and_a_killed_worker_loses_nothing(serial, spec_file, tmp_path):
+    engine = LocalEngine(workers=2)
+    rows, killed, first = [], None, set()
+    for row in engine.run(expand(load_sweep_spec(spec_file))):
+        rows.append(row)
+        if killed is None:
+            first = {w.process.pid for w in engine._pool}
+            busy = [w for w in engine._pool if w.config is not None]
+            killed = busy[0].process.pid
+            os.kill(killed, signal.SIGKILL)  # a run in flight: retried on a new worker
+    pids = {int(r["worker"].rsplit(":", 1)[1]) for r in rows}
+    assert killed not in pids and pids - first, "a replacement worker ran the killed worker's run"
+    assert len(first) == 2
+    same_apart_from_timings({r["hash"]: r for r in rows}, serial[1])
+
+
+def test_resume_skips_finished_runs_and_appends(spec_file, tmp_path, monkeypatch):
+    import planner.sweep.engines as engines
+
+    calls = {"n": 0}
+
+    def interrupted(config, **kw):
+        calls["n"] += 1
+        if calls["n"] == 6:
+            raise KeyboardInterrupt
+        return run_one(config, **kw)
+
+    monkeypatch.setattr(engines, "run_one", interrupted)
+    out = tmp_path / "resume"
+    with pytest.raises(KeyboardInterrupt):
+        planner.sweep(spec_file, out, engine="serial", progress=False)
+    assert pq.read_table(out / "results.parquet").num_rows == 5  # the finished runs, flushed on Ctrl-C
+    monkeypatch.setattr(engines, "run_one", run_one)
+    result = planner.sweep(spec_file, out, engine="serial", progress=False, batch_size=3)
+    assert (result.skipped, result.ran, result.rows) == (5, 11, 16)
+    hashes = pq.read_table(result.table, columns=["hash"]).column("hash").to_pylist()
+    assert sorted(hashes) == sorted(c.hash for c in expand(load_sweep_spec(spec_file)))
+    again = planner.sweep(spec_file, out, engine="serial", progress=False)
+    assert (again.skipped, again.ran, again.rows) == (16, 0, 16)
+    assert not list((out / ".parts").iterdir())
+
+
+def test_a_run_over_its_time_limit_is_a_row(tmp_path):
+    (tmp_path / "s.yaml").write_text(SPEC.replace("trajectories", "#") + "time_limit: 1.0e-6\n")
+    result = planner.sweep(tmp_path / "s.yaml", tmp_path / "out", engine="serial", progress=False)
+    rows = pq.read_table(result.table).to_pylist()
+    assert len(rows) == 8 and result.errors == 8
+    assert {r["error_type"] for r in rows} == {"RunTimeLimit"}
+    assert "exceeded its time limit of 1e-06 s" in rows[0]["error"]
+
+
+def _free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_a_scheduler_that_does_not_answer_is_named_within_seconds(spec_file, tmp_path):
+    address = f"tcp://127.0.0.1:{_free_port()}"
+    tic = time.monotonic()
+    with pytest.raises(InputError, match=rf"cannot reach the Dask scheduler at {address}: no answer within"):
+        planner.sweep(spec_file, tmp_path / "x", scheduler=address, progress=False)
+    assert time.monotonic() - tic < 10.0
+
+
+@pytest.mark.parametrize(
+    ("options", "match"),
+    [
+        ({"engine": "spark"}, r"unknown engine 'spark'; known: local, dask, serial"),
+        ({"workers": 0}, r"workers must be a whole number >= 1, got 0"),
+        ({"engine": "dask"}, r"the dask engine needs a client= or a scheduler address"),
+        ({"engine": "serial", "scheduler": "tcp://h:1"}, r"client= and scheduler= are for the dask engine"),
+        ({"keep": "best:3"}, r"keep must be 'worst:N'"),
+    ],
+)
+def test_bad_options_are_refused_before_any_run(spec_file, tmp_path, options, match):
+    with pytest.raises(InputError, match=match):
+        planner.sweep(spec_file, tmp_path / "x", progress=False, **options)
+    assert not (tmp_path / "x" / "results.parquet").exists()
+
+
+@pytest.mark.parametrize(
+    ("line", "match"),
+    [
+        ("retime: [false, true]\n", r"retime: true is not available in this version \(no planner.retime\)"),
+        ("obstacles: [null, paths/good.yaml]\n", r"obstacles are not available in this version"),
+    ],
+)
+def test_options_of_other_issues_say_they_are_not_available(spec_file, tmp_path, line, match):
+    if line.startswith("retime") and getattr(planner, "retime", None) is not None:
+        pytest.skip("planner.retime exists in this version")
+    if line.startswith("obstacles") and "obstacles" in inspect.signature(planner.track).parameters:
+        pytest.skip("track takes obstacles in this version")
+    spec = spec_file.parent / f"with-{line[:6]}.yaml"
+    spec.write_text(SPEC + line)
+    with pytest.raises(InputError, match=match):
+        planner.sweep(spec, tmp_path / "x", engine="serial", progress=False)
+    config = next(c for c in expand(load_sweep_spec(spec)) if c.retime or c.obstacles)
+    row = run_one(config)
+    assert row["error_type"] == "InputError" and "not available in this version" in row["error"]
+
+
+def test_dict_spec_and_callable_module(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    spec = {"random": {"count": 1, "seed": 0, "max_angle_deg": 5, "duration": 0.3}, "robots": ["ur5"],
+            "dt": [0.004], "solver": ["osqp"], "latency": [1], "noise": [0.0], "seeds": [0]}  # fmt: skip
+    result = planner.sweep(spec, "out", engine="serial", progress=False)
+    assert result.rows == 1 and result.passed + (result.rows - result.passed) == 1
+    assert planner.run_sweep is planner.sweep.run_sweep
+    assert np.isfinite(pq.read_table(result.table).column("orientation_error_max")[0].as_py())
