@@ -10,7 +10,6 @@ import socket
 import time
 
 import numpy as np
-import pyarrow.parquet as pq
 import pytest
 
 import planner
@@ -18,6 +17,8 @@ from planner.errors import InputError
 from planner.sweep import expand, load_sweep_spec, run_one
 from planner.sweep.engines import DaskEngine, LocalEngine
 from planner.sweep.run import SUMMARY_FIELDS, TIMING_FIELDS
+
+pq = pytest.importorskip("pyarrow.parquet")
 
 WAYPOINTS = """\
 version: 1

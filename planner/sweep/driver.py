@@ -133,10 +133,14 @@ def run_sweep(
         InputError: a bad spec (:class:`~planner.sweep.spec.SweepSpecError`), engine, scheduler, keep
             or out folder, or an option this version of the library lacks (retime, obstacles).
     """
+    try:
+        from planner.sweep.summary import summarize, write_summary
+        from planner.sweep.table import ResultTable
+    except ImportError as exc:
+        raise InputError(f"sweeps write a Parquet table and need pyarrow (pip install "
+                         f"'orientation-planner[sweep]'): {exc}", item="pyarrow") from None  # fmt: skip
     from planner.sweep.engines import make_engine
     from planner.sweep.run import check_available
-    from planner.sweep.summary import summarize, write_summary
-    from planner.sweep.table import ResultTable
 
     tic = time.perf_counter()
     spec = _as_spec(spec)

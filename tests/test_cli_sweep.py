@@ -1,0 +1,87 @@
+"""``python -m planner sweep``: exit codes, printed totals, resume, bad input, the local pool from -m."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from planner.cli import main
+
+pytest.importorskip("pyarrow")
+
+REPO = Path(__file__).resolve().parents[1]
+SPEC = """\
+trajectories: [good.yaml]
+random: {count: 1, seed: 2, max_angle_deg: 8, duration: 2.0}
+robots: [ur5]
+dt: [0.004]
+solver: [osqp]
+latency: [0, 1]
+noise: [0.0]
+seeds: [0]
+"""
+GOOD = ("frame: home_tool\nwaypoints:\n  - {time: 0, rpy_deg: [0, 0, 0]}\n"
+        "  - {time: 0.8, rpy_deg: [8, 0, 0]}\n")
+
+
+@pytest.fixture
+def spec(tmp_path):
+    (tmp_path / "good.yaml").write_text(GOOD)
+    (tmp_path / "spec.yaml").write_text(SPEC)
+    return tmp_path / "spec.yaml"
+
+
+def test_sweep_prints_totals_and_resumes(spec, tmp_path, capsys):
+    out = tmp_path / "out"
+    code = main(["sweep", str(spec), "--out", str(out), "--engine", "serial", "--quiet", "--keep", "worst:1"])
+    text = capsys.readouterr().out
+    assert code == 0, text
+    assert text.startswith("4 runs (0 already in the table, 4 run now): 4 of 4 passed (100.0 %), "
+                           "0 with an error")
+    assert f"{out / 'results.parquet'}" in text and f"{out / 'summary.html'}" in text
+    assert str(out / "worst" / "001-") in text
+    code = main(["sweep", str(spec), "--out", str(out), "--engine", "serial", "--quiet"])
+    assert code == 0
+    assert capsys.readouterr().out.startswith("4 runs (4 already in the table, 0 run now): 4 of 4 passed")
+
+
+def test_a_failing_run_gives_exit_code_1(spec, tmp_path, capsys):
+    (tmp_path / "good.yaml").write_text(GOOD.replace("0.8", "0.05"))  # too fast for the arm's limits
+    code = main(["sweep", str(spec), "--out", str(tmp_path / "o"), "--engine", "serial", "--quiet"])
+    assert code == 1
+    assert "2 of 4 passed (50.0 %)" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("extra", "match"),
+    [
+        (["--engine", "dask"], "--engine dask needs --scheduler tcp://HOST:PORT"),
+        (["--workers", "0"], "workers must be a whole number >= 1, got 0"),
+        (["--keep", "worst"], "keep must be 'worst:N'"),
+    ],
+)
+def test_bad_options_exit_2_naming_them(spec, tmp_path, capsys, extra, match):
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "o"), "--quiet", *extra]) == 2
+    assert match in capsys.readouterr().err
+
+
+def test_bad_spec_exits_2_with_its_line(tmp_path, capsys):
+    (tmp_path / "s.yaml").write_text(SPEC.replace("robots: [ur5]", "robots: [r2d2]"))
+    assert main(["sweep", str(tmp_path / "s.yaml"), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "s.yaml, line 3: robots: unknown robot 'r2d2'; known robots: panda, ur10, ur5" in err
+
+
+def test_module_command_runs_the_local_pool_with_a_progress_bar(spec, tmp_path):
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    proc = subprocess.run([sys.executable, "-m", "planner", "sweep", str(spec), "--out", "out",
+                           "--workers", "1"], cwd=tmp_path, env=env, capture_output=True, text=True,
+                          timeout=300)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert "4 of 4 passed" in proc.stdout
+    assert "4/4" in proc.stderr and "pass 100.0 %" in proc.stderr  # tqdm on stderr, with the pass rate
+    assert (tmp_path / "out" / "results.parquet").is_file()
