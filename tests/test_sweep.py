@@ -150,6 +150,7 @@ def test_local_pool_same_rows_and_a_killed_worker_loses_nothing(serial, spec_fil
             busy = [w for w in engine._pool if w.config is not None]
             killed = busy[0].process.pid
             os.kill(killed, signal.SIGKILL)  # a run in flight: retried on a new worker
+    engine.close()
     pids = {int(r["worker"].rsplit(":", 1)[1]) for r in rows}
     assert killed not in pids and pids - first, "a replacement worker ran the killed worker's run"
     assert len(first) == 2
@@ -191,6 +192,17 @@ def test_a_run_over_its_time_limit_is_a_row(tmp_path):
     assert "exceeded its time limit of 1e-06 s" in rows[0]["error"]
 
 
+def test_local_pool_kills_a_run_stuck_past_its_limit(tmp_path):
+    (tmp_path / "s.yaml").write_text(SPEC.replace("trajectories", "#").replace("[0.004, 0.002]", "[0.004]")
+                                     .replace("[0.0, 1.0e-4]", "[0.0]") + "time_limit: 1.0e-6\n")  # fmt: skip
+    configs = list(expand(load_sweep_spec(tmp_path / "s.yaml")))
+    engine = LocalEngine(workers=1, kill_grace=0.0)  # the worker is still importing: a run stuck in a call
+    rows = list(engine.run(configs))
+    engine.close()
+    assert [r["error_type"] for r in rows] == ["RunTimeLimit", "RunTimeLimit"]
+    assert "its worker killed" in rows[0]["error"] and rows[0]["worker"] is None
+
+
 def _free_port():
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -211,8 +223,9 @@ def test_a_scheduler_that_does_not_answer_is_named_within_seconds(spec_file, tmp
         ({"engine": "spark"}, r"unknown engine 'spark'; known: local, dask, serial"),
         ({"workers": 0}, r"workers must be a whole number >= 1, got 0"),
         ({"engine": "dask"}, r"the dask engine needs a client= or a scheduler address"),
-        ({"engine": "serial", "scheduler": "tcp://h:1"}, r"client= and scheduler= are for the dask engine"),
+        ({"engine": "serial", "scheduler": "tcp://h:1"}, r"client=, scheduler= and chunk= are for the dask"),
         ({"keep": "best:3"}, r"keep must be 'worst:N'"),
+        ({"scheduler": "tcp://h:1", "chunk": 0}, r"chunk must be a whole number >= 1 \(runs per Dask"),
     ],
 )
 def test_bad_options_are_refused_before_any_run(spec_file, tmp_path, options, match):

@@ -31,6 +31,7 @@ def register(subparsers: Any) -> None:
                    help="where runs execute (default local; dask with --scheduler)")  # fmt: skip
     p.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
     p.add_argument("--scheduler", default=None, help="Dask scheduler address, tcp://HOST:PORT")
+    p.add_argument("--chunk", type=int, default=None, help="runs per Dask task (default 4)")
     p.add_argument("--keep", default=None, help="worst:N writes full reports for the N worst runs")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -44,7 +45,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--engine dask needs --scheduler tcp://HOST:PORT", item="--scheduler")
     try:
         result = run_sweep(args.spec, args.out, engine=args.engine, workers=args.workers,
-                           scheduler=args.scheduler, keep=args.keep, progress=not args.quiet)  # fmt: skip
+                           scheduler=args.scheduler, chunk=args.chunk, keep=args.keep,
+                           progress=not args.quiet)  # fmt: skip
     except KeyboardInterrupt:
         print(f"interrupted: the finished runs are in {args.out}; run the same command to resume",
               file=sys.stderr)  # fmt: skip

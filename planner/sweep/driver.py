@@ -110,6 +110,7 @@ def run_sweep(
     workers: int | None = None,
     client: Any = None,
     scheduler: str | None = None,
+    chunk: int | None = None,
     keep: Any = None,
     progress: bool = True,
     batch_size: int = 64,
@@ -124,6 +125,7 @@ def run_sweep(
             or ``"serial"`` (this process).
         workers: local processes (default: every core).
         client: a ``dask.distributed.Client``; scheduler: or its address ``tcp://HOST:PORT``.
+        chunk: runs per Dask task (default 4).
         keep: ``"worst:N"`` or N: full reports (plots, time series, scene) for the N worst runs in
             ``out/worst/``.
         progress: show the progress bar on stderr.
@@ -152,7 +154,7 @@ def run_sweep(
     table = ResultTable(out, batch_size=batch_size)
     done = table.done_hashes()
     todo = sum(1 for c in expand(spec) if c.hash not in done)
-    runner = make_engine(engine, workers=workers, client=client, scheduler=scheduler)
+    runner = make_engine(engine, workers=workers, client=client, scheduler=scheduler, chunk=chunk)
     bar = _Progress(todo, progress)
     ran = 0
     try:

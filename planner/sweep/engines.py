@@ -5,22 +5,24 @@ Each engine maps :func:`~planner.sweep.run.run_one` over the configs and yields 
 grow with the number of runs.
 
 - :class:`SerialEngine`: in this process, one after the other (debugging, and the benchmarks' floor).
-- :class:`LocalEngine` (the default): ``workers`` processes (default: every core), started with
-  ``spawn`` and fed one run at a time through a pipe. A worker that dies (a crash, the OOM killer)
+- :class:`LocalEngine` (the default): ``workers`` processes (default: every core), forked from a
+  ``forkserver`` that imported the library once (``spawn`` where there is none), fed one run at a
+  time through a pipe. A worker that dies (a crash, the OOM killer)
   costs only its run, which is retried once on a fresh worker and else becomes a row with the error
   ``WorkerLost``; a run that overruns its time limit by the grace margin (a run stuck inside one call,
   beyond the reach of the cooperative check in :func:`run_one`) has its worker killed and becomes a
   ``RunTimeLimit`` row. Workers ignore Ctrl-C; the driver stops them.
-- :class:`DaskEngine`: ``client.submit(run_one, config)`` on a ``dask.distributed`` cluster (the
-  ``[dask]`` extra, imported only here). Dask re-runs the tasks of a lost worker elsewhere; a task
-  that keeps killing workers (``KilledWorker``) becomes a row with that error. Time limits are the
-  cooperative ones of :func:`run_one`.
+- :class:`DaskEngine`: ``client.submit(run_many, configs)`` (``chunk`` runs per task, default 4) on a
+  ``dask.distributed`` cluster (the ``[dask]`` extra, imported only here). Dask re-runs the tasks of a
+  lost worker elsewhere; a task that keeps killing workers (``KilledWorker``) becomes rows with that
+  error. Time limits are the cooperative ones of :func:`run_one`.
 """
 
 from __future__ import annotations
 
 import asyncio
 import collections
+import itertools
 import multiprocessing as mp
 import os
 import signal
@@ -38,6 +40,9 @@ __all__ = ["ENGINES", "DaskEngine", "LocalEngine", "SerialEngine", "make_engine"
 ENGINES = ("local", "dask", "serial")
 #: extra time a run may take beyond its limit before the local engine kills its worker [s]
 KILL_GRACE = 5.0
+#: runs per Dask task: Dask's own cost per task (a few ms between scheduler and worker) is shared by
+#: these runs; a lost worker's tasks are re-run whole by Dask
+DASK_CHUNK = 4
 
 
 def error_row(config: RunConfig, error_type: str, message: str) -> dict[str, Any]:
@@ -45,7 +50,7 @@ def error_row(config: RunConfig, error_type: str, message: str) -> dict[str, Any
     out = inputs_of(config)
     out.update(dict.fromkeys(SUMMARY_FIELDS))
     out.update(passed=False, reasons=[f"{error_type}: {message}"], error=message, error_type=error_type,
-               summary_extra="{}", wall_time=None, worker=None)  # fmt: skip
+               summary_extra="{}", wall_time=None, cpu_time=None, worker=None)  # fmt: skip
     return out
 
 
@@ -101,26 +106,49 @@ class _Worker:
         self.conn.close()
 
 
-class LocalEngine:
-    """A pool of ``workers`` local processes (default: every core) fed one run at a time."""
+#: modules the fork server imports once, so that each worker forked from it starts with them loaded
+PRELOAD = ["planner.sweep.run", "planner.validation.tracking", "planner.io.waypoints", "robots"]
 
-    def __init__(self, workers: int | None = None) -> None:
+
+def _context() -> Any:
+    """``forkserver`` where there is one (workers fork from a clean server that imported
+    :data:`PRELOAD` once: a worker starts in milliseconds), else ``spawn``."""
+    if "forkserver" not in mp.get_all_start_methods():
+        return mp.get_context("spawn")
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(PRELOAD)
+    return ctx
+
+
+class LocalEngine:
+    """A pool of ``workers`` local processes (default: every core) fed one run at a time.
+
+    Args:
+        workers: processes (default ``os.cpu_count()``).
+        kill_grace: a run still going ``kill_grace`` [s] (or 20 % of its limit, if more) after its time
+            limit has its worker killed.
+    """
+
+    def __init__(self, workers: int | None = None, *, kill_grace: float = KILL_GRACE) -> None:
         if workers is None:
             workers = os.cpu_count() or 1
         if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
             raise InputError(f"workers must be a whole number >= 1, got {workers!r}", item="workers")
         self.workers = workers
-        self._ctx = mp.get_context("spawn")
+        self.kill_grace = float(kill_grace)
+        self._ctx = _context()
         self._pool: list[_Worker] = []
 
     def run(self, configs: Iterable[RunConfig]) -> Iterator[dict[str, Any]]:
+        """Rows as runs finish; the workers stay up for the next call until :meth:`close`, unless the
+        caller stops early (Ctrl-C, an error, a generator closed): then they are killed at once."""
         pending: collections.deque[RunConfig] = collections.deque()
         retried: set[str] = set()
-        source = iter(configs)
         try:
-            yield from self._loop(source, pending, retried)
-        finally:
+            yield from self._loop(iter(configs), pending, retried)
+        except BaseException:
             self.close(kill=True)
+            raise
 
     def _next(self, source: Iterator[RunConfig], pending: collections.deque) -> RunConfig | None:
         if pending:
@@ -129,7 +157,7 @@ class LocalEngine:
 
     def _loop(self, source: Iterator[RunConfig], pending: collections.deque,
               retried: set[str]) -> Iterator[dict[str, Any]]:  # fmt: skip
-        idle: list[_Worker] = []
+        idle = [w for w in self._pool if w.config is None]  # workers left up by an earlier call
         exhausted = False
         while True:
             while not exhausted and (idle or len(self._pool) < self.workers):
@@ -170,7 +198,7 @@ class LocalEngine:
                 return row
         elapsed = time.monotonic() - worker.started
         died = worker.process.sentinel in ready or not worker.process.is_alive()
-        overrun = elapsed > config.time_limit + max(KILL_GRACE, 0.2 * config.time_limit)
+        overrun = elapsed > config.time_limit + max(self.kill_grace, 0.2 * config.time_limit)
         if not (died or overrun):
             return None
         code = worker.process.exitcode
@@ -207,8 +235,12 @@ class DaskEngine:
         InputError: neither or both given, dask missing, or a scheduler that does not answer (named).
     """
 
-    def __init__(self, client: Any = None, scheduler: str | None = None, *,
+    def __init__(self, client: Any = None, scheduler: str | None = None, *, chunk: int = DASK_CHUNK,
                  connect_timeout: float = 5.0) -> None:  # fmt: skip
+        if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
+            raise InputError(f"chunk must be a whole number >= 1 (runs per Dask task), got {chunk!r}",
+                             item="chunk")  # fmt: skip
+        self.chunk = chunk
         if (client is None) == (scheduler is None):
             raise InputError("the dask engine needs a client= or a scheduler address (tcp://HOST:PORT), "
                              "exactly one of them", item="scheduler")  # fmt: skip
@@ -230,46 +262,56 @@ class DaskEngine:
         self.workers = max(1, sum(client.nthreads().values()))
 
     def run(self, configs: Iterable[RunConfig]) -> Iterator[dict[str, Any]]:
+        """Rows as tasks finish: ``chunk`` runs per task, two tasks per worker thread in flight."""
         window = 2 * max(1, sum(self.client.nthreads().values()))
-        source = iter(configs)
-        running: dict[Any, RunConfig] = {}
+        chunks = _chunks(iter(configs), self.chunk)
+        running: dict[Any, list[RunConfig]] = {}
         done = self._distributed.as_completed()
         try:
-            for config in source:
-                self._submit(config, running, done)
+            for chunk in chunks:
+                self._submit(chunk, running, done)
                 if len(running) >= window:
                     break
             for future in done:
-                config = running.pop(future)
-                yield self._row(future, config)
-                nxt = next(source, None)
+                yield from self._rows(future, running.pop(future))
+                nxt = next(chunks, None)
                 if nxt is not None:
                     self._submit(nxt, running, done)
         finally:
             for future in running:
                 future.cancel()
 
-    def _submit(self, config: RunConfig, running: dict, done: Any) -> None:
-        key = f"run_one-{config.hash[:16]}-{config.index}"
-        future = self.client.submit(run_one, config, pure=False, key=key)
-        running[future] = config
+    def _submit(self, chunk: list[RunConfig], running: dict, done: Any) -> None:
+        key = f"run_many-{chunk[0].hash[:16]}-{chunk[0].index}-{len(chunk)}"
+        future = self.client.submit(run_many, chunk, pure=False, key=key)
+        running[future] = chunk
         done.add(future)
 
-    def _row(self, future: Any, config: RunConfig) -> dict[str, Any]:
+    def _rows(self, future: Any, chunk: list[RunConfig]) -> list[dict[str, Any]]:
         try:
-            row = future.result()
-        except (Exception, asyncio.CancelledError) as exc:  # KilledWorker, a cancelled task: its row says so
-            row = error_row(config, type(exc).__name__, str(exc) or repr(exc))
+            rows = future.result()
+        except (Exception, asyncio.CancelledError) as exc:  # KilledWorker, a cancelled task: its rows say so
+            rows = [error_row(config, type(exc).__name__, str(exc) or repr(exc)) for config in chunk]
         future.release()
-        return row
+        return rows
 
     def close(self) -> None:
         if self._own:
             self.client.close()
 
 
+def run_many(configs: list[RunConfig]) -> list[dict[str, Any]]:
+    """:func:`run_one` over a few configs (one Dask task, to spread the per-task cost)."""
+    return [run_one(config) for config in configs]
+
+
+def _chunks(source: Iterator[RunConfig], size: int) -> Iterator[list[RunConfig]]:
+    while chunk := list(itertools.islice(source, size)):
+        yield chunk
+
+
 def make_engine(engine: str | None = None, *, workers: int | None = None, client: Any = None,
-                scheduler: str | None = None) -> Any:  # fmt: skip
+                scheduler: str | None = None, chunk: int | None = None) -> Any:  # fmt: skip
     """The engine for the given options (``client``/``scheduler`` imply ``"dask"``)."""
     if engine is None:
         engine = "dask" if client is not None or scheduler is not None else "local"
@@ -279,7 +321,8 @@ def make_engine(engine: str | None = None, *, workers: int | None = None, client
         if workers is not None:
             raise InputError("workers= is for the local engine; a Dask cluster has its own workers",
                              item="workers")  # fmt: skip
-        return DaskEngine(client=client, scheduler=scheduler)
-    if client is not None or scheduler is not None:
-        raise InputError(f"client= and scheduler= are for the dask engine, not {engine!r}", item="engine")
+        return DaskEngine(client=client, scheduler=scheduler, chunk=DASK_CHUNK if chunk is None else chunk)
+    if client is not None or scheduler is not None or chunk is not None:
+        raise InputError(f"client=, scheduler= and chunk= are for the dask engine, not {engine!r}",
+                         item="engine")  # fmt: skip
     return SerialEngine() if engine == "serial" else LocalEngine(workers)

@@ -41,7 +41,7 @@ SUMMARY_FIELDS = (
     "solve_time_median", "solve_time_p99", "fallbacks", "position_mode", "tool_frame",
 )  # fmt: skip
 #: columns that measure time: they differ between two runs of the same inputs
-TIMING_FIELDS = ("solve_time_median", "solve_time_p99", "wall_time", "worker")
+TIMING_FIELDS = ("solve_time_median", "solve_time_p99", "wall_time", "cpu_time", "worker")
 _SAME_AS_INPUT = ("robot", "solver", "dt", "passed", "reasons", "tolerances")
 
 
@@ -129,9 +129,10 @@ def run_one(config: RunConfig, *, report_dir: str | os.PathLike[str] | None = No
     Returns:
         a dict: the inputs (:func:`inputs_of`), ``passed``, ``reasons`` (list of text), ``error`` and
         ``error_type`` (None when the run ran), the summary fields (:data:`SUMMARY_FIELDS`; None after
-        an error), ``summary_extra`` (JSON of any other summary field), ``wall_time`` [s] and ``worker``.
+        an error), ``summary_extra`` (JSON of any other summary field), ``wall_time`` and
+        ``cpu_time`` (the worker process's CPU time) [s] of the run, and ``worker`` (host:pid).
     """
-    tic = time.perf_counter()
+    tic, cpu = time.perf_counter(), time.process_time()
     row = inputs_of(config)
     row.update(dict.fromkeys(SUMMARY_FIELDS))
     row.update(passed=False, reasons=[], error=None, error_type=None, summary_extra="{}")
@@ -150,6 +151,7 @@ def run_one(config: RunConfig, *, report_dir: str | os.PathLike[str] | None = No
         row.update(passed=bool(summary["passed"]), reasons=[str(r) for r in summary["reasons"]],
                    summary_extra=json.dumps(extra, sort_keys=True, default=str))  # fmt: skip
     row["wall_time"] = time.perf_counter() - tic
+    row["cpu_time"] = time.process_time() - cpu
     row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
     return row
 

@@ -45,7 +45,8 @@ SCHEMA = pa.schema([
     ("joint_acceleration_limits_ok", _bool), ("velocity_limit_usage", _f64),
     ("acceleration_limit_usage", _f64), ("position_limit_margin_min", _f64), ("min_manipulability", _f64),
     ("solve_time_median", _f64), ("solve_time_p99", _f64), ("fallbacks", _i64), ("position_mode", _str),
-    ("tool_frame", _str), ("summary_extra", _str), ("wall_time", _f64), ("worker", _str),
+    ("tool_frame", _str), ("summary_extra", _str), ("wall_time", _f64), ("cpu_time", _f64),
+    ("worker", _str),
 ])  # fmt: skip
 
 
