@@ -85,3 +85,17 @@ def test_module_command_runs_the_local_pool_with_a_progress_bar(spec, tmp_path):
     assert "4 of 4 passed" in proc.stdout
     assert "4/4" in proc.stderr and "pass 100.0 %" in proc.stderr  # tqdm on stderr, with the pass rate
     assert (tmp_path / "out" / "results.parquet").is_file()
+
+
+def test_readme_spec_example_validates(tmp_path):
+    from planner.sweep import parse_sweep_spec
+
+    section = (REPO / "README.md").read_text().split("<!-- section: sweeps -->", 1)[1]
+    text = section.split("```yaml\n", 1)[1].split("```", 1)[0]
+    (tmp_path / "paths").mkdir()
+    (tmp_path / "paths" / "a.yaml").write_text(GOOD)
+    spec = parse_sweep_spec(text, base_dir=tmp_path)
+    assert spec.run_count == (1 + 20) * 2 * 2 * 2 * 2
+    assert spec.tolerances == (("orientation_error_max", 0.01),) and spec.time_limit == 120
+    commands = section.split("```bash\n", 1)[1].split("```", 1)[0]
+    assert "--keep worst:5" in commands and "--engine dask --scheduler tcp://HOST:8786" in commands

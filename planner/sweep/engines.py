@@ -187,7 +187,8 @@ class LocalEngine:
     def _collect(self, worker: _Worker, ready: list, pending: collections.deque,
                  retried: set[str]) -> dict[str, Any] | None:  # fmt: skip
         config = worker.config
-        assert config is not None  # only busy workers are collected
+        if config is None:  # an idle worker: nothing to collect
+            return None
         if worker.conn in ready:
             try:
                 row = worker.conn.recv()
