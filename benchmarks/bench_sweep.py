@@ -78,8 +78,9 @@ def rss_mb() -> float:
     return float("nan")
 
 
-def sweep_memory(s: SweepSpec, out: Path, workers: int) -> tuple[float, int, float]:
-    """(peak driver RSS [MB], rows in the table, elapsed [s]) of a full planner.sweep."""
+def sweep_memory(s: SweepSpec, out: Path, workers: int) -> tuple[float, int, float, list[float]]:
+    """(peak driver RSS [MB], rows in the table, elapsed [s], RSS [MB] at 25, 50, 75 and 100 % of the
+    elapsed time) of a full planner.sweep."""
     peak, stop = [rss_mb()], threading.Event()
 
     def sample():
@@ -93,7 +94,8 @@ def sweep_memory(s: SweepSpec, out: Path, workers: int) -> tuple[float, int, flo
     elapsed = time.perf_counter() - tic
     stop.set()
     t.join()
-    return max(peak), pq.read_table(result.table, columns=["hash"]).num_rows, elapsed
+    quarters = [peak[min(len(peak) - 1, int(f * (len(peak) - 1)))] for f in (0.25, 0.5, 0.75, 1.0)]
+    return max(peak), pq.read_table(result.table, columns=["hash"]).num_rows, elapsed, quarters
 
 
 def same(a: Path, b: Path) -> bool:
@@ -107,10 +109,19 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=24, help="runs of 2 s per throughput measurement")
     ap.add_argument("--repeats", type=int, default=3, help="repeats of each timing; the best is shown")
     ap.add_argument("--scale-runs", type=int, default=1000, help="runs of 1 s of the scale sweep")
+    ap.add_argument("--scale-only", action="store_true", help="only the scale and reproducibility parts")
     args = ap.parse_args()
-    from dask.distributed import Client, LocalCluster
 
     print(f"load average before: {os.getloadavg()[0]:.2f} (2 cores; figures under that load)")
+    if not args.scale_only:
+        throughput(args)
+    scale_and_reproducibility(args)
+    print(f"load average at the end: {os.getloadavg()[0]:.2f}")
+
+
+def throughput(args: argparse.Namespace) -> None:
+    from dask.distributed import Client, LocalCluster
+
     warm = list(expand(spec(2, 2.0, seed=99)))
     configs = list(expand(spec(args.runs, 2.0)))
     serial = _Serial()
@@ -142,12 +153,18 @@ def main() -> None:
                   f">= 1.8x); the runs got {cpu / two:.2f} CPU-seconds per second (2.0 = both cores)")
     print(f"load average after throughput: {os.getloadavg()[0]:.2f}")
 
+
+def scale_and_reproducibility(args: argparse.Namespace) -> None:
+    from dask.distributed import Client, LocalCluster
+
     with tempfile.TemporaryDirectory() as tmp:
         small = sweep_memory(spec(args.scale_runs // 10, 1.0, seed=1), Path(tmp) / "small", 2)
         big = sweep_memory(spec(args.scale_runs, 1.0, seed=2), Path(tmp) / "big", 2)
         print(f"scale: {args.scale_runs // 10} runs -> {small[1]} rows, driver peak RSS {small[0]:.0f} MB, "
               f"{small[2]:.1f} s; {args.scale_runs} runs -> {big[1]} rows, driver peak RSS {big[0]:.0f} MB "
               f"({big[0] - small[0]:+.1f} MB), {big[2]:.1f} s")  # fmt: skip
+        print(f"scale: driver RSS during the {args.scale_runs}-run sweep at 25/50/75/100 % of its time: "
+              + " / ".join(f"{x:.0f}" for x in big[3]) + " MB")
         s = spec(6, 0.5, seed=3)
         planner.sweep(s, Path(tmp) / "serial", engine="serial", progress=False)
         planner.sweep(s, Path(tmp) / "local", workers=2, progress=False)
@@ -158,7 +175,6 @@ def main() -> None:
         local, dask = (same(ref, Path(tmp) / name / "results.parquet") for name in ("local", "dask"))
         print(f"reproducible: serial == local: {local}, serial == dask: {dask} "
               f"(all columns but {', '.join(TIMING_FIELDS)})")
-    print(f"load average at the end: {os.getloadavg()[0]:.2f}")
 
 
 if __name__ == "__main__":
