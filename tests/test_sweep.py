@@ -215,6 +215,7 @@ def test_a_scheduler_that_does_not_answer_is_named_within_seconds(spec_file, tmp
     with pytest.raises(InputError, match=rf"cannot reach the Dask scheduler at {address}: no answer within"):
         planner.sweep(spec_file, tmp_path / "x", scheduler=address, progress=False)
     assert time.monotonic() - tic < 10.0
+    assert not (tmp_path / "x").exists()
 
 
 @pytest.mark.parametrize(
@@ -231,7 +232,7 @@ def test_a_scheduler_that_does_not_answer_is_named_within_seconds(spec_file, tmp
 def test_bad_options_are_refused_before_any_run(spec_file, tmp_path, options, match):
     with pytest.raises(InputError, match=match):
         planner.sweep(spec_file, tmp_path / "x", progress=False, **options)
-    assert not (tmp_path / "x" / "results.parquet").exists()
+    assert not (tmp_path / "x").exists()
 
 
 @pytest.mark.parametrize(

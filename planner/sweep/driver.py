@@ -151,20 +151,22 @@ def run_sweep(
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InputError(f"out {out} exists and is not a folder", item="out")
-    table = ResultTable(out, batch_size=batch_size)
-    done = table.done_hashes()
-    todo = sum(1 for c in expand(spec) if c.hash not in done)
     runner = make_engine(engine, workers=workers, client=client, scheduler=scheduler, chunk=chunk)
-    bar = _Progress(todo, progress)
-    ran = 0
     try:
-        for row in runner.run(c for c in expand(spec) if c.hash not in done):
-            table.append(row)
-            bar.update(row)
-            ran += 1
+        table = ResultTable(out, batch_size=batch_size)
+        done = table.done_hashes()
+        todo = sum(1 for c in expand(spec) if c.hash not in done)
+        bar = _Progress(todo, progress)
+        ran = 0
+        try:
+            for row in runner.run(c for c in expand(spec) if c.hash not in done):
+                table.append(row)
+                bar.update(row)
+                ran += 1
+        finally:
+            bar.close()
+            table.close()
     finally:
-        bar.close()
-        table.close()
         runner.close()
     stats = summarize(table.path, worst=max(n_keep, 20))
     reports = _keep_worst(spec, stats.worst, n_keep, out)
