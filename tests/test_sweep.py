@@ -176,6 +176,7 @@ def test_resume_skips_finished_runs_and_appends(spec_file, tmp_path, monkeypatch
     monkeypatch.setattr(engines, "run_one", run_one)
     result = planner.sweep(spec_file, out, engine="serial", progress=False, batch_size=3)
     assert (result.skipped, result.ran, result.rows) == (5, 11, 16)
+    assert pq.ParquetFile(result.table).metadata.num_row_groups == 1  # parts of 3 rows merged into one
     hashes = pq.read_table(result.table, columns=["hash"]).column("hash").to_pylist()
     assert sorted(hashes) == sorted(c.hash for c in expand(load_sweep_spec(spec_file)))
     again = planner.sweep(spec_file, out, engine="serial", progress=False)

@@ -29,6 +29,7 @@ from planner.errors import InputError
 __all__ = ["SCHEMA", "TABLE_NAME", "ResultTable", "iter_rows"]
 
 TABLE_NAME = "results.parquet"
+ROW_GROUP = 4096  # rows per row group of the merged table (the most the merge holds at once)
 _PARTS = ".parts"
 
 _f64, _i64, _str, _bool = pa.float64(), pa.int64(), pa.string(), pa.bool_()
@@ -113,9 +114,15 @@ class ResultTable:
         sources = ([self.path] if self.path.exists() else []) + parts
         tmp = self.out / f".{TABLE_NAME}.tmp"
         with pq.ParquetWriter(tmp, SCHEMA) as writer:
+            group: list[pa.RecordBatch] = []  # parts are small: gather them into row groups of ROW_GROUP
             for source in sources:
-                for batch in pq.ParquetFile(source).iter_batches(batch_size=1024):
-                    writer.write_batch(_conform(batch))
+                for batch in pq.ParquetFile(source).iter_batches(batch_size=ROW_GROUP):
+                    group.append(_conform(batch))
+                    if sum(b.num_rows for b in group) >= ROW_GROUP:
+                        writer.write_table(pa.Table.from_batches(group))
+                        group = []
+            if group:
+                writer.write_table(pa.Table.from_batches(group))
         os.replace(tmp, self.path)
         for part in parts:
             with contextlib.suppress(FileNotFoundError):
