@@ -74,7 +74,10 @@ def _worker_main(conn: Connection) -> None:
     """A worker process: receive a config, send back its row, until told to stop (None)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the driver decides what Ctrl-C stops
     while True:
-        config = conn.recv()
+        try:
+            config = conn.recv()
+        except EOFError:  # the driver is gone
+            return
         if config is None:
             return
         conn.send(run_one(config))
