@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -85,6 +87,32 @@ def test_module_command_runs_the_local_pool_with_a_progress_bar(spec, tmp_path):
     assert "4 of 4 passed" in proc.stdout
     assert "4/4" in proc.stderr and "pass 100.0 %" in proc.stderr  # tqdm on stderr, with the pass rate
     assert (tmp_path / "out" / "results.parquet").is_file()
+
+
+def test_sigterm_keeps_the_finished_runs_and_resume_completes(spec, tmp_path):
+    (tmp_path / "spec.yaml").write_text(SPEC.replace("count: 1,", "count: 60,"))
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    argv = [sys.executable, "-m", "planner", "sweep", str(spec), "--out", "out", "--engine", "serial"]
+    proc = subprocess.Popen(argv, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)  # fmt: skip
+    try:
+        deadline = time.monotonic() + 120
+        while not list((tmp_path / "out" / ".parts").glob("part-*.parquet")):  # rows are being written
+            assert time.monotonic() < deadline and proc.poll() is None, proc.communicate()
+            time.sleep(0.1)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130, err
+    assert "interrupted: the finished runs are in out; run the same command to resume" in err
+    import pyarrow.parquet as pq
+
+    kept = pq.read_table(tmp_path / "out" / "results.parquet").num_rows
+    assert 1 <= kept < 122
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "out"), "--engine", "serial", "--quiet"]) == 0
 
 
 def test_readme_spec_example_validates(tmp_path):

@@ -5,12 +5,14 @@ solvers, latencies, noise, seeds, ...), on a local process pool (default, ``--wo
 cluster (``--engine dask --scheduler tcp://HOST:PORT``), and writes ``results.parquet`` (one row per
 run) and ``summary.html`` to ``--out``. A folder that already holds a table is resumed: runs already in
 it are skipped. ``--keep worst:N`` also writes full reports (plots, scene) for the N worst runs.
-Exit code 0 when every run passed, 1 when some did not, 2 for bad input.
+Ctrl-C (or SIGTERM) stops it keeping every finished run. Exit code 0 when every run passed, 1 when
+some did not, 2 for bad input, 130 when interrupted.
 """
 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 from typing import Any
@@ -37,12 +39,17 @@ def register(subparsers: Any) -> None:
     p.set_defaults(func=run)
 
 
+def _terminate(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
+
+
 def run(args: argparse.Namespace) -> int:
     from planner.errors import InputError
     from planner.sweep import run_sweep
 
     if args.engine == "dask" and args.scheduler is None:
         raise InputError("--engine dask needs --scheduler tcp://HOST:PORT", item="--scheduler")
+    previous = signal.signal(signal.SIGTERM, _terminate)  # a batch system's stop keeps the rows, as Ctrl-C
     try:
         result = run_sweep(args.spec, args.out, engine=args.engine, workers=args.workers,
                            scheduler=args.scheduler, chunk=args.chunk, keep=args.keep,
@@ -51,6 +58,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"interrupted: the finished runs are in {args.out}; run the same command to resume",
               file=sys.stderr)  # fmt: skip
         return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     print(f"{result.runs} runs ({result.skipped} already in the table, {result.ran} run now): "
           f"{result.passed} of {result.rows} passed ({100 * result.pass_rate:.1f} %), "
           f"{result.errors} with an error, {result.elapsed:.3g} s")  # fmt: skip
