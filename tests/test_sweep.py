@@ -265,3 +265,37 @@ def test_dict_spec_and_callable_module(tmp_path, monkeypatch):
     assert result.rows == 1 and result.passed + (result.rows - result.passed) == 1
     assert planner.run_sweep is planner.sweep.run_sweep
     assert np.isfinite(pq.read_table(result.table).column("orientation_error_max")[0].as_py())
+
+
+def test_worst_runs_come_errors_first_then_failures_then_by_ratio(serial):
+    from planner.sweep.summary import badness, summarize
+
+    result, rows = serial
+    stats = summarize(result.table, worst=len(rows))
+    keys = [badness(r) for r in stats.worst]
+    assert keys == sorted(keys, reverse=True) and len(keys) == len(rows)
+    assert [r["error_type"] for r in stats.worst[:4]] == ["WaypointFileError"] * 4
+    assert all(r["error"] is None for r in stats.worst[4:])
+    failed = [r for r in stats.worst[4:] if not r["passed"]]
+    assert stats.worst[4:4 + len(failed)] == failed  # failures before passes
+    assert stats.runs == 16 and stats.errors == 4 and stats.error_types == {"WaypointFileError": 4}
+    assert sum(n for n, _ in stats.by_rate.values()) == 16 and int(stats.error_hist.sum()) == 12
+
+
+def test_table_merges_parts_of_an_older_schema_with_nulls(tmp_path):
+    import pyarrow as pa
+
+    from planner.sweep.table import SCHEMA, ResultTable
+
+    old = pa.schema([f for f in SCHEMA if f.name != "cpu_time"])
+    (tmp_path / ".parts").mkdir()
+    row = {f.name: None for f in old} | {"hash": "a" * 64, "passed": True, "reasons": []}
+    pq.write_table(pa.Table.from_pylist([row], schema=old), tmp_path / ".parts" / "part-0-0-000000.parquet")
+    table = ResultTable(tmp_path)
+    assert table.done_hashes() == {"a" * 64}
+    table.append({f.name: None for f in SCHEMA} | {"hash": "b" * 64, "passed": False, "reasons": ["x"],
+                                                   "cpu_time": 0.5})  # fmt: skip
+    merged = pq.read_table(table.close())
+    assert merged.schema.equals(SCHEMA)
+    assert merged.column("hash").to_pylist() == ["a" * 64, "b" * 64]
+    assert merged.column("cpu_time").to_pylist() == [None, 0.5]
