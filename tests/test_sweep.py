@@ -128,11 +128,13 @@ def test_dask_gives_the_same_table_even_when_a_worker_is_lost(serial, spec_file,
         same_apart_from_timings(rows_by_hash(result.table), serial[1])
         # a worker lost mid-sweep: Dask runs its task elsewhere; every finished row stays
         rows, lost = [], None
-        for row in DaskEngine(client=client).run(expand(load_sweep_spec(spec_file))):
+        for row in DaskEngine(client=client, chunk=1).run(expand(load_sweep_spec(spec_file))):
             rows.append(row)
             if lost is None:
-                busy = [name for name, w in cluster.workers.items() if w.state.executing]
-                assert busy, "a worker has a run in flight"
+                deadline = time.monotonic() + 5.0  # between two tasks a worker executes nothing
+                while not (busy := [n for n, w in cluster.workers.items() if w.state.executing]):
+                    assert time.monotonic() < deadline, "no worker had a run in flight"
+                    time.sleep(0.001)
                 lost = busy[0]
                 worker = cluster.workers[lost]
                 cluster.sync(worker.close, executor_wait=False)
