@@ -13,7 +13,7 @@ import sys
 from collections.abc import Sequence
 
 # command modules, in the order the help lists them
-COMMANDS = ("demo", "validate", "plan")
+COMMANDS = ("demo", "validate", "plan", "sweep")
 
 
 def prog_name(argv0: str | None = None) -> str:
