@@ -218,6 +218,39 @@ def test_limits_must_be_finite_and_positive(ur5, demo, name, value):
     assert info.value.item == name
 
 
+@pytest.mark.parametrize("name", [*LIMITS, "joint_limit_scale", "start_speed"])
+@pytest.mark.parametrize("value", ["1.5", True, np.array([1.0, 2.0]), [1.0]])
+def test_numbers_given_as_text_or_flags_are_refused_not_converted(ur5, demo, name, value):
+    # "1.5" and True used to be read as 1.5 and 1.0: a silent fix of a wrong type
+    with pytest.raises(InputError, match=rf"{name} must be a .*number.*, got .*\({type(value).__name__}\)"):
+        retime(ur5, demo, **{name: value})
+
+
+@pytest.mark.parametrize("value", [np.float32(1.2), np.int64(2), 2])
+def test_numpy_and_integer_limits_are_numbers(ur5, demo, value):
+    out = retime(ur5, demo, max_angular_velocity=value)
+    assert out.usage.peak("angular_velocity")[0] <= 1.0 + 2e-3
+
+
+def test_a_huge_limit_is_no_bound_and_warns_nothing(ur5, demo, retimed):
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # an overflow in the speed bound used to warn
+        out = retime(ur5, demo, max_angular_velocity=1e300)
+    assert out.duration == pytest.approx(retimed.duration, rel=1e-9)
+
+
+def test_a_robot_and_a_reference_of_the_wrong_kind_are_named(ur5, demo):
+    wrong = r"robot must be a robots.Robot .* got NoneType without 'model'"
+    with pytest.raises(InputError, match=wrong) as info:
+        retime(None, demo)
+    assert info.value.item == "robot"
+    waypoints = planner.load_waypoints("planner/data/ur5_demo.yaml")
+    with pytest.raises(InputError, match=r"WaypointSet \(waypoints, no trajectory\).*reference_for_robot"):
+        retime(ur5, waypoints)
+
+
 def test_other_options_are_checked(ur5, demo):
     with pytest.raises(InputError, match=r"joint_limit_scale must be in \(0, 1\]"):
         retime(ur5, demo, joint_limit_scale=1.5)

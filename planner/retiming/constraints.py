@@ -101,7 +101,7 @@ def _polygon_rows(first: np.ndarray, second: np.ndarray, bound: float):
 
 def _x_bound(rate_s: np.ndarray, limit) -> np.ndarray:
     """``min_j (limit_j / |rate_s_j|)^2`` per point (``rate_s`` ``(n, k)``; inf where the rate is 0)."""
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", over="ignore"):  # a huge limit: no bound (inf), then capped
         return np.min((np.asarray(limit) / np.abs(rate_s)) ** 2, axis=1)
 
 

@@ -44,13 +44,18 @@ _SEARCH_SAMPLES = 1000  # samples of each candidate law in that search
 _REST = 1e-9  # relative path speed below which an end is at rest whatever sdot is
 
 
+def _as_number(name: str, value: Any, expected: str) -> float:
+    """``value`` as a float if it is a real number (not a bool or a string: no silent conversion)."""
+    if isinstance(value, (bool, np.bool_, str, bytes)) or not isinstance(value, (int, float, np.integer,
+                                                                               np.floating)):
+        raise InputError(f"{name} must be {expected}, got {value!r} ({type(value).__name__})", item=name)
+    return float(value)
+
+
 def _check_limit(name: str, value: Any) -> float | None:
     if value is None:
         return None
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a positive number or None, got {value!r}", item=name) from None
+    v = _as_number(name, value, "a positive number or None")
     if not (math.isfinite(v) and v > 0):
         raise InputError(f"{name} must be finite and positive, got {value!r}", item=name)
     return v
@@ -59,10 +64,7 @@ def _check_limit(name: str, value: Any) -> float | None:
 def _check_speed(name: str, value: Any) -> float | None:
     if value is None:
         return None
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a number >= 0 or None, got {value!r}", item=name) from None
+    v = _as_number(name, value, "a number >= 0 or None")
     if not (math.isfinite(v) and v >= 0):
         raise InputError(f"{name} must be finite and >= 0 (path speed, 1 = the original pace), got "
                          f"{value!r}", item=name)  # fmt: skip
@@ -134,7 +136,30 @@ def _jerk_limited(base: TOPPLaw, path: GeometricPath, joints: JointPath, limits:
     return SmoothedLaw(base, best[1], best[2])
 
 
+def _check_robot(robot: Any) -> None:
+    """Refuse what is not a robot definition (a :class:`robots.Robot`: model, limits, home posture)."""
+    needed = ("model", "velocity_limit", "acceleration_limit", "q_home", "joint_names")
+    missing = [n for n in needed if not hasattr(robot, n)]
+    if missing:
+        raise InputError(
+            f"robot must be a robots.Robot (e.g. robots.load('ur5')), got {type(robot).__name__} without "
+            f"{', '.join(repr(n) for n in missing)}",
+            item="robot",
+        )
+
+
+def _check_reference(reference: Any) -> None:
+    """Refuse a waypoint set (it has no time law yet): the usual slip of passing the file's content."""
+    if hasattr(reference, "rotations") and hasattr(reference, "frame") and not hasattr(reference, "sample"):
+        raise InputError(
+            f"the reference is a {type(reference).__name__} (waypoints, no trajectory): build one first, "
+            "e.g. planner.reference_for_robot(waypoints, robot)",
+            item="reference",
+        )
+
+
 def _limits(robot: Any, scale: Any, w: Any, a: Any, v: Any, la: Any, jerk: Any) -> Limits:
+    _check_robot(robot)
     k = _check_limit("joint_limit_scale", scale)
     if k is None or k > 1.0:
         raise InputError(f"joint_limit_scale must be in (0, 1], got {scale!r}", item="joint_limit_scale")
@@ -152,6 +177,7 @@ def _limits(robot: Any, scale: Any, w: Any, a: Any, v: Any, la: Any, jerk: Any) 
 def _joint_path(robot, reference, grid_points, q0, frame, follow_position, min_manipulability):
     """The grid, the geometric path and the joint path of ``reference``."""
     _check_limit("min_manipulability", min_manipulability)
+    _check_reference(reference)
     s = path_grid(reference, grid_points)
     q_start, held, frame_id = _start_configuration(robot, reference, float(s[0]), q0, frame,
                                                    bool(follow_position))  # fmt: skip
