@@ -72,3 +72,40 @@ def test_validate_retime_reports_before_and_after(capsys, tmp_path):
     assert summary["acceleration_limit_usage"] >= 0.97
     for name in ("report.json", "retiming.json", "limit_usage.png"):
         assert (tmp_path / "v" / name).is_file(), name
+
+
+POSE_FILE = """version: 1
+robot: ur5
+frame: home_tool
+max_angular_velocity: 1.0
+max_angular_acceleration: 2.0
+max_linear_velocity: 0.25
+max_linear_acceleration: 1.0
+waypoints:
+  - {rpy_deg: [0, 0, 0], position: [0, 0, 0]}
+  - {rpy_deg: [20, 0, 0], position: [0.05, 0.0, 0.05]}
+  - {rpy_deg: [0, 20, 10], position: [0.1, 0.05, 0.0]}
+  - {rpy_deg: [0, 0, 0], position: [0, 0, 0]}
+"""
+
+
+def test_plan_never_writes_a_file_slower_than_its_own_timing_at_the_limits(capsys, tmp_path, ur5_robot):
+    # an untimed file timed by allocate_times from its tool limits: the spline through the optimal law's
+    # passing times, stretched to the limits, took 3.205 s against the input's own 3.203 s
+    src, out = tmp_path / "pose.yaml", tmp_path / "pose.retimed.yaml"
+    src.write_text(POSE_FILE)
+    code, text, err = run(capsys, "plan", src, "--out", out, "--json")
+    assert code == 0, text + err
+    summary = json.loads(text)
+    before = planner.reference_for_robot(planner.load_waypoints(src), ur5_robot)
+    after = planner.reference_for_robot(planner.load_waypoints(out), ur5_robot)
+    limits = {k: v for k, v in vars(planner.load_waypoints(src)).items() if k.startswith("max_")}
+    own = limit_usage_of(ur5_robot, before, **limits).usage
+    peak_v = max(float(u.max()) for n, u in own.items() if "velocity" in n)
+    peak_a = max(float(u.max()) for n, u in own.items() if "accel" in n)
+    at_limits = before.duration * max(peak_v, peak_a**0.5)  # its own timing scaled to the limits
+    assert after.duration <= at_limits * (1 + 1e-9)
+    assert summary["file_duration"] == pytest.approx(after.duration)
+    assert summary["written_times"] in ("own times scaled", "optimal passing times")
+    usage = limit_usage_of(ur5_robot, after, **limits)
+    assert max(float(u.max()) for u in usage.usage.values()) <= 1.0 + 2e-3

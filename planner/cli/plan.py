@@ -6,7 +6,9 @@ the tool limits (the file's ``max_*`` keys, or the options), prints the duration
 which limit binds where, and writes the file back with new waypoint times: the times at which the
 retimed reference passes the waypoints, stretched uniformly by the factor that keeps the spline
 through them within every limit (the optimal law is not a spline through its passing times; with
-``--exact-times`` they are written unstretched). ``--report DIR`` writes ``retiming.json`` and
+``--exact-times`` they are written unstretched) or, where that is shorter, the file's own times
+scaled uniformly to the limits (a stretched spline can be slower than the input's: the written file is
+never slower than its own timing scaled to the limits). ``--report DIR`` writes ``retiming.json`` and
 ``limit_usage.png``. Exit code 0, or 2 for bad input.
 """
 
@@ -20,6 +22,23 @@ from typing import Any
 
 _LIMITS = ("max_angular_velocity", "max_angular_acceleration", "max_linear_velocity",
            "max_linear_acceleration")  # fmt: skip
+
+
+_WRITTEN = {"passing": "optimal passing times", "own": "own times scaled"}
+
+
+def _scaled_own_times(reference: Any, usage_of: Any, uniform_scale: Any):
+    """The reference's own waypoint times (from 0) scaled uniformly so its spline uses its most used
+    limit once (scaled again if a scaled spline with given end rates, whose path changes with the
+    scale, still exceeds one), and the total scale."""
+    import numpy as np
+
+    own = np.asarray(reference.times, dtype=float) - float(reference.times[0])
+    scale = uniform_scale(usage_of(own))
+    again = uniform_scale(usage_of(own * scale))
+    if again > 1.0:
+        scale *= again
+    return own * scale, scale
 
 
 def register(subparsers: Any) -> None:
@@ -56,7 +75,13 @@ def run(args: argparse.Namespace) -> int:
     from planner.errors import InputError
     from planner.io.waypoints import load_waypoints
     from planner.retiming.report import format_retiming, retiming_summary, write_retiming_report
-    from planner.retiming.retime import DEFAULT_GRID_POINTS, limit_usage_of, retime, stretch_factor
+    from planner.retiming.retime import (
+        DEFAULT_GRID_POINTS,
+        limit_usage_of,
+        retime,
+        stretch_factor,
+        uniform_scale,
+    )
     from planner.validation.tracking import reference_for_robot
 
     out = args.out or args.waypoints.with_name(f"{args.waypoints.stem}.retimed{args.waypoints.suffix}")
@@ -69,27 +94,33 @@ def run(args: argparse.Namespace) -> int:
     grid = DEFAULT_GRID_POINTS if args.grid_points is None else args.grid_points
     retimed = retime(robot, reference, max_jerk=args.max_jerk, grid_points=grid, **limits)
     passing = retimed.time_at(np.asarray(reference.times)) - retimed.start_time
-    factor = 1.0
+    factor, written = 1.0, "passing"
     if not args.exact_times:
-        planned = dataclasses.replace(waypoints, times=passing)
-        usage = limit_usage_of(robot, reference_for_robot(planned, robot), max_jerk=args.max_jerk,
-                               grid_points=grid, **limits)  # fmt: skip
-        factor = stretch_factor(usage)
-    new = dataclasses.replace(waypoints, times=passing * factor)
-    new.save(out)
+
+        def usage_of(times):
+            planned = reference_for_robot(dataclasses.replace(waypoints, times=times), robot)
+            return limit_usage_of(robot, planned, max_jerk=args.max_jerk, grid_points=grid, **limits)
+
+        factor = stretch_factor(usage_of(passing))
+        own, scale = _scaled_own_times(reference, usage_of, uniform_scale)
+        if own[-1] < passing[-1] * factor:  # the input's own timing, scaled, is the shorter spline
+            passing, factor, written = own, scale, "own"
+    times = passing if written == "own" else passing * factor
+    dataclasses.replace(waypoints, times=times).save(out)
     files = write_retiming_report(retimed, args.report) if args.report is not None else {}
     if args.json:
-        summary = {**retiming_summary(retimed), "stretch": factor,
-                   "file_duration": float(passing[-1] * factor), "out": str(out)}  # fmt: skip
+        summary = {**retiming_summary(retimed), "stretch": factor, "written_times": _WRITTEN[written],
+                   "file_duration": float(times[-1]), "out": str(out)}  # fmt: skip
         print(json.dumps(summary, indent=2))
         return 0
     print(f"planned: {len(waypoints)} waypoints from {args.waypoints}, {reference.duration:.4g} s, "
           f"robot {robot.name}")  # fmt: skip
     print(format_retiming(retimed))
-    how = "the optimal law's passing times" if args.exact_times else (
-        f"the optimal passing times stretched {factor:.4g}x so the spline through them holds every "
-        "limit")  # fmt: skip
-    print(f"written times: {how}: {passing[-1] * factor:.4g} s")
+    how = {"passing": "the optimal law's passing times" if args.exact_times else
+           f"the optimal passing times stretched {factor:.4g}x so the spline through them holds every limit",
+           "own": f"the file's own times scaled {factor:.4g}x to the limits (shorter than the optimal "
+                  "passing times stretched for their spline)"}[written]  # fmt: skip
+    print(f"written times: {how}: {times[-1]:.4g} s")
     print("wrote:")
     for path in (out, *files.values()):
         print(f"  {path}")

@@ -33,7 +33,7 @@ from planner.retiming.timelaw import SmoothedLaw, TOPPLaw
 from planner.retiming.topp import solve_topp
 from planner.retiming.usage import LimitUsage, limit_usage
 
-__all__ = ["DEFAULT_GRID_POINTS", "limit_usage_of", "retime", "stretch_factor"]
+__all__ = ["DEFAULT_GRID_POINTS", "limit_usage_of", "retime", "stretch_factor", "uniform_scale"]
 
 #: default number of grid points along the path
 DEFAULT_GRID_POINTS = 150
@@ -46,8 +46,9 @@ _REST = 1e-9  # relative path speed below which an end is at rest whatever sdot 
 
 def _as_number(name: str, value: Any, expected: str) -> float:
     """``value`` as a float if it is a real number (not a bool or a string: no silent conversion)."""
-    if isinstance(value, (bool, np.bool_, str, bytes)) or not isinstance(value, (int, float, np.integer,
-                                                                               np.floating)):
+    if isinstance(value, (bool, np.bool_, str, bytes)) or not isinstance(
+        value, (int, float, np.integer, np.floating)
+    ):
         raise InputError(f"{name} must be {expected}, got {value!r} ({type(value).__name__})", item=name)
     return float(value)
 
@@ -228,10 +229,16 @@ def limit_usage_of(
     return limit_usage(law, path, joints, limits, t, tuple(robot.joint_names), float(s[0]))
 
 
+def uniform_scale(usage: LimitUsage) -> float:
+    """The uniform time scale ``f`` (``> 0``; below 1: faster) at which the most used limit of
+    ``usage`` is used exactly once: ``max(u_vel, sqrt(u_acc), cbrt(u_jerk))`` of the peaks."""
+    pv, pa, pj = _peaks(usage)
+    return max(pv, math.sqrt(pa), pj ** (1.0 / 3.0))
+
+
 def stretch_factor(usage: LimitUsage) -> float:
     """The uniform slow-down ``f >= 1`` that brings every limit of ``usage`` within 1."""
-    pv, pa, pj = _peaks(usage)
-    return max(1.0, pv, math.sqrt(pa), pj ** (1.0 / 3.0))
+    return max(1.0, uniform_scale(usage))
 
 
 def retime(
