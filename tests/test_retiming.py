@@ -193,6 +193,25 @@ def test_jerk_bound_holds_on_the_reference_and_after_tracking(ur5, demo, retimed
     assert np.abs(np.diff(topp.v[5:], 2, axis=0) / topp.dt**2).max() > 3 * J
 
 
+@pytest.mark.parametrize("scaling", ["cubic", "quintic"])
+def test_the_law_holds_the_limits_between_grid_points_near_a_rest_end(ur5, home_pose, scaling):
+    """A quintic end has zero acceleration, so nothing bounds sdot at the end point: the law used to
+    leave it at the cap and use the angular acceleration limit 1.445 times inside the first interval
+    (then 1.037 inside the second, where the rates change by 100 % over one interval)."""
+    from planner.trajectories.orientation import AngleAxisTrajectory
+
+    R0, _ = home_pose
+    ref = AngleAxisTrajectory(R0, pin.exp3(np.array([0.5, 0.2, 0.0])) @ R0, 2.0, time_scaling=scaling)
+    out = retime(ur5, ref, max_angular_velocity=1.0, max_angular_acceleration=2.0)
+    t = np.linspace(out.start_time, out.end_time, 20001)  # 10x denser than the law's own usage samples
+    sample = out.sample(t)
+    assert np.linalg.norm(sample.angular_velocity, axis=1).max() <= 1.0 * (1 + 1e-3)
+    assert np.linalg.norm(sample.angular_acceleration, axis=1).max() <= 2.0 * (1 + 1e-3)
+    theta = float(np.linalg.norm(pin.log3(ref.sample(2.0).rotation @ R0.T)))
+    assert out.duration >= theta / 1.0 + 1.0 / 2.0 - 1e-9  # bang-coast-bang on the angle: a lower bound
+    assert out.usage.binding_limits  # and it is not needlessly slow
+
+
 def test_position_limits_of_a_pose_reference(ur5, pose_reference):
     out = retime(ur5, pose_reference, max_linear_velocity=0.1, max_linear_acceleration=0.5)
     dense = out.sample(np.linspace(out.start_time, out.end_time, 3000))

@@ -18,6 +18,7 @@ The steps (math in the modules named):
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from types import SimpleNamespace
 from typing import Any
@@ -42,6 +43,8 @@ USAGE_SAMPLES = 2000
 _JERK_WINDOWS = 25  # windows tried by the jerk-limited search (log-spaced), then 10 around the best
 _SEARCH_SAMPLES = 1000  # samples of each candidate law in that search
 _REST = 1e-9  # relative path speed below which an end is at rest whatever sdot is
+_REPAIRS = 4  # re-solves of the TOPP-RA law with tighter speed bounds where it exceeds a limit
+_MARGIN = 2e-4  # the repaired law's target usage is 1 - _MARGIN (sampled)
 
 
 def _as_number(name: str, value: Any, expected: str) -> float:
@@ -120,14 +123,14 @@ def _peaks(usage: LimitUsage) -> tuple[float, float, float]:
     return groups[0], groups[1], groups[2]
 
 
-def _jerk_limited(base: TOPPLaw, path: GeometricPath, joints: JointPath, limits: Limits, names):
+def _jerk_limited(base: TOPPLaw, reference, path: GeometricPath, joints: JointPath, limits: Limits, names):
     """The moving average of ``base`` with the window and slow-down that minimize the duration."""
     T = base.duration
 
     def cost(w: float) -> tuple[float, float, float]:
         law = SmoothedLaw(base, w, 1.0)
         t = np.linspace(0.0, law.duration, _SEARCH_SAMPLES)
-        lam = stretch_factor(limit_usage(law, path, joints, limits, t, names, 0.0))
+        lam = stretch_factor(limit_usage(law, path, joints, limits, t, names, 0.0, reference=reference))
         return lam * (T + w), w, lam
 
     windows = np.geomspace(1e-3 * T, 0.5 * T, _JERK_WINDOWS)
@@ -157,6 +160,41 @@ def _check_reference(reference: Any) -> None:
             "e.g. planner.reference_for_robot(waypoints, robot)",
             item="reference",
         )
+
+
+def _topp_within_limits(reference, path: GeometricPath, joints: JointPath, limits: Limits, names, x_ends):
+    """The TOPP-RA law, re-solved with tighter speed bounds where it exceeds a limit between grid points.
+
+    The rows hold at the grid points only; inside an interval ``x`` is linear in ``s`` while the path's
+    rates are not, so where they change fast over one interval (near a rest end whose acceleration
+    vanishes too, up to 3.7 % over on a quintic rotation) the law overshoots. For each interval where
+    the law's usage ``u`` (sampled, :func:`limit_usage`) exceeds 1, the bound on ``x`` at both its
+    points becomes ``x f`` with ``f = 1/u`` for an acceleration limit (``b x + a u`` scales with ``x``
+    when both ends do) and ``1/u^2`` for a velocity limit; up to :data:`_REPAIRS` times.
+    """
+    s = path.s
+    limits = dataclasses.replace(limits, jerk=None)  # the TOPP-RA law's jerk is the smoothing's job
+    rows = build_rows(path, joints, limits)
+    x_start, x_end = x_ends
+    law = TOPPLaw(s, solve_topp(s, rows, x_start=x_start, x_end=x_end)[0])
+    for _ in range(_REPAIRS):
+        t = np.linspace(0.0, law.duration, USAGE_SAMPLES)
+        usage = limit_usage(law, path, joints, limits, t, names, reference=reference)
+        f = np.ones(usage.t.shape[0])
+        for name, u in usage.usage.items():
+            power = 2.0 if name.endswith("velocity") else 1.0
+            f = np.minimum(f, (1.0 - _MARGIN) / np.maximum(u, 1e-12) ** power)
+        if f.min() >= 1.0 - 2.0 * _MARGIN:
+            break
+        k = np.clip(np.searchsorted(s, usage.s, side="right") - 1, 0, s.shape[0] - 2)
+        x_max = rows.x_max.copy()
+        x = law.sdot**2
+        for i, fi in zip(k[f < 1.0], f[f < 1.0], strict=True):
+            x_max[i] = min(x_max[i], x[i] * fi)
+            x_max[i + 1] = min(x_max[i + 1], x[i + 1] * fi)
+        rows = dataclasses.replace(rows, x_max=x_max)
+        law = TOPPLaw(s, solve_topp(s, rows, x_start=x_start, x_end=x_end)[0])
+    return law
 
 
 def _limits(robot: Any, scale: Any, w: Any, a: Any, v: Any, la: Any, jerk: Any) -> Limits:
@@ -226,7 +264,8 @@ def limit_usage_of(
                                   min_manipulability)  # fmt: skip
     law = _AsTimed(float(s[0]), float(s[-1] - s[0]))
     t = np.linspace(0.0, law.duration, USAGE_SAMPLES)
-    return limit_usage(law, path, joints, limits, t, tuple(robot.joint_names), float(s[0]))
+    names = tuple(robot.joint_names)
+    return limit_usage(law, path, joints, limits, t, names, float(s[0]), reference=reference)
 
 
 def uniform_scale(usage: LimitUsage) -> float:
@@ -298,14 +337,12 @@ def retime(
     speeds = (_check_speed("start_speed", start_speed), _check_speed("end_speed", end_speed))
     s, path, joints = _joint_path(robot, reference, grid_points, q0, frame, follow_position,
                                   min_manipulability)  # fmt: skip
-    rows = build_rows(path, joints, limits)
-    x_start, x_end = _end_speeds(joints, speeds, jerk=limits.jerk is not None)
-    x, _ = solve_topp(s, rows, x_start=x_start, x_end=x_end)
-    topp = TOPPLaw(s, x)
     names = tuple(robot.joint_names)
-    law = topp if limits.jerk is None else _jerk_limited(topp, path, joints, limits, names)
+    x_ends = _end_speeds(joints, speeds, jerk=limits.jerk is not None)
+    topp = _topp_within_limits(reference, path, joints, limits, names, x_ends)
+    law = topp if limits.jerk is None else _jerk_limited(topp, reference, path, joints, limits, names)
     t = np.linspace(0.0, law.duration, USAGE_SAMPLES)
-    usage = limit_usage(law, path, joints, limits, t, names, float(s[0]))
+    usage = limit_usage(law, path, joints, limits, t, names, float(s[0]), reference=reference)
     return RetimedReference(
         reference,
         law,

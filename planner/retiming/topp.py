@@ -90,12 +90,21 @@ class _TOPPRA(toppra.algorithm.TOPPRA):
         return super().compute_controllable_sets(np.sqrt(lo), np.sqrt(hi))
 
 
-def _end_cap(rows: LimitRows) -> float:
-    """The largest ``x`` at the last point: its velocity bound and, for the rows without ``u`` there
-    (``a = 0``: a rest end, where ``u`` moves nothing), ``|b| x <= hi`` (a tight end set keeps toppra's
-    LPs well conditioned)."""
-    cap = float(rows.x_max[-1])
-    a, b = np.abs(rows.a[-1]), np.abs(rows.b[-1])
+def _end_cap(rows: LimitRows, end: int) -> float:
+    """The largest ``x`` at a free end (``end`` = 0 or -1): its velocity bound and its neighbour's, and
+    ``|b| x <= hi`` for the rows without ``u`` at the end (``a = 0``: a rest end, where ``u`` moves
+    nothing) with the larger ``|b|`` of the end and its neighbour.
+
+    The grid imposes the rows at the grid points only; where the path's acceleration vanishes at a rest
+    end as well (``b = 0`` there: a quintic end), nothing bounds ``x`` at the end point itself, and the
+    law would leave it at the cap and exceed the acceleration limits inside the first interval (by 45 %
+    on a quintic rotation). Capping the end with its neighbour's rows and speed bound keeps the law
+    within the limits over the first interval, where ``x`` is nearly constant (a tight end set also
+    keeps toppra's LPs well conditioned)."""
+    near = 1 if end == 0 else -2
+    cap = float(min(rows.x_max[end], rows.x_max[near]))
+    a = np.abs(rows.a[end])
+    b = np.maximum(np.abs(rows.b[end]), np.abs(rows.b[near]))
     only_x = (a <= 1e-12 * max(1.0, float(a.max(initial=0.0)))) & (b > 0)
     if only_x.any():
         cap = min(cap, float(np.min(rows.hi[only_x] / b[only_x])))
@@ -118,12 +127,14 @@ def solve_topp(
     Raises:
         PlannerError: no feasible parameterization (names the first grid point without one).
     """
-    constraints: list[LinearConstraint] = [_SpeedRows(rows.x_max)]
+    x_max = rows.x_max.copy()
+    if x_start is None:
+        x_max[0] = _end_cap(rows, 0)
+    constraints: list[LinearConstraint] = [_SpeedRows(x_max)]
     if rows.hi.shape[0]:
         constraints.append(_AccelerationRows(rows))
     algo = _TOPPRA(constraints, _GridPath(s, 1), gridpoints=s, solver_wrapper="seidel")
-    x_hi_end = _end_cap(rows)
-    algo.end_set = (0.0, x_hi_end) if x_end is None else (x_end, x_end)
+    algo.end_set = (0.0, _end_cap(rows, -1)) if x_end is None else (x_end, x_end)
     K = algo.compute_controllable_sets(0.0, 0.0)
     bad = np.flatnonzero(np.isnan(K).any(axis=1) | (K[:, 1] < K[:, 0] - 1e-12))
     if bad.size:

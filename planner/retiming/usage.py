@@ -8,14 +8,18 @@ For a law ``s(t)`` with ``sdot``, ``sddot``, ``sdddot``, at every sample time (w
     tool angular        |omega_s| sdot, |omega_ss sdot^2 + omega_s sddot|, and the angular jerk
     tool linear         |v_s| sdot, |v_ss sdot^2 + v_s sddot|
 
-The path quantities between grid points are interpolated linearly (``q_sss`` and ``omega_sss`` are the
-slopes of ``q_ss`` and ``omega_ss`` on the grid), so the figures are the law's usage up to the grid's
-resolution; tracking the retimed reference certifies them.
+The joint path's quantities between grid points are interpolated linearly (``q_sss`` and
+``omega_sss`` are the slopes of ``q_ss`` and ``omega_ss`` on the grid), so the joint figures are the
+law's usage up to the grid's resolution; tracking the retimed reference certifies them. Given the
+``reference``, the tool's rates ``omega_s``, ``omega_ss`` (and ``v_s``, ``v_ss``) are its own, exact
+at every sample (interpolated they were 2 % low near a quintic rest end, where they change by 100 %
+over one grid interval).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -99,6 +103,19 @@ def _lerp(grid: np.ndarray, values: np.ndarray, s: np.ndarray):
     return values[k] + f * (values[k + 1] - values[k]), slope
 
 
+def _exact_rates(reference: Any, path: GeometricPath, s: np.ndarray):
+    """``{"angular": (omega_s, omega_ss), "linear": (v_s, v_ss)}`` of ``reference`` at ``s`` (zero
+    linear rates for a held position), or None without a reference."""
+    if reference is None:
+        return None
+    from planner.validation.tracking import sample_reference
+
+    ref = sample_reference(reference, np.clip(s, path.s[0], path.s[-1]))
+    zero = np.zeros((s.shape[0], 3))
+    linear = (ref.linear_velocity, ref.linear_acceleration) if path.follows_position else (zero, zero)
+    return {"angular": (ref.angular_velocity, ref.angular_acceleration), "linear": linear}
+
+
 def limit_usage(
     law,
     path: GeometricPath,
@@ -107,10 +124,13 @@ def limit_usage(
     t: np.ndarray,
     joint_names: tuple[str, ...],
     start_time: float = 0.0,
+    reference: Any = None,
 ) -> LimitUsage:
     """The usage of every limit set in ``limits`` by ``law`` at its times ``t`` (from 0); the result's
-    times are ``start_time + t``."""
+    times are ``start_time + t``. With ``reference`` (the one ``path`` was sampled from), the tool's
+    path rates are sampled from it exactly instead of interpolated on the grid."""
     s, sd, sdd, sddd = law.evaluate(t)
+    exact = _exact_rates(reference, path, s)
     sd, sdd, sddd = sd[:, None], sdd[:, None], sddd[:, None]
     usage: dict[str, np.ndarray] = {}
     joint: dict[str, np.ndarray] = {}
@@ -133,6 +153,8 @@ def limit_usage(
     ):  # fmt: skip
         w_s, _ = _lerp(path.s, first, s)
         w_ss, w_sss = _lerp(path.s, second, s)
+        if exact is not None:
+            w_s, w_ss = exact[prefix]
         if speed is not None:
             usage[f"{prefix}_velocity"] = np.linalg.norm(w_s * sd, axis=1) / speed
         if accel is not None:
