@@ -11,9 +11,12 @@ One run prints, each against its figure in issue #11:
    ``JointVelocityConstraint``/``JointAccelerationConstraint``, run directly: with rest ends
    (``sd = 0``, toppra's default) and with our end speeds given to it (its fairest setup: a rest end
    of the reference needs no zero ``sdot``);
-3. against ``allocate_times`` for the same tool limits (where the UR5's joints do not bind), on the
-   same geometric path: ``2 --random`` sets of 5 attitudes per setting, ``spline_from_limits`` then
-   ``retime`` of that spline;
+3. against ``allocate_times`` for the same tool limits (where the UR5's joints do not bind: their
+   peak usage is printed), on the same geometric path: ``2 --random`` sets of 5 attitudes per setting,
+   ``spline_from_limits`` then ``retime`` of that spline; beside it the optimum on that path with a 7x
+   finer grid and 4x finer polygon (what grid and polygon cost), and two lower bounds on any time law:
+   bang-coast-bang over the path's arc length, and over the geodesic chain through the waypoints (the
+   issue's "strict lower bound", which no law on the spline's curved path can reach);
 4. fast: retiming the demo (6 s, 5 waypoints) including the IK pass, median of ``--repeats``; the peer
    is toppra's usual pipeline on the same joint path (``SplineInterpolator`` through our 150 grid
    ``q`` + joint constraints + ``compute_trajectory``, no IK); the floor is the unavoidable calls: the
@@ -33,6 +36,7 @@ Run: ``python benchmarks/bench_retime.py`` (about a minute).
 from __future__ import annotations
 
 import argparse
+import itertools
 import statistics
 import time
 
@@ -141,27 +145,59 @@ def section_optimal(robot, demo, rng, count):
     print(f"   => ours / toppra-1000 worst {max(ratios):.4f}, best {min(ratios):.4f} (goal: within 1.02)")
 
 
+def rest_to_rest_bound(length, w, a):
+    """The shortest rest-to-rest motion over an arc ``length`` [rad] with ``|omega| <= w`` and the
+    tangential ``|d|omega|/dt| <= |alpha| <= a`` (bang-coast-bang): no time law on a path of that length
+    is faster (curvature only adds to ``|alpha|``)."""
+    return length / w + w / a if length >= w * w / a else 2.0 * np.sqrt(length / a)
+
+
+def fine_optimum(robot, planned, w, a):
+    """Our law on 1,000 points with the norm bounds as 128-gons (>= 0.9997 of the disc): the optimum on
+    this path up to a discretization 7x finer and a polygon 4x finer than the defaults."""
+    from planner.retiming import constraints
+
+    sides, constraints.POLYGON_SIDES = constraints.POLYGON_SIDES, 128
+    try:
+        return retime(robot, planned, max_angular_velocity=w, max_angular_acceleration=a, grid_points=1000)
+    finally:
+        constraints.POLYGON_SIDES = sides
+
+
 def section_allocate(robot, count):
-    print(
-        "3. against allocate_times for the same tool limits, on the same geometric path, joints not binding"
-    )
+    print("3. against allocate_times for the same tool limits, on the same geometric path, joints not "
+          "binding; beside it, the best any time law on that path can do (the optimum on a 7x finer grid and "
+          "4x finer polygon) and the lower bound of its arc length (bang-coast-bang on it), and that of the "
+          "geodesic chain through the waypoints (the issue's 'strict lower bound')")  # fmt: skip
     R0, _ = DifferentialIK(robot).tool_pose(robot.q_home)
     medians = []
     for spread in (0.15, 0.4):
         for w, a in ((0.5, 1.0), (1.0, 1.0), (0.5, 4.0)):
             rng = np.random.default_rng(12)
-            ratios, bindings = [], set()
+            ratios, fine, arc, geo, joints, bindings = [], [], [], [], [], set()
             for _ in range(count):
                 v = rng.uniform(-spread, spread, size=(5, 3))
                 v[0] = 0.0
-                planned = spline_from_limits(np.array([pin.exp3(x) @ R0 for x in v]), w, a)
+                rotations = np.array([pin.exp3(x) @ R0 for x in v])
+                planned = spline_from_limits(rotations, w, a)
                 out = retime(robot, planned, max_angular_velocity=w, max_angular_acceleration=a)
                 ratios.append(planned.duration / out.duration)
+                fine.append(planned.duration / fine_optimum(robot, planned, w, a).duration)
+                s = np.linspace(planned.times[0], planned.times[-1], 20001)
+                length = np.trapezoid(np.linalg.norm(planned.sample(s).angular_velocity, axis=1), s)
+                arc.append(planned.duration / rest_to_rest_bound(length, w, a))
+                chord = sum(np.linalg.norm(pin.log3(p.T @ q)) for p, q in itertools.pairwise(rotations))
+                geo.append(planned.duration / rest_to_rest_bound(chord, w, a))
+                peaks = [out.usage.peak(n)[0] for n in ("joint_velocity", "joint_acceleration")]
+                joints.append(max(peaks))
                 bindings.add(out.usage.binding)
             medians.append(statistics.median(ratios))
-            print(f"   5 attitudes within +-{spread} rad per axis, {w} rad/s, {a} rad/s^2, {count} sets: "
-                  f"allocate_times / retime median {medians[-1]:.3f}x (min {min(ratios):.3f}x, max "
-                  f"{max(ratios):.3f}x), binding {sorted(bindings)}")  # fmt: skip
+            med = statistics.median
+            print(f"   +-{spread} rad, {w} rad/s, {a} rad/s^2, {count} sets: allocate_times / retime median "
+                  f"{medians[-1]:.3f}x (min {min(ratios):.3f}x, max {max(ratios):.3f}x), binding "
+                  f"{sorted(bindings)}, "
+                  f"joint usage max {max(joints):.2f}; allocate_times / fine optimum {med(fine):.3f}x; "
+                  f"/ arc-length bound {med(arc):.3f}x; / geodesic bound {med(geo):.3f}x")  # fmt: skip
     print(f"   => medians {min(medians):.3f}x to {max(medians):.3f}x (goal: median >= 1.3x)")
 
 
