@@ -170,7 +170,8 @@ def _topp_within_limits(reference, path: GeometricPath, joints: JointPath, limit
     vanishes too, up to 3.7 % over on a quintic rotation) the law overshoots. For each interval where
     the law's usage ``u`` (sampled, :func:`limit_usage`) exceeds 1, the bound on ``x`` at both its
     points becomes ``x f`` with ``f = 1/u`` for an acceleration limit (``b x + a u`` scales with ``x``
-    when both ends do) and ``1/u^2`` for a velocity limit; up to :data:`_REPAIRS` times.
+    when both ends do) and ``1/u^2`` for a velocity limit; up to :data:`_REPAIRS` times. A given end
+    speed is kept (the bound at that end is not tightened).
     """
     s = path.s
     limits = dataclasses.replace(limits, jerk=None)  # the TOPP-RA law's jerk is the smoothing's job
@@ -192,6 +193,9 @@ def _topp_within_limits(reference, path: GeometricPath, joints: JointPath, limit
         for i, fi in zip(k[f < 1.0], f[f < 1.0], strict=True):
             x_max[i] = min(x_max[i], x[i] * fi)
             x_max[i + 1] = min(x_max[i + 1], x[i + 1] * fi)
+        for end, given in ((0, x_start), (-1, x_end)):
+            if given is not None:  # a given end speed stays the caller's (its usage is reported)
+                x_max[end] = rows.x_max[end]
         rows = dataclasses.replace(rows, x_max=x_max)
         law = TOPPLaw(s, solve_topp(s, rows, x_start=x_start, x_end=x_end)[0])
     return law
