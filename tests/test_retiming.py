@@ -127,9 +127,10 @@ def test_random_attitude_paths_around_home_are_certified(ur5, home_pose, rng):
         assert s["passed"], s["reasons"]
         tool = [float(out.usage.usage[n].max()) for n in ("angular_velocity", "angular_acceleration")]
         assert max(s["velocity_limit_usage"], s["acceleration_limit_usage"], *tool) >= 0.97
+        # within the limits between grid points too (the law is re-solved where its usage exceeds 1)
         dense = out.sample(np.linspace(out.start_time, out.end_time, 3000))
-        assert np.linalg.norm(dense.angular_velocity, axis=1).max() <= 1.5 * 1.01
-        assert np.linalg.norm(dense.angular_acceleration, axis=1).max() <= 4.0 * 1.01
+        assert np.linalg.norm(dense.angular_velocity, axis=1).max() <= 1.5 * (1 + 5e-4)
+        assert np.linalg.norm(dense.angular_acceleration, axis=1).max() <= 4.0 * (1 + 5e-4)
 
 
 def test_the_duration_is_toppra_s_on_the_same_joint_path_and_grid(ur5, retimed):
