@@ -288,6 +288,9 @@ def test_a_reference_without_a_geometric_path_is_refused(ur5, home_pose):
     no_accel = NS(duration=1.0, sample=lambda t: NS(rotation=R0, angular_velocity=np.zeros(3)))
     with pytest.raises(InputError, match="gives no 'angular_acceleration'"):
         retime(ur5, no_accel)
+    no_rates = NS(duration=1.0, sample=lambda t: NS(rotation=R0))  # was refused "for tracking"
+    with pytest.raises(InputError, match=r"gives no 'angular_velocity': retiming needs the exact first"):
+        retime(ur5, no_rates)
     with pytest.raises(InputError, match="must have a sample"):
         retime(ur5, object())
 

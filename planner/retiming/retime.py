@@ -153,13 +153,26 @@ def _check_robot(robot: Any) -> None:
 
 
 def _check_reference(reference: Any) -> None:
-    """Refuse a waypoint set (it has no time law yet): the usual slip of passing the file's content."""
+    """Refuse a waypoint set (it has no time law yet: the usual slip of passing the file's content) and a
+    reference without exact rates (no path derivatives)."""
     if hasattr(reference, "rotations") and hasattr(reference, "frame") and not hasattr(reference, "sample"):
         raise InputError(
             f"the reference is a {type(reference).__name__} (waypoints, no trajectory): build one first, "
             "e.g. planner.reference_for_robot(waypoints, robot)",
             item="reference",
         )
+    from planner.validation.tracking import reference_horizon
+
+    t0, _ = reference_horizon(reference)  # refuses what has no sample(t)
+    first = reference.sample(t0)
+    for name in ("angular_velocity", "angular_acceleration"):
+        if getattr(first, name, None) is None:
+            raise InputError(
+                f"the reference {type(reference).__name__} gives no {name!r}: retiming needs the exact "
+                "first and second derivatives of its geometric path (omega_s = omega_ref, omega_ss = "
+                "alpha_ref)",
+                item="reference",
+            )
 
 
 def _topp_within_limits(reference, path: GeometricPath, joints: JointPath, limits: Limits, names, x_ends):
