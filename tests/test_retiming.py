@@ -127,9 +127,10 @@ def test_random_attitude_paths_around_home_are_certified(ur5, home_pose, rng):
         assert s["passed"], s["reasons"]
         tool = [float(out.usage.usage[n].max()) for n in ("angular_velocity", "angular_acceleration")]
         assert max(s["velocity_limit_usage"], s["acceleration_limit_usage"], *tool) >= 0.97
+        # within the limits between grid points too (the law is re-solved where its usage exceeds 1)
         dense = out.sample(np.linspace(out.start_time, out.end_time, 3000))
-        assert np.linalg.norm(dense.angular_velocity, axis=1).max() <= 1.5 * 1.01
-        assert np.linalg.norm(dense.angular_acceleration, axis=1).max() <= 4.0 * 1.01
+        assert np.linalg.norm(dense.angular_velocity, axis=1).max() <= 1.5 * (1 + 5e-4)
+        assert np.linalg.norm(dense.angular_acceleration, axis=1).max() <= 4.0 * (1 + 5e-4)
 
 
 def test_the_duration_is_toppra_s_on_the_same_joint_path_and_grid(ur5, retimed):
@@ -193,6 +194,25 @@ def test_jerk_bound_holds_on_the_reference_and_after_tracking(ur5, demo, retimed
     assert np.abs(np.diff(topp.v[5:], 2, axis=0) / topp.dt**2).max() > 3 * J
 
 
+@pytest.mark.parametrize("scaling", ["cubic", "quintic"])
+def test_the_law_holds_the_limits_between_grid_points_near_a_rest_end(ur5, home_pose, scaling):
+    """A quintic end has zero acceleration, so nothing bounds sdot at the end point: the law used to
+    leave it at the cap and use the angular acceleration limit 1.445 times inside the first interval
+    (then 1.037 inside the second, where the rates change by 100 % over one interval)."""
+    from planner.trajectories.orientation import AngleAxisTrajectory
+
+    R0, _ = home_pose
+    ref = AngleAxisTrajectory(R0, pin.exp3(np.array([0.5, 0.2, 0.0])) @ R0, 2.0, time_scaling=scaling)
+    out = retime(ur5, ref, max_angular_velocity=1.0, max_angular_acceleration=2.0)
+    t = np.linspace(out.start_time, out.end_time, 20001)  # 10x denser than the law's own usage samples
+    sample = out.sample(t)
+    assert np.linalg.norm(sample.angular_velocity, axis=1).max() <= 1.0 * (1 + 1e-3)
+    assert np.linalg.norm(sample.angular_acceleration, axis=1).max() <= 2.0 * (1 + 1e-3)
+    theta = float(np.linalg.norm(pin.log3(ref.sample(2.0).rotation @ R0.T)))
+    assert out.duration >= theta / 1.0 + 1.0 / 2.0 - 1e-9  # bang-coast-bang on the angle: a lower bound
+    assert out.usage.binding_limits  # and it is not needlessly slow
+
+
 def test_position_limits_of_a_pose_reference(ur5, pose_reference):
     out = retime(ur5, pose_reference, max_linear_velocity=0.1, max_linear_acceleration=0.5)
     dense = out.sample(np.linspace(out.start_time, out.end_time, 3000))
@@ -218,6 +238,39 @@ def test_limits_must_be_finite_and_positive(ur5, demo, name, value):
     assert info.value.item == name
 
 
+@pytest.mark.parametrize("name", [*LIMITS, "joint_limit_scale", "start_speed"])
+@pytest.mark.parametrize("value", ["1.5", True, np.array([1.0, 2.0]), [1.0]])
+def test_numbers_given_as_text_or_flags_are_refused_not_converted(ur5, demo, name, value):
+    # "1.5" and True used to be read as 1.5 and 1.0: a silent fix of a wrong type
+    with pytest.raises(InputError, match=rf"{name} must be a .*number.*, got .*\({type(value).__name__}\)"):
+        retime(ur5, demo, **{name: value})
+
+
+@pytest.mark.parametrize("value", [np.float32(1.2), np.int64(2), 2])
+def test_numpy_and_integer_limits_are_numbers(ur5, demo, value):
+    out = retime(ur5, demo, max_angular_velocity=value)
+    assert out.usage.peak("angular_velocity")[0] <= 1.0 + 2e-3
+
+
+def test_a_huge_limit_is_no_bound_and_warns_nothing(ur5, demo, retimed):
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # an overflow in the speed bound used to warn
+        out = retime(ur5, demo, max_angular_velocity=1e300)
+    assert out.duration == pytest.approx(retimed.duration, rel=1e-9)
+
+
+def test_a_robot_and_a_reference_of_the_wrong_kind_are_named(ur5, demo):
+    wrong = r"robot must be a robots.Robot .* got NoneType without 'model'"
+    with pytest.raises(InputError, match=wrong) as info:
+        retime(None, demo)
+    assert info.value.item == "robot"
+    waypoints = planner.load_waypoints("planner/data/ur5_demo.yaml")
+    with pytest.raises(InputError, match=r"WaypointSet \(waypoints, no trajectory\).*reference_for_robot"):
+        retime(ur5, waypoints)
+
+
 def test_other_options_are_checked(ur5, demo):
     with pytest.raises(InputError, match=r"joint_limit_scale must be in \(0, 1\]"):
         retime(ur5, demo, joint_limit_scale=1.5)
@@ -235,6 +288,9 @@ def test_a_reference_without_a_geometric_path_is_refused(ur5, home_pose):
     no_accel = NS(duration=1.0, sample=lambda t: NS(rotation=R0, angular_velocity=np.zeros(3)))
     with pytest.raises(InputError, match="gives no 'angular_acceleration'"):
         retime(ur5, no_accel)
+    no_rates = NS(duration=1.0, sample=lambda t: NS(rotation=R0))  # was refused "for tracking"
+    with pytest.raises(InputError, match=r"gives no 'angular_velocity': retiming needs the exact first"):
+        retime(ur5, no_rates)
     with pytest.raises(InputError, match="must have a sample"):
         retime(ur5, object())
 

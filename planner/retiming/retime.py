@@ -18,6 +18,7 @@ The steps (math in the modules named):
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from types import SimpleNamespace
 from typing import Any
@@ -33,7 +34,7 @@ from planner.retiming.timelaw import SmoothedLaw, TOPPLaw
 from planner.retiming.topp import solve_topp
 from planner.retiming.usage import LimitUsage, limit_usage
 
-__all__ = ["DEFAULT_GRID_POINTS", "limit_usage_of", "retime", "stretch_factor"]
+__all__ = ["DEFAULT_GRID_POINTS", "limit_usage_of", "retime", "stretch_factor", "uniform_scale"]
 
 #: default number of grid points along the path
 DEFAULT_GRID_POINTS = 150
@@ -42,15 +43,23 @@ USAGE_SAMPLES = 2000
 _JERK_WINDOWS = 25  # windows tried by the jerk-limited search (log-spaced), then 10 around the best
 _SEARCH_SAMPLES = 1000  # samples of each candidate law in that search
 _REST = 1e-9  # relative path speed below which an end is at rest whatever sdot is
+_REPAIRS = 4  # re-solves of the TOPP-RA law with tighter speed bounds where it exceeds a limit
+_MARGIN = 2e-4  # the repaired law's target usage is 1 - _MARGIN (sampled)
+
+
+def _as_number(name: str, value: Any, expected: str) -> float:
+    """``value`` as a float if it is a real number (not a bool or a string: no silent conversion)."""
+    if isinstance(value, (bool, np.bool_, str, bytes)) or not isinstance(
+        value, (int, float, np.integer, np.floating)
+    ):
+        raise InputError(f"{name} must be {expected}, got {value!r} ({type(value).__name__})", item=name)
+    return float(value)
 
 
 def _check_limit(name: str, value: Any) -> float | None:
     if value is None:
         return None
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a positive number or None, got {value!r}", item=name) from None
+    v = _as_number(name, value, "a positive number or None")
     if not (math.isfinite(v) and v > 0):
         raise InputError(f"{name} must be finite and positive, got {value!r}", item=name)
     return v
@@ -59,10 +68,7 @@ def _check_limit(name: str, value: Any) -> float | None:
 def _check_speed(name: str, value: Any) -> float | None:
     if value is None:
         return None
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a number >= 0 or None, got {value!r}", item=name) from None
+    v = _as_number(name, value, "a number >= 0 or None")
     if not (math.isfinite(v) and v >= 0):
         raise InputError(f"{name} must be finite and >= 0 (path speed, 1 = the original pace), got "
                          f"{value!r}", item=name)  # fmt: skip
@@ -117,14 +123,14 @@ def _peaks(usage: LimitUsage) -> tuple[float, float, float]:
     return groups[0], groups[1], groups[2]
 
 
-def _jerk_limited(base: TOPPLaw, path: GeometricPath, joints: JointPath, limits: Limits, names):
+def _jerk_limited(base: TOPPLaw, reference, path: GeometricPath, joints: JointPath, limits: Limits, names):
     """The moving average of ``base`` with the window and slow-down that minimize the duration."""
     T = base.duration
 
     def cost(w: float) -> tuple[float, float, float]:
         law = SmoothedLaw(base, w, 1.0)
         t = np.linspace(0.0, law.duration, _SEARCH_SAMPLES)
-        lam = stretch_factor(limit_usage(law, path, joints, limits, t, names, 0.0))
+        lam = stretch_factor(limit_usage(law, path, joints, limits, t, names, 0.0, reference=reference))
         return lam * (T + w), w, lam
 
     windows = np.geomspace(1e-3 * T, 0.5 * T, _JERK_WINDOWS)
@@ -134,7 +140,82 @@ def _jerk_limited(base: TOPPLaw, path: GeometricPath, joints: JointPath, limits:
     return SmoothedLaw(base, best[1], best[2])
 
 
+def _check_robot(robot: Any) -> None:
+    """Refuse what is not a robot definition (a :class:`robots.Robot`: model, limits, home posture)."""
+    needed = ("model", "velocity_limit", "acceleration_limit", "q_home", "joint_names")
+    missing = [n for n in needed if not hasattr(robot, n)]
+    if missing:
+        raise InputError(
+            f"robot must be a robots.Robot (e.g. robots.load('ur5')), got {type(robot).__name__} without "
+            f"{', '.join(repr(n) for n in missing)}",
+            item="robot",
+        )
+
+
+def _check_reference(reference: Any) -> None:
+    """Refuse a waypoint set (it has no time law yet: the usual slip of passing the file's content) and a
+    reference without exact rates (no path derivatives)."""
+    if hasattr(reference, "rotations") and hasattr(reference, "frame") and not hasattr(reference, "sample"):
+        raise InputError(
+            f"the reference is a {type(reference).__name__} (waypoints, no trajectory): build one first, "
+            "e.g. planner.reference_for_robot(waypoints, robot)",
+            item="reference",
+        )
+    from planner.validation.tracking import reference_horizon
+
+    t0, _ = reference_horizon(reference)  # refuses what has no sample(t)
+    first = reference.sample(t0)
+    for name in ("angular_velocity", "angular_acceleration"):
+        if getattr(first, name, None) is None:
+            raise InputError(
+                f"the reference {type(reference).__name__} gives no {name!r}: retiming needs the exact "
+                "first and second derivatives of its geometric path (omega_s = omega_ref, omega_ss = "
+                "alpha_ref)",
+                item="reference",
+            )
+
+
+def _topp_within_limits(reference, path: GeometricPath, joints: JointPath, limits: Limits, names, x_ends):
+    """The TOPP-RA law, re-solved with tighter speed bounds where it exceeds a limit between grid points.
+
+    The rows hold at the grid points only; inside an interval ``x`` is linear in ``s`` while the path's
+    rates are not, so where they change fast over one interval (near a rest end whose acceleration
+    vanishes too, up to 3.7 % over on a quintic rotation) the law overshoots. For each interval where
+    the law's usage ``u`` (sampled, :func:`limit_usage`) exceeds 1, the bound on ``x`` at both its
+    points becomes ``x f`` with ``f = 1/u`` for an acceleration limit (``b x + a u`` scales with ``x``
+    when both ends do) and ``1/u^2`` for a velocity limit; up to :data:`_REPAIRS` times. A given end
+    speed is kept (the bound at that end is not tightened).
+    """
+    s = path.s
+    limits = dataclasses.replace(limits, jerk=None)  # the TOPP-RA law's jerk is the smoothing's job
+    rows = build_rows(path, joints, limits)
+    x_start, x_end = x_ends
+    law = TOPPLaw(s, solve_topp(s, rows, x_start=x_start, x_end=x_end)[0])
+    for _ in range(_REPAIRS):
+        t = np.linspace(0.0, law.duration, USAGE_SAMPLES)
+        usage = limit_usage(law, path, joints, limits, t, names, reference=reference)
+        f = np.ones(usage.t.shape[0])
+        for name, u in usage.usage.items():
+            power = 2.0 if name.endswith("velocity") else 1.0
+            f = np.minimum(f, (1.0 - _MARGIN) / np.maximum(u, 1e-12) ** power)
+        if f.min() >= 1.0 - 2.0 * _MARGIN:
+            break
+        k = np.clip(np.searchsorted(s, usage.s, side="right") - 1, 0, s.shape[0] - 2)
+        x_max = rows.x_max.copy()
+        x = law.sdot**2
+        for i, fi in zip(k[f < 1.0], f[f < 1.0], strict=True):
+            x_max[i] = min(x_max[i], x[i] * fi)
+            x_max[i + 1] = min(x_max[i + 1], x[i + 1] * fi)
+        for end, given in ((0, x_start), (-1, x_end)):
+            if given is not None:  # a given end speed stays the caller's (its usage is reported)
+                x_max[end] = rows.x_max[end]
+        rows = dataclasses.replace(rows, x_max=x_max)
+        law = TOPPLaw(s, solve_topp(s, rows, x_start=x_start, x_end=x_end)[0])
+    return law
+
+
 def _limits(robot: Any, scale: Any, w: Any, a: Any, v: Any, la: Any, jerk: Any) -> Limits:
+    _check_robot(robot)
     k = _check_limit("joint_limit_scale", scale)
     if k is None or k > 1.0:
         raise InputError(f"joint_limit_scale must be in (0, 1], got {scale!r}", item="joint_limit_scale")
@@ -152,6 +233,7 @@ def _limits(robot: Any, scale: Any, w: Any, a: Any, v: Any, la: Any, jerk: Any) 
 def _joint_path(robot, reference, grid_points, q0, frame, follow_position, min_manipulability):
     """The grid, the geometric path and the joint path of ``reference``."""
     _check_limit("min_manipulability", min_manipulability)
+    _check_reference(reference)
     s = path_grid(reference, grid_points)
     q_start, held, frame_id = _start_configuration(robot, reference, float(s[0]), q0, frame,
                                                    bool(follow_position))  # fmt: skip
@@ -199,13 +281,20 @@ def limit_usage_of(
                                   min_manipulability)  # fmt: skip
     law = _AsTimed(float(s[0]), float(s[-1] - s[0]))
     t = np.linspace(0.0, law.duration, USAGE_SAMPLES)
-    return limit_usage(law, path, joints, limits, t, tuple(robot.joint_names), float(s[0]))
+    names = tuple(robot.joint_names)
+    return limit_usage(law, path, joints, limits, t, names, float(s[0]), reference=reference)
+
+
+def uniform_scale(usage: LimitUsage) -> float:
+    """The uniform time scale ``f`` (``> 0``; below 1: faster) at which the most used limit of
+    ``usage`` is used exactly once: ``max(u_vel, sqrt(u_acc), cbrt(u_jerk))`` of the peaks."""
+    pv, pa, pj = _peaks(usage)
+    return max(pv, math.sqrt(pa), pj ** (1.0 / 3.0))
 
 
 def stretch_factor(usage: LimitUsage) -> float:
     """The uniform slow-down ``f >= 1`` that brings every limit of ``usage`` within 1."""
-    pv, pa, pj = _peaks(usage)
-    return max(1.0, pv, math.sqrt(pa), pj ** (1.0 / 3.0))
+    return max(1.0, uniform_scale(usage))
 
 
 def retime(
@@ -265,14 +354,12 @@ def retime(
     speeds = (_check_speed("start_speed", start_speed), _check_speed("end_speed", end_speed))
     s, path, joints = _joint_path(robot, reference, grid_points, q0, frame, follow_position,
                                   min_manipulability)  # fmt: skip
-    rows = build_rows(path, joints, limits)
-    x_start, x_end = _end_speeds(joints, speeds, jerk=limits.jerk is not None)
-    x, _ = solve_topp(s, rows, x_start=x_start, x_end=x_end)
-    topp = TOPPLaw(s, x)
     names = tuple(robot.joint_names)
-    law = topp if limits.jerk is None else _jerk_limited(topp, path, joints, limits, names)
+    x_ends = _end_speeds(joints, speeds, jerk=limits.jerk is not None)
+    topp = _topp_within_limits(reference, path, joints, limits, names, x_ends)
+    law = topp if limits.jerk is None else _jerk_limited(topp, reference, path, joints, limits, names)
     t = np.linspace(0.0, law.duration, USAGE_SAMPLES)
-    usage = limit_usage(law, path, joints, limits, t, names, float(s[0]))
+    usage = limit_usage(law, path, joints, limits, t, names, float(s[0]), reference=reference)
     return RetimedReference(
         reference,
         law,
