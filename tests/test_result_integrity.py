@@ -66,6 +66,10 @@ def test_nan_or_inf_anywhere_fails_with_a_reason_naming_the_array(result, name, 
     rows = a.reshape(a.shape[0], -1).shape[0]
     bad = with_array(result, name, at % rows, value)
     s = bad.summary()
+    if (name, value) in (("position_lower", -np.inf), ("position_upper", np.inf)):
+        # a joint without that limit (continuous): allowed, and not a reason
+        assert not any(r.startswith(f"{name} is not finite") for r in s["reasons"]), s["reasons"]
+        return
     assert not s["passed"]
     assert any(r.startswith(f"{name} is not finite (1 of {rows} rows") for r in s["reasons"]), s["reasons"]
 

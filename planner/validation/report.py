@@ -311,7 +311,7 @@ def write_report(
     tolerances: Tolerances | None = None,
     *,
     plots: bool = True,
-    page: bool = True,
+    page: bool | None = None,
     scene: Any = None,
     extra_files: Mapping[str, str | os.PathLike[str]] | None = None,
 ) -> dict[str, Path]:
@@ -320,9 +320,10 @@ def write_report(
     Names: ``"report"`` (report.json), ``"timeseries"`` (timeseries.npz), with ``plots`` one per
     PNG plot (``"orientation_error"``, ``"angular_velocity"``, ``"joint_positions"``,
     ``"joint_velocities"``, ``"joint_accelerations"``, each ``<name>.png``), and with ``page``
-    ``"page"`` (report.html, :func:`planner.validation.report_page.write_report_page`: the summary, the
-    interactive plots and, given ``scene`` (a :class:`planner.viz.RobotScene` with the run's replay),
-    the robot, under one time cursor).
+    (default: as ``plots``) ``"page"`` (report.html,
+    :func:`planner.validation.report_page.write_report_page`: the summary, the interactive plots and,
+    given ``scene`` (a :class:`planner.viz.RobotScene` with the run's replay), the robot, under one
+    time cursor).
 
     The folder describes one run (see :func:`begin_run`): ``report.json`` is written last and lists in
     ``files`` every file of this run (``extra_files``, e.g. a scene written into the folder before,
@@ -336,7 +337,7 @@ def write_report(
     paths["timeseries"] = result.save(out)
     if plots:
         paths.update(write_plots(result, out, tolerances))
-    if page:
+    if plots if page is None else page:
         from planner.validation.report_page import write_report_page
 
         paths["page"] = write_report_page(result, out / "report.html", tolerances, scene=scene)

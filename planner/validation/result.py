@@ -31,6 +31,7 @@ from planner.io.files import atomic_write
 
 __all__ = ["Tolerances", "TrackingResult"]
 
+_UNBOUNDED_OK = {"position_lower": -np.inf, "position_upper": np.inf}  # the value that means "no limit"
 _BINDING = 1e-6  # a limit usage within this of 1.0 counts as the limit binding
 _BINDING_MAX_JOINTS = 26  # joints recorded in the binding code (2 bits each in a float64)
 
@@ -403,13 +404,15 @@ class TrackingResult:
 
     def _non_finite(self) -> list[str]:
         """One reason per recorded array holding NaN or inf (a NaN compares false with every tolerance,
-        so it would otherwise pass)."""
+        so it would otherwise pass); the position limits may be infinite (an unbounded joint)."""
         reasons = []
         for name in _ARRAYS:
             a = getattr(self, name)
             if a.dtype.kind != "f" or a.size == 0:
                 continue
-            bad = ~np.isfinite(a.reshape(a.shape[0], -1)).all(axis=1) if a.ndim else ~np.isfinite(a)
+            # a joint without a position limit (a continuous joint) has -inf / +inf bounds: only NaN there
+            ok = np.isfinite(a) | (a == _UNBOUNDED_OK.get(name, np.nan))
+            bad = ~ok.reshape(a.shape[0], -1).all(axis=1) if a.ndim else ~ok
             if np.any(bad):
                 count = int(np.count_nonzero(bad))
                 k = int(np.argmax(bad))
@@ -623,10 +626,6 @@ def _check_archive(path: Path) -> None:
     for key, cap in caps.items():
         if not 0 <= dims[key] <= cap:
             raise _bad(path, f"{key} dimension {dims[key]} outside [0, {cap}]")
-    if "binding" in heads:  # optional: the solver's active set per tick (results since the composable IK)
-        shape, dtype = heads["binding"]
-        if shape != (dims["N"],) or dtype.kind != "f":
-            raise _bad(path, f"binding must be float of shape ({dims['N']},), got {dtype} of shape {shape}")
     for name, spec in _SHAPES.items():
         want = tuple(dims[d] if isinstance(d, str) else d for d in spec)
         shape, dtype = heads[name]
@@ -634,6 +633,10 @@ def _check_archive(path: Path) -> None:
         if shape != want or dtype.kind != kind:
             expected = "bool" if kind == "b" else "float"
             raise _bad(path, f"{name} must be {expected} of shape {want}, got {dtype} of shape {shape}")
+    if "binding" in heads:  # optional: the solver's active set per tick (results since the composable IK)
+        shape, dtype = heads["binding"]
+        if shape != (dims["N"],) or dtype.kind != "f":
+            raise _bad(path, f"binding must be float of shape ({dims['N']},), got {dtype} of shape {shape}")
 
 
 _META_TYPES: dict[str, Any] = {
