@@ -202,7 +202,7 @@ def report_page_path(ur5):
     result = planner.track(ur5, reference, dt=0.002)
     scene = show_tracking(result, ur5, reference=reference)
     out = Path(tempfile.mkdtemp(prefix="planner-report-page-"))
-    paths = planner.write_report(result, out, plots=False, scene=scene)
+    paths = planner.write_report(result, out, plots=False, page=True, scene=scene)
     yield paths["page"]
     shutil.rmtree(out, ignore_errors=True)
 

@@ -261,14 +261,16 @@ def test_errors_of_the_planned_trajectory_come_back_with_file_line_and_waypoint(
     text = """\
 max_angular_velocity: 1e300
 max_angular_acceleration: 1e300
-dwell: 1e-12
 waypoints:
   - rotvec: [0, 0, 0]
   - rotvec: [0, 0, 0]
+  - rotvec: [0, 0, 0.1]
 """
     waypoints = parse_waypoints(text, source="u.yaml")  # valid as a file: the limits are > 0
-    with pytest.raises(
-        WaypointFileError, match=r"u.yaml, line 6, waypoint 1: segment 0 .* lasts 1e-12 s"
-    ) as info:
+    with pytest.raises(InputError, match=r"max_angular_acceleration = 1e\+300 gives a duration of .* s for "
+                                         r"a rotation of 0.1 rad \(segment 1, waypoints 1 to 2\), outside"):
         waypoints.to_trajectory()
-    assert info.value.index == 1 and info.value.line == 6
+    # a dwell outside the supported segment range is refused with its line, before any planning
+    with pytest.raises(WaypointFileError, match=r"u.yaml, line 3: dwell: expected a duration within the "
+                                                r"supported \[1e-09, 1e\+12\] s, got 1e-12"):
+        parse_waypoints(text.replace("waypoints:", "dwell: 1e-12\nwaypoints:"), source="u.yaml")

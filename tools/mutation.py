@@ -29,13 +29,19 @@ ROOT = Path(__file__).resolve().parents[1]
 
 #: target -> (modules to mutate, tests that run against each mutant)
 TARGETS: dict[str, tuple[list[str], list[str]]] = {
-    "verdict": (["planner/validation/result.py"], ["tests/test_verdict.py", "tests/test_report.py"]),
+    "verdict": (
+        ["planner/validation/result.py"],
+        ["tests/test_verdict.py", "tests/test_result_integrity.py", "tests/test_report.py"],
+    ),
     "files": (["planner/io/files.py"], ["tests/test_files_atomic.py", "tests/test_files.py"]),
     "sampling": (
         ["planner/trajectories/orientation.py"],
         ["tests/test_sampling_segments.py", "tests/test_orientation.py"],
     ),
-    "ik": (["planner/ik/solver.py"], ["tests/test_ik.py", "tests/test_ik_damping.py"]),
+    "ik": (
+        ["planner/ik/solver.py", "planner/ik/tasks.py", "planner/ik/limits.py"],
+        ["tests/test_ik.py", "tests/test_ik_damping.py", "tests/test_ik_tasks.py", "tests/test_ik_limits.py"],
+    ),
 }
 
 

@@ -475,6 +475,9 @@ class WaypointSet:
         for key in (*limit_keys, *linear_keys, "dwell"):
             if key in data:
                 kw[key] = c.number((key,), data[key], positive=True)
+        if "dwell" in kw and not MIN_SEGMENT_DURATION <= kw["dwell"] <= MAX_SEGMENT_DURATION:
+            raise c.fail(("dwell",), f"expected a duration within the supported [{MIN_SEGMENT_DURATION:g}, "
+                                     f"{MAX_SEGMENT_DURATION:g}] s, got {data['dwell']!r}")  # fmt: skip
         if times_arr is not None:
             given_limits = [k for k in (*limit_keys, *linear_keys, "dwell") if k in data]
             if given_limits:

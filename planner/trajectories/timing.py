@@ -215,7 +215,8 @@ def two_orientation_times(
 
 
 def _check_allocated(
-    durations: np.ndarray, angles: np.ndarray, w: float, a: float, scaling: TimeScaling = CUBIC
+    durations: np.ndarray, angles: np.ndarray, w: float, a: float, scaling: TimeScaling = CUBIC,
+    segments: np.ndarray | None = None,
 ) -> None:
     """The range rule for durations computed from limits: each within the supported segment range.
 
@@ -231,9 +232,11 @@ def _check_allocated(
     by_speed = scaling.peak_velocity * th / w  # the speed term of min_duration (Python floats: inf, no error)
     speed_binds = by_speed >= T * (1.0 - 1e-12) or scaling.peak_acceleration == 0.0
     name, value = ("max_angular_velocity", w) if speed_binds else ("max_angular_acceleration", a)
+    seg = None if segments is None else int(segments[j])
+    where = "" if seg is None else f" (segment {seg}, waypoints {seg} to {seg + 1})"
     raise LimitError(
-        f"{name} = {value:.6g} gives a duration of {T:.6g} s for a rotation of {th:.6g} rad, outside the "
-        f"supported [{MIN_SEGMENT_DURATION:g}, {MAX_SEGMENT_DURATION:g}] s",
+        f"{name} = {value:.6g} gives a duration of {T:.6g} s for a rotation of {th:.6g} rad{where}, outside "
+        f"the supported [{MIN_SEGMENT_DURATION:g}, {MAX_SEGMENT_DURATION:g}] s",
         item=name,
         value=value,
     )
@@ -437,7 +440,7 @@ def allocate_times(
     angles = _segment_angles(r)
     durations = np.array([CUBIC.min_duration(float(th), w, a) for th in angles])
     moving = angles > ZERO_ANGLE
-    _check_allocated(durations[moving], angles[moving], w, a)
+    _check_allocated(durations[moving], angles[moving], w, a, segments=np.flatnonzero(moving))
     if p is not None:
         assert v is not None  # set together with p above
         dist = np.linalg.norm(np.diff(p, axis=0), axis=1)
