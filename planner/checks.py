@@ -19,6 +19,8 @@ limits so small that the duration would leave the range are refused as well.
 
 from __future__ import annotations
 
+import math
+import numbers
 import warnings
 from typing import Any
 
@@ -45,6 +47,7 @@ __all__ = [
     "check_duration",
     "check_extrapolate",
     "check_magnitudes",
+    "check_real",
     "check_sample_times",
     "check_span",
     "check_time",
@@ -428,3 +431,19 @@ def as_rotation(value: Any, name: str) -> np.ndarray:
             raise InputError(f"{name} must be a (3, 3) rotation matrix, got shape {m.shape}", item=name)
         m = m[None]
     return _check_rotation_stack(m, lambda i: name)[0]
+
+
+def check_real(value: Any, name: str, what: str) -> float:
+    """``value`` as a float when it is a finite real number (not bool, text or complex; a 0-d array of
+    one counts), else an InputError naming ``name``."""
+    if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf":
+        value = value.item()
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
+        raise InputError(f"{name} must be {what}, got {value!r} ({type(value).__name__})", item=name)
+    try:
+        x = float(value)
+    except OverflowError:
+        raise InputError(f"{name} must be {what}, got {value!r}: too large for a float", item=name) from None
+    if not math.isfinite(x):
+        raise InputError(f"{name} must be {what}, got {value!r}", item=name)
+    return x

@@ -98,6 +98,7 @@ from planner.ik import _kernels as K
 from planner.ik._kernels import LIMIT_TOLERANCE
 from planner.ik.backends import BOX, general_default, make_backend, solve_with_rows
 from planner.ik.limits import AccelerationLimit, ConfigurationLimit, VelocityLimit
+from planner.ik.options import check_solver_options
 from planner.ik.tasks import FrameTask, OrientationTask, PositionTask, PostureTask
 
 __all__ = ["LIMIT_TOLERANCE", "NEW_RUN_JUMP", "POSITION_MODES", "Binding", "DifferentialIK", "IKGains",
@@ -363,7 +364,7 @@ class DifferentialIK:
         )
         self.limits, self._general, lims = _resolve_limits(limits, robot, nv)
         self.solver = str(solver).lower()
-        self.solver_options = dict(solver_options or {})
+        self.solver_options = check_solver_options(solver_options)
         self._maxit = 10 * nv + 10
         if self.solver == BOX:
             self._maxit = _box_options(self.solver_options, nv)

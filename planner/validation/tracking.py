@@ -24,7 +24,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import numbers
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
@@ -33,16 +32,16 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from planner.checks import as_float_array
+from planner.checks import as_float_array, check_real
 from planner.errors import InputError, QPSolveError
 from planner.ik import _kernels as K
 from planner.ik.limits import AccelerationLimit, ConfigurationLimit, VelocityLimit
+from planner.ik.options import check_solver_options
 from planner.ik.solver import DifferentialIK, IKGains
 from planner.validation.result import TrackingResult
 
 __all__ = [
     "MAX_TICKS",
-    "check_solver_options",
     "reference_for_robot",
     "reference_horizon",
     "sample_reference",
@@ -89,15 +88,15 @@ def reference_horizon(reference: Any, duration: float | None = None) -> tuple[fl
         if ts.size >= 1:
             t0, t1 = float(ts[0]), float(ts[-1])
     if t0 is None and getattr(reference, "start_time", None) is not None:
-        t0 = _number(reference.start_time, "reference start_time", "a finite time [s]")
+        t0 = check_real(reference.start_time, "reference start_time", "a finite time [s]")
         if getattr(reference, "end_time", None) is not None:
-            t1 = _number(reference.end_time, "reference end_time", "a finite time [s]")
+            t1 = check_real(reference.end_time, "reference end_time", "a finite time [s]")
     if t1 is None and getattr(reference, "duration", None) is not None:
         t0 = 0.0 if t0 is None else t0
-        t1 = t0 + _number(reference.duration, "reference duration", "a finite duration [s]")
+        t1 = t0 + check_real(reference.duration, "reference duration", "a finite duration [s]")
     if duration is not None:
         t0 = 0.0 if t0 is None else t0
-        d = _number(duration, "duration", "a finite duration >= 0 [s]")
+        d = check_real(duration, "duration", "a finite duration >= 0 [s]")
         if d < 0:
             raise InputError(f"duration must be finite and >= 0, got {duration!r}", item="duration")
         t1 = t0 + d if t1 is None else min(t1, t0 + d)
@@ -685,34 +684,18 @@ def _true_pose(ik, q, applied, R_ref, p_ref, rotation, position, oe, pe, omega, 
         manip[k] = math.sqrt(max(np.linalg.det(rows @ rows.T), 0.0))
 
 
-def _number(value: Any, name: str, what: str) -> float:
-    """``value`` as a float when it is a finite real number (not bool, text or complex; a 0-d array of
-    one counts), else an InputError naming ``name``."""
-    if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf":
-        value = value.item()
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
-        raise InputError(f"{name} must be {what}, got {value!r} ({type(value).__name__})", item=name)
-    try:
-        x = float(value)
-    except OverflowError:
-        raise InputError(f"{name} must be {what}, got {value!r}: too large for a float", item=name) from None
-    if not math.isfinite(x):
-        raise InputError(f"{name} must be {what}, got {value!r}", item=name)
-    return x
-
-
 def _check_track_args(
     dt: Any, latency: Any, noise_std: Any, seed: Any, gains: Any, overrides: dict[str, Any]
 ) -> tuple[float, int, float, int | None]:
     """The argument checks of :func:`track`, all before any work (types, then ranges)."""
     from planner.ik import IKGains
 
-    dt = _number(dt, "dt", "finite and positive [s]")
+    dt = check_real(dt, "dt", "finite and positive [s]")
     if dt <= 0:
         raise InputError(f"dt must be finite and positive [s], got {dt!r}", item="dt")
     if isinstance(latency, (bool, np.bool_)) or not isinstance(latency, (int, np.integer)) or latency < 0:
         raise InputError(f"latency must be a whole number of ticks >= 0, got {latency!r}", item="latency")
-    noise_std = _number(noise_std, "noise_std", "finite and >= 0 [rad]")
+    noise_std = check_real(noise_std, "noise_std", "finite and >= 0 [rad]")
     if noise_std < 0:
         raise InputError(f"noise_std must be finite and >= 0 [rad], got {noise_std!r}", item="noise_std")
     if seed is not None and (
@@ -728,54 +711,8 @@ def _check_track_args(
             f"gains must be an IKGains or None, got {gains!r} ({type(gains).__name__})", item="gains"
         )
     for key, value in overrides.items():
-        _number(value, key, "a finite number")
+        check_real(value, key, "a finite number")
     return dt, int(latency), noise_std, None if seed is None else int(seed)
-
-
-# value rules of the QP settings that any backend may take (OSQP, DAQP, qpsolvers' keywords), by name:
-# (kind, lower bound, lower bound included); other names get the generic rule (a bool, text or a finite
-# number) and the backend's own name check
-_SETTING_RULES: dict[str, tuple[str, float, bool]] = {
-    **{k: ("real", 0.0, False) for k in ("rho", "sigma", "pivot_tol", "rho_soft", "delta")},
-    **{k: ("real", 0.0, True) for k in ("eps_abs", "eps_rel", "eps_prim_inf", "eps_dual_inf", "time_limit",
-                                         "primal_tol", "dual_tol", "zero_tol", "progress_tol", "eps",
-                                         "abstol", "reltol", "feastol", "tol")},
-    **{k: ("int", 1.0, True) for k in ("max_iter", "maxiter", "iter_limit", "cycle_tol",
-                                       "polish_refine_iter")},
-    **{k: ("int", 0.0, True) for k in ("scaling", "check_termination", "adaptive_rho_interval")},
-    "alpha": ("real", 0.0, False),
-}  # fmt: skip
-
-
-def check_solver_options(options: Any) -> dict[str, Any]:
-    """``solver_options`` checked by value for every backend: a dict of text keys whose values are bools,
-    text or finite numbers, with the known settings in range (``rho``, ``sigma`` > 0, ``max_iter`` a
-    whole number >= 1, tolerances >= 0, ``alpha`` in (0, 2)). Names are the backend's to check."""
-    if options is None:
-        return {}
-    if not isinstance(options, dict):
-        raise InputError(
-            f"solver_options must be a dict of solver settings, got {type(options).__name__}",
-            item="solver_options",
-        )
-    for key, value in options.items():
-        item = f"solver_options[{key!r}]"
-        if not isinstance(key, str):
-            raise InputError(f"solver_options keys must be setting names (text), got {key!r}", item=item)
-        if key not in _SETTING_RULES and isinstance(value, (bool, np.bool_, str)):
-            continue
-        x = _number(
-            value, item, "a finite number" if key in _SETTING_RULES else "a bool, text or a finite number"
-        )
-        kind, low, closed = _SETTING_RULES.get(key, ("real", -math.inf, True))
-        ok = (x >= low if closed else x > low) and (kind != "int" or x == int(x))
-        if key == "alpha":
-            ok = ok and x < 2.0
-        if not ok:
-            want = "a whole number" if kind == "int" else "a number"
-            bound = f"{'>=' if closed else '>'} {low:g}" + (" and < 2" if key == "alpha" else "")
-            raise InputError(f"{item} must be {want} {bound}, got {value!r}", item=item)
-    return options
 
 
 def _jsonable(value: Any) -> bool:
