@@ -450,3 +450,80 @@ def test_summary_refuses_what_is_not_tolerances():
 
     with pytest.raises(InputError, match="tolerances must be a Tolerances, got dict"):
         _crafted().summary({"orientation_error_max": 1.0})
+
+
+# --------------------------------------------------------------------------------------------------
+# from the first mutation sample: exact slack, the reasons' times, the solver's binding record
+# --------------------------------------------------------------------------------------------------
+
+
+def test_exactly_at_the_slack_edge_still_passes():
+    base = _crafted()
+    lt = Tolerances().limit_tolerance
+    hi = base.position_upper
+    q = np.zeros((N, NQ))
+    q[-1, 1] = hi[1] + lt * max(1.0, abs(hi[1]))  # the last value the check accepts (computed alike)
+    assert _crafted(q=q).summary()["joint_position_limits_ok"]
+    v = np.zeros((N, NQ))
+    a = np.full(NQ, 1.0)
+    v[5:, 0] = (1.0 + max(lt, 1e-9)) * DT  # |dv/dt| / a = 1 + slack, to rounding at most
+    s = _crafted(v=v, acceleration_limit=a).summary()
+    assert s["acceleration_limit_usage"] <= 1.0 + max(lt, 1e-9) or not s["joint_acceleration_limits_ok"]
+    assert s["joint_acceleration_limits_ok"] == (s["acceleration_limit_usage"] <= 1.0 + max(lt, 1e-9))
+
+
+def test_the_position_error_reason_names_the_time_of_the_maximum():
+    pe = np.zeros(N)
+    pe[27] = 0.01
+    s = _crafted(position_error=pe).summary()
+    assert any("position error max 0.01 m > tolerance 0.001 m at t = 0.27 s" in r for r in s["reasons"])
+
+
+def _binding(codes: dict[int, list[tuple[int, int]]]) -> np.ndarray:
+    """A binding record: per tick, 2 bits per joint (1 acceleration, 2 velocity, 3 position)."""
+    out = np.zeros(N)
+    for k, pairs in codes.items():
+        out[k] = float(sum(s << (2 * a) for a, s in pairs))
+    return out
+
+
+def test_the_binding_record_decodes_per_joint_and_limit_and_is_read_only():
+    rec = _binding({3: [(0, 1)], 4: [(0, 1), (5, 3)], 9: [(2, 2)], 10: [(5, 3)]})
+    r = _crafted(binding=rec)
+    assert not r.binding.flags.writeable
+    ticks = {key: list(v) for key, v in r.binding_ticks().items()}
+    assert ticks == {("j0", "acceleration"): [3, 4], ("j5", "position"): [4, 10], ("j2", "velocity"): [9]}
+    assert _crafted().binding_ticks() == {}
+
+
+def test_binding_reasons_come_from_the_record_and_name_each_kind():
+    rec = _binding({k: [(5, 3)] for k in range(12, 30)} | {k: [(1, 2)] for k in range(20, 24)}
+                   | {25: [(3, 1)], 26: [(3, 1), (4, 1)], 27: [(4, 1)], 28: [(4, 1)]})  # fmt: skip
+    oe = np.zeros(N)
+    oe[30] = 0.02  # a missed tolerance: the binding limits are named as the cause
+    s = _crafted(binding=rec, orientation_error=oe).summary()
+    text = "\n".join(s["reasons"])
+    # j5 at 12..29 except the 8 ticks the later entries take over: 10 ticks
+    assert "joint position limit binding: joint 'j5' held at its position limit [-6, 6] rad at t = 0.12 s " \
+           "and on 10 of 40 ticks (25%, from the solver's active set)" in text
+    assert "joint velocity limit binding: joint 'j1' held at its velocity limit 3 rad/s at t = 0.2 s and " \
+           "on 4 of 40 ticks" in text
+    # the acceleration limit bound longest by j4 (3 ticks) rather than j3 (2 ticks)
+    assert "joint acceleration limit binding: joint 'j4' held at its acceleration limit 6 rad/s^2 at " \
+           "t = 0.26 s and on 3 of 40 ticks" in text
+    assert text.count("limit binding") == 3
+    assert "the reference asks for more than the joint limits allow" in text
+    # without a missed tolerance, binding is no reason to fail
+    assert _crafted(binding=rec).summary()["passed"]
+
+
+def test_usage_based_binding_reasons_for_a_result_without_a_record():
+    base = _crafted()
+    v = np.zeros((N, NQ))
+    v[15:, 2] = base.velocity_limit[2]  # at the limit from t = 0.15 s on
+    oe = np.zeros(N)
+    oe[35] = 0.02
+    acc = np.full(NQ, 1e6)
+    s = _crafted(v=v, orientation_error=oe, acceleration_limit=acc).summary()
+    assert any("joint velocity limit binding: joint 'j2' reached its limit 3.2 rad/s at t = 0.15 s (25 "
+               "ticks at a limit)" in r for r in s["reasons"]), s["reasons"]
