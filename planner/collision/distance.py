@@ -257,8 +257,10 @@ def _pair_distances(A, B, rad, pairs, okind, oR, op, oprm, d, pa, pb, nrm):
 def _forward(parents, R0, p0, axes, idx, q, Rj, pj):
     """Placements of revolute joints (world): ``R_j = R_parent R0_j Rot(axis_j, q_j)``,
     ``p_j = R_parent p0_j + p_parent``."""
-    Rj[0] = np.eye(3)
-    pj[0] = 0.0
+    for r in range(3):  # the identity, written out: np.eye costs ~5 s of compile in numba
+        pj[0, r] = 0.0
+        for col in range(3):
+            Rj[0, r, col] = 1.0 if r == col else 0.0
     for j in range(1, parents.shape[0]):
         par = parents[j]
         x, y, z = axes[j, 0], axes[j, 1], axes[j, 2]
