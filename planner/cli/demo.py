@@ -96,6 +96,9 @@ def run(args: argparse.Namespace) -> int:
     from planner.viz import show_tracking
 
     dt = check_flags(args)
+    from planner.cli import precompile
+
+    background = precompile.start()  # a cold cache: IK and collision kernels compile while we plan
     path = args.waypoints if args.waypoints is not None else demo_waypoints_path()
     waypoints = load_waypoints(path)
     robot = robots.load(args.robot or waypoints.robot or "ur5")
@@ -111,6 +114,7 @@ def run(args: argparse.Namespace) -> int:
     )
 
     # track and validate
+    background.wait()
     start = time.perf_counter()
     # q0=None: start from the configuration near home that matches the first waypoint
     from planner.cli.validate import collision_options

@@ -22,8 +22,14 @@ from __future__ import annotations
 
 from typing import Any
 
+import os
+
 import numba as nb
 import numpy as np
+
+from planner import _numba_cache
+
+_numba_cache.configure(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # planner/
 
 __all__ = [
     "OBSTACLE_KIND",

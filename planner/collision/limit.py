@@ -33,7 +33,8 @@ from typing import Any
 import numba as nb
 import numpy as np
 
-from planner.collision.distance import CapsuleKinematics, _pair_distances, obstacle_arrays
+from planner import _numba_cache
+from planner.collision.distance import CapsuleKinematics, _ends, _forward, _pair_distances, obstacle_arrays
 from planner.collision.geometry import Obstacle, link_capsules
 from planner.collision.pairs import PairSet, self_collision_pairs
 from planner.errors import InputError
@@ -148,6 +149,7 @@ class CollisionLimit:
         disabled: Any = (),
         **overrides: float,
     ) -> None:
+        _numba_cache.announce("collision", COLLISION_KERNELS, COLLISION_COMPILE_SECONDS)
         self.settings = settings or CollisionSettings(**overrides)
         if settings is not None and overrides:
             from dataclasses import replace
@@ -277,3 +279,8 @@ class CollisionLimit:
         return self._G[:m].copy(), self._h[:m].copy()
 
 
+# The kernels a first collision-aware run compiles, for the one notice a cold cache gives
+# (planner._numba_cache.announce, called by CollisionLimit); compile seconds measured on the project's
+# 2-core machine (an empty cache).
+COLLISION_KERNELS = (_forward, _ends, _pair_distances, _rows)
+COLLISION_COMPILE_SECONDS = 5.0

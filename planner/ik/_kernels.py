@@ -19,10 +19,15 @@ kernel.
 
 from __future__ import annotations
 
+import os
+
 import numba
 import numpy as np
 
+from planner import _numba_cache
 from planner.checks import ROTATION_TOLERANCE
+
+_numba_cache.configure(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # planner/
 
 #: slack of the input checks [rad] (q beyond its position limits) and relative (v_prev beyond its
 #: velocity limit): rounding only
@@ -586,3 +591,12 @@ def tick_ok(q, v_prev, R_ref, w_ff, p_ref, v_ff, lims, check_speed):
            - R_ref[0, 1] * (R_ref[1, 0] * R_ref[2, 2] - R_ref[1, 2] * R_ref[2, 0])
            + R_ref[0, 2] * (R_ref[1, 0] * R_ref[2, 1] - R_ref[1, 1] * R_ref[2, 0]))  # fmt: skip
     return det > 0.0
+
+
+# The kernels a first tracking run compiles, for the one notice a cold cache gives
+# (planner._numba_cache.announce, called by DifferentialIK); compile seconds measured on the project's
+# 2-core machine (an empty cache, `python -m planner demo`).
+IK_KERNELS = (tick, tick_ok)
+IK_COMPILE_SECONDS = 7.0
+POLISH_KERNELS = (polish_box,)  # only the OSQP/DAQP polish of the box-only backends
+POLISH_COMPILE_SECONDS = 1.0

@@ -16,8 +16,9 @@ from typing import Any
 import numpy as np
 import qpsolvers
 
+from planner import _numba_cache
 from planner.errors import InputError
-from planner.ik._kernels import polish_box
+from planner.ik._kernels import POLISH_COMPILE_SECONDS, POLISH_KERNELS, polish_box
 
 __all__ = ["BOX", "GENERAL_DEFAULT", "DAQPBackend", "OSQPBackend", "QuadprogBackend", "general_default",
            "make_backend", "solve_with_rows"]
@@ -154,6 +155,8 @@ class OSQPBackend:
         if status not in self._ok:
             self._stale = True
             return None, f"OSQP status {status}"
+        if self.polish:
+            _numba_cache.announce("IK polish", POLISH_KERNELS, POLISH_COMPILE_SECONDS)
         if self.polish and polish_box(H, c, lb, ub, x, y, self._x):
             self.polished += 1
             return self._x, "solved"

@@ -92,6 +92,7 @@ import numpy as np
 import pinocchio as pin
 import qpsolvers
 
+from planner import _numba_cache
 from planner.checks import ROTATION_TOLERANCE
 from planner.errors import ConvergenceError, InputError, LimitError, QPSolveError
 from planner.ik import _kernels as K
@@ -319,6 +320,7 @@ class DifferentialIK:
         direct: bool = True,
         **gain_overrides: float,
     ) -> None:
+        _numba_cache.announce("IK", K.IK_KERNELS, K.IK_COMPILE_SECONDS)
         self.robot = robot
         model = robot.model
         self.model = model
