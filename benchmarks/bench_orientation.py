@@ -242,37 +242,52 @@ FIRST_CALL = textwrap.dedent(
     """
 )
 
-# the stages of planner.cli.demo.run, timed one by one
+# the stages of planner.cli.demo.run (the default demo: self-collision and the table on), timed one by
+# one; the background compile processes' CPU (cold cache) is its own row, read when they have exited
 DEMO_STAGES = textwrap.dedent(
     """
-    import time, sys
+    import resource, time, sys
     from pathlib import Path
     def now():
         return time.perf_counter(), time.process_time()
     T = [("start", now())]
     import robots
-    from planner.cli.demo import demo_waypoints_path
+    from planner.cli import build_parser, precompile
+    from planner.cli.validate import collision_options
+    from planner.cli.demo import DEMO_TABLE, demo_waypoints_path
+    from planner.io.obstacles import load_obstacles
     from planner.io.waypoints import load_waypoints
-    from planner.validation.report import format_summary, write_report
+    from planner.validation.report import begin_run, format_summary, write_report
     from planner.validation.tracking import reference_for_robot, track
     from planner.viz import show_tracking
     T.append(("imports", now()))
+    background = precompile.start()
     waypoints = load_waypoints(demo_waypoints_path())
     robot = robots.load(waypoints.robot or "ur5")
     T.append(("load waypoints + robot", now()))
     reference = reference_for_robot(waypoints, robot)
     T.append(("plan (spline build)", now()))
-    result = track(robot, reference, q0=None, dt=0.001, solver="osqp")
-    T.append(("track (IK loop)", now()))
+    background.wait()
+    T.append(("wait for background compile", now()))
+    table = load_obstacles(demo_waypoints_path().with_name(DEMO_TABLE))
+    args = build_parser().parse_args(["demo", "--out", sys.argv[1]])
+    collision = collision_options(args, waypoints.obstacles or table)
+    result = track(robot, reference, q0=None, dt=0.001, solver="osqp", **collision)
+    T.append(("track (IK loop + clearances)", now()))
     out = Path(sys.argv[1])
-    write_report(result, out)
-    T.append(("report (json, npz, PNG plots)", now()))
-    format_summary(result.summary())
-    T.append(("summary", now()))
-    show_tracking(result, robot, reference=reference, fps=30.0).save_html(out / "scene.html")
+    begin_run(out)
+    summary = result.summary()
+    scene = show_tracking(result, robot, reference=reference, fps=30.0, obstacles=collision["obstacles"])
+    scene_path = scene.save_html(out / "scene.html")
     T.append(("scene (Meshcat html)", now()))
+    write_report(result, out, scene=scene, extra_files={"scene": scene_path})
+    T.append(("report (npz, PNG, report.html)", now()))
+    format_summary(summary)
+    T.append(("summary", now()))
     for (_, (wa, ca)), (name, (wb, cb)) in zip(T, T[1:]):
         print(f"{name}={wb - wa}={cb - ca}")
+    c = resource.getrusage(resource.RUSAGE_CHILDREN)
+    print(f"background compile (CPU of workers)=0={c.ru_utime + c.ru_stime}")
     """
 )
 
@@ -461,6 +476,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=5, help="runs per timing, best kept")
     ap.add_argument("--no-cold", action="store_true", help="skip the empty-cache (compile) runs")
     ap.add_argument("--no-demo", action="store_true", help="skip the demo runs")
+    ap.add_argument("--cold-start-only", action="store_true",
+                    help="only the first-call costs and the cold/warm demo runs")  # fmt: skip
     args = ap.parse_args(argv)
 
     print(
@@ -470,6 +487,9 @@ def main(argv=None) -> int:
     warm_up = OrientationSpline([0.0, 1.0, 2.0], np.stack([np.eye(3)] * 3))
     warm_up.sample(np.linspace(0, 2, 5))
     PositionSpline([0.0, 1.0], np.zeros((2, 3))).sample(0.5)
+    if args.cold_start_only:
+        print_cold_start(args)
+        return 0
     print()
     print_speed(speed_rows(args))
     print_cold_start(args)

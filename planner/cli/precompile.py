@@ -56,6 +56,9 @@ def start(groups: tuple[str, ...] = GROUPS) -> Precompile:
     from planner import _numba_cache
 
     job = Precompile()
+    env = dict(os.environ)  # the workers import this very package, wherever it was imported from
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH", "")) if p)
     for group in groups:
         label, kernels, seconds = _kernels(group)
         if all(_numba_cache.is_cached(k) for k in kernels):
@@ -66,7 +69,7 @@ def start(groups: tuple[str, ...] = GROUPS) -> Precompile:
                 [sys.executable, "-m", "planner.cli.precompile", group],
                 stdout=subprocess.DEVNULL,
                 stderr=subprocess.DEVNULL,
-                env=dict(os.environ),
+                env=env,
             )
         )
     return job
@@ -100,8 +103,9 @@ def _warm_ik() -> None:
     data = robot.model.createData()
     pin.framesForwardKinematics(robot.model, data, robot.q_home)
     tool = data.oMf[robot.model.getFrameId(robot.tool_frame)]
-    track(robot, _Hold(tool.rotation.copy(), tool.translation.copy()), q0=None, dt=1e-3, solver="osqp",
-          solver_options={"polish": False})  # fmt: skip  (the demo's collision path never polishes)
+    hold = _Hold(tool.rotation.copy(), tool.translation.copy())
+    no_polish = {"polish": False}  # the demo's collision path never polishes
+    track(robot, hold, q0=None, dt=1e-3, solver="osqp", solver_options=no_polish)
 
 
 def _warm_collision() -> None:

@@ -20,9 +20,8 @@ its oriented bounding box here (conservative: the box contains the mesh).
 
 from __future__ import annotations
 
-from typing import Any
-
 import os
+from typing import Any
 
 import numba as nb
 import numpy as np
