@@ -261,7 +261,7 @@ DEMO_STAGES = textwrap.dedent(
     from planner.validation.tracking import reference_for_robot, track
     from planner.viz import show_tracking
     T.append(("imports", now()))
-    background = precompile.start()
+    background = precompile.start(("collision",))  # as the demo
     waypoints = load_waypoints(demo_waypoints_path())
     robot = robots.load(waypoints.robot or "ur5")
     T.append(("load waypoints + robot", now()))
@@ -287,7 +287,7 @@ DEMO_STAGES = textwrap.dedent(
     for (_, (wa, ca)), (name, (wb, cb)) in zip(T, T[1:]):
         print(f"{name}={wb - wa}={cb - ca}")
     c = resource.getrusage(resource.RUSAGE_CHILDREN)
-    print(f"background compile (CPU of workers)=0={c.ru_utime + c.ru_stime}")
+    print(f"background compile (workers)=0={c.ru_utime + c.ru_stime}")
     """
 )
 

@@ -33,7 +33,7 @@ def _run(cache: Path) -> tuple[list[int], str]:
 
 def test_cold_cache_compiles_both_groups_in_the_background_then_nothing(tmp_path):
     (started, cached, total), err = _run(tmp_path)
-    assert (started, cached) == (2, total)
+    assert (started, cached) == (1, total)  # one worker for both groups
     assert "compiling IK kernels, once per machine" in err
     assert "compiling collision kernels, once per machine" in err
     (started, cached, total), err = _run(tmp_path)

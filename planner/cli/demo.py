@@ -98,7 +98,8 @@ def run(args: argparse.Namespace) -> int:
     dt = check_flags(args)
     from planner.cli import precompile
 
-    background = precompile.start()  # a cold cache: IK and collision kernels compile while we plan
+    # a cold cache: the collision kernels compile in a background process while we plan
+    background = precompile.start(("collision",))
     path = args.waypoints if args.waypoints is not None else demo_waypoints_path()
     waypoints = load_waypoints(path)
     robot = robots.load(args.robot or waypoints.robot or "ur5")

@@ -1,12 +1,18 @@
-"""Compile the IK and collision kernels in background processes while a command plans (cold cache only).
+"""Compile kernel groups in a background process while a command plans (cold cache only).
 
 On an empty numba cache a first ``python -m planner demo`` compiles three independent groups of kernels
-(spline, IK, collision; about 6, 7 and 5 s of CPU on the project's 2-core machine). :func:`start`
-launches one fresh process per uncached group other than the spline's (``python -m
-planner.cli.precompile GROUP``), which runs the group's kernels once on a tiny problem of the same
-types (so the same one signature per kernel) and leaves them in the cache; the command compiles the
-spline kernels itself meanwhile, and :meth:`Precompile.wait` blocks, before the first tick, until the
-workers are done, so the tracking loads every kernel from the cache. A warm cache starts nothing.
+(spline, IK, collision; about 4.4, 5.7 and 4.4 s of CPU on the project's 2-core machine, measured with
+numba's compile events). :func:`start` launches one fresh process for the named groups that are not
+cached (``python -m planner.cli.precompile GROUP ...``), which runs each group's kernels once on a tiny
+problem of the same types (so the same one signature per kernel) and leaves them in the cache, while
+the command goes on (and compiles the other groups itself); :meth:`Precompile.wait` blocks, before the
+first tick, until the worker is done, so the tracking loads those kernels from the cache. A warm cache
+starts nothing.
+
+The demo hands only the collision group to the background: the worker pays the imports (~1.5 s of
+CPU) and the machine is shared, so a worker compiling the IK too kept the main process waiting
+(measured on the project's machine under a load of ~2: IK and collision in the worker 23.6 s wall,
+the collision group alone 19.0 s, nothing in the background 21.4 s).
 
 A worker that fails costs nothing but its time: the command then compiles what is missing itself
 (numba's cache files are written to a temporary name and renamed, so two processes compiling the same
@@ -52,26 +58,28 @@ class Precompile:
 
 
 def start(groups: tuple[str, ...] = GROUPS) -> Precompile:
-    """Start one background compile process per group whose kernels are not all cached."""
+    """Start one background compile process for the groups whose kernels are not all cached.
+
+    One process for all of them, not one each: every worker pays the imports (numpy, numba, Pinocchio,
+    the package: ~1.5 s of CPU), and the main process compiles the spline kernels on the other core."""
     from planner import _numba_cache
 
     job = Precompile()
-    env = dict(os.environ)  # the workers import this very package, wherever it was imported from
-    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH", "")) if p)
+    pending = []
     for group in groups:
         label, kernels, seconds = _kernels(group)
-        if all(_numba_cache.is_cached(k) for k in kernels):
-            continue
-        _numba_cache.announce(label, kernels, seconds)
-        job.processes.append(
-            subprocess.Popen(
-                [sys.executable, "-m", "planner.cli.precompile", group],
-                stdout=subprocess.DEVNULL,
-                stderr=subprocess.DEVNULL,
-                env=env,
-            )
-        )
+        if not all(_numba_cache.is_cached(k) for k in kernels):
+            _numba_cache.announce(label, kernels, seconds)
+            pending.append(group)
+    if not pending:
+        return job
+    env = dict(os.environ)  # the worker imports this very package, wherever it was imported from
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH", "")) if p)
+    command = [sys.executable, "-m", "planner.cli.precompile", *pending]
+    job.processes.append(
+        subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    )
     return job
 
 
