@@ -283,4 +283,4 @@ class CollisionLimit:
 # (planner._numba_cache.announce, called by CollisionLimit); compile seconds measured on the project's
 # 2-core machine (an empty cache).
 COLLISION_KERNELS = (_forward, _ends, _pair_distances, _rows)
-COLLISION_COMPILE_SECONDS = 5.0
+COLLISION_COMPILE_SECONDS = 4.5
