@@ -39,3 +39,24 @@ def test_cold_cache_compiles_both_groups_in_the_background_then_nothing(tmp_path
     (started, cached, total), err = _run(tmp_path)
     assert (started, cached) == (0, total)
     assert "compiling" not in err
+
+
+FIRST_USERS = """
+import robots
+from planner.collision.limit import CollisionLimit
+from planner.ik import DifferentialIK
+robot = robots.load("ur5")
+for _ in range(2):
+    DifferentialIK(robot)
+    CollisionLimit(robot, self_collision=True)
+"""
+
+
+def test_first_users_announce_their_group_once_on_a_cold_cache(tmp_path):
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
+    env["PYTHONPATH"] = str(Path(planner.__file__).parent.parent)
+    proc = subprocess.run([sys.executable, "-c", FIRST_USERS], env=env, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    err = proc.stderr
+    assert err.count("compiling IK kernels, once per machine: ~6 s (2 of 2 not cached yet") == 1
+    assert err.count("compiling collision kernels, once per machine: ~4 s (4 of 4 not cached yet") == 1
