@@ -4,6 +4,7 @@ once and leaves every kernel of both cached; on the then-warm cache it starts no
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -60,3 +61,24 @@ def test_first_users_announce_their_group_once_on_a_cold_cache(tmp_path):
     err = proc.stderr
     assert err.count("compiling IK kernels, once per machine: ~6 s (2 of 2 not cached yet") == 1
     assert err.count("compiling collision kernels, once per machine: ~4 s (4 of 4 not cached yet") == 1
+
+
+CANCEL = """
+from planner.cli import precompile
+job = precompile.start(("collision",))
+worker = job.processes[0]
+try:
+    with job:
+        raise KeyError("planning failed")
+except KeyError:
+    pass
+print(worker.returncode, len(job.processes))
+"""
+
+
+def test_an_error_while_planning_stops_the_worker(tmp_path):
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
+    env["PYTHONPATH"] = str(Path(planner.__file__).parent.parent)
+    proc = subprocess.run([sys.executable, "-c", CANCEL], env=env, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == [str(-signal.SIGTERM), "0"]  # stopped, not waited for

@@ -98,24 +98,24 @@ def run(args: argparse.Namespace) -> int:
     dt = check_flags(args)
     from planner.cli import precompile
 
-    # a cold cache: the collision kernels compile in a background process while we plan
-    background = precompile.start(("collision",))
-    path = args.waypoints if args.waypoints is not None else demo_waypoints_path()
-    waypoints = load_waypoints(path)
-    robot = robots.load(args.robot or waypoints.robot or "ur5")
+    # a cold cache: the collision kernels compile in a background process while we plan (and are
+    # waited for before the first tick; an error while planning stops the process)
+    with precompile.start(("collision",)):
+        path = args.waypoints if args.waypoints is not None else demo_waypoints_path()
+        waypoints = load_waypoints(path)
+        robot = robots.load(args.robot or waypoints.robot or "ur5")
 
-    # plan: waypoints relative to the home tool pose are composed with it
-    reference = reference_for_robot(waypoints, robot)
-    t0, t1 = reference_horizon(reference)
-    check_ticks(t0, t1, dt, 0)
-    check_replay(t1 - t0, args.fps)
-    print(
-        f"planned: {len(waypoints)} waypoints from {path.name}, {reference.duration:.3g} s, "
-        f"method '{waypoints.method}', robot '{robot.name}'"
-    )
+        # plan: waypoints relative to the home tool pose are composed with it
+        reference = reference_for_robot(waypoints, robot)
+        t0, t1 = reference_horizon(reference)
+        check_ticks(t0, t1, dt, 0)
+        check_replay(t1 - t0, args.fps)
+        print(
+            f"planned: {len(waypoints)} waypoints from {path.name}, {reference.duration:.3g} s, "
+            f"method '{waypoints.method}', robot '{robot.name}'"
+        )
 
     # track and validate
-    background.wait()
     start = time.perf_counter()
     # q0=None: start from the configuration near home that matches the first waypoint
     from planner.cli.validate import collision_options

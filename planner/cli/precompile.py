@@ -56,6 +56,24 @@ class Precompile:
             p.wait()
         self.processes.clear()
 
+    def cancel(self) -> None:
+        """Stop the workers still running (a command that fails before it tracks leaves none behind;
+        a kernel cut short is simply compiled again by the next run)."""
+        for p in self.processes:
+            p.terminate()
+            p.wait()
+        self.processes.clear()
+
+    def __enter__(self) -> Precompile:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        """On an error inside the block, :meth:`cancel`; otherwise :meth:`wait`."""
+        if exc[0] is not None:
+            self.cancel()
+        else:
+            self.wait()
+
 
 def start(groups: tuple[str, ...] = GROUPS) -> Precompile:
     """Start one background compile process for the groups whose kernels are not all cached.
