@@ -14,7 +14,7 @@ import pytest
 import planner
 from planner.errors import InputError
 from planner.sweep import expand, load_sweep_spec, run_one
-from planner.sweep.engines import DaskEngine, LocalEngine
+from planner.sweep.engines import DaskEngine, LocalEngine, SerialEngine
 from planner.sweep.run import SUMMARY_FIELDS, TIMING_FIELDS
 
 pq = pytest.importorskip("pyarrow.parquet")
@@ -125,12 +125,19 @@ def test_dask_gives_the_same_table_even_when_a_worker_is_lost(serial, spec_file,
                                   dashboard_address=None) as cluster, distributed.Client(cluster) as client:
         result = planner.sweep(spec_file, tmp_path / "dask", client=client, progress=False)
         same_apart_from_timings(rows_by_hash(result.table), serial[1])
-        # a worker lost mid-sweep: Dask runs its task elsewhere; every finished row stays
+        # a worker lost mid-sweep: Dask runs its task elsewhere; every finished row stays. Runs of
+        # 2 s at 1 kHz (a few tenths of a second each) keep a run in flight after the first row, so
+        # the loss always hits one (the short runs above can all be done before a worker is closed).
+        slow = spec_file.parent / "slow.yaml"
+        slow.write_text("random: {count: 6, seed: 3, max_angle_deg: 12, duration: 2.0, waypoints: 3}\n"
+                        "robots: [ur5]\ndt: [0.001]\nsolver: [box]\nlatency: [0]\nnoise: [0.0]\n"
+                        "seeds: [0]\n")  # fmt: skip
+        configs = list(expand(load_sweep_spec(slow)))
         rows, lost = [], None
-        for row in DaskEngine(client=client, chunk=1).run(expand(load_sweep_spec(spec_file))):
+        for row in DaskEngine(client=client, chunk=1).run(configs):
             rows.append(row)
             if lost is None:
-                deadline = time.monotonic() + 5.0  # between two tasks a worker executes nothing
+                deadline = time.monotonic() + 30.0  # between two tasks a worker executes nothing
                 while not (busy := [n for n, w in cluster.workers.items() if w.state.executing]):
                     assert time.monotonic() < deadline, "no worker had a run in flight"
                     time.sleep(0.001)
@@ -138,7 +145,9 @@ def test_dask_gives_the_same_table_even_when_a_worker_is_lost(serial, spec_file,
                 worker = cluster.workers[lost]
                 cluster.sync(worker.close, executor_wait=False)
         assert len(client.nthreads()) == 1
-    same_apart_from_timings({r["hash"]: r for r in rows}, serial[1])
+    assert lost is not None and len(rows) == len(configs) == 6
+    truth = {r["hash"]: r for r in SerialEngine().run(configs)}
+    same_apart_from_timings({r["hash"]: r for r in rows}, truth)
 
 
 def test_local_pool_same_rows_and_a_killed_worker_loses_nothing(serial, spec_file, tmp_path):
