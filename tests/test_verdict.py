@@ -527,3 +527,81 @@ def test_usage_based_binding_reasons_for_a_result_without_a_record():
     s = _crafted(v=v, orientation_error=oe, acceleration_limit=acc).summary()
     assert any("joint velocity limit binding: joint 'j2' reached its limit 3.2 rad/s at t = 0.15 s (25 "
                "ticks at a limit)" in r for r in s["reasons"]), s["reasons"]
+
+
+def test_an_empty_run_reports_how_it_ends_as_at_rest():
+    e3 = np.zeros((0, 3))
+    r = _crafted(t=np.zeros(0), q=np.zeros((0, NQ)), v=np.zeros((0, NQ)), rotation=np.zeros((0, 3, 3)),
+                 position=e3, reference_rotation=np.zeros((0, 3, 3)), reference_position=e3,
+                 reference_angular_velocity=e3, angular_velocity=e3, orientation_error=np.zeros(0),
+                 position_error=np.zeros(0), angular_velocity_error=np.zeros(0), manipulability=np.zeros(0),
+                 solve_time=np.zeros(0), fallback=np.zeros(0, bool))  # fmt: skip
+    s = r.summary()
+    assert (s["final_joint_speed_max"], s["final_velocity_usage"], s["final_stop_time"]) == (0.0, 0.0, 0.0)
+    assert s["stops_within_position_limits"] is True
+
+
+def test_final_motion_with_more_configuration_than_velocity_coordinates():
+    # a configuration with one more coordinate than the velocity (a continuous joint as cos/sin): the
+    # speed figures come from v; the stop check needs q = angles and is left out (reported as True)
+    base = _crafted()
+    q = np.zeros((N, NQ + 1))
+    v = np.zeros((N, NQ))
+    v[:, 2] = np.minimum(np.arange(N) * 0.05, 1.6)  # ends at 1.6 rad/s within both limits
+    lo, hi = np.append(base.position_lower, -1.0), np.append(base.position_upper, 1.0)
+    s = _crafted(q=q, v=v, position_lower=lo, position_upper=hi).summary()
+    assert s["final_joint_speed_max"] == pytest.approx(1.6, rel=1e-12)
+    assert s["final_velocity_usage"] == pytest.approx(1.6 / 3.2, rel=1e-12)
+    assert s["final_stop_time"] == pytest.approx(1.6 / 6.0, rel=1e-12)
+    assert s["stops_within_position_limits"] is True
+
+
+def test_errors_name_the_item():
+    from planner.errors import InputError
+
+    with pytest.raises(InputError) as info:
+        Tolerances(orientation_error_max=-1.0)
+    assert info.value.item == "orientation_error_max"
+    with pytest.raises(InputError) as info:
+        _crafted().summary(3)
+    assert info.value.item == "tolerances"
+
+
+def test_a_non_finite_record_names_its_first_time_only_for_per_tick_arrays():
+    oe = np.zeros(N)
+    oe[13] = np.nan
+    s = _crafted(orientation_error=oe).summary()
+    assert any(r == f"orientation_error is not finite (1 of {N} rows, first at t = 0.13 s): the run is not "
+                    "checked" for r in s["reasons"]), s["reasons"]
+    lim = _crafted().velocity_limit.copy()
+    lim[3] = np.inf
+    s = _crafted(velocity_limit=lim).summary()
+    assert any(r == f"velocity_limit is not finite (1 of {NQ} rows): the run is not checked"
+               for r in s["reasons"]), s["reasons"]
+    lo = _crafted().position_lower.copy()
+    lo[0] = np.inf  # +inf is no lower limit: refused (only -inf means "none")
+    reasons = _crafted(position_lower=lo).summary()["reasons"]
+    assert any(r.startswith("position_lower is not finite") for r in reasons)
+
+
+def test_a_single_kind_of_binding_is_named_and_unnamed_joints_fall_back_to_their_index():
+    rec = _binding({k: [(4, 2)] for k in range(5, 9)})  # velocity only
+    oe = np.zeros(N)
+    oe[20] = 0.02
+    for names, label in ((tuple(f"j{i}" for i in range(NQ)), "j4"), ((), "4")):
+        s = _crafted(binding=rec, orientation_error=oe, joint_names=names).summary()
+        text = "\n".join(s["reasons"])
+        assert f"joint velocity limit binding: joint '{label}' held at its velocity limit 3.2 rad/s" in text
+        assert text.count("limit binding") == 1
+
+
+def test_a_clearance_verdict_joins_the_summary():
+    class FakeClearance:  # what planner.collision.clearance.Clearances gives the summary
+        def summary(self):
+            return {"min_clearance": 0.012, "collision_free": True}
+
+        def reasons(self):
+            return []
+
+    s = _crafted(clearance=FakeClearance()).summary()
+    assert s["min_clearance"] == 0.012 and s["collision_free"] is True and s["passed"]
