@@ -28,7 +28,7 @@ def spec_of(**changes):
         ({"dt": 0.001}, r"dt: expected a list \(one value is \[0.001\]\)"),
         ({"dt": [0.0]}, r"dt: expected a number > 0, got 0.0"),
         ({"robots": ["ur6"]}, r"robots: unknown robot 'ur6'; known robots: panda, .*ur10, .*ur5\b"),
-        ({"solver": ["gurobi"]}, r"solver: unknown or uninstalled QP solver 'gurobi'; installed: .*osqp"),
+        ({"solver": ["gurobi"]}, r"solver: unknown or uninstalled QP solver 'gurobi'; installed: box, .*osqp"),
         ({"latency": [1.5]}, r"latency: expected a whole number, got 1.5"),
         ({"seeds": [True]}, r"seeds: expected a whole number, got True"),
         ({"noise": [-1e-3]}, r"noise: expected a number >= 0, got -0.001"),
@@ -53,6 +53,11 @@ def test_bad_specs_name_the_key(changes, match):
     with pytest.raises(SweepSpecError, match=match) as info:
         spec_of(**changes)
     assert isinstance(info.value, InputError)
+
+
+def test_the_compiled_box_solver_is_a_sweep_solver():
+    # 'box' is the default of track and validate; the spec used to refuse it as an uninstalled backend
+    assert spec_of(solver=["box", "osqp"]).solver == ("box", "osqp")
 
 
 def test_yaml_errors_name_the_file_line(tmp_path):

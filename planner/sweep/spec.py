@@ -287,7 +287,9 @@ class _Checker:
     def solver(self, value: Any) -> str:
         import qpsolvers
 
-        known = sorted(qpsolvers.available_solvers)
+        from planner.ik.backends import BOX
+
+        known = [BOX, *sorted(qpsolvers.available_solvers)]  # 'box', the default of track and validate
         if not isinstance(value, str) or value not in known:
             raise self.fail("solver", f"unknown or uninstalled QP solver {value!r}; "
                                      f"installed: {', '.join(known)}")
