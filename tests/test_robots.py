@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 
 import numpy as np
 import pinocchio as pin
@@ -71,6 +72,15 @@ def test_unknown_robot_lists_the_known_ones():
     match = rf"unknown robot 'kuka'; known robots: {known} \(or give a URDF"
     with pytest.raises(InputError, match=match) as info:
         robots.load("kuka")
+    assert info.value.item == "robot"
+
+
+@pytest.mark.parametrize("name", sorted(robots.UNSUPPORTED))
+def test_an_unsupported_arm_says_why_not_unknown(name):
+    # these are example-robot-data arms: "unknown robot 'kinova'" read as a typo and hid the reason
+    match = rf"robot '{name}' is not supported: {re.escape(robots.UNSUPPORTED[name])}; supported robots: "
+    with pytest.raises(InputError, match=match) as info:
+        robots.load(name)
     assert info.value.item == "robot"
 
 
