@@ -72,6 +72,7 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     import robots
+    from planner.cli.flags import check_out_folder
     from planner.errors import InputError
     from planner.io.waypoints import load_waypoints
     from planner.retiming.report import format_retiming, retiming_summary, write_retiming_report
@@ -87,6 +88,8 @@ def run(args: argparse.Namespace) -> int:
     out = args.out or args.waypoints.with_name(f"{args.waypoints.stem}.retimed{args.waypoints.suffix}")
     if out.exists() and out.is_dir():
         raise InputError(f"--out {out} is a folder; expected a waypoint file name", item="--out")
+    if args.report is not None:
+        check_out_folder(args.report, "--report")  # before the work, not a traceback after it
     waypoints = load_waypoints(args.waypoints)
     robot = robots.load(args.robot or waypoints.robot or "ur5")
     reference = reference_for_robot(waypoints, robot)
