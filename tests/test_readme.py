@@ -30,3 +30,16 @@ def test_ci_runs_the_readme_commands_verbatim():
     ci = (REPO / ".ci" / "run").read_text()
     assert tests in ci.splitlines()
     assert main_job.split("&& ")[-1] in ci.splitlines()  # CI installs first, then runs the main job
+
+
+def test_layout_table_is_one_table_naming_every_subpackage():
+    # a blank line inside the table used to cut it after `planner/retiming/`: the rows below it
+    # (collision, validation, io, viz, cli, sweep, ...) rendered as loose text, not as the table
+    layout = README.split("## Layout", 1)[1].lstrip("\n")
+    table = layout.split("\n\n", 1)[0].splitlines()
+    assert all(line.startswith("|") for line in table), table
+    rows = "\n".join(table)
+    for init in sorted((REPO / "planner").glob("*/__init__.py")):
+        assert f"`planner/{init.parent.name}/`" in rows, init.parent.name
+    for folder in ("robots/", "tests/", "benchmarks/", "examples/"):
+        assert f"`{folder}`" in rows, folder
