@@ -150,7 +150,12 @@ def test_urscript_is_for_ur_robots_only(run, tmp_path):
     "formats, options, match",
     [
         ("csv,zip", {}, r"unknown export format zip; formats: csv, rosbag, urscript"),
-        ([], {}, r"unknown export format \(none\)"),
+        ([], {}, r"export formats must be non-empty names, got \[\]"),
+        ("csv,,rosbag", {}, r"export formats must be non-empty names, got 'csv,,rosbag'"),  # was '\(none\)'
+        (["csv", 1], {}, r"export formats must be non-empty names, got \['csv', 1\]"),  # was AttributeError
+        ("rosbag", {"start_time_ns": -1}, r"start_time_ns must be a whole number of nanoseconds in \[0, "),
+        ("csv,rosbag", {"start_time_ns": 1.5}, r"start_time_ns .* got 1.5"),  # was truncated silently
+        ("csv,rosbag", {"start_time_ns": 2**63 - 1}, r"start_time_ns .* got 9223372036854775807"),
         ("urscript", {"urscript_period": 0.0025},
          r"urscript_period must be a positive whole multiple of the run's dt 0.001 s, got 0.0025"),
     ],

@@ -248,12 +248,24 @@ def write_rosbag(result: Any, path: str | os.PathLike[str], summary: dict[str, A
 
 def parse_formats(formats: str | Sequence[str]) -> list[str]:
     """The export formats asked for (a list or a comma-separated string), checked, duplicates dropped."""
-    items = [f.strip().lower() for f in (formats.split(",") if isinstance(formats, str) else formats)]
+    given = formats.split(",") if isinstance(formats, str) else list(formats)
+    if not given or any(not isinstance(f, str) or not f.strip() for f in given):
+        raise InputError(f"export formats must be non-empty names, got {formats!r}; formats: "
+                         f"{', '.join(FORMATS)}", item="export")  # fmt: skip
+    items = [f.strip().lower() for f in given]
     bad = [f for f in items if f not in FILE_NAMES]
-    if bad or not items:
-        raise InputError(f"unknown export format {', '.join(bad) or '(none)'}; formats: {', '.join(FORMATS)}",
+    if bad:
+        raise InputError(f"unknown export format {', '.join(bad)}; formats: {', '.join(FORMATS)}",
                          item="export")  # fmt: skip
     return list(dict.fromkeys(items))
+
+
+def _check_start_time_ns(value: Any, span: float) -> None:
+    """A bag's first stamp: a whole number of nanoseconds >= 0 whose last stamp fits an int64."""
+    top = 2**63 - 1 - math.ceil(span * 1e9)
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 0 <= int(value) <= top:
+        raise InputError(f"start_time_ns must be a whole number of nanoseconds in [0, {top}], got {value!r}",
+                         item="start_time_ns")  # fmt: skip
 
 
 def export(
@@ -279,7 +291,8 @@ def export(
 
     Raises:
         ExportRefusedError: the run did not pass and ``force`` is False (nothing is written).
-        InputError: an unknown format, a URScript for a robot that is not a UR, a bad period.
+        InputError: an unknown format, a URScript for a robot that is not a UR, a bad period, a bad
+            ``start_time_ns`` (nothing is written).
     """
     asked = parse_formats(FORMATS if formats is None else formats)
     summary = result.summary(tolerances)
@@ -289,7 +302,9 @@ def export(
                                  "to export it anyway", reasons=summary["reasons"])  # fmt: skip
     if formats is None and not set(result.joint_names) >= set(UR_JOINTS):
         asked.remove("urscript")
-    if "urscript" in asked:  # check before writing anything
+    if "rosbag" in asked:  # check before writing anything
+        _check_start_time_ns(start_time_ns, float(result.t[-1] - result.t[0]))
+    if "urscript" in asked:
         _ur_order(result)
         _servo_indices(len(result), result.dt, urscript_period)
     out = Path(out_dir)
