@@ -296,3 +296,22 @@ def test_table_merges_parts_of_an_older_schema_with_nulls(tmp_path):
     assert merged.schema.equals(SCHEMA)
     assert merged.column("hash").to_pylist() == ["a" * 64, "b" * 64]
     assert merged.column("cpu_time").to_pylist() == [None, 0.5]
+
+
+def test_a_script_calling_sweep_without_a_main_guard_is_told_why(tmp_path):
+    # local workers re-import the main script; without the guard every worker died with
+    # multiprocessing's generic bootstrapping error and each row read only "WorkerLost"
+    import subprocess
+    import sys
+
+    script = tmp_path / "unguarded.py"
+    script.write_text(
+        "import planner\n"
+        "spec = {'random': {'count': 1, 'seed': 3, 'max_angle_deg': 10, 'duration': 0.2}, 'robots': ['ur5'],\n"
+        "        'dt': [0.004], 'solver': ['box'], 'latency': [0], 'noise': [0.0], 'seeds': [0]}\n"
+        "planner.sweep(spec, 'out', workers=1, progress=False)\n"
+    )
+    proc = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=300)  # fmt: skip
+    assert "PlannerError: planner.sweep was called while a sweep worker imported the main script: call it " \
+           'under `if __name__ == "__main__":`' in proc.stderr, proc.stderr[-2000:]

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from planner.errors import InputError
+from planner.errors import InputError, PlannerError
 from planner.sweep.grid import RunConfig, expand
 from planner.sweep.spec import SweepSpec, load_sweep_spec
 
@@ -102,6 +102,17 @@ class _Progress:
             self.bar.close()
 
 
+def _refuse_in_worker_bootstrap() -> None:
+    """Local workers start by ``forkserver``/``spawn``, which re-import the caller's main script: a
+    script calling :func:`run_sweep` at top level would call it again in every worker, which then died
+    with multiprocessing's generic bootstrapping error and every row read ``WorkerLost``."""
+    import multiprocessing as mp
+
+    if getattr(mp.current_process(), "_inheriting", False):  # multiprocessing's own test, spawn.py
+        raise PlannerError("planner.sweep was called while a sweep worker imported the main script: call "
+                           "it under `if __name__ == \"__main__\":` (local workers re-import the script)")
+
+
 def run_sweep(
     spec: Any,
     out: str | os.PathLike[str] = "sweep-out",
@@ -134,7 +145,10 @@ def run_sweep(
     Raises:
         InputError: a bad spec (:class:`~planner.sweep.spec.SweepSpecError`), engine, scheduler, keep
             or out folder, or an option this version of the library lacks (retime, obstacles).
+        PlannerError: called while a local worker re-imports the caller's main script (the call is
+            not under ``if __name__ == "__main__":``).
     """
+    _refuse_in_worker_bootstrap()
     try:
         from planner.sweep.summary import summarize, write_summary
         from planner.sweep.table import ResultTable
