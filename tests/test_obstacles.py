@@ -132,6 +132,16 @@ def test_bad_files_name_the_obstacle_and_line(text, match):
         parse_obstacles(text, source="scene.yaml")
 
 
+def test_an_unreadable_mesh_file_is_named_with_its_line(tmp_path):
+    # it used to pass the parser and fail later with coal's multi-line C++ message, no line or obstacle
+    (tmp_path / "part.stl").write_text("this is not a mesh\n")
+    scene = tmp_path / "scene.yaml"
+    scene.write_text("obstacles:\n  - name: part\n    mesh: part.stl\n    position: [0.5, 0, 0]\n")
+    match = r"scene.yaml, line 3, obstacle 'part': mesh: cannot read mesh file '.*part.stl' \(not a mesh format"
+    with pytest.raises(ObstacleFileError, match=match):
+        load_obstacles(scene)
+
+
 def test_bad_obstacle_in_a_waypoint_file_is_an_input_error():
     text = (
         "waypoints:\n  - {time: 0, rpy_deg: [180, 0, 0]}\n  - {time: 1, rpy_deg: [180, 0, 90]}\n"

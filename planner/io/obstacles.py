@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from planner.collision.geometry import SHAPES, Obstacle
+from planner.collision.geometry import SHAPES, Obstacle, mesh_vertices
 from planner.errors import InputError
 from planner.io.safeload import FileFormatError, is_json_path, load_json, load_yaml, read_text_file
 from planner.io.waypoints import ORIENTATION_KEYS, _Checker, _yaml_lines
@@ -156,6 +156,11 @@ def _obstacle(c: _ObstacleChecker, path: tuple, ob: Mapping, base_dir: str | Pat
         mesh_path = Path(value) if base_dir is None or Path(value).is_absolute() else Path(base_dir) / value
         if not mesh_path.is_file():
             raise c.fail(p, f"no such mesh file: {str(mesh_path)!r}")
+        try:  # a file coal cannot read is named here with its line, not later as a bare C++ message
+            mesh_vertices(str(mesh_path))
+        except InputError:
+            raise c.fail(p, f"cannot read mesh file {str(mesh_path)!r} (not a mesh format coal reads: "
+                            "STL, OBJ, DAE, PLY, ...)") from None  # fmt: skip
         mesh, size = str(mesh_path), ()
     elif SHAPES[shape] == 1:
         size = (c.number(p, value, positive=True),)
