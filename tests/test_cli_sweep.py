@@ -62,13 +62,21 @@ def test_a_failing_run_gives_exit_code_1(spec, tmp_path, capsys):
     ("extra", "match"),
     [
         (["--engine", "dask"], "--engine dask needs --scheduler tcp://HOST:PORT"),
-        (["--workers", "0"], "workers must be a whole number >= 1, got 0"),
-        (["--keep", "worst"], "keep must be 'worst:N'"),
+        (["--workers", "0"], "error: --workers must be a whole number >= 1, got 0"),  # named 'workers'
+        (["--keep", "worst"], "error: --keep must be 'worst:N'"),
+        (["--chunk", "0"], "error: --chunk is for --engine dask, not 'local'"),  # said 'client=, scheduler='
+        (["--engine", "serial", "--chunk", "2"], "error: --chunk is for --engine dask, not 'serial'"),
     ],
 )
 def test_bad_options_exit_2_naming_them(spec, tmp_path, capsys, extra, match):
     assert main(["sweep", str(spec), "--out", str(tmp_path / "o"), "--quiet", *extra]) == 2
     assert match in capsys.readouterr().err
+
+
+def test_an_out_that_is_a_file_names_the_flag(spec, tmp_path, capsys):
+    (tmp_path / "taken").write_text("x")
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "taken"), "--quiet"]) == 2
+    assert f"error: --out {tmp_path / 'taken'} exists and is not a folder" in capsys.readouterr().err
 
 
 def test_bad_spec_exits_2_with_its_line(tmp_path, capsys):

@@ -39,6 +39,9 @@ def register(subparsers: Any) -> None:
     p.set_defaults(func=run)
 
 
+_FLAGS = ("out", "workers", "keep", "chunk")
+
+
 def _terminate(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt
 
@@ -49,11 +52,17 @@ def run(args: argparse.Namespace) -> int:
 
     if args.engine == "dask" and args.scheduler is None:
         raise InputError("--engine dask needs --scheduler tcp://HOST:PORT", item="--scheduler")
+    if args.chunk is not None and args.engine != "dask":
+        raise InputError(f"--chunk is for --engine dask, not {args.engine or 'local'!r}", item="--chunk")
     previous = signal.signal(signal.SIGTERM, _terminate)  # a batch system's stop keeps the rows, as Ctrl-C
     try:
         result = run_sweep(args.spec, args.out, engine=args.engine, workers=args.workers,
                            scheduler=args.scheduler, chunk=args.chunk, keep=args.keep,
                            progress=not args.quiet)  # fmt: skip
+    except InputError as exc:  # name the flag, not the keyword of planner.sweep ("out ..." -> "--out ...")
+        if exc.item in _FLAGS and str(exc).startswith(f"{exc.item} "):
+            raise InputError(f"--{exc}", item=f"--{exc.item}") from None
+        raise
     except KeyboardInterrupt:
         print(f"interrupted: the finished runs are in {args.out}; run the same command to resume",
               file=sys.stderr)  # fmt: skip
