@@ -139,6 +139,12 @@ def test_limit_refuses_bad_obstacles(ur5):
         CollisionLimit(ur5, [ball, ball])
     with pytest.raises(InputError, match=r"obstacles\[0\] must be an Obstacle, got dict"):
         CollisionLimit(ur5, [{"name": "x"}])
+    # a scene path (or one obstacle) was read character by character: "obstacles[0] ... got str"
+    with pytest.raises(InputError, match=r"obstacles must be a list of Obstacle \(planner.load_obstacles\(path\) "
+                                         r"reads a scene file\), got str 'table.yaml'"):
+        CollisionLimit(ur5, "table.yaml")
+    with pytest.raises(InputError, match=r"obstacles must be a list of Obstacle .*, got Obstacle"):
+        CollisionLimit(ur5, ball)
     bad = Obstacle("ball", "sphere", (0.1,), None, [1, 0, 0], ignore=("elbow",))
     with pytest.raises(InputError, match=r"obstacle 'ball': ignore names unknown link 'elbow'"):
         CollisionLimit(ur5, [bad])

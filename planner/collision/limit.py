@@ -27,6 +27,7 @@ of the distance in ``tests/test_collision_limit.py``.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from typing import Any
 
@@ -153,6 +154,10 @@ class CollisionLimit:
             from dataclasses import replace
 
             self.settings = replace(settings, **overrides)
+        if isinstance(obstacles, (str, bytes, os.PathLike, Obstacle)):  # a path read as its characters
+            raise InputError(f"obstacles must be a list of Obstacle (planner.load_obstacles(path) reads a "
+                             f"scene file), got {type(obstacles).__name__} {obstacles!r}"[:300],
+                             item="obstacles")  # fmt: skip
         self.obstacles = tuple(obstacles)
         for i, o in enumerate(self.obstacles):
             if not isinstance(o, Obstacle):
