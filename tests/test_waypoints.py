@@ -425,3 +425,51 @@ def test_json_duplicate_keys_are_refused_like_yaml():
     text = '{"waypoints": [{"time": 0, "rpy_deg": [0, 0, 0]}, {"time": 1, "time": 2, "rpy_deg": [0, 0, 0]}]}'
     with pytest.raises(WaypointFileError, match=r"plan\.json, line 1: duplicate key 'time' in a JSON object"):
         parse_waypoints(text, format="json", source="plan.json")
+
+
+TETRA_STL = """solid t
+facet normal 0 0 -1
+outer loop
+vertex 0 0 0
+vertex 1 0 0
+vertex 0 1 0
+endloop
+endfacet
+facet normal 0 -1 0
+outer loop
+vertex 0 0 0
+vertex 0 0 1
+vertex 1 0 0
+endloop
+endfacet
+endsolid t
+"""
+
+
+@pytest.mark.parametrize("fmt", ["yaml", "json"])
+def test_save_keeps_the_obstacles(tmp_path, rng, fmt):
+    # save (and so `python -m planner plan`) used to drop the file's obstacles: the retimed file then
+    # validated without its environment
+    (tmp_path / "part.stl").write_text(TETRA_STL)
+    rpy = rng.uniform(-90, 90, 3).round(3).tolist()
+    text = textwrap.dedent(f"""\
+        waypoints:
+          - {{time: 0, rpy_deg: [180, 0, 0]}}
+          - {{time: 1.5, rpy_deg: [180, 0, 90]}}
+        obstacles:
+          - {{name: table, box: [1.6, 1.6, 0.05], position: [0, 0, -0.025], rpy_deg: {rpy}, ignore: [base_link]}}
+          - {{name: ball, sphere: 0.05, position: [0.4, 0.3, 0.4]}}
+          - {{name: wall, plane: [-1, 0, 0, -0.9]}}
+          - {{name: part, mesh: part.stl, scale: [0.001, 0.002, 0.003], position: [0.5, -0.3, 0]}}
+        """)
+    (tmp_path / "in.yaml").write_text(text)
+    w = load_waypoints(tmp_path / "in.yaml")
+    back = load_waypoints(w.save(tmp_path / "sub" / f"out.{fmt}"))  # another folder: the mesh still found
+    assert [o.name for o in back.obstacles] == ["table", "ball", "wall", "part"]
+    for a, b in zip(w.obstacles, back.obstacles, strict=True):
+        assert (a.shape, a.size, a.ignore, tuple(a.scale)) == (b.shape, b.size, b.ignore, tuple(b.scale))
+        np.testing.assert_allclose(b.rotation, a.rotation, atol=1e-15)
+        np.testing.assert_array_equal(b.position, a.position)
+    assert back.obstacles[3].mesh == str(tmp_path / "part.stl")
+    np.testing.assert_allclose(back.obstacles[0].rotation, Rotation.from_euler("xyz", rpy, degrees=True).as_matrix(),
+                               atol=1e-15)  # fmt: skip

@@ -42,7 +42,7 @@ from planner.errors import InputError
 from planner.io.safeload import FileFormatError, is_json_path, load_json, load_yaml, read_text_file
 from planner.io.waypoints import ORIENTATION_KEYS, _Checker, _yaml_lines
 
-__all__ = ["OBSTACLE_KEYS", "ObstacleFileError", "load_obstacles", "obstacles_from_list", "parse_obstacles"]
+__all__ = ["OBSTACLE_KEYS", "ObstacleFileError", "load_obstacles", "obstacle_to_dict", "obstacles_from_list", "parse_obstacles"]
 
 OBSTACLE_KEYS = ("name", *SHAPES, "position", *ORIENTATION_KEYS, "scale", "ignore")
 _FILE_KEYS = ("version", "description", "obstacles")
@@ -260,3 +260,25 @@ def _waypoint_file_keys() -> tuple[str, ...]:
 
 
 _WAYPOINT_FILE_KEYS = _waypoint_file_keys()  # a waypoint file may serve as the obstacle file
+
+
+def obstacle_to_dict(o: Obstacle) -> dict[str, Any]:
+    """One obstacle in the file format (inverse of the parser): its shape's value, ``position`` [m] and
+    ``quaternion`` (x, y, z, w), a mesh's absolute path and scale, ``ignore``; a plane has no pose."""
+    import os
+
+    from scipy.spatial.transform import Rotation
+
+    out: dict[str, Any] = {"name": o.name}
+    if o.shape == "mesh":
+        out["mesh"] = os.path.abspath(str(o.mesh))
+        if tuple(o.scale) != (1.0, 1.0, 1.0):
+            out["scale"] = [float(x) for x in o.scale]
+    else:
+        out[o.shape] = float(o.size[0]) if SHAPES[o.shape] == 1 else [float(x) for x in o.size]
+    if o.shape != "plane":
+        out["position"] = [float(x) for x in o.position]
+        out["quaternion"] = [float(x) for x in Rotation.from_matrix(o.rotation).as_quat(canonical=True)]
+    if o.ignore:
+        out["ignore"] = list(o.ignore)
+    return out

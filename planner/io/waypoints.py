@@ -672,6 +672,10 @@ class WaypointSet:
                 wp["position"] = [float(x) for x in self.positions[i]]
             waypoints.append(wp)
         out["waypoints"] = waypoints
+        if self.obstacles:  # the run's environment travels with the file (plan's output kept none)
+            from planner.io.obstacles import obstacle_to_dict
+
+            out["obstacles"] = [obstacle_to_dict(o) for o in self.obstacles]
         return out
 
     def dumps(self, format: str = "yaml") -> str:
