@@ -330,8 +330,9 @@ def load(
     elif str(name).lower().endswith(".urdf") or os.path.isfile(str(name)):
         models, spec = load_urdf(name, package_dirs=package_dirs, srdf=srdf, tool_frame=tool_frame)
     elif str(name).lower() in UNSUPPORTED:  # an example-robot-data arm this library cannot drive: say why
-        raise InputError(f"robot '{name}' is not supported: {UNSUPPORTED[str(name).lower()]}; supported robots: "
-                         f"{', '.join(available())} (or give a URDF file path)", item="robot")
+        raise InputError(f"robot '{name}' is not supported: {UNSUPPORTED[str(name).lower()]}; "
+                         f"supported robots: {', '.join(available())} (or give a URDF file path)",
+                         item="robot")  # fmt: skip
     else:
         raise InputError(
             f"unknown robot '{name}'; known robots: {', '.join(available())} (or give a URDF file path)",

@@ -67,7 +67,7 @@ def test_plan_refuses_a_report_folder_that_is_a_file_before_the_work(capsys, tmp
     # `--report FILE` used to end in a raw FileExistsError traceback (exit 1) after the retiming
     taken = tmp_path / "taken.json"
     taken.write_text("{}")
-    code, out, err = run(capsys, "plan", DEMO, "--out", tmp_path / "x.yaml", "--report", taken)
+    code, _, err = run(capsys, "plan", DEMO, "--out", tmp_path / "x.yaml", "--report", taken)
     assert code == 2 and err.startswith(f"error: --report {taken} exists and is not a folder"), err
     assert "Traceback" not in err and not (tmp_path / "x.yaml").exists()
 

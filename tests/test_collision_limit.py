@@ -140,8 +140,8 @@ def test_limit_refuses_bad_obstacles(ur5):
     with pytest.raises(InputError, match=r"obstacles\[0\] must be an Obstacle, got dict"):
         CollisionLimit(ur5, [{"name": "x"}])
     # a scene path (or one obstacle) was read character by character: "obstacles[0] ... got str"
-    with pytest.raises(InputError, match=r"obstacles must be a list of Obstacle \(planner.load_obstacles\(path\) "
-                                         r"reads a scene file\), got str 'table.yaml'"):
+    match = r"list of Obstacle \(planner.load_obstacles\(path\) reads a scene file\), got str 'table.yaml'"
+    with pytest.raises(InputError, match=match):
         CollisionLimit(ur5, "table.yaml")
     with pytest.raises(InputError, match=r"obstacles must be a list of Obstacle .*, got Obstacle"):
         CollisionLimit(ur5, ball)

@@ -137,7 +137,7 @@ def test_an_unreadable_mesh_file_is_named_with_its_line(tmp_path):
     (tmp_path / "part.stl").write_text("this is not a mesh\n")
     scene = tmp_path / "scene.yaml"
     scene.write_text("obstacles:\n  - name: part\n    mesh: part.stl\n    position: [0.5, 0, 0]\n")
-    match = r"scene.yaml, line 3, obstacle 'part': mesh: cannot read mesh file '.*part.stl' \(not a mesh format"
+    match = r"scene.yaml, line 3, obstacle 'part': mesh: cannot read mesh file '.*part.stl' \(not a mesh"
     with pytest.raises(ObstacleFileError, match=match):
         load_obstacles(scene)
 

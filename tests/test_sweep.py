@@ -307,8 +307,9 @@ def test_a_script_calling_sweep_without_a_main_guard_is_told_why(tmp_path):
     script = tmp_path / "unguarded.py"
     script.write_text(
         "import planner\n"
-        "spec = {'random': {'count': 1, 'seed': 3, 'max_angle_deg': 10, 'duration': 0.2}, 'robots': ['ur5'],\n"
-        "        'dt': [0.004], 'solver': ['box'], 'latency': [0], 'noise': [0.0], 'seeds': [0]}\n"
+        "spec = {'random': {'count': 1, 'seed': 3, 'max_angle_deg': 10, 'duration': 0.2},\n"
+        "        'robots': ['ur5'], 'dt': [0.004], 'solver': ['box'], 'latency': [0], 'noise': [0.0],\n"
+        "        'seeds': [0]}\n"
         "planner.sweep(spec, 'out', workers=1, progress=False)\n"
     )
     proc = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True,

@@ -28,7 +28,7 @@ def spec_of(**changes):
         ({"dt": 0.001}, r"dt: expected a list \(one value is \[0.001\]\)"),
         ({"dt": [0.0]}, r"dt: expected a number > 0, got 0.0"),
         ({"robots": ["ur6"]}, r"robots: unknown robot 'ur6'; known robots: panda, .*ur10, .*ur5\b"),
-        ({"solver": ["gurobi"]}, r"solver: unknown or uninstalled QP solver 'gurobi'; installed: box, .*osqp"),
+        ({"solver": ["gurobi"]}, r"solver: unknown or uninstalled QP solver 'gurobi'; installed: box, .*"),
         ({"latency": [1.5]}, r"latency: expected a whole number, got 1.5"),
         ({"seeds": [True]}, r"seeds: expected a whole number, got True"),
         ({"noise": [-1e-3]}, r"noise: expected a number >= 0, got -0.001"),

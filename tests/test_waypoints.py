@@ -457,7 +457,8 @@ def test_save_keeps_the_obstacles(tmp_path, rng, fmt):
           - {{time: 0, rpy_deg: [180, 0, 0]}}
           - {{time: 1.5, rpy_deg: [180, 0, 90]}}
         obstacles:
-          - {{name: table, box: [1.6, 1.6, 0.05], position: [0, 0, -0.025], rpy_deg: {rpy}, ignore: [base_link]}}
+          - {{name: table, box: [1.6, 1.6, 0.05], position: [0, 0, -0.025], rpy_deg: {rpy},
+             ignore: [base_link]}}
           - {{name: ball, sphere: 0.05, position: [0.4, 0.3, 0.4]}}
           - {{name: wall, plane: [-1, 0, 0, -0.9]}}
           - {{name: part, mesh: part.stl, scale: [0.001, 0.002, 0.003], position: [0.5, -0.3, 0]}}
@@ -471,5 +472,5 @@ def test_save_keeps_the_obstacles(tmp_path, rng, fmt):
         np.testing.assert_allclose(b.rotation, a.rotation, atol=1e-15)
         np.testing.assert_array_equal(b.position, a.position)
     assert back.obstacles[3].mesh == str(tmp_path / "part.stl")
-    np.testing.assert_allclose(back.obstacles[0].rotation, Rotation.from_euler("xyz", rpy, degrees=True).as_matrix(),
-                               atol=1e-15)  # fmt: skip
+    truth = Rotation.from_euler("xyz", rpy, degrees=True).as_matrix()
+    np.testing.assert_allclose(back.obstacles[0].rotation, truth, atol=1e-15)

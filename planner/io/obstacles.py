@@ -42,7 +42,8 @@ from planner.errors import InputError
 from planner.io.safeload import FileFormatError, is_json_path, load_json, load_yaml, read_text_file
 from planner.io.waypoints import ORIENTATION_KEYS, _Checker, _yaml_lines
 
-__all__ = ["OBSTACLE_KEYS", "ObstacleFileError", "load_obstacles", "obstacle_to_dict", "obstacles_from_list", "parse_obstacles"]
+__all__ = ["OBSTACLE_KEYS", "ObstacleFileError", "load_obstacles", "obstacle_to_dict", "obstacles_from_list",
+           "parse_obstacles"]
 
 OBSTACLE_KEYS = ("name", *SHAPES, "position", *ORIENTATION_KEYS, "scale", "ignore")
 _FILE_KEYS = ("version", "description", "obstacles")
