@@ -92,6 +92,7 @@ def test_help_states_each_default_once_without_markup(command):
         (["--noise=nan"], r"--noise must be finite and >= 0 \[rad\], got nan"),
         (["--settle-time=0.06"], r"--settle-time 0.06 s is not shorter than the 0.06 s run"),
         (["--tol-position-max=inf"], r"--tol-position-max must be finite and >= 0 \[m\], got inf"),
+        (["--min-manipulability=-1"], r"--min-manipulability must be finite and >= 0 \[no unit\], got -1"),
         (["--rate=20"], r"--rate gives dt = 0.05 s, and with --orientation-gain 50 1/s, gain \* dt = 2.5 "
                         r"> 1 .* pass --orientation-gain 20 or lower"),
         (["--rate=20", "--orientation-gain=20"], r"--position-gain 50 1/s, gain \* dt = 2.5"),

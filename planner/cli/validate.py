@@ -150,7 +150,7 @@ def check_flags(args: argparse.Namespace) -> tuple[float, Any]:
                      positive=True)  # fmt: skip
     values: dict[str, Any] = {}
     for flag, field in TOLERANCE_FLAGS.items():
-        unit = "s" if field == "settle_time" else "m" if field == "position_error_max" else "rad"
+        unit = _TOLERANCE_UNITS.get(field, "rad")
         values[field] = check_number(getattr(args, flag[2:].replace("-", "_")), flag, unit, minimum=0.0)
     return dt, Tolerances(**values)
 
@@ -162,6 +162,10 @@ TOLERANCE_FLAGS = {
     "--min-manipulability": "min_manipulability",
     "--settle-time": "settle_time",
 }
+
+
+#: the manipulability sqrt(det(J J^T)) mixes metres and radians: no unit (it was printed as [rad])
+_TOLERANCE_UNITS = {"settle_time": "s", "position_error_max": "m", "min_manipulability": "no unit"}
 
 
 def _rate_flag(args: argparse.Namespace) -> str:
