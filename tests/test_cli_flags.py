@@ -98,6 +98,7 @@ def test_help_states_each_default_once_without_markup(command):
         (["--rate=20", "--orientation-gain=20"], r"--position-gain 50 1/s, gain \* dt = 2.5"),
         (["--orientation-gain=-1"], r"--orientation-gain must be finite and positive \[1/s\], got -1"),
         (["--q0=0,0,0"], r"--q0 must have shape \(6,\) for robot 'ur5'"),
+        (["--position=follow"], r"error: --position follow needs waypoint positions; .* has none"),
     ],
 )  # fmt: skip
 def test_validate_flags_are_checked_before_the_run(capsys, small, tmp_path, no_tracking, argv, match):

@@ -223,12 +223,16 @@ def _retime(robot: Any, reference: Any, waypoints: Any, q0: Any) -> Any:
 
 
 def run(args: argparse.Namespace) -> int:
+    from planner.errors import InputError
     from planner.io.waypoints import load_waypoints
     from planner.validation.report import format_summary
     from planner.validation.tracking import reference_for_robot
 
     dt, tolerances = check_flags(args)
     waypoints = load_waypoints(args.waypoints)
+    if args.position == "follow" and waypoints.positions is None:  # named by its flag, before the robot loads
+        raise InputError(f"--position follow needs waypoint positions; {args.waypoints} has none (use auto or "
+                         "hold to hold the start position)", item="--position")  # fmt: skip
     robot = robot_from_args(args, args.robot or waypoints.robot or "ur5")
     q0 = check_q0(robot, args.q0)
     reference = reference_for_robot(waypoints, robot)
