@@ -230,9 +230,9 @@ def run(args: argparse.Namespace) -> int:
 
     dt, tolerances = check_flags(args)
     waypoints = load_waypoints(args.waypoints)
-    if args.position == "follow" and waypoints.positions is None:  # named by its flag, before the robot loads
-        raise InputError(f"--position follow needs waypoint positions; {args.waypoints} has none (use auto or "
-                         "hold to hold the start position)", item="--position")  # fmt: skip
+    if args.position == "follow" and waypoints.positions is None:
+        raise InputError(f"--position follow needs waypoint positions; {args.waypoints} has none (use auto "
+                         "or hold to hold the start position)", item="--position")  # fmt: skip
     robot = robot_from_args(args, args.robot or waypoints.robot or "ur5")
     q0 = check_q0(robot, args.q0)
     reference = reference_for_robot(waypoints, robot)
