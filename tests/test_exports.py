@@ -156,6 +156,7 @@ def test_urscript_is_for_ur_robots_only(run, tmp_path):
         ("rosbag", {"start_time_ns": -1}, r"start_time_ns must be a whole number of nanoseconds in \[0, "),
         ("csv,rosbag", {"start_time_ns": 1.5}, r"start_time_ns .* got 1.5"),  # was truncated silently
         ("csv,rosbag", {"start_time_ns": 2**63 - 1}, r"start_time_ns .* got 9223372036854775807"),
+        ("csv", {"force": "no"}, r"force must be True or False, got 'no'"),  # was truthy: forced
         ("urscript", {"urscript_period": 0.0025},
          r"urscript_period must be a positive whole multiple of the run's dt 0.001 s, got 0.0025"),
     ],

@@ -294,6 +294,8 @@ def export(
         InputError: an unknown format, a URScript for a robot that is not a UR, a bad period, a bad
             ``start_time_ns`` (nothing is written).
     """
+    if not isinstance(force, (bool, np.bool_)):  # force="no" is truthy: it exported a failed run
+        raise InputError(f"force must be True or False, got {force!r}", item="force")
     asked = parse_formats(FORMATS if formats is None else formats)
     summary = result.summary(tolerances)
     if not summary["passed"] and not force:
