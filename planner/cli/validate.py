@@ -150,7 +150,7 @@ def check_flags(args: argparse.Namespace) -> tuple[float, Any]:
                      positive=True)  # fmt: skip
     values: dict[str, Any] = {}
     for flag, field in TOLERANCE_FLAGS.items():
-        unit = "s" if field == "settle_time" else "m" if field == "position_error_max" else "rad"
+        unit = _TOLERANCE_UNITS.get(field, "rad")
         values[field] = check_number(getattr(args, flag[2:].replace("-", "_")), flag, unit, minimum=0.0)
     return dt, Tolerances(**values)
 
@@ -162,6 +162,10 @@ TOLERANCE_FLAGS = {
     "--min-manipulability": "min_manipulability",
     "--settle-time": "settle_time",
 }
+
+
+#: the manipulability sqrt(det(J J^T)) mixes metres and radians: no unit (it was printed as [rad])
+_TOLERANCE_UNITS = {"settle_time": "s", "position_error_max": "m", "min_manipulability": "no unit"}
 
 
 def _rate_flag(args: argparse.Namespace) -> str:
@@ -219,12 +223,16 @@ def _retime(robot: Any, reference: Any, waypoints: Any, q0: Any) -> Any:
 
 
 def run(args: argparse.Namespace) -> int:
+    from planner.errors import InputError
     from planner.io.waypoints import load_waypoints
     from planner.validation.report import format_summary
     from planner.validation.tracking import reference_for_robot
 
     dt, tolerances = check_flags(args)
     waypoints = load_waypoints(args.waypoints)
+    if args.position == "follow" and waypoints.positions is None:
+        raise InputError(f"--position follow needs waypoint positions; {args.waypoints} has none (use auto "
+                         "or hold to hold the start position)", item="--position")  # fmt: skip
     robot = robot_from_args(args, args.robot or waypoints.robot or "ur5")
     q0 = check_q0(robot, args.q0)
     reference = reference_for_robot(waypoints, robot)

@@ -37,12 +37,13 @@ from typing import Any
 import numpy as np
 import yaml
 
-from planner.collision.geometry import SHAPES, Obstacle
+from planner.collision.geometry import SHAPES, Obstacle, mesh_vertices
 from planner.errors import InputError
 from planner.io.safeload import FileFormatError, is_json_path, load_json, load_yaml, read_text_file
 from planner.io.waypoints import ORIENTATION_KEYS, _Checker, _yaml_lines
 
-__all__ = ["OBSTACLE_KEYS", "ObstacleFileError", "load_obstacles", "obstacles_from_list", "parse_obstacles"]
+__all__ = ["OBSTACLE_KEYS", "ObstacleFileError", "load_obstacles", "obstacle_to_dict", "obstacles_from_list",
+           "parse_obstacles"]
 
 OBSTACLE_KEYS = ("name", *SHAPES, "position", *ORIENTATION_KEYS, "scale", "ignore")
 _FILE_KEYS = ("version", "description", "obstacles")
@@ -156,6 +157,11 @@ def _obstacle(c: _ObstacleChecker, path: tuple, ob: Mapping, base_dir: str | Pat
         mesh_path = Path(value) if base_dir is None or Path(value).is_absolute() else Path(base_dir) / value
         if not mesh_path.is_file():
             raise c.fail(p, f"no such mesh file: {str(mesh_path)!r}")
+        try:  # a file coal cannot read is named here with its line, not later as a bare C++ message
+            mesh_vertices(str(mesh_path))
+        except InputError:
+            raise c.fail(p, f"cannot read mesh file {str(mesh_path)!r} (not a mesh format coal reads: "
+                            "STL, OBJ, DAE, PLY, ...)") from None  # fmt: skip
         mesh, size = str(mesh_path), ()
     elif SHAPES[shape] == 1:
         size = (c.number(p, value, positive=True),)
@@ -255,3 +261,25 @@ def _waypoint_file_keys() -> tuple[str, ...]:
 
 
 _WAYPOINT_FILE_KEYS = _waypoint_file_keys()  # a waypoint file may serve as the obstacle file
+
+
+def obstacle_to_dict(o: Obstacle) -> dict[str, Any]:
+    """One obstacle in the file format (inverse of the parser): its shape's value, ``position`` [m] and
+    ``quaternion`` (x, y, z, w), a mesh's absolute path and scale, ``ignore``; a plane has no pose."""
+    import os
+
+    from scipy.spatial.transform import Rotation
+
+    out: dict[str, Any] = {"name": o.name}
+    if o.shape == "mesh":
+        out["mesh"] = os.path.abspath(str(o.mesh))
+        if tuple(o.scale) != (1.0, 1.0, 1.0):
+            out["scale"] = [float(x) for x in o.scale]
+    else:
+        out[o.shape] = float(o.size[0]) if SHAPES[o.shape] == 1 else [float(x) for x in o.size]
+    if o.shape != "plane":
+        out["position"] = [float(x) for x in o.position]
+        out["quaternion"] = [float(x) for x in Rotation.from_matrix(o.rotation).as_quat(canonical=True)]
+    if o.ignore:
+        out["ignore"] = list(o.ignore)
+    return out
