@@ -283,6 +283,13 @@ def test_settle_time_masks_only_the_errors_before_it():
     assert not r.summary(Tolerances(settle_time=0.015))["passed"]
 
 
+def test_the_callers_arrays_keep_their_flags():
+    q = np.zeros((N, NQ))
+    r = _crafted(q=q)
+    assert not r.q.flags.writeable and q.flags.writeable
+    q[0, 0] = 1.0  # the caller may still write its own array (the result holds a read-only view)
+
+
 def test_replace_keeps_the_result_consistent():
     # dataclasses.replace is how these tests craft runs: it must re-freeze the arrays
     r = dataclasses.replace(_crafted(), q=np.ones((N, NQ)))
@@ -386,7 +393,7 @@ def test_infinite_position_limits_are_left_out_of_the_margin():
 def test_the_summary_describes_the_run():
     r = _crafted(initial_orientation_error=2e-9, initial_position_error=3e-9)
     s = r.summary()
-    described = (s["robot"], s["tool_frame"], s["solver"], s["position_mode"])
+    described = (s["robot"], s["tool_frame"], s["solver"], s["position_mode"])  # as given
     assert described == ("crafted", "tool", "osqp", "hold")
     assert s["ticks"] == N and s["dt"] == DT
     assert s["duration"] == pytest.approx((N - 1) * DT, rel=1e-15)
@@ -491,6 +498,7 @@ def test_the_binding_record_decodes_per_joint_and_limit_and_is_read_only():
     rec = _binding({3: [(0, 1)], 4: [(0, 1), (5, 3)], 9: [(2, 2)], 10: [(5, 3)]})
     r = _crafted(binding=rec)
     assert not r.binding.flags.writeable
+    assert rec.flags.writeable  # the caller's array is not made read-only behind its back
     ticks = {key: list(v) for key, v in r.binding_ticks().items()}
     assert ticks == {("j0", "acceleration"): [3, 4], ("j5", "position"): [4, 10], ("j2", "velocity"): [9]}
     assert _crafted().binding_ticks() == {}
@@ -605,3 +613,13 @@ def test_a_clearance_verdict_joins_the_summary():
 
     s = _crafted(clearance=FakeClearance()).summary()
     assert s["min_clearance"] == 0.012 and s["collision_free"] is True and s["passed"]
+
+
+@pytest.mark.parametrize(("q0", "cause"), [
+    (None, "the start solved from the home posture did not reach the first waypoint"),
+    ([0.0] * NQ, "the given q0 does not put the tool on the first waypoint"),
+])  # fmt: skip
+def test_an_off_reference_start_names_its_cause(q0, cause):
+    oe = np.full(N, 0.01)  # the whole run off by 0.01 rad: missed because of the start
+    s = _crafted(orientation_error=oe, initial_orientation_error=0.01, options={"q0": q0}).summary()
+    assert f"the run started off the reference by 0.01 rad (tolerance 0.005): {cause}" in s["reasons"]

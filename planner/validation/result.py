@@ -92,7 +92,8 @@ class Tolerances:
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
-    a = np.ascontiguousarray(a)
+    """A read-only view (the caller's array keeps its own flags: it may still write to it)."""
+    a = np.ascontiguousarray(a).view()
     a.setflags(write=False)
     return a
 
