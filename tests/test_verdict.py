@@ -152,6 +152,17 @@ def _crafted(**over) -> TrackingResult:
     return TrackingResult(**base)
 
 
+def _empty() -> TrackingResult:
+    """A run of zero ticks."""
+    e3 = np.zeros((0, 3))
+    return _crafted(t=np.zeros(0), q=np.zeros((0, NQ)), v=np.zeros((0, NQ)), rotation=np.zeros((0, 3, 3)),
+                    position=e3, reference_rotation=np.zeros((0, 3, 3)), reference_position=e3,
+                    reference_angular_velocity=e3, angular_velocity=e3, orientation_error=np.zeros(0),
+                    position_error=np.zeros(0), angular_velocity_error=np.zeros(0),
+                    manipulability=np.zeros(0), solve_time=np.zeros(0),
+                    fallback=np.zeros(0, bool))  # fmt: skip
+
+
 def test_the_crafted_base_run_passes():
     s = _crafted().summary()
     assert s["passed"], s["reasons"]
@@ -402,12 +413,7 @@ def test_the_summary_describes_the_run():
 
 
 def test_an_empty_run_fails_and_reports_zeros():
-    e3 = np.zeros((0, 3))
-    r = _crafted(t=np.zeros(0), q=np.zeros((0, NQ)), v=np.zeros((0, NQ)), rotation=np.zeros((0, 3, 3)),
-                 position=e3, reference_rotation=np.zeros((0, 3, 3)), reference_position=e3,
-                 reference_angular_velocity=e3, angular_velocity=e3, orientation_error=np.zeros(0),
-                 position_error=np.zeros(0), angular_velocity_error=np.zeros(0), manipulability=np.zeros(0),
-                 solve_time=np.zeros(0), fallback=np.zeros(0, bool))  # fmt: skip
+    r = _empty()
     s = r.summary()
     assert not s["passed"] and s["reasons"][0] == "empty run"
     for key in ("orientation_error_rms", "orientation_error_max", "position_error_max",
@@ -538,12 +544,7 @@ def test_usage_based_binding_reasons_for_a_result_without_a_record():
 
 
 def test_an_empty_run_reports_how_it_ends_as_at_rest():
-    e3 = np.zeros((0, 3))
-    r = _crafted(t=np.zeros(0), q=np.zeros((0, NQ)), v=np.zeros((0, NQ)), rotation=np.zeros((0, 3, 3)),
-                 position=e3, reference_rotation=np.zeros((0, 3, 3)), reference_position=e3,
-                 reference_angular_velocity=e3, angular_velocity=e3, orientation_error=np.zeros(0),
-                 position_error=np.zeros(0), angular_velocity_error=np.zeros(0), manipulability=np.zeros(0),
-                 solve_time=np.zeros(0), fallback=np.zeros(0, bool))  # fmt: skip
+    r = _empty()
     s = r.summary()
     assert (s["final_joint_speed_max"], s["final_velocity_usage"], s["final_stop_time"]) == (0.0, 0.0, 0.0)
     assert s["stops_within_position_limits"] is True

@@ -39,7 +39,7 @@ import yaml
 
 from planner.collision.geometry import SHAPES, Obstacle, mesh_vertices
 from planner.errors import InputError
-from planner.io.safeload import FileFormatError, is_json_path, load_json, load_yaml, read_text_file
+from planner.io.safeload import FileFormatError, load_json, load_yaml, read_document
 from planner.io.waypoints import ORIENTATION_KEYS, _Checker, _yaml_lines
 
 __all__ = ["OBSTACLE_KEYS", "ObstacleFileError", "load_obstacles", "obstacle_to_dict", "obstacles_from_list",
@@ -246,11 +246,7 @@ def load_obstacles(path: str | Path) -> tuple[Obstacle, ...]:
         InputError: a missing file; ObstacleFileError: a file that does not validate.
     """
     path = Path(path)
-    try:
-        text = read_text_file(path, what="obstacle file")
-    except FileFormatError as exc:
-        raise ObstacleFileError(str(exc), line=exc.line, source=str(path)) from None
-    fmt = "json" if is_json_path(path) else "yaml"
+    text, fmt = read_document(path, what="obstacle file", error=ObstacleFileError)
     return parse_obstacles(text, format=fmt, source=str(path), base_dir=path.parent)
 
 

@@ -45,6 +45,7 @@ __all__ = [
     "FileFormatError",
     "load_json",
     "load_yaml",
+    "read_document",
     "read_text_file",
 ]
 
@@ -366,3 +367,18 @@ def load_yaml(
 def is_json_path(path: str | os.PathLike[str]) -> bool:
     """Whether ``path`` is read as JSON (a ``.json`` suffix) rather than YAML."""
     return Path(path).suffix.lower() == ".json"
+
+
+def read_document(
+    path: str | os.PathLike[str], *, what: str, error: Any = None
+) -> tuple[str, str]:
+    """The text of a file read by :func:`read_text_file` and its format (``"json"`` for a ``.json``
+    suffix, else ``"yaml"``); a refusal is re-raised as ``error(message, line=..., source=...)`` (a
+    :class:`FileFormatError` subclass of the caller's, e.g. ``WaypointFileError``)."""
+    try:
+        text = read_text_file(path, what=what)
+    except FileFormatError as exc:
+        if error is None or isinstance(exc, error):
+            raise
+        raise error(str(exc), line=exc.line, source=str(path)) from None
+    return text, "json" if is_json_path(path) else "yaml"

@@ -88,7 +88,7 @@ from planner.checks import (
 )
 from planner.errors import InputError
 from planner.io.files import atomic_write
-from planner.io.safeload import FileFormatError, is_json_path, load_json, load_yaml, read_text_file
+from planner.io.safeload import FileFormatError, load_json, load_yaml, read_document
 from planner.trajectories.timing import DEFAULT_DWELL
 
 __all__ = [
@@ -786,8 +786,5 @@ def load_waypoints(path: str | Path) -> WaypointSet:
         InputError: a missing file; WaypointFileError: a file that does not validate.
     """
     path = Path(path)
-    try:
-        text = read_text_file(path, what="waypoint file")
-    except FileFormatError as exc:
-        raise WaypointFileError(str(exc), line=exc.line, source=str(path)) from None
-    return parse_waypoints(text, format="json" if is_json_path(path) else "yaml", source=str(path))
+    text, fmt = read_document(path, what="waypoint file", error=WaypointFileError)
+    return parse_waypoints(text, format=fmt, source=str(path))

@@ -43,7 +43,7 @@ from typing import Any
 import yaml
 
 from planner.errors import InputError
-from planner.io.safeload import FileFormatError, is_json_path, load_json, load_yaml, read_text_file
+from planner.io.safeload import FileFormatError, load_json, load_yaml, read_document
 
 __all__ = [
     "GRID_KEYS",
@@ -385,9 +385,5 @@ def load_sweep_spec(path: str | Path) -> SweepSpec:
         InputError: a missing file; SweepSpecError: a spec that does not validate.
     """
     path = Path(path)
-    try:
-        text = read_text_file(path, what="sweep spec")
-    except FileFormatError as exc:
-        raise SweepSpecError(str(exc), line=exc.line, source=str(path)) from None
-    fmt = "json" if is_json_path(path) else "yaml"
+    text, fmt = read_document(path, what="sweep spec", error=SweepSpecError)
     return parse_sweep_spec(text, format=fmt, base_dir=path.resolve().parent, source=str(path))
