@@ -162,7 +162,9 @@ def test_local_pool_same_rows_and_a_killed_worker_loses_nothing(serial, spec_fil
             os.kill(killed, signal.SIGKILL)  # a run in flight: retried on a new worker
     engine.close()
     pids = {int(r["worker"].rsplit(":", 1)[1]) for r in rows}
-    assert killed not in pids and pids - first, "a replacement worker ran the killed worker's run"
+    # the killed worker may have finished runs before it died (its rows stay); the run it had in flight
+    # is retried, so a replacement worker (a pid not in the first pool) appears among the rows
+    assert pids - first, "a replacement worker ran the killed worker's run"
     assert len(first) == 2
     same_apart_from_timings({r["hash"]: r for r in rows}, serial[1])
 
