@@ -1,5 +1,5 @@
-"""atomic_write replaces the file by a rename: the inode changes, a reader in another process never
-sees a partial file, and a failed write leaves the previous version and no temporary file."""
+"""atomic_write replaces the file by a rename: the inode changes and a reader in another process never
+sees a partial file (a failed write keeping the old version is tests/test_files.py's)."""
 
 from __future__ import annotations
 
@@ -7,8 +7,6 @@ import os
 import subprocess
 import sys
 import textwrap
-
-import pytest
 
 from planner.io.files import atomic_write
 
@@ -58,17 +56,3 @@ def test_a_reader_in_another_process_never_sees_a_partial_file(tmp_path):
     assert seen > 0
     assert bad == 0, f"{bad} of {seen} reads saw a partial or mixed file"
     assert path.read_bytes() == _content(59)
-
-
-def test_a_failed_write_keeps_the_previous_version(tmp_path):
-    path = tmp_path / "report.json"
-    atomic_write(path, "good\n")
-
-    def broken(fh):
-        fh.write("half a rep")
-        raise RuntimeError("disk on fire")
-
-    with pytest.raises(RuntimeError, match="disk on fire"):
-        atomic_write(path, broken)
-    assert path.read_text() == "good\n"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["report.json"]
