@@ -49,7 +49,7 @@ OBSTACLE_KEYS = ("name", *SHAPES, "position", *ORIENTATION_KEYS, "scale", "ignor
 _FILE_KEYS = ("version", "description", "obstacles")
 
 
-class ObstacleFileError(InputError):
+class ObstacleFileError(FileFormatError):
     """An obstacle list that does not validate.
 
     Attributes:
@@ -59,19 +59,7 @@ class ObstacleFileError(InputError):
         source: the file name.
     """
 
-    def __init__(
-        self,
-        message: str,
-        *,
-        item: str | None = None,
-        index: int | None = None,
-        line: int | None = None,
-        source: str | None = None,
-    ) -> None:
-        super().__init__(message, item=item)
-        self.index = index
-        self.line = line
-        self.source = source
+    _ITEM_IS_SOURCE = False
 
 
 class _ObstacleChecker(_Checker):

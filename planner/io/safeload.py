@@ -63,15 +63,22 @@ MAX_INT_DIGITS = 18
 
 
 class FileFormatError(InputError):
-    """A file that cannot be read as plain data.
+    """A file that cannot be read as plain data, or whose content does not validate (the waypoint and
+    obstacle files' errors derive from it).
 
     Attributes:
+        item: what is wrong (``"waypoint 3"``, ``"obstacle 'table'"``, a key), else the file name.
+        index: the entry's index (from 0), or None.
         line: the 1-based line, or None.
         source: the file name or ``"<string>"``.
     """
 
-    def __init__(self, message: str, *, line: int | None = None, source: str | None = None) -> None:
-        super().__init__(message, item=source)
+    _ITEM_IS_SOURCE = True  # with no item given, the file itself is the item
+
+    def __init__(self, message: str, *, item: str | None = None, index: int | None = None,
+                 line: int | None = None, source: str | None = None) -> None:  # fmt: skip
+        super().__init__(message, item=source if item is None and self._ITEM_IS_SOURCE else item)
+        self.index = index
         self.line = line
         self.source = source
 

@@ -150,18 +150,7 @@ class WaypointFileError(FileFormatError):
         source: the file name, or ``"<string>"``.
     """
 
-    def __init__(
-        self,
-        message: str,
-        *,
-        item: str | None = None,
-        index: int | None = None,
-        line: int | None = None,
-        source: str | None = None,
-    ) -> None:
-        super().__init__(message, line=line, source=source)
-        self.item = item
-        self.index = index
+    _ITEM_IS_SOURCE = False  # item None: a problem of the whole set
 
 
 # ----------------------------------------------------------------------------------------------- YAML
