@@ -8,7 +8,12 @@ touch no caller's model.
 
 from __future__ import annotations
 
+import contextlib
 import os
+import re
+import sys
+import tempfile
+from collections.abc import Iterator
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -71,16 +76,49 @@ def load_urdf(
     for d in dirs:
         if not Path(d).is_dir():
             raise InputError(f"package_dirs: {d} is not a folder", item="package_dirs")
+    parser_said: list[str] = []
     try:
-        model, collision, visual = pin.buildModelsFromUrdf(str(urdf), package_dirs=dirs or [str(urdf.parent)])
+        with _native_stderr(parser_said):
+            models = pin.buildModelsFromUrdf(str(urdf), package_dirs=dirs or [str(urdf.parent)])
+        model, collision, visual = models
     except (ValueError, RuntimeError, OSError) as exc:
-        raise InputError(f"cannot read the URDF {urdf}: {exc}", item="urdf") from None
+        reason = f"{exc}{_parser_details(parser_said)}"
+        raise InputError(f"cannot read the URDF {urdf}: {reason}", item="urdf") from None
+    if parser_said:  # a model that loads: the parser's warnings still reach the user, once
+        print(parser_said[0], end="", file=sys.stderr, flush=True)
     srdf_home = _srdf_home(model, srdf) if srdf is not None else None
     frame = tool_frame or model.frames[len(model.frames) - 1].name
     spec = RobotSpec(name=model.name or urdf.stem, loader_name="", tool_frame=frame, home=None,
                      acceleration_limit=None, acceleration_limit_source=_DEFAULT_ACC_SOURCE,
                      description=f"from {urdf}")  # fmt: skip
     return Models(model, visual, collision, os.path.normpath(str(urdf.resolve())), srdf_home), spec
+
+
+@contextlib.contextmanager
+def _native_stderr(said: list[str]) -> Iterator[None]:
+    """Catch what native code (urdfdom's parser) writes to file descriptor 2 while the block runs, so
+    that its ``Error: ...`` lines become part of the one message the caller raises instead of raw lines
+    on the terminal; the text (if any) is appended to ``said``."""
+    sys.stderr.flush()
+    with tempfile.TemporaryFile() as sink:
+        saved = os.dup(2)
+        try:
+            os.dup2(sink.fileno(), 2)
+            yield
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            sink.seek(0)
+            text = sink.read().decode("utf-8", "replace")
+            if text.strip():
+                said.append(text)
+
+
+def _parser_details(said: list[str]) -> str:
+    """The parser's own error lines, without its source locations ("at line 607 in .../joint.cpp")."""
+    lines = [ln.strip() for text in said for ln in text.splitlines()]
+    kept = [re.sub(r"^Error:\s*", "", ln) for ln in lines if ln and not re.match(r"at line \d+ in ", ln)]
+    return "".join(f"; {ln}" for ln in kept)
 
 
 def _srdf_home(model: Any, srdf: Any) -> np.ndarray | None:

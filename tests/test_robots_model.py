@@ -161,3 +161,17 @@ def test_a_continuous_joint_arm_is_refused_plainly():
         robots.load(urdf, package_dirs=package, tool_frame="j2s6s200_end_effector")
     with pytest.raises(InputError, match=r"cannot read the URDF .*kinova.urdf: Mesh package://.* could not"):
         robots.load(urdf)  # without package_dirs the meshes are not found: said plainly
+
+
+def test_urdf_parser_errors_are_in_the_message_not_on_the_terminal(tmp_path, capfd):
+    """urdfdom writes its reasons to file descriptor 2 itself; they belong in the one error raised."""
+    bad = tmp_path / "bad.urdf"
+    bad.write_text(
+        '<robot name="x"><link name="a"/><joint name="j" type="revolute">'
+        '<parent link="a"/><child link="b"/></joint><link name="b"/></robot>'
+    )
+    reason = r"bad.urdf: .*Joint \[j\] is of type REVOLUTE but it does not specify limits"
+    with pytest.raises(InputError, match=reason):
+        robots.load(str(bad))
+    out, err = capfd.readouterr()
+    assert "Error:" not in err and "joint.cpp" not in err and out == ""
