@@ -430,6 +430,13 @@ def test_too_many_ticks_are_refused_before_allocating(ur5, spline):
         track(ur5, spline, max_ticks=0)
 
 
+def test_a_progress_that_cannot_be_called_is_refused_before_the_run(ur5, spline):
+    reason = r"progress must be None or a callable progress\(ticks_done, ticks_total\), got str 'x'"
+    with pytest.raises(InputError, match=reason) as info:
+        track(ur5, spline, progress="x")
+    assert info.value.item == "progress"
+
+
 @pytest.mark.parametrize("q0", ["abc", {"a": 1}])
 def test_q0_not_numbers(ur5, spline, q0):
     with pytest.raises(InputError, match=r"q0 must be 6 joint positions \[rad\] for robot 'ur5', got "):

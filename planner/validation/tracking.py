@@ -326,6 +326,12 @@ def track(
             )
     if isinstance(max_ticks, bool) or not isinstance(max_ticks, (int, np.integer)) or max_ticks < 1:
         raise InputError(f"max_ticks must be a whole number >= 1, got {max_ticks!r}", item="max_ticks")
+    if progress is not None and not callable(progress):
+        raise InputError(
+            f"progress must be None or a callable progress(ticks_done, ticks_total), got "
+            f"{type(progress).__name__} {progress!r:.40}",
+            item="progress",
+        )
     t0, t1 = reference_horizon(reference, duration)
     whole = math.floor((t1 - t0) / dt + 1e-9)
     ticks = whole + 1 + (1 if (t1 - t0) - whole * dt > 1e-9 * dt else 0)  # with a last, shorter tick
