@@ -150,8 +150,7 @@ def test_box_qp_is_the_exact_optimum_from_any_warm_start(seed, n):
     sets and some variables fixed (lb = ub): the same minimiser to 1e-9, and the KKT certificate holds."""
     H, c, lb, ub, warm = random_box_qp(seed, n)
     x, st_ = np.zeros(n), warm.copy()
-    work = (np.zeros((n, n)), np.zeros(n), np.zeros(n), np.zeros(n))
-    iters = K._box_qp(H, c, lb, ub, x, st_, *work, 10 * n + 10)
+    iters = K.box_qp(H, c, lb, ub, x, st_, 10 * n + 10)
     assert iters >= 1
     np.testing.assert_allclose(x, brute_force_box_qp(H, c, lb, ub), atol=1e-9)
     g = H @ x + c
@@ -165,8 +164,7 @@ def test_box_qp_refuses_a_non_convex_cost():
     n = 3
     H = -np.eye(n)
     x, st_ = np.zeros(n), np.zeros(n)
-    work = (np.zeros((n, n)), np.zeros(n), np.zeros(n), np.zeros(n))
-    assert K._box_qp(H, np.ones(n), -np.ones(n), np.ones(n), x, st_, *work, 40) == -1
+    assert K.box_qp(H, np.ones(n), -np.ones(n), np.ones(n), x, st_, 40) == -1
 
 
 def test_step_matches_osqp_and_quadprog_on_moving_ticks(ur5, home, rng):

@@ -90,23 +90,24 @@ def check_flags(args: argparse.Namespace) -> float:
 
 
 def run(args: argparse.Namespace) -> int:
-    import robots
-    from planner.io.waypoints import load_waypoints
-    from planner.validation.report import begin_run, write_report
-    from planner.validation.tracking import reference_for_robot, reference_horizon, track
-    from planner.viz import show_tracking
-
     dt = check_flags(args)
     from planner.cli import precompile
 
-    # a cold cache: the collision kernels compile in a background process while we plan (and are
-    # waited for before the first tick; an error while planning stops the process)
-    with precompile.start(("collision",)):
+    # a cold cache: the kernel groups compile in background processes from here on (one per core);
+    # each is waited for right before its first use, and an error on the way stops them
+    with precompile.start(precompile.DEMO_WORKERS) as background:
+        import robots
+        from planner.io.waypoints import load_waypoints
+        from planner.validation.report import begin_run, write_report
+        from planner.validation.tracking import reference_for_robot, reference_horizon, track
+        from planner.viz import show_tracking
+
         path = args.waypoints if args.waypoints is not None else demo_waypoints_path()
         waypoints = load_waypoints(path)
         robot = robots.load(args.robot or waypoints.robot or "ur5")
 
         # plan: waypoints relative to the home tool pose are composed with it
+        background.wait("spline")
         reference = reference_for_robot(waypoints, robot)
         t0, t1 = reference_horizon(reference)
         check_ticks(t0, t1, dt, 0)
@@ -115,15 +116,16 @@ def run(args: argparse.Namespace) -> int:
             f"planned: {len(waypoints)} waypoints from {path.name}, {reference.duration:.3g} s, "
             f"method '{waypoints.method}', robot '{robot.name}'"
         )
+        from planner.cli.validate import collision_options
+        from planner.io.obstacles import load_obstacles
+
+        table = load_obstacles(demo_waypoints_path().with_name(DEMO_TABLE)) if robot.name == "ur5" else ()
+        collision = collision_options(args, waypoints.obstacles or table)
+        background.wait("ik", *(("collision",) if collision["collision"] is not None else ()))
 
     # track and validate
     start = time.perf_counter()
     # q0=None: start from the configuration near home that matches the first waypoint
-    from planner.cli.validate import collision_options
-    from planner.io.obstacles import load_obstacles
-
-    table = load_obstacles(demo_waypoints_path().with_name(DEMO_TABLE)) if robot.name == "ur5" else ()
-    collision = collision_options(args, waypoints.obstacles or table)
     result = track(robot, reference, q0=None, dt=dt, solver=args.solver, **check_gains(args, dt, "--dt"),
                    **collision)  # fmt: skip
     elapsed = time.perf_counter() - start

@@ -1,23 +1,26 @@
-"""Compile kernel groups in a background process while a command plans (cold cache only).
+"""Compile the kernel groups in background processes while a command imports, loads and plans.
 
 On an empty numba cache a first ``python -m planner demo`` compiles three independent groups of kernels
-(spline, IK, collision; about 4.4, 5.7 and 4.4 s of CPU on the project's 2-core machine, measured with
-numba's compile events). :func:`start` launches one fresh process for the named groups that are not
-cached (``python -m planner.cli.precompile GROUP ...``), which runs each group's kernels once on a tiny
-problem of the same types (so the same one signature per kernel) and leaves them in the cache, while
-the command goes on (and compiles the other groups itself); :meth:`Precompile.wait` blocks, before the
-first tick, until the worker is done, so the tracking loads those kernels from the cache. A warm cache
-starts nothing.
+(spline, IK, collision). :func:`start` launches, at the command's very start, background processes
+(``python -m planner.cli.precompile GROUP ...``), one per entry of ``workers`` (the demo's:
+:data:`DEMO_WORKERS`, one per core), each of which imports only numpy, numba and the kernel modules of
+its groups (not Pinocchio, not the package's ``ik``/``collision`` ``__init__``), calls every kernel
+once on tiny inputs of exactly the types the demo passes (one signature per kernel), leaves the
+compiled code in the cache and reports each group done on its stdout. The command goes on, and
+:meth:`Precompile.wait` blocks only right before a group's first use (the spline before planning, the
+IK and collision before the first tick), so the command then loads those kernels from the cache.
 
-The demo hands only the collision group to the background: the worker pays the imports (~1.5 s of
-CPU) and the machine is shared, so a worker compiling the IK too kept the main process waiting
-(measured on the project's machine under a load of ~2: IK and collision in the worker 23.6 s wall,
-the collision group alone 19.0 s, nothing in the background 21.4 s).
+The warm-up inputs live in this one module, next to the kernel lists they cover
+(:data:`planner._kernels.SPLINE_KERNELS`, :data:`planner.ik._kernels.IK_KERNELS`,
+:data:`planner.collision.distance.COLLISION_KERNELS`); the spline group is warmed through the real
+constructors (the demo's waypoint file, then a batch and a scalar sample), so it follows the spline
+kernels' signatures wherever they change. ``tests/test_precompile.py`` checks that the demo then
+compiles nothing itself.
 
-A worker that fails costs nothing but its time: the command then compiles what is missing itself
-(numba's cache files are written to a temporary name and renamed, so two processes compiling the same
-kernel leave one valid entry). Each group started is announced once, on stderr, by
-:func:`planner._numba_cache.announce`.
+A worker that fails or is killed costs nothing but its time: its stdout closes, the wait returns and
+the command compiles what is missing itself (numba writes its cache files to a temporary name and
+renames them, so two processes compiling the same kernel leave one valid entry). A warm cache starts
+nothing. Each group pending is announced once, on stderr, by :func:`planner._numba_cache.announce`.
 """
 
 from __future__ import annotations
@@ -25,36 +28,69 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import types
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Callable
 
-__all__ = ["GROUPS", "Precompile", "start"]
+__all__ = ["DEMO_WORKERS", "GROUPS", "Precompile", "start"]
 
-GROUPS = ("ik", "collision")
+GROUPS = ("spline", "ik", "collision")
+#: the demo's background processes and the groups each compiles, in order: two, for the two cores;
+#: the spline group, needed first (planning), alone in one
+DEMO_WORKERS: tuple[tuple[str, ...], ...] = (("spline",), ("ik", "collision"))
+_DONE = "done "  # the worker's line after each group
 
 
-def _kernels(group: str) -> tuple[str, tuple[Any, ...], float]:
+def group_kernels(group: str) -> tuple[str, tuple[Any, ...], float]:
     """(label, dispatchers, compile seconds) of a group, as announced by its first user."""
+    if group == "spline":
+        from planner import _kernels
+
+        return "spline", _kernels.SPLINE_KERNELS, _kernels.SPLINE_COMPILE_SECONDS
     if group == "ik":
         from planner.ik import _kernels as K
 
         return "IK", K.IK_KERNELS, K.IK_COMPILE_SECONDS
-    from planner.collision import limit
+    from planner.collision import distance
 
-    return "collision", limit.COLLISION_KERNELS, limit.COLLISION_COMPILE_SECONDS
+    return "collision", distance.COLLISION_KERNELS, distance.COLLISION_COMPILE_SECONDS
+
+
+def _cached(group: str) -> bool:
+    from planner import _numba_cache
+
+    return all(_numba_cache.is_cached(k) for k in group_kernels(group)[1])
 
 
 @dataclass
 class Precompile:
-    """The background compile processes of one command (empty when the cache was warm)."""
+    """The background compile processes of one command (empty when the cache was warm).
 
-    processes: list[subprocess.Popen[bytes]] = field(default_factory=list)
+    ``owner`` maps each group to the process compiling it; ``done`` holds the groups known compiled
+    (or given up on: a worker that exited)."""
 
-    def wait(self) -> None:
-        """Block until every worker has exited (their exit status is not needed: see the module)."""
-        for p in self.processes:
-            p.wait()
-        self.processes.clear()
+    processes: list[subprocess.Popen[str]] = field(default_factory=list)
+    owner: dict[str, subprocess.Popen[str]] = field(default_factory=dict)
+    done: set[str] = field(default_factory=set)
+
+    def wait(self, *groups: str) -> None:
+        """Block until the named groups (all when none named) are compiled or their worker exited."""
+        for group in groups or tuple(self.owner):
+            p = self.owner.get(group)
+            while p is not None and group not in self.done:
+                line = p.stdout.readline() if p.stdout is not None else ""
+                if not line:  # the worker exited (finished, failed or killed): nothing more to wait for
+                    self.done.update(g for g, q in self.owner.items() if q is p)
+                    p.wait()
+                    break
+                if line.startswith(_DONE):
+                    self.done.add(line[len(_DONE) :].strip())
+        if not groups:
+            for p in self.processes:
+                p.wait()
+                if p.stdout is not None:
+                    p.stdout.close()
+            self.processes.clear()
 
     def cancel(self) -> None:
         """Stop the workers still running (a command that fails before it tracks leaves none behind;
@@ -62,100 +98,142 @@ class Precompile:
         for p in self.processes:
             p.terminate()
             p.wait()
+            if p.stdout is not None:
+                p.stdout.close()
         self.processes.clear()
+        self.done.update(self.owner)
 
     def __enter__(self) -> Precompile:
         return self
 
     def __exit__(self, *exc: object) -> None:
-        """On an error inside the block, :meth:`cancel`; otherwise :meth:`wait`."""
+        """On an error inside the block, :meth:`cancel`; otherwise :meth:`wait` for every group."""
         if exc[0] is not None:
             self.cancel()
         else:
             self.wait()
 
 
-def start(groups: tuple[str, ...] = GROUPS) -> Precompile:
-    """Start one background compile process for the groups whose kernels are not all cached.
+def start(workers: tuple[tuple[str, ...], ...] = DEMO_WORKERS) -> Precompile:
+    """Start one background compile process per entry of ``workers`` for the groups not yet cached.
 
-    One process for all of them, not one each: every worker pays the imports (numpy, numba, Pinocchio,
-    the package: ~1.5 s of CPU), and the main process compiles the spline kernels on the other core."""
+    The spline group's cache is looked at first (its module is light): when it is cold, the cache is
+    taken as empty and every worker starts at once, before this process imports the IK and collision
+    modules (Pinocchio) to announce them; each worker skips a group it finds cached. When the spline
+    group is cached, only the uncached groups get a worker (one for all of them)."""
     from planner import _numba_cache
 
     job = Precompile()
-    pending = []
-    for group in groups:
-        label, kernels, seconds = _kernels(group)
-        if not all(_numba_cache.is_cached(k) for k in kernels):
-            _numba_cache.announce(label, kernels, seconds)
-            pending.append(group)
-    if not pending:
-        return job
-    env = dict(os.environ)  # the worker imports this very package, wherever it was imported from
-    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH", "")) if p)
-    command = [sys.executable, "-m", "planner.cli.precompile", *pending]
-    job.processes.append(
-        subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
-    )
+    groups = [g for w in workers for g in w]
+    cold = "spline" in groups and not _cached("spline")
+    if cold:
+        plan = [tuple(w) for w in workers]
+    else:
+        plan = [tuple(g for g in groups if not _cached(g))]
+    for wanted in plan:
+        if wanted:
+            p = _spawn(wanted)
+            job.processes.append(p)
+            job.owner.update(dict.fromkeys(wanted, p))
+    for group in job.owner:
+        label, kernels, seconds = group_kernels(group)
+        _numba_cache.announce(label, kernels, seconds)
     return job
 
 
-class _Hold:
-    """A constant attitude (and position) reference: the tool at home, zero rates, over 3 ms."""
+def _spawn(groups: tuple[str, ...]) -> subprocess.Popen[str]:
+    env = dict(os.environ)  # the worker imports this very package, wherever it was imported from
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH", "")) if p)
+    command = [sys.executable, "-m", "planner.cli.precompile", *groups]
+    return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env, text=True)
 
-    def __init__(self, rotation: Any, position: Any) -> None:
-        import numpy as np
 
-        self.times = np.array([0.0, 0.003])
-        self._sample = {"rotation": rotation, "position": position}
-        for name in ("angular_velocity", "angular_acceleration", "linear_velocity", "linear_acceleration"):
-            self._sample[name] = np.zeros(3)
+# ------------------------------------------------------------------------------------- the worker side
 
-    def sample(self, t: float) -> Any:
-        from types import SimpleNamespace
 
-        return SimpleNamespace(**self._sample)
+def _bare_package(name: str) -> None:
+    """Make ``import name.module`` skip ``name/__init__.py`` (which imports Pinocchio): the worker
+    needs only the kernel modules. The modules keep their real names (numba's cache is keyed by file)."""
+    if name in sys.modules:
+        return
+    import planner
+
+    pkg = types.ModuleType(name)
+    pkg.__path__ = [os.path.join(os.path.dirname(planner.__file__), *name.split(".")[1:])]
+    sys.modules[name] = pkg
+
+
+def _warm_spline() -> None:
+    """The demo's plan on the demo's own waypoint file, then a batch and a scalar sample (as tracking
+    samples the reference): the exact spline kernels with the demo's types, through the constructors."""
+    import numpy as np
+
+    from planner.cli.demo import demo_waypoints_path
+    from planner.io.waypoints import load_waypoints
+
+    waypoints = load_waypoints(demo_waypoints_path())
+    base = np.zeros(3) if waypoints.has_position else None
+    reference = waypoints.to_trajectory(base_rotation=np.eye(3), base_position=base)
+    t0, t1 = float(reference.times[0]), float(reference.times[-1])
+    reference.sample(np.linspace(t0, t1, 7))
+    reference.sample(0.5 * (t0 + t1))
 
 
 def _warm_ik() -> None:
-    """A few ticks of the demo's IK (the start solved statically, then the OSQP loop) on the UR5."""
-    import pinocchio as pin
+    """:func:`planner.ik._kernels.tick` and ``tick_ok`` with the types of ``planner.ik.solver`` (a
+    6-joint arm, a 2-tick buffer, Pinocchio's outputs copied to C-contiguous float64)."""
+    import numpy as np
 
-    import robots
-    from planner.validation.tracking import track
+    _bare_package("planner.ik")
+    from planner.ik import _kernels as K
 
-    robot = robots.load("ur5")
-    data = robot.model.createData()
-    pin.framesForwardKinematics(robot.model, data, robot.q_home)
-    tool = data.oMf[robot.model.getFrameId(robot.tool_frame)]
-    hold = _Hold(tool.rotation.copy(), tool.translation.copy())
-    no_polish = {"polish": False}  # the demo's collision path never polishes
-    track(robot, hold, q0=None, dt=1e-3, solver="osqp", solver_options=no_polish)
+    nq = nv = 6
+    lay = K.layout(2, nq, nv)
+    buf = np.zeros(int(lay[K.O_END]))
+    lims = buf[lay[K.O_LIMS] : lay[K.O_LIMS] + 4 * nv].reshape(4, nv)
+    lims[0], lims[1], lims[2], lims[3] = -1.0, 1.0, 1.0, 1.0
+    buf[lay[K.O_RREF] : lay[K.O_RREF] + 9] = np.eye(3).ravel()
+    buf[lay[K.O_PAR] + K.P_MODE] = K.MODE_BOX
+    buf[lay[K.O_PAR] + K.P_DT] = 1e-3
+    J, T, drift, q = np.zeros((6, nv)), np.eye(4), np.zeros(6), np.zeros(nq)
+    K.tick(buf, lay, 0, J, T, drift, q)
+    K.tick_ok(q, np.zeros(nv), np.eye(3), np.zeros(3), np.zeros(3), np.zeros(3), lims.copy(), True)
 
 
 def _warm_collision() -> None:
-    """The demo's collision limit (self-collision and the table) at the home posture."""
+    """The capsule kinematics, the pair distances and the damper rows with the types of
+    :class:`planner.collision.limit.CollisionLimit` (``J`` Fortran-ordered: Pinocchio's ``data.J``)."""
     import numpy as np
-    import pinocchio as pin
 
-    import robots
-    from planner.cli.demo import DEMO_TABLE, demo_waypoints_path
-    from planner.collision.limit import CollisionLimit
-    from planner.io.obstacles import load_obstacles
+    _bare_package("planner.collision")
+    from planner.collision import distance as D
 
-    robot = robots.load("ur5")
-    table = load_obstacles(demo_waypoints_path().with_name(DEMO_TABLE))
-    limit = CollisionLimit(robot, table, self_collision=True)
-    q = np.array(robot.q_home, dtype=float)
-    data = robot.model.createData()
-    pin.computeJointJacobians(robot.model, data, q)
-    limit.constraint(robot.model, data, q, np.zeros(robot.model.nv), 1e-3)
+    nj, m, P = 3, 2, 2
+    Rj, pj = np.zeros((nj, 3, 3)), np.zeros((nj, 3))
+    R0 = np.tile(np.eye(3), (nj, 1, 1))
+    D._forward(np.array([0, 0, 1]), R0, np.zeros((nj, 3)), np.eye(3), np.arange(nj) - 1, np.zeros(2), Rj,
+               pj)  # fmt: skip
+    A, B = np.zeros((m, 3)), np.ones((m, 3))
+    D._ends(Rj, pj, np.array([1, 2]), np.zeros((m, 3)), np.ones((m, 3)), A, B)
+    pairs = np.array([[0, 1], [0, -1]])
+    kind, R, p, prm = np.zeros(1, dtype=np.int64), np.eye(3)[None].copy(), np.zeros((1, 3)), np.ones((1, 4))
+    d, pa, pb, n = np.zeros(P), np.zeros((P, 3)), np.zeros((P, 3)), np.zeros((P, 3))
+    D._pair_distances(A, B, np.full(m, 0.1), pairs, kind, R, p, prm, d, pa, pb, n)
+    J = np.asfortranarray(np.zeros((6, 2)))
+    D.damper_rows(J, np.ones((m, 2)), pairs, d, pa, pb, n, 0.1, 0.005, 0.3, np.zeros((P, 2)), np.zeros(P))
+
+
+_WARM: dict[str, Callable[[], None]] = {"spline": _warm_spline, "ik": _warm_ik, "collision": _warm_collision}
 
 
 def main(argv: list[str]) -> int:
+    _bare_package("planner.ik")
+    _bare_package("planner.collision")
     for group in argv:
-        {"ik": _warm_ik, "collision": _warm_collision}[group]()
+        if not _cached(group):
+            _WARM[group]()
+        print(_DONE + group, flush=True)
     return 0
 
 

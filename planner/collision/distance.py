@@ -32,7 +32,10 @@ _numba_cache.configure(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 
 __all__ = [
     "OBSTACLE_KIND",
+    "COLLISION_COMPILE_SECONDS",
+    "COLLISION_KERNELS",
     "capsule_world",
+    "damper_rows",
     "obstacle_arrays",
     "pair_distances",
     "segment_distance",
@@ -433,3 +436,50 @@ class CapsuleKinematics:
                 self._pj[j] = M.translation
         _ends(self._Rj, self._pj, self.cjoint, self.ca, self.cb, self.A, self.B)
         return self.A, self.B
+
+
+@nb.njit(cache=True)
+def damper_rows(J, masks, pairs, d, pa, pb, nrm, d_i, d_s, xi, G, h):
+    """Write the velocity-damper rows (:mod:`planner.collision.limit`) of the pairs with ``d < d_i``
+    into ``G``, ``h``; return how many. ``J``: Pinocchio's ``WORLD`` joint Jacobian ``data.J`` ``(6,
+    nv)`` (Fortran-ordered); ``masks[i, c]`` 1 where joint velocity ``c`` moves capsule ``i``; distances
+    [m], approach speed ``xi`` [m/s]."""
+    nv = J.shape[1]
+    m = 0
+    for k in range(pairs.shape[0]):
+        if d[k] >= d_i:
+            continue
+        n = nrm[k]
+        i, j = pairs[k, 0], pairs[k, 1]
+        # (p x n) for the witness points
+        a0 = pa[k, 1] * n[2] - pa[k, 2] * n[1]
+        a1 = pa[k, 2] * n[0] - pa[k, 0] * n[2]
+        a2 = pa[k, 0] * n[1] - pa[k, 1] * n[0]
+        b0 = pb[k, 1] * n[2] - pb[k, 2] * n[1]
+        b1 = pb[k, 2] * n[0] - pb[k, 0] * n[2]
+        b2 = pb[k, 0] * n[1] - pb[k, 1] * n[0]
+        for c in range(nv):
+            ja = masks[i, c] * (
+                n[0] * J[0, c] + n[1] * J[1, c] + n[2] * J[2, c] + a0 * J[3, c] + a1 * J[4, c] + a2 * J[5, c]
+            )
+            jb = 0.0
+            if j >= 0:
+                jb = masks[j, c] * (
+                    n[0] * J[0, c]
+                    + n[1] * J[1, c]
+                    + n[2] * J[2, c]
+                    + b0 * J[3, c]
+                    + b1 * J[4, c]
+                    + b2 * J[5, c]
+                )
+            G[m, c] = ja - jb  # -n^T (J_B - J_A)
+        h[m] = xi * (d[k] - d_s) / (d_i - d_s)
+        m += 1
+    return m
+
+
+# The kernels a first collision-aware run compiles, for the one notice a cold cache gives
+# (planner._numba_cache.announce, called by CollisionLimit and planner.cli.precompile); compile seconds
+# measured on the project's 2-core machine (an empty cache).
+COLLISION_KERNELS = (_forward, _ends, _pair_distances, damper_rows)
+COLLISION_COMPILE_SECONDS = 4.5

@@ -31,17 +31,23 @@ import os
 from dataclasses import dataclass
 from typing import Any
 
-import numba as nb
 import numpy as np
 
 from planner import _numba_cache
-from planner.collision.distance import CapsuleKinematics, _ends, _forward, _pair_distances, obstacle_arrays
+from planner.collision.distance import (
+    COLLISION_COMPILE_SECONDS,
+    COLLISION_KERNELS,
+    CapsuleKinematics,
+    _pair_distances,
+    damper_rows,
+    obstacle_arrays,
+)
 from planner.collision.geometry import Obstacle, link_capsules
 from planner.collision.pairs import PairSet, self_collision_pairs
 from planner.errors import InputError
 from planner.ik.backends import solve_with_rows
 
-__all__ = ["CollisionLimit", "CollisionSettings", "solve_with_rows"]
+__all__ = ["COLLISION_COMPILE_SECONDS", "COLLISION_KERNELS", "CollisionLimit", "CollisionSettings", "solve_with_rows"]
 
 
 @dataclass(frozen=True)
@@ -74,43 +80,6 @@ class CollisionSettings:
                 f"({self.safety_distance:g} m)",
                 item="influence_distance",
             )
-
-
-@nb.njit(cache=True)
-def _rows(J, masks, pairs, d, pa, pb, nrm, d_i, d_s, xi, G, h):
-    """Write the damper rows of the pairs with d < d_i into G, h; return how many."""
-    nv = J.shape[1]
-    m = 0
-    for k in range(pairs.shape[0]):
-        if d[k] >= d_i:
-            continue
-        n = nrm[k]
-        i, j = pairs[k, 0], pairs[k, 1]
-        # (p x n) for the witness points
-        a0 = pa[k, 1] * n[2] - pa[k, 2] * n[1]
-        a1 = pa[k, 2] * n[0] - pa[k, 0] * n[2]
-        a2 = pa[k, 0] * n[1] - pa[k, 1] * n[0]
-        b0 = pb[k, 1] * n[2] - pb[k, 2] * n[1]
-        b1 = pb[k, 2] * n[0] - pb[k, 0] * n[2]
-        b2 = pb[k, 0] * n[1] - pb[k, 1] * n[0]
-        for c in range(nv):
-            ja = masks[i, c] * (
-                n[0] * J[0, c] + n[1] * J[1, c] + n[2] * J[2, c] + a0 * J[3, c] + a1 * J[4, c] + a2 * J[5, c]
-            )
-            jb = 0.0
-            if j >= 0:
-                jb = masks[j, c] * (
-                    n[0] * J[0, c]
-                    + n[1] * J[1, c]
-                    + n[2] * J[2, c]
-                    + b0 * J[3, c]
-                    + b1 * J[4, c]
-                    + b2 * J[5, c]
-                )
-            G[m, c] = ja - jb  # -n^T (J_B - J_A)
-        h[m] = xi * (d[k] - d_s) / (d_i - d_s)
-        m += 1
-    return m
 
 
 class CollisionLimit:
@@ -265,7 +234,7 @@ class CollisionLimit:
             return None
         d, pa, pb, n = self.distances(q)
         s = self.settings
-        m = _rows(
+        m = damper_rows(
             data.J,
             self.masks,
             self.pairs,
@@ -283,9 +252,3 @@ class CollisionLimit:
             return None
         return self._G[:m].copy(), self._h[:m].copy()
 
-
-# The kernels a first collision-aware run compiles, for the one notice a cold cache gives
-# (planner._numba_cache.announce, called by CollisionLimit); compile seconds measured on the project's
-# 2-core machine (an empty cache).
-COLLISION_KERNELS = (_forward, _ends, _pair_distances, _rows)
-COLLISION_COMPILE_SECONDS = 4.5

@@ -76,149 +76,182 @@ def layout(n: int, nq: int, nv: int) -> np.ndarray:
 
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+_jit_inline = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
 
 
-@_jit
 def log3(M, out):
-    """``out = Log(M)`` ``(3,)`` [rad], the rotation vector of a rotation matrix ``M``, angle in [0, pi].
+    """``out = Log(M)`` ``(3,)`` [rad], the rotation vector of a rotation matrix ``M``, angle in [0, pi];
+    returns the angle. The compiled tick's :func:`_log3_at` on a copy of ``M`` (checked against
+    ``pinocchio.log3`` in the tests)."""
+    w = np.empty(12)
+    w[:9] = np.asarray(M, dtype=float).reshape(9)
+    theta = _log3_at(w, 0, 9)
+    out[:3] = w[9:]
+    return float(theta)
+
+
+# The kernels below address one flat float64 array ``b`` by offsets (``b[o + i * ld + j]`` is entry
+# (i, j) of a row-major block of leading dimension ``ld``): no slice or reshape view is created inside
+# a kernel, which keeps numba's compile time down (each view costs tens of milliseconds of compile),
+# and every integer argument is an int64 (no literal-typed duplicate of a kernel).
+
+
+@_jit_inline
+def _log3_at(b, o, oo):
+    """``b[oo:oo+3] = Log(M)`` [rad] for the row-major rotation matrix ``M = b[o:o+9]``, angle in [0, pi].
 
     ``theta = atan2(|w|, (tr M - 1)/2)`` with ``w = vee(M - M^T)/2 = sin(theta) u`` is accurate over the
     whole range; the axis is ``w / sin(theta)`` except within 8 degrees of a half turn, where ``w``
     vanishes and the axis comes from the symmetric part ``(M + M^T)/2 - cos(theta) I = (1 - cos
-    theta) u u^T`` (its largest column), signed like ``w``. Returns ``theta``. Checked against
-    ``pinocchio.log3`` in the tests.
+    theta) u u^T`` (its largest column), signed like ``w``. Returns ``theta``.
     """
-    wx = 0.5 * (M[2, 1] - M[1, 2])
-    wy = 0.5 * (M[0, 2] - M[2, 0])
-    wz = 0.5 * (M[1, 0] - M[0, 1])
-    c = 0.5 * (M[0, 0] + M[1, 1] + M[2, 2] - 1.0)
+    wx = 0.5 * (b[o + 7] - b[o + 5])
+    wy = 0.5 * (b[o + 2] - b[o + 6])
+    wz = 0.5 * (b[o + 3] - b[o + 1])
+    c = 0.5 * (b[o] + b[o + 4] + b[o + 8] - 1.0)
     c = min(1.0, max(-1.0, c))
     s = np.sqrt(wx * wx + wy * wy + wz * wz)
     theta = np.arctan2(s, c)
     if c > -0.99:
         f = theta / s if s > 0.0 else 1.0
-        out[0] = f * wx
-        out[1] = f * wy
-        out[2] = f * wz
+        b[oo] = f * wx
+        b[oo + 1] = f * wy
+        b[oo + 2] = f * wz
         return theta
     one_c = 1.0 - c
     i = 0
-    if M[1, 1] > M[i, i]:
+    if b[o + 4] > b[o]:
         i = 1
-    if M[2, 2] > M[i, i]:
+    if b[o + 8] > b[o + 4 * i]:
         i = 2
-    ui = np.sqrt(max(M[i, i] - c, 0.0) / one_c)
-    u0 = ui if i == 0 else 0.5 * (M[i, 0] + M[0, i]) / (one_c * ui)
-    u1 = ui if i == 1 else 0.5 * (M[i, 1] + M[1, i]) / (one_c * ui)
-    u2 = ui if i == 2 else 0.5 * (M[i, 2] + M[2, i]) / (one_c * ui)
+    ui = np.sqrt(max(b[o + 4 * i] - c, 0.0) / one_c)
+    u0 = ui if i == 0 else 0.5 * (b[o + 3 * i] + b[o + i]) / (one_c * ui)
+    u1 = ui if i == 1 else 0.5 * (b[o + 3 * i + 1] + b[o + 3 + i]) / (one_c * ui)
+    u2 = ui if i == 2 else 0.5 * (b[o + 3 * i + 2] + b[o + 6 + i]) / (one_c * ui)
     if u0 * wx + u1 * wy + u2 * wz < 0.0:
         u0, u1, u2 = -u0, -u1, -u2
     f = theta / np.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
-    out[0] = f * u0
-    out[1] = f * u1
-    out[2] = f * u2
+    b[oo] = f * u0
+    b[oo + 1] = f * u1
+    b[oo + 2] = f * u2
     return theta
 
 
-@_jit
-def _cholesky(A, m):
-    """In place lower Cholesky factor ``L`` of the leading ``m x m`` block of ``A`` (``A = L L^T``,
-    ``det A`` the squared product of ``L``'s diagonal); False if the block is not positive definite."""
+@_jit_inline
+def _cholesky(b, o, ld, m):
+    """In place lower Cholesky factor ``L`` of the leading ``m x m`` block of the matrix ``A`` at ``b[o]``
+    (leading dimension ``ld``): ``A = L L^T``, ``det A`` the squared product of ``L``'s diagonal. False if
+    the block is not positive definite."""
     for j in range(m):
-        d = A[j, j]
+        rj = o + j * ld
+        d = b[rj + j]
         for t in range(j):
-            d -= A[j, t] * A[j, t]
+            d -= b[rj + t] * b[rj + t]
         if not d > 0.0:
             return False
         r = np.sqrt(d)
-        A[j, j] = r
+        b[rj + j] = r
         for i in range(j + 1, m):
-            s = A[i, j]
+            ri = o + i * ld
+            s = b[ri + j]
             for t in range(j):
-                s -= A[i, t] * A[j, t]
-            A[i, j] = s / r
+                s -= b[ri + t] * b[rj + t]
+            b[ri + j] = s / r
     return True
 
 
-@_jit
-def _chol_solve(L, b, m):
-    """Solve ``L L^T x = b`` in place in ``b`` (leading ``m`` entries), ``L`` from :func:`_cholesky`."""
+@_jit_inline
+def _chol_solve(b, o, ld, ox, m):
+    """Solve ``L L^T x = y`` in place in ``b[ox:ox+m]``, ``L`` at ``b[o]`` (leading dimension ``ld``) from
+    :func:`_cholesky`."""
     for i in range(m):
-        s = b[i]
+        ri = o + i * ld
+        s = b[ox + i]
         for t in range(i):
-            s -= L[i, t] * b[t]
-        b[i] = s / L[i, i]
+            s -= b[ri + t] * b[ox + t]
+        b[ox + i] = s / b[ri + i]
     for i in range(m - 1, -1, -1):
-        s = b[i]
+        s = b[ox + i]
         for t in range(i + 1, m):
-            s -= L[t, i] * b[t]
-        b[i] = s / L[i, i]
+            s -= b[o + t * ld + i] * b[ox + t]
+        b[ox + i] = s / b[o + i * ld + i]
 
 
-@_jit
-def _eqp(H, c, lb, ub, st, z, F, rhs, idx):
-    """Minimise the cost with the variables of ``st != 0`` fixed at their bound: ``z`` gets the
-    minimiser. ``F`` ``(n, n)``, ``rhs``, ``idx`` (indices held as floats) are work arrays. False if
-    the free block is not positive definite."""
-    n = lb.shape[0]
-    m = 0
+@_jit_inline
+def _eqp(b, w, n):
+    """Minimise the box QP's cost with the variables of ``st != 0`` fixed at their bound: ``z`` gets the
+    minimiser. ``w`` (a tuple, see :func:`_offsets`) holds the offsets in ``b`` of ``(H, c, lb, ub, x, st, F, z, rhs, idx)`` (``H`` and
+    the work matrix ``F`` ``n x n`` row-major; ``idx`` holds indices as floats). False if the free
+    block is not positive definite."""
+    oH, oc, olb, oub, ost, oF, oz, orhs, oidx = w[0], w[1], w[2], w[3], w[5], w[6], w[7], w[8], w[9]
+    m = n - n
     for a in range(n):
-        if st[a] < 0.0:
-            z[a] = lb[a]
-        elif st[a] > 0.0:
-            z[a] = ub[a]
+        if b[ost + a] < 0.0:
+            b[oz + a] = b[olb + a]
+        elif b[ost + a] > 0.0:
+            b[oz + a] = b[oub + a]
         else:
-            idx[m] = a
+            b[oidx + m] = a
             m += 1
     for i in range(m):
-        a = int(idx[i])
-        s = -c[a]
-        for b in range(n):
-            if st[b] != 0.0:
-                s -= H[a, b] * z[b]
-        rhs[i] = s
+        a = int(b[oidx + i])
+        s = -b[oc + a]
+        for j in range(n):
+            if b[ost + j] != 0.0:
+                s -= b[oH + a * n + j] * b[oz + j]
+        b[orhs + i] = s
         for j in range(m):
-            F[i, j] = H[a, int(idx[j])]
-    if not _cholesky(F, m):
+            b[oF + i * n + j] = b[oH + a * n + int(b[oidx + j])]
+    if not _cholesky(b, oF, n, m):
         return False
-    _chol_solve(F, rhs, m)
+    _chol_solve(b, oF, n, orhs, m)
     for i in range(m):
-        z[int(idx[i])] = rhs[i]
+        b[oz + int(b[oidx + i])] = b[orhs + i]
     return True
 
 
-@_jit
-def _kkt_ok(H, c, lb, ub, x, st):
-    """The KKT certificate of the box QP at ``x`` with active set ``st``: ``x`` within the bounds,
-    the gradient zero on the free variables (to 1e-9 of the cost's scale) and of the right sign on
-    the bound ones (pushing outward)."""
-    n = lb.shape[0]
+@_jit_inline
+def _grad(b, oH, oc, ox, n, a):
+    """Entry ``a`` of the cost's gradient ``H x + c``."""
+    g = b[oc + a]
+    for j in range(n):
+        g += b[oH + a * n + j] * b[ox + j]
+    return g
+
+
+@_jit_inline
+def _kkt_ok(b, w, n):
+    """The KKT certificate of the box QP (offsets ``w`` as in :func:`_eqp`) at ``x`` with active set
+    ``st``: ``x`` within the bounds, the gradient zero on the free variables (to 1e-9 of the cost's
+    scale) and of the right sign on the bound ones (pushing outward)."""
+    oH, oc, olb, oub, ox, ost = w[0], w[1], w[2], w[3], w[4], w[5]
     scale = 1.0
     for a in range(n):
-        scale = max(scale, abs(c[a]))
-        for b in range(n):
-            scale = max(scale, abs(H[a, b]) * abs(x[b]))
+        scale = max(scale, abs(b[oc + a]))
+        for j in range(n):
+            scale = max(scale, abs(b[oH + a * n + j]) * abs(b[ox + j]))
     tol = 1e-9 * scale
     for a in range(n):
-        if not np.isfinite(x[a]) or x[a] < lb[a] or x[a] > ub[a]:
+        xa = b[ox + a]
+        if not np.isfinite(xa) or xa < b[olb + a] or xa > b[oub + a]:
             return False
-        g = c[a]
-        for b in range(n):
-            g += H[a, b] * x[b]
-        if lb[a] == ub[a]:
+        g = _grad(b, oH, oc, ox, n, a)
+        if b[olb + a] == b[oub + a]:
             continue
-        if st[a] == 0.0 and abs(g) > tol:
+        sa = b[ost + a]
+        if sa == 0.0 and abs(g) > tol:
             return False
-        if (st[a] < 0.0 and g < -tol) or (st[a] > 0.0 and g > tol):
+        if (sa < 0.0 and g < -tol) or (sa > 0.0 and g > tol):
             return False
     return True
 
 
 @_jit
-def _box_qp(H, c, lb, ub, x, st, F, z, rhs, idx, maxit):
+def _box_qp(b, w, n, maxit):
     """Exact minimiser of ``1/2 x^T H x + c^T x`` over ``lb <= x <= ub`` (``H`` positive definite),
     by the primal active-set method (Nocedal and Wright, Algorithm 16.3), into ``x``; ``st`` holds the
     active set (-1 at lower, +1 at upper, 0 free) and comes in as the warm start (the previous tick's).
+    ``w``: the offsets in ``b`` of ``(H, c, lb, ub, x, st, F, z, rhs, idx)`` (see :func:`_eqp`).
 
     The warm active set's equality-constrained minimiser is tried first; when it is feasible and its
     multipliers have the right signs (the usual tick: one Cholesky solve) it is the optimum. Otherwise
@@ -227,205 +260,232 @@ def _box_qp(H, c, lb, ub, x, st, F, z, rhs, idx, maxit):
     convex QP. Returns the number of iterations, or -1 if the result fails the KKT certificate
     (:func:`_kkt_ok`) or the iteration cap ``maxit`` is reached.
     """
-    n = lb.shape[0]
+    oH, oc, olb, oub, ox, ost, oz = w[0], w[1], w[2], w[3], w[4], w[5], w[7]
     for a in range(n):
-        if lb[a] == ub[a]:
-            st[a] = -1.0
-        elif (st[a] < 0.0 and not np.isfinite(lb[a])) or (st[a] > 0.0 and not np.isfinite(ub[a])):
-            st[a] = 0.0
-    if not _eqp(H, c, lb, ub, st, z, F, rhs, idx):
+        lo, hi, sa = b[olb + a], b[oub + a], b[ost + a]
+        if lo == hi:
+            b[ost + a] = -1.0
+        elif (sa < 0.0 and not np.isfinite(lo)) or (sa > 0.0 and not np.isfinite(hi)):
+            b[ost + a] = 0.0
+    if not _eqp(b, w, n):
         return -1
     # a feasible start: the warm minimiser projected on the box, the projected variables bound
-    for a in range(n):
-        if z[a] < lb[a]:
-            x[a] = lb[a]
-            st[a] = -1.0
-        elif z[a] > ub[a]:
-            x[a] = ub[a]
-            st[a] = 1.0
-        else:
-            x[a] = z[a]
     moved = False
     for a in range(n):
-        if x[a] != z[a]:
+        za, lo, hi = b[oz + a], b[olb + a], b[oub + a]
+        if za < lo:
+            b[ox + a] = lo
+            b[ost + a] = -1.0
+        elif za > hi:
+            b[ox + a] = hi
+            b[ost + a] = 1.0
+        else:
+            b[ox + a] = za
+        if b[ox + a] != za:
             moved = True
     for it in range(maxit):
         if moved:
-            if not _eqp(H, c, lb, ub, st, z, F, rhs, idx):
+            if not _eqp(b, w, n):
                 return -1
             # longest step toward z within the box, and the bound that blocks it
             alpha = 1.0
             block = -1
             for a in range(n):
-                if st[a] != 0.0:
+                if b[ost + a] != 0.0:
                     continue
-                d = z[a] - x[a]
-                if d < 0.0 and z[a] < lb[a]:
-                    t = (lb[a] - x[a]) / d
+                za, xa = b[oz + a], b[ox + a]
+                d = za - xa
+                if d < 0.0 and za < b[olb + a]:
+                    t = (b[olb + a] - xa) / d
                     if t < alpha:
                         alpha, block = t, a
-                elif d > 0.0 and z[a] > ub[a]:
-                    t = (ub[a] - x[a]) / d
+                elif d > 0.0 and za > b[oub + a]:
+                    t = (b[oub + a] - xa) / d
                     if t < alpha:
                         alpha, block = t, a
             for a in range(n):
-                if st[a] == 0.0:
-                    x[a] += alpha * (z[a] - x[a])
+                if b[ost + a] == 0.0:
+                    b[ox + a] += alpha * (b[oz + a] - b[ox + a])
             if block >= 0:
-                if z[block] < lb[block]:
-                    x[block] = lb[block]
-                    st[block] = -1.0
+                if b[oz + block] < b[olb + block]:
+                    b[ox + block] = b[olb + block]
+                    b[ost + block] = -1.0
                 else:
-                    x[block] = ub[block]
-                    st[block] = 1.0
+                    b[ox + block] = b[oub + block]
+                    b[ost + block] = 1.0
                 continue
             for a in range(n):
-                if st[a] == 0.0:
-                    x[a] = z[a]
+                if b[ost + a] == 0.0:
+                    b[ox + a] = b[oz + a]
         moved = True
         # stationary on the active set: release the most wrongly signed multiplier, if any
         worst = 0.0
         rel = -1
         for a in range(n):
-            if st[a] == 0.0 or lb[a] == ub[a]:
+            sa = b[ost + a]
+            if sa == 0.0 or b[olb + a] == b[oub + a]:
                 continue
-            g = c[a]
-            for b in range(n):
-                g += H[a, b] * x[b]
-            viol = -g if st[a] < 0.0 else g  # at lower the gradient must be >= 0, at upper <= 0
+            g = _grad(b, oH, oc, ox, n, a)
+            viol = -g if sa < 0.0 else g  # at lower the gradient must be >= 0, at upper <= 0
             if viol > worst:
                 worst, rel = viol, a
         if rel < 0:
-            return it + 1 if _kkt_ok(H, c, lb, ub, x, st) else -1
-        st[rel] = 0.0
+            return it + 1 if _kkt_ok(b, w, n) else -1
+        b[ost + rel] = 0.0
     return -1
 
 
+#: slots of the offset vector of :func:`_assemble` / :func:`_box_qp` (``tick`` fills it from ``lay``)
+(W_H, W_C, W_LB, W_UB, W_X, W_ST, W_F, W_Z, W_RHS, W_IDX, W_SRC, W_TGT, W_SCR, W_LIMS, W_PAR, W_QPOST,
+ W_VPREV, W_RREF, W_WFF, W_PREF, W_VFF) = range(21)  # fmt: skip
+NW = 21
+
+
+def box_qp(H, c, lb, ub, x, st, maxit):
+    """The compiled box-QP solve (:func:`_box_qp`) on separate arrays: ``x`` and the active set ``st``
+    (the warm start, updated) are written back. Returns the iterations, or -1 (see :func:`_box_qp`)."""
+    n = len(c)
+    w = _qp_offsets(n)
+    b = np.zeros(2 * n * n + 8 * n)
+    for slot, value in zip((W_H, W_C, W_LB, W_UB, W_X, W_ST), (H, c, lb, ub, x, st), strict=True):
+        b[w[slot] : w[slot] + np.size(value)] = np.ravel(value)
+    it = int(_box_qp(b, w, n, int(maxit)))
+    x[:] = b[w[W_X] : w[W_X] + n]
+    st[:] = b[w[W_ST] : w[W_ST] + n]
+    return it
+
+
 @_jit
-def _assemble(J, T, drift, q, v_prev, R_ref, w_ff, p_ref, v_ff, lims, par, q_post, H, c, lb, ub, src, tgt,
-              scratch):  # fmt: skip
-    """Fill ``H, c, lb, ub`` for one tick (see :mod:`planner.ik.solver` for the math), the source of
-    each bound (``src[a]`` lower, ``src[nv + a]`` upper: :data:`SRC_ACCELERATION` ...) and the task
-    targets ``tgt = (omega*, pdot*)``. Returns the attitude error angle [rad], the position error [m]
-    and the task manipulability. ``scratch`` (48 values) is work space."""
-    nv = J.shape[1]
-    w_o = par[P_WO]
-    w_p = par[P_WP]
-    w_q = par[P_WQ]
-    dt = par[P_DT]
-    track_pos = par[P_TRACKPOS] > 0.5
-    Rerr = scratch[0:9].reshape((3, 3))
+def _assemble(b, w, J, T, drift, q, nv):
+    """Fill ``H, c, lb, ub`` of one tick in ``b`` (offsets ``w``: ``W_*``; see :mod:`planner.ik.solver`
+    for the math), the source of each bound (``src[a]`` lower, ``src[nv + a]`` upper:
+    :data:`SRC_ACCELERATION` ...) and the task targets ``tgt = (omega*, pdot*)``. Returns the attitude
+    error angle [rad], the position error [m] and the task manipulability. ``scr`` (48 values) is work
+    space: the attitude error ``R^T R_ref`` (9), its log (3), ``J J^T`` of the task rows (up to 36)."""
+    oH, oc, olb, oub, osrc, otg, osc = w[W_H], w[W_C], w[W_LB], w[W_UB], w[W_SRC], w[W_TGT], w[W_SCR]
+    olim, opar, oqp, ovp, orr, owf, opr, ovf = (w[W_LIMS], w[W_PAR], w[W_QPOST], w[W_VPREV], w[W_RREF],
+                                                 w[W_WFF], w[W_PREF], w[W_VFF])  # fmt: skip
+    w_o = b[opar + P_WO]
+    w_p = b[opar + P_WP]
+    w_q = b[opar + P_WQ]
+    dt = b[opar + P_DT]
+    track_pos = b[opar + P_TRACKPOS] > 0.5
     for i in range(3):
         for j in range(3):
-            Rerr[i, j] = T[0, i] * R_ref[0, j] + T[1, i] * R_ref[1, j] + T[2, i] * R_ref[2, j]
-    e_body = scratch[9:12]
-    ang = log3(Rerr, e_body)
-    tw = tgt[0:3]
-    tp = tgt[3:6]
+            b[osc + 3 * i + j] = T[0, i] * b[orr + j] + T[1, i] * b[orr + 3 + j] + T[2, i] * b[orr + 6 + j]
+    ang = _log3_at(b, osc, osc + 9)
+    oe = osc + 9
     # feedback gain, capped by the square-root law: the closing speed k |e| never exceeds
     # sqrt(2 a |e|), the speed from which a deceleration a still stops at the target
-    k_o = par[P_KO]
-    if ang > 0.0 and k_o * k_o * ang > 2.0 * par[P_AO]:
-        k_o = np.sqrt(2.0 * par[P_AO] / ang)
+    k_o = b[opar + P_KO]
+    if ang > 0.0 and k_o * k_o * ang > 2.0 * b[opar + P_AO]:
+        k_o = np.sqrt(2.0 * b[opar + P_AO] / ang)
     for i in range(3):
-        ew = T[i, 0] * e_body[0] + T[i, 1] * e_body[1] + T[i, 2] * e_body[2]
-        tw[i] = w_ff[i] - 0.5 * dt * drift[3 + i] + k_o * ew
+        ew = T[i, 0] * b[oe] + T[i, 1] * b[oe + 1] + T[i, 2] * b[oe + 2]
+        b[otg + i] = b[owf + i] - 0.5 * dt * drift[3 + i] + k_o * ew
     ep2 = 0.0
     for i in range(3):
-        d = p_ref[i] - T[i, 3]
+        d = b[opr + i] - T[i, 3]
         ep2 += d * d
     dist = np.sqrt(ep2)
-    k_p = par[P_KP]
-    if dist > 0.0 and k_p * k_p * dist > 2.0 * par[P_AP]:
-        k_p = np.sqrt(2.0 * par[P_AP] / dist)
+    k_p = b[opar + P_KP]
+    if dist > 0.0 and k_p * k_p * dist > 2.0 * b[opar + P_AP]:
+        k_p = np.sqrt(2.0 * b[opar + P_AP] / dist)
     for i in range(3):
-        tp[i] = v_ff[i] - 0.5 * dt * drift[i] + k_p * (p_ref[i] - T[i, 3])
-    lam = par[P_DAMP] + par[P_LM] * (ang * ang + (ep2 if track_pos else 0.0))
+        b[otg + 3 + i] = b[ovf + i] - 0.5 * dt * drift[i] + k_p * (b[opr + i] - T[i, 3])
+    lam = b[opar + P_DAMP] + b[opar + P_LM] * (ang * ang + (ep2 if track_pos else 0.0))
     # singularity-robust damping from the manipulability of the task rows
     r0 = 0 if track_pos else 3
     m = 6 - r0
-    JJ = scratch[12 : 12 + m * m].reshape((m, m))
+    oj = osc + 12
     for i in range(m):
         for j in range(i, m):
             s = 0.0
             for a in range(nv):
                 s += J[r0 + i, a] * J[r0 + j, a]
-            JJ[i, j] = s
-            JJ[j, i] = s
+            b[oj + i * m + j] = s
+            b[oj + j * m + i] = s
     # det(J J^T) as the squared product of the Cholesky pivots (J J^T is positive semi-definite)
     det = 0.0
-    if _cholesky(JJ, m):
+    if _cholesky(b, oj, m, m):
         det = 1.0
         for i in range(m):
-            det *= JJ[i, i] * JJ[i, i]
-    w = np.sqrt(det)
-    if w < par[P_ST]:
-        u = 1.0 - w / par[P_ST]
-        lam += par[P_SD] * u * u
+            det *= b[oj + i * m + i] * b[oj + i * m + i]
+    wm = np.sqrt(det)
+    if wm < b[opar + P_ST]:
+        u = 1.0 - wm / b[opar + P_ST]
+        lam += b[opar + P_SD] * u * u
     wp = w_p if track_pos else 0.0
     for a in range(nv):
-        for b in range(a, nv):
+        for j in range(a, nv):
             s = 0.0
             for i in range(3):
-                s += w_o * J[3 + i, a] * J[3 + i, b] + wp * J[i, a] * J[i, b]
-            H[a, b] = s
-            H[b, a] = s
-        H[a, a] += w_q + lam
+                s += w_o * J[3 + i, a] * J[3 + i, j] + wp * J[i, a] * J[i, j]
+            b[oH + a * nv + j] = s
+            b[oH + j * nv + a] = s
+        b[oH + a * nv + a] += w_q + lam
         g = 0.0
         for i in range(3):
-            g += w_o * J[3 + i, a] * tw[i] + wp * J[i, a] * tp[i]
-        c[a] = -g - w_q * par[P_KQ] * (q_post[a] - q[a])
+            g += w_o * J[3 + i, a] * b[otg + i] + wp * J[i, a] * b[otg + 3 + i]
+        b[oc + a] = -g - w_q * b[opar + P_KQ] * (b[oqp + a] - q[a])
     # boxes: acceleration, then velocity, then braking-aware position limits
     for a in range(nv):
-        vmax = lims[2, a]
-        amax = lims[3, a]
-        da = amax * dt
-        lo = v_prev[a] - da
-        hi = v_prev[a] + da
+        _joint_box(b, olim, nv, a, b[ovp + a], q[a], dt, olb, oub, osrc)
+    return ang, dist, wm
+
+
+@_jit_inline
+def _joint_box(b, olim, nv, a, vp, qa, dt, olb, oub, osrc):
+    """The velocity box of joint ``a`` (acceleration, then velocity, then braking-aware position
+    limits; ``lims`` rows: q min, q max, v max, a max) into ``lb``, ``ub`` and its sources."""
+    vmax = b[olim + 2 * nv + a]
+    amax = b[olim + 3 * nv + a]
+    da = amax * dt
+    lo = vp - da
+    hi = vp + da
+    s_lo = SRC_ACCELERATION
+    s_hi = SRC_ACCELERATION
+    if lo < -vmax:
+        lo = -vmax
+        s_lo = SRC_VELOCITY
+    if hi > vmax:
+        hi = vmax
+        s_hi = SRC_VELOCITY
+    if lo > hi:  # v_prev beyond the velocity limit by more than one step of deceleration
+        lo = vp - da if vp > 0.0 else vp + da
+        hi = lo
         s_lo = SRC_ACCELERATION
         s_hi = SRC_ACCELERATION
-        if lo < -vmax:
-            lo = -vmax
-            s_lo = SRC_VELOCITY
-        if hi > vmax:
-            hi = vmax
-            s_hi = SRC_VELOCITY
-        if lo > hi:  # v_prev beyond the velocity limit by more than one step of deceleration
-            lo = v_prev[a] - da if v_prev[a] > 0.0 else v_prev[a] + da
-            hi = lo
-            s_lo = SRC_ACCELERATION
-            s_hi = SRC_ACCELERATION
-        d_up = lims[1, a] - q[a]
-        d_lo = q[a] - lims[0, a]
-        if d_up <= 0.0 or not np.isfinite(amax):
-            p_hi = d_up / dt
+    d_up = b[olim + nv + a] - qa
+    d_lo = qa - b[olim + a]
+    if d_up <= 0.0 or not np.isfinite(amax):
+        p_hi = d_up / dt
+    else:
+        p_hi = -da + np.sqrt(da * da + 2.0 * amax * d_up)
+    if d_lo <= 0.0 or not np.isfinite(amax):
+        p_lo = -d_lo / dt
+    else:
+        p_lo = da - np.sqrt(da * da + 2.0 * amax * d_lo)
+    lo2 = lo
+    hi2 = hi
+    if p_lo > lo:
+        lo2 = p_lo
+        s_lo = SRC_POSITION
+    if p_hi < hi:
+        hi2 = p_hi
+        s_hi = SRC_POSITION
+    if lo2 > hi2:  # the position box misses the reachable box: take its nearest end
+        if p_hi < lo:
+            lo2 = lo
         else:
-            p_hi = -da + np.sqrt(da * da + 2.0 * amax * d_up)
-        if d_lo <= 0.0 or not np.isfinite(amax):
-            p_lo = -d_lo / dt
-        else:
-            p_lo = da - np.sqrt(da * da + 2.0 * amax * d_lo)
-        lo2 = lo
-        hi2 = hi
-        if p_lo > lo:
-            lo2 = p_lo
-            s_lo = SRC_POSITION
-        if p_hi < hi:
-            hi2 = p_hi
-            s_hi = SRC_POSITION
-        if lo2 > hi2:  # the position box misses the reachable box: take its nearest end
-            if p_hi < lo:
-                lo2 = lo
-            else:
-                lo2 = hi
-            hi2 = lo2
-            s_lo = SRC_POSITION
-            s_hi = SRC_POSITION
-        lb[a] = lo2
-        ub[a] = hi2
-        src[a] = s_lo
-        src[nv + a] = s_hi
-    return ang, dist, w
+            lo2 = hi
+        hi2 = lo2
+        s_lo = SRC_POSITION
+        s_hi = SRC_POSITION
+    b[olb + a] = lo2
+    b[oub + a] = hi2
+    b[osrc + a] = s_lo
+    b[osrc + nv + a] = s_hi
 
 
 @_jit
@@ -438,36 +498,21 @@ def tick(buf, lay, k, J, T, drift, qm):
     n = lay[L_N]
     nq = lay[L_NQ]
     nv = lay[L_NV]
-    par = buf[lay[O_PAR] : lay[O_PAR] + NPAR]
-    mode = int(par[P_MODE])
-    lims = buf[lay[O_LIMS] : lay[O_LIMS] + 4 * nv].reshape((4, nv))
-    H = buf[lay[O_H] : lay[O_H] + nv * nv].reshape((nv, nv))
-    c = buf[lay[O_C] : lay[O_C] + nv]
-    lb = buf[lay[O_LB] : lay[O_LB] + nv]
-    ub = buf[lay[O_UB] : lay[O_UB] + nv]
-    x = buf[lay[O_X] : lay[O_X] + nv]
-    src = buf[lay[O_SRC] : lay[O_SRC] + 2 * nv]
-    st = buf[lay[O_STATE] : lay[O_STATE] + nv]
-    vprev = buf[lay[O_VPREV] : lay[O_VPREV] + nv]
-    cmd = buf[lay[O_CMD] : lay[O_CMD] + n * nv].reshape((n, nv))
-    wk = lay[O_WORK]
+    opar = lay[O_PAR]
+    mode = int(buf[opar + P_MODE])
+    w = _offsets(lay, k)
+    oc, olb, oub, ox, osrc, ost = w[W_C], w[W_LB], w[W_UB], w[W_X], w[W_SRC], w[W_ST]
+    ovp = lay[O_VPREV]
+    ocmd = lay[O_CMD]
     if mode == MODE_ASSEMBLE or mode == MODE_BOX:
-        o = lay[O_RREF] + 9 * k
-        R_ref = buf[o : o + 9].reshape((3, 3))
-        w_ff = buf[lay[O_WFF] + 3 * k : lay[O_WFF] + 3 * k + 3]
-        p_ref = buf[lay[O_PREF] + 3 * k : lay[O_PREF] + 3 * k + 3]
-        v_ff = buf[lay[O_VFF] + 3 * k : lay[O_VFF] + 3 * k + 3]
-        q_post = buf[lay[O_QPOST] : lay[O_QPOST] + nq]
-        ang, dist, w = _assemble(J, T, drift, qm, vprev, R_ref, w_ff, p_ref, v_ff, lims, par, q_post, H,
-                                 c, lb, ub, src, buf[wk + nv * nv + 2 * nv : wk + nv * nv + 2 * nv + 6],
-                                 buf[wk + nv * nv + 2 * nv + 6 : wk + nv * nv + 2 * nv + 54])  # fmt: skip
+        ang, dist, wm = _assemble(buf, w, J, T, drift, qm, nv)
         buf[lay[O_OE] + k] = ang
         buf[lay[O_PE] + k] = dist
-        buf[lay[O_MANIP] + k] = w
+        buf[lay[O_MANIP] + k] = wm
         o = lay[O_LOGQ] + nq * k
-        qtrue = buf[lay[O_Q] : lay[O_Q] + nq]
+        oq = lay[O_Q]
         for a in range(nq):
-            buf[o + a] = qtrue[a]
+            buf[o + a] = buf[oq + a]
         for i in range(3):
             buf[lay[O_LOGP] + 3 * k + i] = T[i, 3]
             for j in range(3):
@@ -476,53 +521,71 @@ def tick(buf, lay, k, J, T, drift, qm):
             return 0
     ok = True
     if mode == MODE_BOX or mode == MODE_SOLVE:
-        F = buf[wk : wk + nv * nv].reshape((nv, nv))
-        z = buf[wk + nv * nv : wk + nv * nv + nv]
-        rhs = buf[wk + nv * nv + nv : wk + nv * nv + 2 * nv]
-        idx = buf[wk + nv * nv + 2 * nv + 54 : wk + nv * nv + 3 * nv + 54]
-        ok = _box_qp(H, c, lb, ub, x, st, F, z, rhs, idx, int(par[P_MAXIT])) >= 0
+        ok = _box_qp(buf, w, nv, int(buf[opar + P_MAXIT])) >= 0
     else:
         for a in range(nv):
-            if not np.isfinite(x[a]):
+            if not np.isfinite(buf[ox + a]):
                 ok = False
     # accept: clip to the box (rounding of an outside solver), or the fallback nearest zero
     code = 0.0
     weight = 1.0
     for a in range(nv):
-        y = x[a] if ok else 0.0
-        if y <= lb[a]:
-            y = lb[a]
-        elif y >= ub[a]:
-            y = ub[a]
-        cmd[k, a] = y
-        vprev[a] = y
+        lo, hi = buf[olb + a], buf[oub + a]
+        y = buf[ox + a] if ok else 0.0
+        if y <= lo:
+            y = lo
+        elif y >= hi:
+            y = hi
+        buf[ocmd + k * nv + a] = y
+        buf[ovp + a] = y
         if mode == MODE_ACCEPT or not ok:  # the active set from the primal values
-            st[a] = -1.0 if y <= lb[a] else (1.0 if y >= ub[a] else 0.0)
-        if st[a] != 0.0 and a < BINDING_MAX_JOINTS:
-            s = src[a] if st[a] < 0.0 else src[nv + a]
+            buf[ost + a] = -1.0 if y <= lo else (1.0 if y >= hi else 0.0)
+        sa = buf[ost + a]
+        if sa != 0.0 and a < BINDING_MAX_JOINTS:
+            s = buf[osrc + a] if sa < 0.0 else buf[osrc + nv + a]
             code += s * weight
         weight *= 4.0
     if not ok:
         for a in range(nv):
-            st[a] = 0.0
+            buf[ost + a] = 0.0
     buf[lay[O_BIND] + k] = code
     buf[lay[O_FALLBACK] + k] = 0.0 if ok else 1.0
     # the applied command (latency) and its angular rate; then the integration of the true q
-    lat = int(par[P_LAT])
+    lat = int(buf[opar + P_LAT])
     o = lay[O_OMEGA] + 3 * k
     for i in range(3):
         s = 0.0
         if k >= lat:
             for a in range(nv):
-                s += J[3 + i, a] * cmd[k - lat, a]
+                s += J[3 + i, a] * buf[ocmd + (k - lat) * nv + a]
         buf[o + i] = s
-    if par[P_INTEG] > 0.5 and k >= lat:
-        tau = buf[lay[O_TAU] : lay[O_TAU] + n]
-        h = tau[k + 1] - tau[k] if k + 1 < n else par[P_DT]
-        qtrue = buf[lay[O_Q] : lay[O_Q] + nq]
+    if buf[opar + P_INTEG] > 0.5 and k >= lat:
+        otau = lay[O_TAU]
+        h = buf[otau + k + 1] - buf[otau + k] if k + 1 < n else buf[opar + P_DT]
+        oq = lay[O_Q]
         for a in range(nq):
-            qtrue[a] += cmd[k - lat, a] * h
+            buf[oq + a] += buf[ocmd + (k - lat) * nv + a] * h
     return 0 if ok else 1
+
+
+@_jit_inline
+def _offsets(lay, k):
+    """The offsets ``W_*`` of tick ``k`` in the flat buffer, as a tuple (no allocation): the blocks of
+    ``lay`` and the work block (``F``, ``z``, ``rhs``, the task targets (6), the scratch (48), ``idx``)."""
+    nv = lay[L_NV]
+    wk = lay[O_WORK]
+    wt = wk + nv * nv + 2 * nv
+    return (lay[O_H], lay[O_C], lay[O_LB], lay[O_UB], lay[O_X], lay[O_STATE], wk, wk + nv * nv,
+            wk + nv * nv + nv, wt + 54, lay[O_SRC], wt, wt + 6, lay[O_LIMS], lay[O_PAR], lay[O_QPOST],
+            lay[O_VPREV], lay[O_RREF] + 9 * k, lay[O_WFF] + 3 * k, lay[O_PREF] + 3 * k,
+            lay[O_VFF] + 3 * k)  # fmt: skip
+
+
+def _qp_offsets(n: int) -> tuple[int, ...]:
+    """The offsets ``W_*`` of a lone box QP of ``n`` variables packed ``(H, c, lb, ub, x, st, F, z, rhs,
+    idx)`` in one array of ``2 n^2 + 8 n`` values (the other slots unused)."""
+    sizes = (n * n, n, n, n, n, n, n * n, n, n)
+    return tuple(int(o) for o in np.cumsum((0, *sizes))) + (0,) * (NW - 10)
 
 
 @_jit
@@ -536,27 +599,33 @@ def polish_box(H, c, lb, ub, x, y, out):
     otherwise ``out`` is left untouched and False returned.
     """
     n = lb.shape[0]
-    st = np.zeros(n)
+    b = np.zeros(2 * n * n + 8 * n)  # H, c, lb, ub, x, st, F, z, rhs, idx (as _qp_offsets)
+    z0 = n - n  # an int64 zero: the same tuple type as the tick's (one specialization of _eqp)
+    oH, oc, olb, oub, ox = z0, n * n, n * n + n, n * n + 2 * n, n * n + 3 * n
+    ost, oF, oz = ox + n, ox + 2 * n, ox + 2 * n + n * n
+    w = (oH, oc, olb, oub, ox, ost, oF, oz, oz + n, oz + 2 * n, z0, z0, z0, z0, z0, z0, z0, z0, z0, z0, z0)
     for a in range(n):
+        b[oc + a], b[olb + a], b[oub + a] = c[a], lb[a], ub[a]
+        for j in range(n):
+            b[oH + a * n + j] = H[a, j]
         if lb[a] == ub[a] or x[a] - lb[a] < -y[a]:
-            st[a] = -1.0
+            b[ost + a] = -1.0
         elif ub[a] - x[a] < y[a]:
-            st[a] = 1.0
-    z = np.empty(n)
-    if not _eqp(H, c, lb, ub, st, z, np.empty((n, n)), np.empty(n), np.empty(n)):
+            b[ost + a] = 1.0
+    if not _eqp(b, w, n):
         return False
     tol = 1e-9
     for a in range(n):
-        if not np.isfinite(z[a]) or z[a] < lb[a] - tol or z[a] > ub[a] + tol:
+        za = b[oz + a]
+        if not np.isfinite(za) or za < lb[a] - tol or za > ub[a] + tol:
             return False
-        if st[a] != 0.0 and lb[a] != ub[a]:
-            g = c[a]
-            for b in range(n):
-                g += H[a, b] * z[b]
-            if (st[a] < 0.0 and g < -tol) or (st[a] > 0.0 and g > tol):
+        sa = b[ost + a]
+        if sa != 0.0 and lb[a] != ub[a]:
+            g = _grad(b, oH, oc, oz, n, a)
+            if (sa < 0.0 and g < -tol) or (sa > 0.0 and g > tol):
                 return False
     for a in range(n):
-        out[a] = z[a]
+        out[a] = b[oz + a]
     return True
 
 
