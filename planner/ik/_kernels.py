@@ -53,7 +53,10 @@ BINDING_MAX_JOINTS = 26
 (L_N, L_NQ, L_NV, O_PAR, O_LIMS, O_QPOST, O_H, O_C, O_LB, O_UB, O_X, O_SRC, O_STATE, O_Q, O_VPREV,
  O_V0, O_TAU, O_RREF, O_WFF, O_PREF, O_VFF, O_LOGQ, O_LOGR, O_LOGP, O_OE, O_PE, O_MANIP, O_OMEGA,
  O_CMD, O_FALLBACK, O_BIND, O_WORK, O_END) = range(33)  # fmt: skip
-NLAY = 33
+# the parts of the work block (set by layout): the box QP's F (nv x nv), z, rhs, idx; the task targets
+# (omega*, pdot*: 6 values) and the assembly's scratch (48 values)
+O_F, O_Z, O_RHS, O_TGT, O_SCR, O_IDX = range(33, 39)
+NLAY = 39
 
 
 def layout(n: int, nq: int, nv: int) -> np.ndarray:
@@ -72,11 +75,13 @@ def layout(n: int, nq: int, nv: int) -> np.ndarray:
         lay[slot] = off
         off += size
     lay[O_END] = off
+    wk = lay[O_WORK]
+    lay[O_F], lay[O_Z], lay[O_RHS] = wk, wk + nv * nv, wk + nv * nv + nv
+    lay[O_TGT], lay[O_SCR], lay[O_IDX] = wk + nv * nv + 2 * nv, wk + nv * nv + 2 * nv + 6, wk + nv * nv + 2 * nv + 54
     return lay
 
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
-_jit_inline = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
 
 
 def log3(M, out):
@@ -96,7 +101,7 @@ def log3(M, out):
 # and every integer argument is an int64 (no literal-typed duplicate of a kernel).
 
 
-@_jit_inline
+@_jit
 def _log3_at(b, o, oo):
     """``b[oo:oo+3] = Log(M)`` [rad] for the row-major rotation matrix ``M = b[o:o+9]``, angle in [0, pi].
 
@@ -137,7 +142,7 @@ def _log3_at(b, o, oo):
     return theta
 
 
-@_jit_inline
+@_jit
 def _cholesky(b, o, ld, m):
     """In place lower Cholesky factor ``L`` of the leading ``m x m`` block of the matrix ``A`` at ``b[o]``
     (leading dimension ``ld``): ``A = L L^T``, ``det A`` the squared product of ``L``'s diagonal. False if
@@ -160,7 +165,7 @@ def _cholesky(b, o, ld, m):
     return True
 
 
-@_jit_inline
+@_jit
 def _chol_solve(b, o, ld, ox, m):
     """Solve ``L L^T x = y`` in place in ``b[ox:ox+m]``, ``L`` at ``b[o]`` (leading dimension ``ld``) from
     :func:`_cholesky`."""
@@ -177,13 +182,14 @@ def _chol_solve(b, o, ld, ox, m):
         b[ox + i] = s / b[o + i * ld + i]
 
 
-@_jit_inline
-def _eqp(b, w, n):
+@_jit
+def _eqp(b, lay, n):
     """Minimise the box QP's cost with the variables of ``st != 0`` fixed at their bound: ``z`` gets the
-    minimiser. ``w`` (a tuple, see :func:`_offsets`) holds the offsets in ``b`` of ``(H, c, lb, ub, x, st, F, z, rhs, idx)`` (``H`` and
-    the work matrix ``F`` ``n x n`` row-major; ``idx`` holds indices as floats). False if the free
-    block is not positive definite."""
-    oH, oc, olb, oub, ost, oF, oz, orhs, oidx = w[0], w[1], w[2], w[3], w[5], w[6], w[7], w[8], w[9]
+    minimiser. The blocks are at ``b[lay[O_H]]``, ``b[lay[O_C]]`` ... (``H`` and the work matrix ``F``
+    ``n x n`` row-major; ``idx`` holds indices as floats). False if the free block is not positive
+    definite."""
+    oH, oc, olb, oub, ost = lay[O_H], lay[O_C], lay[O_LB], lay[O_UB], lay[O_STATE]
+    oF, oz, orhs, oidx = lay[O_F], lay[O_Z], lay[O_RHS], lay[O_IDX]
     m = n - n
     for a in range(n):
         if b[ost + a] < 0.0:
@@ -210,7 +216,7 @@ def _eqp(b, w, n):
     return True
 
 
-@_jit_inline
+@_jit
 def _grad(b, oH, oc, ox, n, a):
     """Entry ``a`` of the cost's gradient ``H x + c``."""
     g = b[oc + a]
@@ -219,12 +225,12 @@ def _grad(b, oH, oc, ox, n, a):
     return g
 
 
-@_jit_inline
-def _kkt_ok(b, w, n):
-    """The KKT certificate of the box QP (offsets ``w`` as in :func:`_eqp`) at ``x`` with active set
+@_jit
+def _kkt_ok(b, lay, n):
+    """The KKT certificate of the box QP (blocks at ``lay`` as in :func:`_eqp`) at ``x`` with active set
     ``st``: ``x`` within the bounds, the gradient zero on the free variables (to 1e-9 of the cost's
     scale) and of the right sign on the bound ones (pushing outward)."""
-    oH, oc, olb, oub, ox, ost = w[0], w[1], w[2], w[3], w[4], w[5]
+    oH, oc, olb, oub, ox, ost = lay[O_H], lay[O_C], lay[O_LB], lay[O_UB], lay[O_X], lay[O_STATE]
     scale = 1.0
     for a in range(n):
         scale = max(scale, abs(b[oc + a]))
@@ -247,11 +253,11 @@ def _kkt_ok(b, w, n):
 
 
 @_jit
-def _box_qp(b, w, n, maxit):
+def _box_qp(b, lay, n, maxit):
     """Exact minimiser of ``1/2 x^T H x + c^T x`` over ``lb <= x <= ub`` (``H`` positive definite),
     by the primal active-set method (Nocedal and Wright, Algorithm 16.3), into ``x``; ``st`` holds the
     active set (-1 at lower, +1 at upper, 0 free) and comes in as the warm start (the previous tick's).
-    ``w``: the offsets in ``b`` of ``(H, c, lb, ub, x, st, F, z, rhs, idx)`` (see :func:`_eqp`).
+    The blocks ``H, c, lb, ub, x, st`` and the work ``F, z, rhs, idx`` are at ``b[lay[O_*]]``.
 
     The warm active set's equality-constrained minimiser is tried first; when it is feasible and its
     multipliers have the right signs (the usual tick: one Cholesky solve) it is the optimum. Otherwise
@@ -260,14 +266,14 @@ def _box_qp(b, w, n, maxit):
     convex QP. Returns the number of iterations, or -1 if the result fails the KKT certificate
     (:func:`_kkt_ok`) or the iteration cap ``maxit`` is reached.
     """
-    oH, oc, olb, oub, ox, ost, oz = w[0], w[1], w[2], w[3], w[4], w[5], w[7]
+    oH, oc, olb, oub, ox, ost, oz = lay[O_H], lay[O_C], lay[O_LB], lay[O_UB], lay[O_X], lay[O_STATE], lay[O_Z]
     for a in range(n):
         lo, hi, sa = b[olb + a], b[oub + a], b[ost + a]
         if lo == hi:
             b[ost + a] = -1.0
         elif (sa < 0.0 and not np.isfinite(lo)) or (sa > 0.0 and not np.isfinite(hi)):
             b[ost + a] = 0.0
-    if not _eqp(b, w, n):
+    if not _eqp(b, lay, n):
         return -1
     # a feasible start: the warm minimiser projected on the box, the projected variables bound
     moved = False
@@ -285,7 +291,7 @@ def _box_qp(b, w, n, maxit):
             moved = True
     for it in range(maxit):
         if moved:
-            if not _eqp(b, w, n):
+            if not _eqp(b, lay, n):
                 return -1
             # longest step toward z within the box, and the bound that blocks it
             alpha = 1.0
@@ -330,41 +336,47 @@ def _box_qp(b, w, n, maxit):
             if viol > worst:
                 worst, rel = viol, a
         if rel < 0:
-            return it + 1 if _kkt_ok(b, w, n) else -1
+            return it + 1 if _kkt_ok(b, lay, n) else -1
         b[ost + rel] = 0.0
     return -1
-
-
-#: slots of the offset vector of :func:`_assemble` / :func:`_box_qp` (``tick`` fills it from ``lay``)
-(W_H, W_C, W_LB, W_UB, W_X, W_ST, W_F, W_Z, W_RHS, W_IDX, W_SRC, W_TGT, W_SCR, W_LIMS, W_PAR, W_QPOST,
- W_VPREV, W_RREF, W_WFF, W_PREF, W_VFF) = range(21)  # fmt: skip
-NW = 21
 
 
 def box_qp(H, c, lb, ub, x, st, maxit):
     """The compiled box-QP solve (:func:`_box_qp`) on separate arrays: ``x`` and the active set ``st``
     (the warm start, updated) are written back. Returns the iterations, or -1 (see :func:`_box_qp`)."""
     n = len(c)
-    w = _qp_offsets(n)
+    lay = _qp_layout(n)
     b = np.zeros(2 * n * n + 8 * n)
-    for slot, value in zip((W_H, W_C, W_LB, W_UB, W_X, W_ST), (H, c, lb, ub, x, st), strict=True):
-        b[w[slot] : w[slot] + np.size(value)] = np.ravel(value)
-    it = int(_box_qp(b, w, n, int(maxit)))
-    x[:] = b[w[W_X] : w[W_X] + n]
-    st[:] = b[w[W_ST] : w[W_ST] + n]
+    for slot, value in zip((O_H, O_C, O_LB, O_UB, O_X, O_STATE), (H, c, lb, ub, x, st), strict=True):
+        b[lay[slot] : lay[slot] + np.size(value)] = np.ravel(value)
+    it = int(_box_qp(b, lay, n, int(maxit)))
+    x[:] = b[lay[O_X] : lay[O_X] + n]
+    st[:] = b[lay[O_STATE] : lay[O_STATE] + n]
     return it
 
 
 @_jit
-def _assemble(b, w, J, T, drift, q, nv):
-    """Fill ``H, c, lb, ub`` of one tick in ``b`` (offsets ``w``: ``W_*``; see :mod:`planner.ik.solver`
+def _qp_layout(n):
+    """The layout of a lone box QP of ``n`` variables: ``H, c, lb, ub, x, st, F, z, rhs, idx`` packed in
+    one array of ``2 n^2 + 8 n`` values (the other slots unused)."""
+    lay = np.zeros(NLAY, dtype=np.int64)
+    o = n - n
+    for slot in (O_H, O_C, O_LB, O_UB, O_X, O_STATE, O_F, O_Z, O_RHS, O_IDX):
+        lay[slot] = o
+        o += n * n if slot == O_H or slot == O_F else n
+    return lay
+
+
+@_jit
+def _assemble(b, lay, k, J, T, drift, q, nv):
+    """Fill ``H, c, lb, ub`` of tick ``k`` in ``b`` (blocks at ``lay``; see :mod:`planner.ik.solver`
     for the math), the source of each bound (``src[a]`` lower, ``src[nv + a]`` upper:
     :data:`SRC_ACCELERATION` ...) and the task targets ``tgt = (omega*, pdot*)``. Returns the attitude
     error angle [rad], the position error [m] and the task manipulability. ``scr`` (48 values) is work
     space: the attitude error ``R^T R_ref`` (9), its log (3), ``J J^T`` of the task rows (up to 36)."""
-    oH, oc, olb, oub, osrc, otg, osc = w[W_H], w[W_C], w[W_LB], w[W_UB], w[W_SRC], w[W_TGT], w[W_SCR]
-    olim, opar, oqp, ovp, orr, owf, opr, ovf = (w[W_LIMS], w[W_PAR], w[W_QPOST], w[W_VPREV], w[W_RREF],
-                                                 w[W_WFF], w[W_PREF], w[W_VFF])  # fmt: skip
+    oH, oc, olb, oub, osrc = lay[O_H], lay[O_C], lay[O_LB], lay[O_UB], lay[O_SRC]
+    otg, osc, olim, opar, oqp, ovp = lay[O_TGT], lay[O_SCR], lay[O_LIMS], lay[O_PAR], lay[O_QPOST], lay[O_VPREV]
+    orr, owf, opr, ovf = lay[O_RREF] + 9 * k, lay[O_WFF] + 3 * k, lay[O_PREF] + 3 * k, lay[O_VFF] + 3 * k
     w_o = b[opar + P_WO]
     w_p = b[opar + P_WP]
     w_q = b[opar + P_WQ]
@@ -434,7 +446,7 @@ def _assemble(b, w, J, T, drift, q, nv):
     return ang, dist, wm
 
 
-@_jit_inline
+@_jit
 def _joint_box(b, olim, nv, a, vp, qa, dt, olb, oub, osrc):
     """The velocity box of joint ``a`` (acceleration, then velocity, then braking-aware position
     limits; ``lims`` rows: q min, q max, v max, a max) into ``lb``, ``ub`` and its sources."""
@@ -500,12 +512,11 @@ def tick(buf, lay, k, J, T, drift, qm):
     nv = lay[L_NV]
     opar = lay[O_PAR]
     mode = int(buf[opar + P_MODE])
-    w = _offsets(lay, k)
-    oc, olb, oub, ox, osrc, ost = w[W_C], w[W_LB], w[W_UB], w[W_X], w[W_SRC], w[W_ST]
+    olb, oub, ox, osrc, ost = lay[O_LB], lay[O_UB], lay[O_X], lay[O_SRC], lay[O_STATE]
     ovp = lay[O_VPREV]
     ocmd = lay[O_CMD]
     if mode == MODE_ASSEMBLE or mode == MODE_BOX:
-        ang, dist, wm = _assemble(buf, w, J, T, drift, qm, nv)
+        ang, dist, wm = _assemble(buf, lay, k, J, T, drift, qm, nv)
         buf[lay[O_OE] + k] = ang
         buf[lay[O_PE] + k] = dist
         buf[lay[O_MANIP] + k] = wm
@@ -521,7 +532,7 @@ def tick(buf, lay, k, J, T, drift, qm):
             return 0
     ok = True
     if mode == MODE_BOX or mode == MODE_SOLVE:
-        ok = _box_qp(buf, w, nv, int(buf[opar + P_MAXIT])) >= 0
+        ok = _box_qp(buf, lay, nv, int(buf[opar + P_MAXIT])) >= 0
     else:
         for a in range(nv):
             if not np.isfinite(buf[ox + a]):
@@ -568,26 +579,6 @@ def tick(buf, lay, k, J, T, drift, qm):
     return 0 if ok else 1
 
 
-@_jit_inline
-def _offsets(lay, k):
-    """The offsets ``W_*`` of tick ``k`` in the flat buffer, as a tuple (no allocation): the blocks of
-    ``lay`` and the work block (``F``, ``z``, ``rhs``, the task targets (6), the scratch (48), ``idx``)."""
-    nv = lay[L_NV]
-    wk = lay[O_WORK]
-    wt = wk + nv * nv + 2 * nv
-    return (lay[O_H], lay[O_C], lay[O_LB], lay[O_UB], lay[O_X], lay[O_STATE], wk, wk + nv * nv,
-            wk + nv * nv + nv, wt + 54, lay[O_SRC], wt, wt + 6, lay[O_LIMS], lay[O_PAR], lay[O_QPOST],
-            lay[O_VPREV], lay[O_RREF] + 9 * k, lay[O_WFF] + 3 * k, lay[O_PREF] + 3 * k,
-            lay[O_VFF] + 3 * k)  # fmt: skip
-
-
-def _qp_offsets(n: int) -> tuple[int, ...]:
-    """The offsets ``W_*`` of a lone box QP of ``n`` variables packed ``(H, c, lb, ub, x, st, F, z, rhs,
-    idx)`` in one array of ``2 n^2 + 8 n`` values (the other slots unused)."""
-    sizes = (n * n, n, n, n, n, n, n * n, n, n)
-    return tuple(int(o) for o in np.cumsum((0, *sizes))) + (0,) * (NW - 10)
-
-
 @_jit
 def polish_box(H, c, lb, ub, x, y, out):
     """Exact solution of the box QP on the active set guessed from an approximate primal-dual pair.
@@ -599,11 +590,9 @@ def polish_box(H, c, lb, ub, x, y, out):
     otherwise ``out`` is left untouched and False returned.
     """
     n = lb.shape[0]
-    b = np.zeros(2 * n * n + 8 * n)  # H, c, lb, ub, x, st, F, z, rhs, idx (as _qp_offsets)
-    z0 = n - n  # an int64 zero: the same tuple type as the tick's (one specialization of _eqp)
-    oH, oc, olb, oub, ox = z0, n * n, n * n + n, n * n + 2 * n, n * n + 3 * n
-    ost, oF, oz = ox + n, ox + 2 * n, ox + 2 * n + n * n
-    w = (oH, oc, olb, oub, ox, ost, oF, oz, oz + n, oz + 2 * n, z0, z0, z0, z0, z0, z0, z0, z0, z0, z0, z0)
+    b = np.zeros(2 * n * n + 8 * n)
+    lay = _qp_layout(n)
+    oH, oc, olb, oub, ost, oz = lay[O_H], lay[O_C], lay[O_LB], lay[O_UB], lay[O_STATE], lay[O_Z]
     for a in range(n):
         b[oc + a], b[olb + a], b[oub + a] = c[a], lb[a], ub[a]
         for j in range(n):
@@ -612,7 +601,7 @@ def polish_box(H, c, lb, ub, x, y, out):
             b[ost + a] = -1.0
         elif ub[a] - x[a] < y[a]:
             b[ost + a] = 1.0
-    if not _eqp(b, w, n):
+    if not _eqp(b, lay, n):
         return False
     tol = 1e-9
     for a in range(n):
