@@ -213,7 +213,7 @@ def _warm_collision() -> None:
     Rj, pj = np.zeros((nj, 3, 3)), np.zeros((nj, 3))
     R0 = np.tile(np.eye(3), (nj, 1, 1))
     D._forward(np.array([0, 0, 1]), R0, np.zeros((nj, 3)), np.eye(3), np.arange(nj) - 1, np.zeros(2), Rj,
-               pj)  # fmt: skip
+               pj, np.zeros((3, 3)))  # fmt: skip
     A, B = np.zeros((m, 3)), np.ones((m, 3))
     D._ends(Rj, pj, np.array([1, 2]), np.zeros((m, 3)), np.ones((m, 3)), A, B)
     pairs = np.array([[0, 1], [0, -1]])

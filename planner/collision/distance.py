@@ -262,9 +262,9 @@ def _pair_distances(A, B, rad, pairs, okind, oR, op, oprm, d, pa, pb, nrm):
 
 
 @nb.njit(cache=True)
-def _forward(parents, R0, p0, axes, idx, q, Rj, pj):
+def _forward(parents, R0, p0, axes, idx, q, Rj, pj, E):
     """Placements of revolute joints (world): ``R_j = R_parent R0_j Rot(axis_j, q_j)``,
-    ``p_j = R_parent p0_j + p_parent``."""
+    ``p_j = R_parent p0_j + p_parent``. ``E`` ``(3, 3)`` is work space (no allocation in the kernel)."""
     for r in range(3):  # the identity, written out: np.eye costs ~5 s of compile in numba
         pj[0, r] = 0.0
         for col in range(3):
@@ -275,7 +275,7 @@ def _forward(parents, R0, p0, axes, idx, q, Rj, pj):
         th = q[idx[j]]
         c, s = np.cos(th), np.sin(th)
         C = 1.0 - c
-        E = np.empty((3, 3))  # Rodrigues
+        # Rodrigues
         E[0, 0], E[0, 1], E[0, 2] = c + x * x * C, x * y * C - z * s, x * z * C + y * s
         E[1, 0], E[1, 1], E[1, 2] = y * x * C + z * s, c + y * y * C, y * z * C - x * s
         E[2, 0], E[2, 1], E[2, 2] = z * x * C - y * s, z * y * C + x * s, c + z * z * C
@@ -417,6 +417,7 @@ class CapsuleKinematics:
         self.capsules = tuple(capsules)
         self._Rj = np.zeros((nj, 3, 3))
         self._pj = np.zeros((nj, 3))
+        self._E = np.zeros((3, 3))
         self.A = np.zeros((len(capsules), 3))
         self.B = np.zeros((len(capsules), 3))
         self._data = model.createData()
@@ -427,7 +428,7 @@ class CapsuleKinematics:
         """World segment ends ``(m, 3)`` of the capsules at ``q`` (arrays reused between calls)."""
         self._q[:] = q  # a writable copy: one compiled specialization for every caller's array
         if self.compiled:
-            _forward(self.parents, self.R0, self.p0, self.axes, self.idx, self._q, self._Rj, self._pj)
+            _forward(self.parents, self.R0, self.p0, self.axes, self.idx, self._q, self._Rj, self._pj, self._E)
         else:
             self._pin.forwardKinematics(self._model, self._data, self._q)
             for j in range(self._model.njoints):
