@@ -483,4 +483,4 @@ def damper_rows(J, masks, pairs, d, pa, pb, nrm, d_i, d_s, xi, G, h):
 # (planner._numba_cache.announce, called by CollisionLimit and planner.cli.precompile); compile seconds
 # measured on the project's 2-core machine (an empty cache).
 COLLISION_KERNELS = (_forward, _ends, _pair_distances, damper_rows)
-COLLISION_COMPILE_SECONDS = 4.5
+COLLISION_COMPILE_SECONDS = 3.0

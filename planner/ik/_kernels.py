@@ -655,6 +655,6 @@ def tick_ok(q, v_prev, R_ref, w_ff, p_ref, v_ff, lims, check_speed):
 # (planner._numba_cache.announce, called by DifferentialIK); compile seconds measured on the project's
 # 2-core machine (an empty cache, `python -m planner demo`).
 IK_KERNELS = (tick, tick_ok)
-IK_COMPILE_SECONDS = 6.0
+IK_COMPILE_SECONDS = 4.6
 POLISH_KERNELS = (polish_box,)  # only the OSQP/DAQP polish of the box-only backends
 POLISH_COMPILE_SECONDS = 1.0
