@@ -15,8 +15,7 @@ from pathlib import Path
 import pytest
 
 import planner
-from planner.cli import main
-from planner.cli import precompile
+from planner.cli import main, precompile
 
 # the demo in this process, counting numba's compile events here and the workers started
 DEMO = """

@@ -29,8 +29,9 @@ import os
 import subprocess
 import sys
 import types
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 __all__ = ["DEMO_WORKERS", "GROUPS", "Precompile", "start"]
 

@@ -31,9 +31,9 @@ from planner import _numba_cache
 _numba_cache.configure(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # planner/
 
 __all__ = [
-    "OBSTACLE_KIND",
     "COLLISION_COMPILE_SECONDS",
     "COLLISION_KERNELS",
+    "OBSTACLE_KIND",
     "capsule_world",
     "damper_rows",
     "obstacle_arrays",
@@ -428,7 +428,8 @@ class CapsuleKinematics:
         """World segment ends ``(m, 3)`` of the capsules at ``q`` (arrays reused between calls)."""
         self._q[:] = q  # a writable copy: one compiled specialization for every caller's array
         if self.compiled:
-            _forward(self.parents, self.R0, self.p0, self.axes, self.idx, self._q, self._Rj, self._pj, self._E)
+            _forward(self.parents, self.R0, self.p0, self.axes, self.idx, self._q, self._Rj, self._pj,
+                     self._E)  # fmt: skip
         else:
             self._pin.forwardKinematics(self._model, self._data, self._q)
             for j in range(self._model.njoints):

@@ -47,7 +47,8 @@ from planner.collision.pairs import PairSet, self_collision_pairs
 from planner.errors import InputError
 from planner.ik.backends import solve_with_rows
 
-__all__ = ["COLLISION_COMPILE_SECONDS", "COLLISION_KERNELS", "CollisionLimit", "CollisionSettings", "solve_with_rows"]
+__all__ = ["COLLISION_COMPILE_SECONDS", "COLLISION_KERNELS", "CollisionLimit", "CollisionSettings",
+           "solve_with_rows"]
 
 
 @dataclass(frozen=True)

@@ -77,7 +77,8 @@ def layout(n: int, nq: int, nv: int) -> np.ndarray:
     lay[O_END] = off
     wk = lay[O_WORK]
     lay[O_F], lay[O_Z], lay[O_RHS] = wk, wk + nv * nv, wk + nv * nv + nv
-    lay[O_TGT], lay[O_SCR], lay[O_IDX] = wk + nv * nv + 2 * nv, wk + nv * nv + 2 * nv + 6, wk + nv * nv + 2 * nv + 54
+    wt = wk + nv * nv + 2 * nv
+    lay[O_TGT], lay[O_SCR], lay[O_IDX] = wt, wt + 6, wt + 54
     return lay
 
 
@@ -375,7 +376,8 @@ def _assemble(b, lay, k, J, T, drift, q, nv):
     error angle [rad], the position error [m] and the task manipulability. ``scr`` (48 values) is work
     space: the attitude error ``R^T R_ref`` (9), its log (3), ``J J^T`` of the task rows (up to 36)."""
     oH, oc, olb, oub, osrc = lay[O_H], lay[O_C], lay[O_LB], lay[O_UB], lay[O_SRC]
-    otg, osc, olim, opar, oqp, ovp = lay[O_TGT], lay[O_SCR], lay[O_LIMS], lay[O_PAR], lay[O_QPOST], lay[O_VPREV]
+    otg, osc, olim, opar = lay[O_TGT], lay[O_SCR], lay[O_LIMS], lay[O_PAR]
+    oqp, ovp = lay[O_QPOST], lay[O_VPREV]
     orr, owf, opr, ovf = lay[O_RREF] + 9 * k, lay[O_WFF] + 3 * k, lay[O_PREF] + 3 * k, lay[O_VFF] + 3 * k
     w_o = b[opar + P_WO]
     w_p = b[opar + P_WP]
