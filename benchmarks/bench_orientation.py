@@ -36,14 +36,14 @@ Richardson-extrapolated to 0), for ours (exact, linear) and scipy.
 
 Cold start: the stages of ``python -m planner demo`` (imports, plan, track, report, scene) in fresh
 processes, with an empty numba cache (``NUMBA_CACHE_DIR`` a new temporary folder) and then warm, and
-the whole command's wall time both ways.
+the whole command's wall time both ways (from ``bench_cold_start.py``, which also runs the in-process
+compile as the peer and repeats the runs).
 """
 
 from __future__ import annotations
 
 import argparse
 import os
-import resource
 import subprocess
 import sys
 import tempfile
@@ -242,55 +242,6 @@ FIRST_CALL = textwrap.dedent(
     """
 )
 
-# the stages of planner.cli.demo.run (the default demo: self-collision and the table on), timed one by
-# one; the background compile processes' CPU (cold cache) is its own row, read when they have exited
-DEMO_STAGES = textwrap.dedent(
-    """
-    import resource, time, sys
-    from pathlib import Path
-    def now():
-        return time.perf_counter(), time.process_time()
-    T = [("start", now())]
-    import robots
-    from planner.cli import build_parser, precompile
-    from planner.cli.validate import collision_options
-    from planner.cli.demo import DEMO_TABLE, demo_waypoints_path
-    from planner.io.obstacles import load_obstacles
-    from planner.io.waypoints import load_waypoints
-    from planner.validation.report import begin_run, format_summary, write_report
-    from planner.validation.tracking import reference_for_robot, track
-    from planner.viz import show_tracking
-    T.append(("imports", now()))
-    background = precompile.start(("collision",))  # as the demo
-    waypoints = load_waypoints(demo_waypoints_path())
-    robot = robots.load(waypoints.robot or "ur5")
-    T.append(("load waypoints + robot", now()))
-    reference = reference_for_robot(waypoints, robot)
-    T.append(("plan (spline build)", now()))
-    background.wait()
-    T.append(("wait for background compile", now()))
-    table = load_obstacles(demo_waypoints_path().with_name(DEMO_TABLE))
-    args = build_parser().parse_args(["demo", "--out", sys.argv[1]])
-    collision = collision_options(args, waypoints.obstacles or table)
-    result = track(robot, reference, q0=None, dt=0.001, solver="osqp", **collision)
-    T.append(("track (IK loop + clearances)", now()))
-    out = Path(sys.argv[1])
-    begin_run(out)
-    summary = result.summary()
-    scene = show_tracking(result, robot, reference=reference, fps=30.0, obstacles=collision["obstacles"])
-    scene_path = scene.save_html(out / "scene.html")
-    T.append(("scene (Meshcat html)", now()))
-    write_report(result, out, scene=scene, extra_files={"scene": scene_path})
-    T.append(("report (npz, PNG, report.html)", now()))
-    format_summary(summary)
-    T.append(("summary", now()))
-    for (_, (wa, ca)), (name, (wb, cb)) in zip(T, T[1:]):
-        print(f"{name}={wb - wa}={cb - ca}")
-    c = resource.getrusage(resource.RUSAGE_CHILDREN)
-    print(f"background compile (workers)=0={c.ru_utime + c.ru_stime}")
-    """
-)
-
 
 def fresh(code_or_args, cache: str | None, *args: str) -> subprocess.CompletedProcess:
     env = dict(os.environ)
@@ -304,26 +255,6 @@ def fresh(code_or_args, cache: str | None, *args: str) -> subprocess.CompletedPr
 
 def first_call(cache: str | None) -> tuple[float, ...]:
     return tuple(float(x) for x in fresh(FIRST_CALL, cache).stdout.split())
-
-
-def demo_stages(cache: str | None) -> list[tuple[str, float, float]]:
-    """(stage, wall [s], CPU [s]) of the demo's stages in a fresh process."""
-    with tempfile.TemporaryDirectory() as out:
-        lines = fresh(DEMO_STAGES, cache, out).stdout.strip().splitlines()
-    return [(a, float(b), float(c)) for a, b, c in (line.split("=") for line in lines)]
-
-
-def demo_wall(cache: str | None) -> tuple[float, float, str]:
-    """Wall and CPU time [s] of a whole ``python -m planner demo`` in a fresh process, and its notice."""
-    with tempfile.TemporaryDirectory() as out:
-        c0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-        t0 = time.perf_counter()
-        r = fresh(["-m", "planner", "demo", "--out", out], cache)
-        wall = time.perf_counter() - t0
-        c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    cpu = (c1.ru_utime - c0.ru_utime) + (c1.ru_stime - c0.ru_stime)
-    note = "; ".join(line for line in r.stderr.splitlines() if "compiling" in line)
-    return wall, cpu, note
 
 
 # ------------------------------------------------------------------------------------------- speed
@@ -446,28 +377,12 @@ def print_cold_start(args) -> None:
         )
     if args.no_demo:
         return
+    import bench_cold_start  # the demo's cold start has its own benchmark (same folder); its rows here
+
     print()
-    print("python -m planner demo, stages in fresh processes, wall / CPU [s]:")
-    with tempfile.TemporaryDirectory() as cache:
-        runs = []
-        if not args.no_cold:
-            runs.append(("cold (empty numba cache)", demo_stages(cache)))
-        runs.append(("warm (cached kernels)", demo_stages(cache if not args.no_cold else None)))
-        print(f"| {'stage':30s} | " + " | ".join(f"{label:>24s}" for label, _ in runs) + " |")
-        print(f"| {'-' * 30} | " + " | ".join("-" * 24 for _ in runs) + " |")
-        for i, (n, _, _) in enumerate(runs[0][1]):
-            cells = [f"{r[i][1]:11.2f} / {r[i][2]:10.2f}" for _, r in runs]
-            print(f"| {n:30s} | " + " | ".join(cells) + " |")
-        totals = [f"{sum(x[1] for x in r):11.2f} / {sum(x[2] for x in r):10.2f}" for _, r in runs]
-        print(f"| {'total':30s} | " + " | ".join(totals) + " |")
-    with tempfile.TemporaryDirectory() as cache:
-        if not args.no_cold:
-            wall, cpu, note = demo_wall(cache)
-            print(f"whole `python -m planner demo`, cold: {wall:.2f} s wall, {cpu:.2f} s CPU")
-            if note:
-                print(f"  its stderr: {note}")
-        wall, cpu, _ = demo_wall(cache if not args.no_cold else None)
-        print(f"whole `python -m planner demo`, warm: {wall:.2f} s wall, {cpu:.2f} s CPU")
+    print("python -m planner demo, stages in fresh processes:")
+    bench_cold_start.print_stages(args.no_cold, peer=False)
+    bench_cold_start.print_whole(1, args.no_cold, peer=False)
 
 
 def main(argv=None) -> int:
