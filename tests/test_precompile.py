@@ -90,7 +90,9 @@ def test_a_killed_worker_ends_the_wait_and_leaves_the_compile_to_the_command(tmp
                           text=True)  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     # every group given up on, no process left, no wait for a compile that will not come
-    assert proc.stdout.split() == ["['collision',", "'ik',", "'spline']", "0", "True"]
+    parts = sorted(q for g in precompile.GROUPS for q in precompile.PARTS[g])
+    assert proc.stdout.split("]")[0] + "]" == str(parts)
+    assert proc.stdout.split("]")[1].split() == ["0", "True"]
 
 
 FIRST_USERS = """

@@ -36,10 +36,22 @@ from typing import Any
 __all__ = ["DEMO_WORKERS", "GROUPS", "Precompile", "start"]
 
 GROUPS = ("spline", "ik", "collision")
-#: the demo's background processes and the groups each compiles, in order: two, for the two cores;
-#: the spline group, needed first (planning), alone in one
-DEMO_WORKERS: tuple[tuple[str, ...], ...] = (("spline",), ("ik", "collision"))
-_DONE = "done "  # the worker's line after each group
+#: the parts a worker compiles one at a time (``group.part``): the collision group in two, so that the
+#: two workers' loads balance
+PARTS = {
+    "spline": ("spline",),
+    "ik": ("ik",),
+    "collision": ("collision.kinematics", "collision.distances"),
+}
+#: the demo's background processes and the parts each compiles, in order: two, for the two cores. The
+#: spline kernels, needed first (planning), lead one; the rest is split so that both end together
+#: (compile CPU measured on the project's machine: spline 5.1 s, IK 4.5 s, the collision kinematics
+#: and rows 0.9 s, the pair distances 2.0 s; each worker also pays ~0.8 s of imports and numba setup)
+DEMO_WORKERS: tuple[tuple[str, ...], ...] = (
+    ("spline", "collision.kinematics"),
+    ("ik", "collision.distances"),
+)
+_DONE = "done "  # the worker's line after each part
 
 
 def group_kernels(group: str) -> tuple[str, tuple[Any, ...], float]:
@@ -57,28 +69,39 @@ def group_kernels(group: str) -> tuple[str, tuple[Any, ...], float]:
     return "collision", distance.COLLISION_KERNELS, distance.COLLISION_COMPILE_SECONDS
 
 
-def _cached(group: str) -> bool:
+def part_kernels(part: str) -> tuple[Any, ...]:
+    """The dispatchers of one part (a whole group, or ``collision.kinematics`` / ``.distances``)."""
+    if part.startswith("collision."):
+        from planner.collision import distance as D
+
+        kinematics = (D._forward, D._ends, D.damper_rows)
+        return kinematics if part == "collision.kinematics" else (D._pair_distances,)
+    return group_kernels(part)[1]
+
+
+def _cached(part: str) -> bool:
     from planner import _numba_cache
 
-    return all(_numba_cache.is_cached(k) for k in group_kernels(group)[1])
+    return all(_numba_cache.is_cached(k) for k in part_kernels(part))
 
 
 @dataclass
 class Precompile:
     """The background compile processes of one command (empty when the cache was warm).
 
-    ``owner`` maps each group to the process compiling it; ``done`` holds the groups known compiled
-    (or given up on: a worker that exited)."""
+    ``owner`` maps each part (:data:`PARTS`) to the process compiling it; ``done`` holds the parts
+    known compiled (or given up on: a worker that exited)."""
 
     processes: list[subprocess.Popen[str]] = field(default_factory=list)
     owner: dict[str, subprocess.Popen[str]] = field(default_factory=dict)
     done: set[str] = field(default_factory=set)
 
     def wait(self, *groups: str) -> None:
-        """Block until the named groups (all when none named) are compiled or their worker exited."""
-        for group in groups or tuple(self.owner):
-            p = self.owner.get(group)
-            while p is not None and group not in self.done:
+        """Block until the named groups (all when none named) are compiled or their workers exited."""
+        parts = [q for g in groups for q in PARTS.get(g, (g,))] if groups else list(self.owner)
+        for part in parts:
+            p = self.owner.get(part)
+            while p is not None and part not in self.done:
                 line = p.stdout.readline() if p.stdout is not None else ""
                 if not line:  # the worker exited (finished, failed or killed): nothing more to wait for
                     self.done.update(g for g, q in self.owner.items() if q is p)
@@ -116,27 +139,29 @@ class Precompile:
 
 
 def start(workers: tuple[tuple[str, ...], ...] = DEMO_WORKERS) -> Precompile:
-    """Start one background compile process per entry of ``workers`` for the groups not yet cached.
+    """Start one background compile process per entry of ``workers`` (groups or their parts,
+    :data:`PARTS`) for the parts not yet cached.
 
-    The spline group's cache is looked at first (its module is light): when it is cold, the cache is
-    taken as empty and every worker starts at once, before this process imports the IK and collision
-    modules (Pinocchio) to announce them; each worker skips a group it finds cached. When the spline
-    group is cached, only the uncached groups get a worker (one for all of them)."""
+    The spline kernels' cache is looked at first (their module is light): when it is cold, the cache
+    is taken as empty and every worker starts at once, before this process imports the IK and collision
+    modules (Pinocchio) to announce them; each worker skips a part it finds cached. When the spline
+    kernels are cached, only the uncached parts get a worker (one for all of them)."""
     from planner import _numba_cache
 
     job = Precompile()
-    groups = [g for w in workers for g in w]
-    cold = "spline" in groups and not _cached("spline")
+    workers = tuple(tuple(q for g in w for q in PARTS.get(g, (g,))) for w in workers)  # groups: parts
+    parts = [q for w in workers for q in w]
+    cold = "spline" in parts and not _cached("spline")
     if cold:
         plan = [tuple(w) for w in workers]
     else:
-        plan = [tuple(g for g in groups if not _cached(g))]
+        plan = [tuple(q for q in parts if not _cached(q))]
     for wanted in plan:
         if wanted:
             p = _spawn(wanted)
             job.processes.append(p)
             job.owner.update(dict.fromkeys(wanted, p))
-    for group in job.owner:
+    for group in dict.fromkeys(q.split(".")[0] for q in job.owner):
         label, kernels, seconds = group_kernels(group)
         _numba_cache.announce(label, kernels, seconds)
     return job
@@ -202,39 +227,63 @@ def _warm_ik() -> None:
     K.tick_ok(q, np.zeros(nv), np.eye(3), np.zeros(3), np.zeros(3), np.zeros(3), lims.copy(), True)
 
 
-def _warm_collision() -> None:
-    """The capsule kinematics, the pair distances and the damper rows with the types of
+def _collision_inputs() -> dict[str, Any]:
+    """Tiny inputs of the collision kernels with the types of
     :class:`planner.collision.limit.CollisionLimit` (``J`` Fortran-ordered: Pinocchio's ``data.J``)."""
     import numpy as np
 
-    _bare_package("planner.collision")
+    nj, m, P = 3, 2, 2
+    return {
+        "parents": np.array([0, 0, 1]), "R0": np.tile(np.eye(3), (nj, 1, 1)), "p0": np.zeros((nj, 3)),
+        "axes": np.eye(3), "idx": np.arange(nj) - 1, "q": np.zeros(2), "Rj": np.zeros((nj, 3, 3)),
+        "pj": np.zeros((nj, 3)), "E": np.zeros((3, 3)), "A": np.zeros((m, 3)), "B": np.ones((m, 3)),
+        "pairs": np.array([[0, 1], [0, -1]]), "kind": np.zeros(1, dtype=np.int64),
+        "R": np.eye(3)[None].copy(), "p": np.zeros((1, 3)), "prm": np.ones((1, 4)), "d": np.zeros(P),
+        "pa": np.zeros((P, 3)), "pb": np.zeros((P, 3)), "n": np.zeros((P, 3)),
+        "J": np.asfortranarray(np.zeros((6, 2))),
+    }  # fmt: skip
+
+
+def _warm_kinematics() -> None:
+    """The capsule kinematics and the damper rows."""
+    import numpy as np
+
     from planner.collision import distance as D
 
-    nj, m, P = 3, 2, 2
-    Rj, pj = np.zeros((nj, 3, 3)), np.zeros((nj, 3))
-    R0 = np.tile(np.eye(3), (nj, 1, 1))
-    D._forward(np.array([0, 0, 1]), R0, np.zeros((nj, 3)), np.eye(3), np.arange(nj) - 1, np.zeros(2), Rj,
-               pj, np.zeros((3, 3)))  # fmt: skip
-    A, B = np.zeros((m, 3)), np.ones((m, 3))
-    D._ends(Rj, pj, np.array([1, 2]), np.zeros((m, 3)), np.ones((m, 3)), A, B)
-    pairs = np.array([[0, 1], [0, -1]])
-    kind, R, p, prm = np.zeros(1, dtype=np.int64), np.eye(3)[None].copy(), np.zeros((1, 3)), np.ones((1, 4))
-    d, pa, pb, n = np.zeros(P), np.zeros((P, 3)), np.zeros((P, 3)), np.zeros((P, 3))
-    D._pair_distances(A, B, np.full(m, 0.1), pairs, kind, R, p, prm, d, pa, pb, n)
-    J = np.asfortranarray(np.zeros((6, 2)))
-    D.damper_rows(J, np.ones((m, 2)), pairs, d, pa, pb, n, 0.1, 0.005, 0.3, np.zeros((P, 2)), np.zeros(P))
+    x = _collision_inputs()
+    D._forward(x["parents"], x["R0"], x["p0"], x["axes"], x["idx"], x["q"], x["Rj"], x["pj"], x["E"])
+    D._ends(x["Rj"], x["pj"], np.array([1, 2]), np.zeros((2, 3)), np.ones((2, 3)), x["A"], x["B"])
+    D.damper_rows(x["J"], np.ones((2, 2)), x["pairs"], x["d"], x["pa"], x["pb"], x["n"], 0.1, 0.005, 0.3,
+                  np.zeros((2, 2)), np.zeros(2))  # fmt: skip
 
 
-_WARM: dict[str, Callable[[], None]] = {"spline": _warm_spline, "ik": _warm_ik, "collision": _warm_collision}
+def _warm_distances() -> None:
+    """The pair distances (capsule-capsule and capsule-obstacle)."""
+    import numpy as np
+
+    from planner.collision import distance as D
+
+    x = _collision_inputs()
+    D._pair_distances(x["A"], x["B"], np.full(2, 0.1), x["pairs"], x["kind"], x["R"], x["p"], x["prm"],
+                      x["d"], x["pa"], x["pb"], x["n"])  # fmt: skip
+
+
+_WARM: dict[str, Callable[[], None]] = {
+    "spline": _warm_spline,
+    "ik": _warm_ik,
+    "collision.kinematics": _warm_kinematics,
+    "collision.distances": _warm_distances,
+}
 
 
 def main(argv: list[str]) -> int:
+    """The worker: compile the named parts in order (those not cached yet), reporting each done."""
     _bare_package("planner.ik")
     _bare_package("planner.collision")
-    for group in argv:
-        if not _cached(group):
-            _WARM[group]()
-        print(_DONE + group, flush=True)
+    for part in argv:
+        if not _cached(part):
+            _WARM[part]()
+        print(_DONE + part, flush=True)
     return 0
 
 
