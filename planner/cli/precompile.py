@@ -25,6 +25,7 @@ nothing. Each group pending is announced once, on stderr, by :func:`planner._num
 
 from __future__ import annotations
 
+import atexit
 import os
 import subprocess
 import sys
@@ -97,7 +98,10 @@ class Precompile:
     done: set[str] = field(default_factory=set)
 
     def wait(self, *groups: str) -> None:
-        """Block until the named groups (all when none named) are compiled or their workers exited."""
+        """Block until the named groups (all when none named) are compiled or their workers exited.
+
+        A worker that reported all its parts is not waited for while it exits (a few tenths of a
+        second of interpreter shutdown): it is reaped at this process's exit."""
         parts = [q for g in groups for q in PARTS.get(g, (g,))] if groups else list(self.owner)
         for part in parts:
             p = self.owner.get(part)
@@ -111,9 +115,10 @@ class Precompile:
                     self.done.add(line[len(_DONE) :].strip())
         if not groups:
             for p in self.processes:
-                p.wait()
                 if p.stdout is not None:
                     p.stdout.close()
+                if p.poll() is None:  # done with its parts, still exiting: reaped when this process ends
+                    atexit.register(p.wait)
             self.processes.clear()
 
     def cancel(self) -> None:
