@@ -1,6 +1,7 @@
 """Where numba keeps the compiled kernels, and the one notice a cold cache gives.
 
-Every kernel module of the package (``planner._kernels``, ``planner.ik.solver``) compiles with
+Every kernel module of the package (``planner._kernels``, ``planner.ik._kernels``,
+``planner.collision.distance``) compiles with
 ``cache=True``. numba writes the compiled code next to the source (``__pycache__``) and, when that is
 read-only (a system install, a container image), in the user-wide cache (``~/.cache/numba`` or
 ``$XDG_CACHE_HOME/numba``). Where neither is writable numba gives up at import ("no locator
@@ -10,7 +11,9 @@ wins.
 
 :func:`announce` tells the user, once per process and on stderr, that kernels are about to compile
 ("compiling spline kernels, once per machine: ~N s"): the first user of a group of kernels (a spline
-constructor) calls it with the group and its measured compile time. A warm cache prints nothing.
+constructor, :class:`~planner.ik.DifferentialIK`, the collision limit, or
+:func:`planner.cli.precompile.start` for the groups it hands to background workers) calls it with the
+group and its measured compile time. A warm cache prints nothing.
 """
 
 from __future__ import annotations

@@ -1,26 +1,30 @@
 """Compile the kernel groups in background processes while a command imports, loads and plans.
 
 On an empty numba cache a first ``python -m planner demo`` compiles three independent groups of kernels
-(spline, IK, collision). :func:`start` launches, at the command's very start, background processes
-(``python -m planner.cli.precompile GROUP ...``), one per entry of ``workers`` (the demo's:
-:data:`DEMO_WORKERS`, one per core), each of which imports only numpy, numba and the kernel modules of
-its groups (not Pinocchio, not the package's ``ik``/``collision`` ``__init__``), calls every kernel
-once on tiny inputs of exactly the types the demo passes (one signature per kernel), leaves the
-compiled code in the cache and reports each group done on its stdout. The command goes on, and
-:meth:`Precompile.wait` blocks only right before a group's first use (the spline before planning, the
-IK and collision before the first tick), so the command then loads those kernels from the cache.
+(spline, IK, collision; about 5.1, 4.5 and 2.9 s of CPU on the project's 2-core machine, numba's
+compile events). :func:`start` launches, at the command's very start (after its flags are checked),
+background processes ``python -m planner.cli.precompile PART ...``, one per entry of ``workers`` (the
+demo's: :data:`DEMO_WORKERS`, two for the two cores, the groups split into :data:`PARTS` so that both
+end about together). Each imports only numpy, numba and the kernel modules of its parts (not
+Pinocchio, not the package's ``ik``/``collision`` ``__init__``), calls every kernel once on tiny inputs
+of exactly the types the demo passes (one signature per kernel), leaves the compiled code in the cache
+and reports each part done on its stdout. The command goes on; :meth:`Precompile.wait` blocks only
+right before a group's first use (the spline before planning, the IK and collision before the first
+tick), and the command then loads those kernels from the cache: it compiles nothing itself
+(``tests/test_precompile.py`` counts numba's compile events in the demo's process).
 
 The warm-up inputs live in this one module, next to the kernel lists they cover
 (:data:`planner._kernels.SPLINE_KERNELS`, :data:`planner.ik._kernels.IK_KERNELS`,
 :data:`planner.collision.distance.COLLISION_KERNELS`); the spline group is warmed through the real
 constructors (the demo's waypoint file, then a batch and a scalar sample), so it follows the spline
-kernels' signatures wherever they change. ``tests/test_precompile.py`` checks that the demo then
-compiles nothing itself.
+kernels' signatures wherever they change.
 
 A worker that fails or is killed costs nothing but its time: its stdout closes, the wait returns and
 the command compiles what is missing itself (numba writes its cache files to a temporary name and
 renames them, so two processes compiling the same kernel leave one valid entry). A warm cache starts
 nothing. Each group pending is announced once, on stderr, by :func:`planner._numba_cache.announce`.
+The machine is shared: the background only pays off when the second core is free (measured in
+``benchmarks/bench_cold_start.py`` against the same demo compiling in its own process).
 """
 
 from __future__ import annotations
