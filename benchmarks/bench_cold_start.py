@@ -41,6 +41,7 @@ DEMO_STAGES = textwrap.dedent(
         precompile.start = lambda *a, **k: precompile.Precompile()
     args = build_parser().parse_args(["demo", "--out", sys.argv[1]])
     background = precompile.start(precompile.DEMO_WORKERS)  # as the demo, before the heavy imports
+    workers = list(background.processes)
     T.append(("start background compile", now()))
     import robots
     from planner.cli.validate import collision_options
@@ -76,6 +77,8 @@ DEMO_STAGES = textwrap.dedent(
     T.append(("report (npz, PNG, report.html)", now()))
     for (_, (wa, ca)), (name, (wb, cb)) in zip(T, T[1:]):
         print(f"{name}={wb - wa}={cb - ca}")
+    for p in workers:  # reaped only at exit by the demo; here now, to read their CPU time
+        p.wait()
     c = resource.getrusage(resource.RUSAGE_CHILDREN)
     print(f"background workers (CPU)=0={c.ru_utime + c.ru_stime}")
     """
