@@ -95,6 +95,44 @@ def test_a_killed_worker_ends_the_wait_and_leaves_the_compile_to_the_command(tmp
     assert proc.stdout.split("]")[1].split() == ["0", "True"]
 
 
+HUNG_WORKER = """
+import os, signal, time
+from planner.cli import precompile
+job = precompile.start((("ik",),))
+job.timeout = 0.5
+worker = job.processes[0]
+os.kill(worker.pid, signal.SIGSTOP)  # a worker that never reports
+t0 = time.perf_counter()
+job.wait("ik")
+print(sorted(job.done), worker.returncode, time.perf_counter() - t0 < 5.0)
+"""
+
+
+def test_a_silent_worker_is_given_up_on_after_the_timeout(tmp_path):
+    proc = subprocess.run([sys.executable, "-c", HUNG_WORKER], env=_env(tmp_path), capture_output=True,
+                          text=True)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["['ik']", str(-signal.SIGKILL), "True"]  # stopped, not waited on
+
+
+def test_lines_that_come_together_are_each_seen_at_once():
+    """Two parts reported in one write (both were cached): the second is not left waiting in a buffer
+    until the worker's next line (which here never comes)."""
+    import time
+
+    script = "print('done a'); print('done b', flush=True); import time; time.sleep(60)"
+    p = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, bufsize=0)
+    job = precompile.Precompile(processes=[p], owner={"a": p, "b": p}, timeout=30.0)
+    t0 = time.perf_counter()
+    try:
+        job.wait("a")
+        job.wait("b")
+        assert time.perf_counter() - t0 < 10.0 and job.done == {"a", "b"} and p.poll() is None
+    finally:
+        job.cancel()
+    assert p.returncode == -signal.SIGTERM
+
+
 FIRST_USERS = """
 import robots
 from planner.collision.limit import CollisionLimit

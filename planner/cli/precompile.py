@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import atexit
 import os
+import select
 import subprocess
 import sys
 import types
@@ -57,6 +58,8 @@ DEMO_WORKERS: tuple[tuple[str, ...], ...] = (
     ("ik", "collision.distances"),
 )
 _DONE = "done "  # the worker's line after each part
+#: the longest silence [s] of a worker (one part's compile takes ~5 s of CPU) before it is given up on
+WAIT_TIMEOUT = 120.0
 
 
 def group_kernels(group: str) -> tuple[str, tuple[Any, ...], float]:
@@ -95,11 +98,14 @@ class Precompile:
     """The background compile processes of one command (empty when the cache was warm).
 
     ``owner`` maps each part (:data:`PARTS`) to the process compiling it; ``done`` holds the parts
-    known compiled (or given up on: a worker that exited)."""
+    known compiled (or given up on: a worker that exited, or one silent for ``timeout`` seconds, which
+    is then stopped: a hung worker never hangs the command)."""
 
-    processes: list[subprocess.Popen[str]] = field(default_factory=list)
-    owner: dict[str, subprocess.Popen[str]] = field(default_factory=dict)
+    processes: list[subprocess.Popen[bytes]] = field(default_factory=list)
+    owner: dict[str, subprocess.Popen[bytes]] = field(default_factory=dict)
     done: set[str] = field(default_factory=set)
+    timeout: float = WAIT_TIMEOUT
+    _pending: dict[int, bytes] = field(default_factory=dict)
 
     def wait(self, *groups: str) -> None:
         """Block until the named groups (all when none named) are compiled or their workers exited.
@@ -110,7 +116,7 @@ class Precompile:
         for part in parts:
             p = self.owner.get(part)
             while p is not None and part not in self.done:
-                line = p.stdout.readline() if p.stdout is not None else ""
+                line = self._next_line(p)
                 if not line:  # the worker exited (finished, failed or killed): nothing more to wait for
                     self.done.update(g for g, q in self.owner.items() if q is p)
                     p.wait()
@@ -124,6 +130,29 @@ class Precompile:
                 if p.poll() is None:  # done with its parts, still exiting: reaped when this process ends
                     atexit.register(p.wait)
             self.processes.clear()
+
+    def _next_line(self, p: subprocess.Popen[bytes]) -> str:
+        """The worker's next line, or "" once it exited or stayed silent for ``timeout`` [s] (then it
+        is stopped). Reads the raw pipe (lines kept in ``_pending``), so that no line waits in a
+        buffer that ``select`` cannot see."""
+        if p.stdout is None:
+            return ""
+        fd = p.stdout.fileno()
+        while b"\n" not in self._pending.get(fd, b""):
+            try:
+                ready, _, _ = select.select([fd], [], [], self.timeout)
+            except (OSError, ValueError):  # no select on this pipe (a platform without it): just read
+                ready = [fd]
+            if not ready:
+                p.kill()
+                return ""
+            chunk = os.read(fd, 4096)
+            if not chunk:
+                return ""
+            self._pending[fd] = self._pending.get(fd, b"") + chunk
+        line, _, rest = self._pending[fd].partition(b"\n")
+        self._pending[fd] = rest
+        return line.decode() + "\n"
 
     def cancel(self) -> None:
         """Stop the workers still running (a command that fails before it tracks leaves none behind;
@@ -176,12 +205,12 @@ def start(workers: tuple[tuple[str, ...], ...] = DEMO_WORKERS) -> Precompile:
     return job
 
 
-def _spawn(groups: tuple[str, ...]) -> subprocess.Popen[str]:
+def _spawn(groups: tuple[str, ...]) -> subprocess.Popen[bytes]:
     env = dict(os.environ)  # the worker imports this very package, wherever it was imported from
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH", "")) if p)
     command = [sys.executable, "-m", "planner.cli.precompile", *groups]
-    return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env, text=True)
+    return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env, bufsize=0)
 
 
 # ------------------------------------------------------------------------------------- the worker side
