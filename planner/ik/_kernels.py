@@ -356,15 +356,14 @@ def box_qp(H, c, lb, ub, x, st, maxit):
     return it
 
 
-@_jit
-def _qp_layout(n):
+def _qp_layout(n: int) -> np.ndarray:
     """The layout of a lone box QP of ``n`` variables: ``H, c, lb, ub, x, st, F, z, rhs, idx`` packed in
-    one array of ``2 n^2 + 8 n`` values (the other slots unused)."""
+    one array of ``2 n^2 + 8 n`` values (the other slots unused; :func:`polish_box` builds the same)."""
     lay = np.zeros(NLAY, dtype=np.int64)
-    o = n - n
+    o = 0
     for slot in (O_H, O_C, O_LB, O_UB, O_X, O_STATE, O_F, O_Z, O_RHS, O_IDX):
         lay[slot] = o
-        o += n * n if slot == O_H or slot == O_F else n
+        o += n * n if slot in (O_H, O_F) else n
     return lay
 
 
@@ -593,7 +592,10 @@ def polish_box(H, c, lb, ub, x, y, out):
     """
     n = lb.shape[0]
     b = np.zeros(2 * n * n + 8 * n)
-    lay = _qp_layout(n)
+    lay = np.zeros(NLAY, dtype=np.int64)  # as _qp_layout: H, c, lb, ub, x, st, F, z, rhs, idx
+    lay[O_C], lay[O_LB], lay[O_UB], lay[O_X] = n * n, n * n + n, n * n + 2 * n, n * n + 3 * n
+    lay[O_STATE], lay[O_F] = n * n + 4 * n, n * n + 5 * n
+    lay[O_Z], lay[O_RHS], lay[O_IDX] = 2 * n * n + 5 * n, 2 * n * n + 6 * n, 2 * n * n + 7 * n
     oH, oc, olb, oub, ost, oz = lay[O_H], lay[O_C], lay[O_LB], lay[O_UB], lay[O_STATE], lay[O_Z]
     for a in range(n):
         b[oc + a], b[olb + a], b[oub + a] = c[a], lb[a], ub[a]
