@@ -1,60 +1,158 @@
-"""Compile kernel groups in a background process while a command plans (cold cache only).
+"""Compile the kernel groups in background processes while a command imports, loads and plans.
 
 On an empty numba cache a first ``python -m planner demo`` compiles three independent groups of kernels
-(spline, IK, collision; about 4.4, 5.7 and 4.4 s of CPU on the project's 2-core machine, measured with
-numba's compile events). :func:`start` launches one fresh process for the named groups that are not
-cached (``python -m planner.cli.precompile GROUP ...``), which runs each group's kernels once on a tiny
-problem of the same types (so the same one signature per kernel) and leaves them in the cache, while
-the command goes on (and compiles the other groups itself); :meth:`Precompile.wait` blocks, before the
-first tick, until the worker is done, so the tracking loads those kernels from the cache. A warm cache
-starts nothing.
+(spline, IK, collision; about 5.1, 4.5 and 2.9 s of CPU on the project's 2-core machine, numba's
+compile events). :func:`start` launches, at the command's very start (after its flags are checked),
+background processes ``python -m planner.cli.precompile PART ...``, one per entry of ``workers`` (the
+demo's: :data:`DEMO_WORKERS`, two for the two cores, the groups split into :data:`PARTS` so that both
+end about together). Each imports only numpy, numba and the kernel modules of its parts (not
+Pinocchio, not the package's ``ik``/``collision`` ``__init__``), calls every kernel once on tiny inputs
+of exactly the types the demo passes (one signature per kernel), leaves the compiled code in the cache
+and reports each part done on its stdout. The command goes on; :meth:`Precompile.wait` blocks only
+right before a group's first use (the spline before planning, the IK and collision before the first
+tick), and the command then loads those kernels from the cache: it compiles nothing itself
+(``tests/test_precompile.py`` counts numba's compile events in the demo's process).
 
-The demo hands only the collision group to the background: the worker pays the imports (~1.5 s of
-CPU) and the machine is shared, so a worker compiling the IK too kept the main process waiting
-(measured on the project's machine under a load of ~2: IK and collision in the worker 23.6 s wall,
-the collision group alone 19.0 s, nothing in the background 21.4 s).
+The warm-up inputs live in this one module, next to the kernel lists they cover
+(:data:`planner._kernels.SPLINE_KERNELS`, :data:`planner.ik._kernels.IK_KERNELS`,
+:data:`planner.collision.distance.COLLISION_KERNELS`); the spline group is warmed through the real
+constructors (the demo's waypoint file, then a batch and a scalar sample), so it follows the spline
+kernels' signatures wherever they change.
 
-A worker that fails costs nothing but its time: the command then compiles what is missing itself
-(numba's cache files are written to a temporary name and renamed, so two processes compiling the same
-kernel leave one valid entry). Each group started is announced once, on stderr, by
-:func:`planner._numba_cache.announce`.
+A worker that fails or is killed costs nothing but its time: its stdout closes, the wait returns and
+the command compiles what is missing itself (numba writes its cache files to a temporary name and
+renames them, so two processes compiling the same kernel leave one valid entry). A warm cache starts
+nothing. Each group pending is announced once, on stderr, by :func:`planner._numba_cache.announce`.
+The machine is shared: the background only pays off when the second core is free (measured in
+``benchmarks/bench_cold_start.py`` against the same demo compiling in its own process).
 """
 
 from __future__ import annotations
 
+import atexit
 import os
+import select
 import subprocess
 import sys
+import types
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["GROUPS", "Precompile", "start"]
+__all__ = ["DEMO_WORKERS", "GROUPS", "Precompile", "start"]
 
-GROUPS = ("ik", "collision")
+GROUPS = ("spline", "ik", "collision")
+#: the parts a worker compiles one at a time (``group.part``): the collision group in two, so that the
+#: two workers' loads balance
+PARTS = {
+    "spline": ("spline",),
+    "ik": ("ik",),
+    "collision": ("collision.kinematics", "collision.distances"),
+}
+#: the demo's background processes and the parts each compiles, in order: two, for the two cores. The
+#: spline kernels, needed first (planning), lead one; the rest is split so that both end together
+#: (compile CPU measured on the project's machine: spline 5.1 s, IK 4.5 s, the collision kinematics
+#: and rows 0.9 s, the pair distances 2.0 s; each worker also pays ~0.8 s of imports and numba setup)
+DEMO_WORKERS: tuple[tuple[str, ...], ...] = (
+    ("spline", "collision.kinematics"),
+    ("ik", "collision.distances"),
+)
+_DONE = "done "  # the worker's line after each part
+#: the longest silence [s] of a worker (one part's compile takes ~5 s of CPU) before it is given up on
+WAIT_TIMEOUT = 120.0
 
 
-def _kernels(group: str) -> tuple[str, tuple[Any, ...], float]:
+def group_kernels(group: str) -> tuple[str, tuple[Any, ...], float]:
     """(label, dispatchers, compile seconds) of a group, as announced by its first user."""
+    if group == "spline":
+        from planner import _kernels
+
+        return "spline", _kernels.SPLINE_KERNELS, _kernels.SPLINE_COMPILE_SECONDS
     if group == "ik":
         from planner.ik import _kernels as K
 
         return "IK", K.IK_KERNELS, K.IK_COMPILE_SECONDS
-    from planner.collision import limit
+    from planner.collision import distance
 
-    return "collision", limit.COLLISION_KERNELS, limit.COLLISION_COMPILE_SECONDS
+    return "collision", distance.COLLISION_KERNELS, distance.COLLISION_COMPILE_SECONDS
+
+
+def part_kernels(part: str) -> tuple[Any, ...]:
+    """The dispatchers of one part (a whole group, or ``collision.kinematics`` / ``.distances``)."""
+    if part.startswith("collision."):
+        from planner.collision import distance as D
+
+        kinematics = (D._forward, D._ends, D.damper_rows)
+        return kinematics if part == "collision.kinematics" else (D._pair_distances,)
+    return group_kernels(part)[1]
+
+
+def _cached(part: str) -> bool:
+    from planner import _numba_cache
+
+    return all(_numba_cache.is_cached(k) for k in part_kernels(part))
 
 
 @dataclass
 class Precompile:
-    """The background compile processes of one command (empty when the cache was warm)."""
+    """The background compile processes of one command (empty when the cache was warm).
+
+    ``owner`` maps each part (:data:`PARTS`) to the process compiling it; ``done`` holds the parts
+    known compiled (or given up on: a worker that exited, or one silent for ``timeout`` seconds, which
+    is then stopped: a hung worker never hangs the command)."""
 
     processes: list[subprocess.Popen[bytes]] = field(default_factory=list)
+    owner: dict[str, subprocess.Popen[bytes]] = field(default_factory=dict)
+    done: set[str] = field(default_factory=set)
+    timeout: float = WAIT_TIMEOUT
+    _pending: dict[int, bytes] = field(default_factory=dict)
 
-    def wait(self) -> None:
-        """Block until every worker has exited (their exit status is not needed: see the module)."""
-        for p in self.processes:
-            p.wait()
-        self.processes.clear()
+    def wait(self, *groups: str) -> None:
+        """Block until the named groups (all when none named) are compiled or their workers exited.
+
+        A worker that reported all its parts is not waited for while it exits (a few tenths of a
+        second of interpreter shutdown): it is reaped at this process's exit."""
+        parts = [q for g in groups for q in PARTS.get(g, (g,))] if groups else list(self.owner)
+        for part in parts:
+            p = self.owner.get(part)
+            while p is not None and part not in self.done:
+                line = self._next_line(p)
+                if not line:  # the worker exited (finished, failed or killed): nothing more to wait for
+                    self.done.update(g for g, q in self.owner.items() if q is p)
+                    p.wait()
+                    break
+                if line.startswith(_DONE):
+                    self.done.add(line[len(_DONE) :].strip())
+        if not groups:
+            for p in self.processes:
+                if p.stdout is not None:
+                    p.stdout.close()
+                if p.poll() is None:  # done with its parts, still exiting: reaped when this process ends
+                    atexit.register(p.wait)
+            self.processes.clear()
+
+    def _next_line(self, p: subprocess.Popen[bytes]) -> str:
+        """The worker's next line, or "" once it exited or stayed silent for ``timeout`` [s] (then it
+        is stopped). Reads the raw pipe (lines kept in ``_pending``), so that no line waits in a
+        buffer that ``select`` cannot see."""
+        if p.stdout is None:
+            return ""
+        fd = p.stdout.fileno()
+        while b"\n" not in self._pending.get(fd, b""):
+            try:
+                ready, _, _ = select.select([fd], [], [], self.timeout)
+            except (OSError, ValueError):  # no select on this pipe (a platform without it): just read
+                ready = [fd]
+            if not ready:
+                p.kill()
+                return ""
+            chunk = os.read(fd, 4096)
+            if not chunk:
+                return ""
+            self._pending[fd] = self._pending.get(fd, b"") + chunk
+        line, _, rest = self._pending[fd].partition(b"\n")
+        self._pending[fd] = rest
+        return line.decode() + "\n"
 
     def cancel(self) -> None:
         """Stop the workers still running (a command that fails before it tracks leaves none behind;
@@ -62,100 +160,168 @@ class Precompile:
         for p in self.processes:
             p.terminate()
             p.wait()
+            if p.stdout is not None:
+                p.stdout.close()
         self.processes.clear()
+        self.done.update(self.owner)
 
     def __enter__(self) -> Precompile:
         return self
 
     def __exit__(self, *exc: object) -> None:
-        """On an error inside the block, :meth:`cancel`; otherwise :meth:`wait`."""
+        """On an error inside the block, :meth:`cancel`; otherwise :meth:`wait` for every group."""
         if exc[0] is not None:
             self.cancel()
         else:
             self.wait()
 
 
-def start(groups: tuple[str, ...] = GROUPS) -> Precompile:
-    """Start one background compile process for the groups whose kernels are not all cached.
+def start(workers: tuple[tuple[str, ...], ...] = DEMO_WORKERS) -> Precompile:
+    """Start one background compile process per entry of ``workers`` (groups or their parts,
+    :data:`PARTS`) for the parts not yet cached.
 
-    One process for all of them, not one each: every worker pays the imports (numpy, numba, Pinocchio,
-    the package: ~1.5 s of CPU), and the main process compiles the spline kernels on the other core."""
+    The spline kernels' cache is looked at first (their module is light): when it is cold, the cache
+    is taken as empty and every worker starts at once, before this process imports the IK and collision
+    modules (Pinocchio) to announce them; each worker skips a part it finds cached. When the spline
+    kernels are cached, only the uncached parts get a worker (one for all of them)."""
     from planner import _numba_cache
 
     job = Precompile()
-    pending = []
-    for group in groups:
-        label, kernels, seconds = _kernels(group)
-        if not all(_numba_cache.is_cached(k) for k in kernels):
-            _numba_cache.announce(label, kernels, seconds)
-            pending.append(group)
-    if not pending:
-        return job
-    env = dict(os.environ)  # the worker imports this very package, wherever it was imported from
-    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH", "")) if p)
-    command = [sys.executable, "-m", "planner.cli.precompile", *pending]
-    job.processes.append(
-        subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
-    )
+    workers = tuple(tuple(q for g in w for q in PARTS.get(g, (g,))) for w in workers)  # groups: parts
+    parts = [q for w in workers for q in w]
+    cold = "spline" in parts and not _cached("spline")
+    if cold:
+        plan = [tuple(w) for w in workers]
+    else:
+        plan = [tuple(q for q in parts if not _cached(q))]
+    for wanted in plan:
+        if wanted:
+            p = _spawn(wanted)
+            job.processes.append(p)
+            job.owner.update(dict.fromkeys(wanted, p))
+    for group in dict.fromkeys(q.split(".")[0] for q in job.owner):
+        label, kernels, seconds = group_kernels(group)
+        _numba_cache.announce(label, kernels, seconds)
     return job
 
 
-class _Hold:
-    """A constant attitude (and position) reference: the tool at home, zero rates, over 3 ms."""
+def _spawn(groups: tuple[str, ...]) -> subprocess.Popen[bytes]:
+    env = dict(os.environ)  # the worker imports this very package, wherever it was imported from
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH", "")) if p)
+    command = [sys.executable, "-m", "planner.cli.precompile", *groups]
+    return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env, bufsize=0)
 
-    def __init__(self, rotation: Any, position: Any) -> None:
-        import numpy as np
 
-        self.times = np.array([0.0, 0.003])
-        self._sample = {"rotation": rotation, "position": position}
-        for name in ("angular_velocity", "angular_acceleration", "linear_velocity", "linear_acceleration"):
-            self._sample[name] = np.zeros(3)
+# ------------------------------------------------------------------------------------- the worker side
 
-    def sample(self, t: float) -> Any:
-        from types import SimpleNamespace
 
-        return SimpleNamespace(**self._sample)
+def _bare_package(name: str) -> None:
+    """Make ``import name.module`` skip ``name/__init__.py`` (which imports Pinocchio): the worker
+    needs only the kernel modules. The modules keep their real names (numba's cache is keyed by file)."""
+    if name in sys.modules:
+        return
+    import planner
+
+    pkg = types.ModuleType(name)
+    pkg.__path__ = [os.path.join(os.path.dirname(planner.__file__), *name.split(".")[1:])]
+    sys.modules[name] = pkg
+
+
+def _warm_spline() -> None:
+    """The demo's plan on the demo's own waypoint file, then a batch and a scalar sample (as tracking
+    samples the reference): the exact spline kernels with the demo's types, through the constructors."""
+    import numpy as np
+
+    from planner.cli.demo import demo_waypoints_path
+    from planner.io.waypoints import load_waypoints
+
+    waypoints = load_waypoints(demo_waypoints_path())
+    base = np.zeros(3) if waypoints.has_position else None
+    reference = waypoints.to_trajectory(base_rotation=np.eye(3), base_position=base)
+    t0, t1 = float(reference.times[0]), float(reference.times[-1])
+    reference.sample(np.linspace(t0, t1, 7))
+    reference.sample(0.5 * (t0 + t1))
 
 
 def _warm_ik() -> None:
-    """A few ticks of the demo's IK (the start solved statically, then the OSQP loop) on the UR5."""
-    import pinocchio as pin
-
-    import robots
-    from planner.validation.tracking import track
-
-    robot = robots.load("ur5")
-    data = robot.model.createData()
-    pin.framesForwardKinematics(robot.model, data, robot.q_home)
-    tool = data.oMf[robot.model.getFrameId(robot.tool_frame)]
-    hold = _Hold(tool.rotation.copy(), tool.translation.copy())
-    no_polish = {"polish": False}  # the demo's collision path never polishes
-    track(robot, hold, q0=None, dt=1e-3, solver="osqp", solver_options=no_polish)
-
-
-def _warm_collision() -> None:
-    """The demo's collision limit (self-collision and the table) at the home posture."""
+    """:func:`planner.ik._kernels.tick` and ``tick_ok`` with the types of ``planner.ik.solver`` (a
+    6-joint arm, a 2-tick buffer, Pinocchio's outputs copied to C-contiguous float64)."""
     import numpy as np
-    import pinocchio as pin
 
-    import robots
-    from planner.cli.demo import DEMO_TABLE, demo_waypoints_path
-    from planner.collision.limit import CollisionLimit
-    from planner.io.obstacles import load_obstacles
+    _bare_package("planner.ik")
+    from planner.ik import _kernels as K
 
-    robot = robots.load("ur5")
-    table = load_obstacles(demo_waypoints_path().with_name(DEMO_TABLE))
-    limit = CollisionLimit(robot, table, self_collision=True)
-    q = np.array(robot.q_home, dtype=float)
-    data = robot.model.createData()
-    pin.computeJointJacobians(robot.model, data, q)
-    limit.constraint(robot.model, data, q, np.zeros(robot.model.nv), 1e-3)
+    nq = nv = 6
+    lay = K.layout(2, nq, nv)
+    buf = np.zeros(int(lay[K.O_END]))
+    lims = buf[lay[K.O_LIMS] : lay[K.O_LIMS] + 4 * nv].reshape(4, nv)
+    lims[0], lims[1], lims[2], lims[3] = -1.0, 1.0, 1.0, 1.0
+    buf[lay[K.O_RREF] : lay[K.O_RREF] + 9] = np.eye(3).ravel()
+    buf[lay[K.O_PAR] + K.P_MODE] = K.MODE_BOX
+    buf[lay[K.O_PAR] + K.P_DT] = 1e-3
+    J, T, drift, q = np.zeros((6, nv)), np.eye(4), np.zeros(6), np.zeros(nq)
+    K.tick(buf, lay, 0, J, T, drift, q)
+    K.tick_ok(q, np.zeros(nv), np.eye(3), np.zeros(3), np.zeros(3), np.zeros(3), lims.copy(), True)
+
+
+def _collision_inputs() -> dict[str, Any]:
+    """Tiny inputs of the collision kernels with the types of
+    :class:`planner.collision.limit.CollisionLimit` (``J`` Fortran-ordered: Pinocchio's ``data.J``)."""
+    import numpy as np
+
+    nj, m, P = 3, 2, 2
+    return {
+        "parents": np.array([0, 0, 1]), "R0": np.tile(np.eye(3), (nj, 1, 1)), "p0": np.zeros((nj, 3)),
+        "axes": np.eye(3), "idx": np.arange(nj) - 1, "q": np.zeros(2), "Rj": np.zeros((nj, 3, 3)),
+        "pj": np.zeros((nj, 3)), "E": np.zeros((3, 3)), "A": np.zeros((m, 3)), "B": np.ones((m, 3)),
+        "pairs": np.array([[0, 1], [0, -1]]), "kind": np.zeros(1, dtype=np.int64),
+        "R": np.eye(3)[None].copy(), "p": np.zeros((1, 3)), "prm": np.ones((1, 4)), "d": np.zeros(P),
+        "pa": np.zeros((P, 3)), "pb": np.zeros((P, 3)), "n": np.zeros((P, 3)),
+        "J": np.asfortranarray(np.zeros((6, 2))),
+    }  # fmt: skip
+
+
+def _warm_kinematics() -> None:
+    """The capsule kinematics and the damper rows."""
+    import numpy as np
+
+    from planner.collision import distance as D
+
+    x = _collision_inputs()
+    D._forward(x["parents"], x["R0"], x["p0"], x["axes"], x["idx"], x["q"], x["Rj"], x["pj"], x["E"])
+    D._ends(x["Rj"], x["pj"], np.array([1, 2]), np.zeros((2, 3)), np.ones((2, 3)), x["A"], x["B"])
+    D.damper_rows(x["J"], np.ones((2, 2)), x["pairs"], x["d"], x["pa"], x["pb"], x["n"], 0.1, 0.005, 0.3,
+                  np.zeros((2, 2)), np.zeros(2))  # fmt: skip
+
+
+def _warm_distances() -> None:
+    """The pair distances (capsule-capsule and capsule-obstacle)."""
+    import numpy as np
+
+    from planner.collision import distance as D
+
+    x = _collision_inputs()
+    D._pair_distances(x["A"], x["B"], np.full(2, 0.1), x["pairs"], x["kind"], x["R"], x["p"], x["prm"],
+                      x["d"], x["pa"], x["pb"], x["n"])  # fmt: skip
+
+
+_WARM: dict[str, Callable[[], None]] = {
+    "spline": _warm_spline,
+    "ik": _warm_ik,
+    "collision.kinematics": _warm_kinematics,
+    "collision.distances": _warm_distances,
+}
 
 
 def main(argv: list[str]) -> int:
-    for group in argv:
-        {"ik": _warm_ik, "collision": _warm_collision}[group]()
+    """The worker: compile the named parts in order (those not cached yet), reporting each done."""
+    _bare_package("planner.ik")
+    _bare_package("planner.collision")
+    for part in argv:
+        if not _cached(part):
+            _WARM[part]()
+        print(_DONE + part, flush=True)
     return 0
 
 

@@ -31,8 +31,11 @@ from planner import _numba_cache
 _numba_cache.configure(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # planner/
 
 __all__ = [
+    "COLLISION_COMPILE_SECONDS",
+    "COLLISION_KERNELS",
     "OBSTACLE_KIND",
     "capsule_world",
+    "damper_rows",
     "obstacle_arrays",
     "pair_distances",
     "segment_distance",
@@ -259,9 +262,9 @@ def _pair_distances(A, B, rad, pairs, okind, oR, op, oprm, d, pa, pb, nrm):
 
 
 @nb.njit(cache=True)
-def _forward(parents, R0, p0, axes, idx, q, Rj, pj):
+def _forward(parents, R0, p0, axes, idx, q, Rj, pj, E):
     """Placements of revolute joints (world): ``R_j = R_parent R0_j Rot(axis_j, q_j)``,
-    ``p_j = R_parent p0_j + p_parent``."""
+    ``p_j = R_parent p0_j + p_parent``. ``E`` ``(3, 3)`` is work space (no allocation in the kernel)."""
     for r in range(3):  # the identity, written out: np.eye costs ~5 s of compile in numba
         pj[0, r] = 0.0
         for col in range(3):
@@ -272,7 +275,7 @@ def _forward(parents, R0, p0, axes, idx, q, Rj, pj):
         th = q[idx[j]]
         c, s = np.cos(th), np.sin(th)
         C = 1.0 - c
-        E = np.empty((3, 3))  # Rodrigues
+        # Rodrigues
         E[0, 0], E[0, 1], E[0, 2] = c + x * x * C, x * y * C - z * s, x * z * C + y * s
         E[1, 0], E[1, 1], E[1, 2] = y * x * C + z * s, c + y * y * C, y * z * C - x * s
         E[2, 0], E[2, 1], E[2, 2] = z * x * C - y * s, z * y * C + x * s, c + z * z * C
@@ -414,6 +417,7 @@ class CapsuleKinematics:
         self.capsules = tuple(capsules)
         self._Rj = np.zeros((nj, 3, 3))
         self._pj = np.zeros((nj, 3))
+        self._E = np.zeros((3, 3))
         self.A = np.zeros((len(capsules), 3))
         self.B = np.zeros((len(capsules), 3))
         self._data = model.createData()
@@ -424,7 +428,8 @@ class CapsuleKinematics:
         """World segment ends ``(m, 3)`` of the capsules at ``q`` (arrays reused between calls)."""
         self._q[:] = q  # a writable copy: one compiled specialization for every caller's array
         if self.compiled:
-            _forward(self.parents, self.R0, self.p0, self.axes, self.idx, self._q, self._Rj, self._pj)
+            _forward(self.parents, self.R0, self.p0, self.axes, self.idx, self._q, self._Rj, self._pj,
+                     self._E)  # fmt: skip
         else:
             self._pin.forwardKinematics(self._model, self._data, self._q)
             for j in range(self._model.njoints):
@@ -433,3 +438,50 @@ class CapsuleKinematics:
                 self._pj[j] = M.translation
         _ends(self._Rj, self._pj, self.cjoint, self.ca, self.cb, self.A, self.B)
         return self.A, self.B
+
+
+@nb.njit(cache=True)
+def damper_rows(J, masks, pairs, d, pa, pb, nrm, d_i, d_s, xi, G, h):
+    """Write the velocity-damper rows (:mod:`planner.collision.limit`) of the pairs with ``d < d_i``
+    into ``G``, ``h``; return how many. ``J``: Pinocchio's ``WORLD`` joint Jacobian ``data.J`` ``(6,
+    nv)`` (Fortran-ordered); ``masks[i, c]`` 1 where joint velocity ``c`` moves capsule ``i``; distances
+    [m], approach speed ``xi`` [m/s]."""
+    nv = J.shape[1]
+    m = 0
+    for k in range(pairs.shape[0]):
+        if d[k] >= d_i:
+            continue
+        n = nrm[k]
+        i, j = pairs[k, 0], pairs[k, 1]
+        # (p x n) for the witness points
+        a0 = pa[k, 1] * n[2] - pa[k, 2] * n[1]
+        a1 = pa[k, 2] * n[0] - pa[k, 0] * n[2]
+        a2 = pa[k, 0] * n[1] - pa[k, 1] * n[0]
+        b0 = pb[k, 1] * n[2] - pb[k, 2] * n[1]
+        b1 = pb[k, 2] * n[0] - pb[k, 0] * n[2]
+        b2 = pb[k, 0] * n[1] - pb[k, 1] * n[0]
+        for c in range(nv):
+            ja = masks[i, c] * (
+                n[0] * J[0, c] + n[1] * J[1, c] + n[2] * J[2, c] + a0 * J[3, c] + a1 * J[4, c] + a2 * J[5, c]
+            )
+            jb = 0.0
+            if j >= 0:
+                jb = masks[j, c] * (
+                    n[0] * J[0, c]
+                    + n[1] * J[1, c]
+                    + n[2] * J[2, c]
+                    + b0 * J[3, c]
+                    + b1 * J[4, c]
+                    + b2 * J[5, c]
+                )
+            G[m, c] = ja - jb  # -n^T (J_B - J_A)
+        h[m] = xi * (d[k] - d_s) / (d_i - d_s)
+        m += 1
+    return m
+
+
+# The kernels a first collision-aware run compiles, for the one notice a cold cache gives
+# (planner._numba_cache.announce, called by CollisionLimit and planner.cli.precompile); compile seconds
+# measured on the project's 2-core machine (an empty cache).
+COLLISION_KERNELS = (_forward, _ends, _pair_distances, damper_rows)
+COLLISION_COMPILE_SECONDS = 3.0
