@@ -481,7 +481,87 @@ def _position_into(table, j, c, h, ih, B0, B1, B2, D0, D1, D2, S0, S1, S2, out, 
         out[r + 2, o, p] = (d * S0 + va * S1 + vb * S2) * (ih * ih)
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
+_jit_eval = nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
+
+
+@_jit_inline
+def _attitude_at(row, t):
+    """Rotation and exact rates of the segment whose table row is ``row`` at time t: R (9, row-major),
+    omega, omegadot (world), omega_body, omegadot_body, and the local time u, as a tuple of 22 floats.
+
+    The body of :func:`eval_spline` (batches) and :func:`eval_spline_at` (one time), inlined into both
+    (a call per sample would cost about a third of the sample).
+    """
+    h = row[1]
+    u = (t - row[0]) / h  # exactly 1 at t = t_{j+1} (h is that very difference)
+    B0, B1, B2, D0, D1, D2, S0, S1, S2 = _hermite_basis(u)
+    ih = 1.0 / h
+    ih2 = ih * ih
+    x0 = row[11] * B0 + row[14] * B1 + row[17] * B2
+    x1 = row[12] * B0 + row[15] * B1 + row[18] * B2
+    x2 = row[13] * B0 + row[16] * B1 + row[19] * B2
+    v0 = (row[11] * D0 + row[14] * D1 + row[17] * D2) * ih
+    v1 = (row[12] * D0 + row[15] * D1 + row[18] * D2) * ih
+    v2 = (row[13] * D0 + row[16] * D1 + row[19] * D2) * ih
+    g0 = (row[11] * S0 + row[14] * S1 + row[17] * S2) * ih2
+    g1 = (row[12] * S0 + row[15] * S1 + row[18] * S2) * ih2
+    g2 = (row[13] * S0 + row[16] * S1 + row[19] * S2) * ih2
+    y = x0 * x0 + x1 * x1 + x2 * x2
+    A, a, b, da, db = coef_all(y)
+    # Exp(x)
+    e00 = 1.0 - a * (x1 * x1 + x2 * x2)
+    e11 = 1.0 - a * (x0 * x0 + x2 * x2)
+    e22 = 1.0 - a * (x0 * x0 + x1 * x1)
+    p01 = a * x0 * x1
+    p02 = a * x0 * x2
+    p12 = a * x1 * x2
+    e01 = p01 - A * x2
+    e10 = p01 + A * x2
+    e02 = p02 + A * x1
+    e20 = p02 - A * x1
+    e12 = p12 - A * x0
+    e21 = p12 + A * x0
+    # body rate J_r(x) v = v - a x x v + b x x (x x v)
+    s0 = x1 * v2 - x2 * v1
+    s1 = x2 * v0 - x0 * v2
+    s2 = x0 * v1 - x1 * v0
+    wb0 = v0 - a * s0 + b * (x1 * s2 - x2 * s1)
+    wb1 = v1 - a * s1 + b * (x2 * s0 - x0 * s2)
+    wb2 = v2 - a * s2 + b * (x0 * s1 - x1 * s0)
+    # body acceleration J_r(x) g + (d/dt J_r) v
+    u0 = x1 * g2 - x2 * g1
+    u1 = x2 * g0 - x0 * g2
+    u2 = x0 * g1 - x1 * g0
+    q0, q1, q2 = _jr_dot_v(x0, x1, x2, v0, v1, v2, b, da, db)
+    ab0 = g0 - a * u0 + b * (x1 * u2 - x2 * u1) + q0
+    ab1 = g1 - a * u1 + b * (x2 * u0 - x0 * u2) + q1
+    ab2 = g2 - a * u2 + b * (x0 * u1 - x1 * u0) + q2
+    # R = R_j Exp(x), world rates R w_body
+    r0, r1, r2 = row[2], row[3], row[4]
+    R00 = r0 * e00 + r1 * e10 + r2 * e20
+    R01 = r0 * e01 + r1 * e11 + r2 * e21
+    R02 = r0 * e02 + r1 * e12 + r2 * e22
+    r0, r1, r2 = row[5], row[6], row[7]
+    R10 = r0 * e00 + r1 * e10 + r2 * e20
+    R11 = r0 * e01 + r1 * e11 + r2 * e21
+    R12 = r0 * e02 + r1 * e12 + r2 * e22
+    r0, r1, r2 = row[8], row[9], row[10]
+    R20 = r0 * e00 + r1 * e10 + r2 * e20
+    R21 = r0 * e01 + r1 * e11 + r2 * e21
+    R22 = r0 * e02 + r1 * e12 + r2 * e22
+    return (
+        R00, R01, R02, R10, R11, R12, R20, R21, R22,
+        R00 * wb0 + R01 * wb1 + R02 * wb2,
+        R10 * wb0 + R11 * wb1 + R12 * wb2,
+        R20 * wb0 + R21 * wb1 + R22 * wb2,
+        R00 * ab0 + R01 * ab1 + R02 * ab2,
+        R10 * ab0 + R11 * ab1 + R12 * ab2,
+        R20 * ab0 + R21 * ab1 + R22 * ab2,
+        wb0, wb1, wb2, ab0, ab1, ab2, u,
+    )  # fmt: skip
+
+
+@_jit_eval
 def eval_spline(tq, table, hold, lo, out_R, out_V):
     """Evaluate the orientation spline at tq (m,) into rows lo .. lo+m-1 of the outputs: rotation
     out_R (M, 3, 3) and rates out_V (K, M, 3): V[0] omega, V[1] omegadot (world) and, if K >= 4,
@@ -513,72 +593,84 @@ def eval_spline(tq, table, hold, lo, out_R, out_V):
                     out_V[4, o, p] = table[k, TABLE_WIDTH + p]
             continue
         j = _segment(t, table, j)
-        row = table[j]
-        h = row[1]
-        u = (t - row[0]) / h  # exactly 1 at t = t_{j+1} (h is that very difference)
-        B0, B1, B2, D0, D1, D2, S0, S1, S2 = _hermite_basis(u)
-        ih = 1.0 / h
-        ih2 = ih * ih
-        x0 = row[11] * B0 + row[14] * B1 + row[17] * B2
-        x1 = row[12] * B0 + row[15] * B1 + row[18] * B2
-        x2 = row[13] * B0 + row[16] * B1 + row[19] * B2
-        v0 = (row[11] * D0 + row[14] * D1 + row[17] * D2) * ih
-        v1 = (row[12] * D0 + row[15] * D1 + row[18] * D2) * ih
-        v2 = (row[13] * D0 + row[16] * D1 + row[19] * D2) * ih
-        g0 = (row[11] * S0 + row[14] * S1 + row[17] * S2) * ih2
-        g1 = (row[12] * S0 + row[15] * S1 + row[18] * S2) * ih2
-        g2 = (row[13] * S0 + row[16] * S1 + row[19] * S2) * ih2
-        y = x0 * x0 + x1 * x1 + x2 * x2
-        A, a, b, da, db = coef_all(y)
-        # Exp(x)
-        e00 = 1.0 - a * (x1 * x1 + x2 * x2)
-        e11 = 1.0 - a * (x0 * x0 + x2 * x2)
-        e22 = 1.0 - a * (x0 * x0 + x1 * x1)
-        p01 = a * x0 * x1
-        p02 = a * x0 * x2
-        p12 = a * x1 * x2
-        e01 = p01 - A * x2
-        e10 = p01 + A * x2
-        e02 = p02 + A * x1
-        e20 = p02 - A * x1
-        e12 = p12 - A * x0
-        e21 = p12 + A * x0
-        # body rate J_r(x) v = v - a x x v + b x x (x x v)
-        s0 = x1 * v2 - x2 * v1
-        s1 = x2 * v0 - x0 * v2
-        s2 = x0 * v1 - x1 * v0
-        wb0 = v0 - a * s0 + b * (x1 * s2 - x2 * s1)
-        wb1 = v1 - a * s1 + b * (x2 * s0 - x0 * s2)
-        wb2 = v2 - a * s2 + b * (x0 * s1 - x1 * s0)
-        # body acceleration J_r(x) g + (d/dt J_r) v
-        u0 = x1 * g2 - x2 * g1
-        u1 = x2 * g0 - x0 * g2
-        u2 = x0 * g1 - x1 * g0
-        q0, q1, q2 = _jr_dot_v(x0, x1, x2, v0, v1, v2, b, da, db)
-        ab0 = g0 - a * u0 + b * (x1 * u2 - x2 * u1) + q0
-        ab1 = g1 - a * u1 + b * (x2 * u0 - x0 * u2) + q1
-        ab2 = g2 - a * u2 + b * (x0 * u1 - x1 * u0) + q2
+        s = _attitude_at(table[j], t)
         for p in range(3):
-            r0 = row[2 + 3 * p]
-            r1 = row[3 + 3 * p]
-            r2 = row[4 + 3 * p]
-            R0 = r0 * e00 + r1 * e10 + r2 * e20
-            R1 = r0 * e01 + r1 * e11 + r2 * e21
-            R2 = r0 * e02 + r1 * e12 + r2 * e22
-            out_R[o, p, 0] = R0
-            out_R[o, p, 1] = R1
-            out_R[o, p, 2] = R2
-            out_V[0, o, p] = R0 * wb0 + R1 * wb1 + R2 * wb2
-            out_V[1, o, p] = R0 * ab0 + R1 * ab1 + R2 * ab2
+            for q in range(3):
+                out_R[o, p, q] = s[3 * p + q]
+            out_V[0, o, p] = s[9 + p]
+            out_V[1, o, p] = s[12 + p]
         if body:
-            out_V[2, o, 0] = wb0
-            out_V[2, o, 1] = wb1
-            out_V[2, o, 2] = wb2
-            out_V[3, o, 0] = ab0
-            out_V[3, o, 1] = ab1
-            out_V[3, o, 2] = ab2
+            for p in range(3):
+                out_V[2, o, p] = s[15 + p]
+                out_V[3, o, p] = s[18 + p]
         if pose:
-            _position_into(table, j, TABLE_WIDTH, h, ih, B0, B1, B2, D0, D1, D2, S0, S1, S2, out_V, 4, o)
+            h = table[j, 1]
+            B0, B1, B2, D0, D1, D2, S0, S1, S2 = _hermite_basis(s[21])
+            _position_into(table, j, TABLE_WIDTH, h, 1.0 / h, B0, B1, B2, D0, D1, D2, S0, S1, S2, out_V, 4, o)
+
+
+@_jit_eval
+def eval_spline_at(t, table, hold, out):
+    """Evaluate the orientation spline at the one time t [s] into out (K, 3): rows 0-2 the rotation,
+    3 omega, 4 omegadot (world), 5 omega_body, 6 omegadot_body; with a pose table (POSE_WIDTH columns)
+    and K = 10, also 7 position, 8 velocity, 9 acceleration. The scalar path of ``sample(t)``: one
+    float instead of a times array, one output block (the caller's sample fields are its rows).
+
+    With hold, a time outside [t_0, t_N] gives the end rotation and zero rates. One signature: a
+    float64, a C-contiguous float64 table, a bool, a C-contiguous float64 (K, 3) output.
+    """
+    last = table.shape[0] - 1
+    pose = out.shape[0] > 9 and table.shape[1] >= POSE_WIDTH
+    if hold and (t < table[0, 0] or t > table[last, 0]):
+        k = 0 if t < table[0, 0] else last
+        for p in range(3):
+            for q in range(3):
+                out[p, q] = table[k, 2 + 3 * p + q]
+        for r in range(3, out.shape[0]):
+            for p in range(3):
+                out[r, p] = 0.0
+        if pose:
+            for p in range(3):
+                out[7, p] = table[k, TABLE_WIDTH + p]
+        return
+    j = _segment(t, table, 0)
+    s = _attitude_at(table[j], t)
+    for p in range(3):
+        for q in range(3):
+            out[p, q] = s[3 * p + q]
+    for r in range(4):
+        for p in range(3):
+            out[3 + r, p] = s[9 + 3 * r + p]
+    if pose:
+        h = table[j, 1]
+        B0, B1, B2, D0, D1, D2, S0, S1, S2 = _hermite_basis(s[21])
+        ih = 1.0 / h
+        for p in range(3):
+            pa = table[j, TABLE_WIDTH + p]
+            pb = table[j + 1, TABLE_WIDTH + p]
+            va = h * table[j, TABLE_WIDTH + 3 + p]
+            vb = h * table[j + 1, TABLE_WIDTH + 3 + p]
+            d = pb - pa
+            out[7, p] = pa * (1.0 - B0) + pb * B0 + va * B1 + vb * B2
+            out[8, p] = (d * D0 + va * D1 + vb * D2) * ih
+            out[9, p] = (d * S0 + va * S1 + vb * S2) * (ih * ih)
+
+
+def entry_point(dispatcher, signature):
+    """The compiled entry point of ``dispatcher`` for ``signature`` (compiled, or loaded from the cache,
+    now): a call without numba's type dispatch (about 0.2 us less per call). Only for arguments of
+    exactly that signature, which the callers build themselves. Under ``NUMBA_DISABLE_JIT`` (no
+    compiled code), the function itself."""
+    if not hasattr(dispatcher, "compile"):
+        return dispatcher
+    return dispatcher.compile(signature)  # numba returns the overload's entry point
+
+
+_F1 = nb.types.Array(nb.float64, 1, "C")
+_F2 = nb.types.Array(nb.float64, 2, "C")
+_F3 = nb.types.Array(nb.float64, 3, "C")
+EVAL_SPLINE_AT_SIGNATURE = (nb.float64, _F2, nb.boolean, _F2)
+EVAL_POSITION_SIGNATURE = (_F1, _F2, nb.boolean, nb.int64, _F3)
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})

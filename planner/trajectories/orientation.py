@@ -178,6 +178,18 @@ def _make_sample(t, scalar, R, w, wd, wb, wdb) -> OrientationSample:
     )
 
 
+# The scalar kernel as called by sample(t): numba's dispatcher until a spline is built in this process,
+# then its compiled entry point (no type dispatch; the arguments are built here with its signature).
+# Module-level, not per instance, so that splines stay picklable.
+_kernel_at: Any = _k.eval_spline_at
+
+
+def _use_entry_points() -> None:
+    global _kernel_at
+    if _kernel_at is _k.eval_spline_at:
+        _kernel_at = _k.entry_point(_k.eval_spline_at, _k.EVAL_SPLINE_AT_SIGNATURE)
+
+
 def _readonly(a: np.ndarray) -> np.ndarray:
     a = a.view()
     a.flags.writeable = False
@@ -291,6 +303,8 @@ class OrientationSpline(TimeSpan):
             _k.matvec_batch(Jinv, np.ascontiguousarray(W[1:]), v1)
         self._table = _segment_table(t, R, dx, h, v0, v1)
         self._span = (float(t[0]), float(t[-1]))
+        self._hold = self._extrapolate == "hold"
+        _use_entry_points()
         # true body rate at each waypoint: right limit (segment starting there), last: left limit
         wb = np.empty((n, 3))
         wb[:-1] = v0
@@ -365,18 +379,16 @@ class OrientationSpline(TimeSpan):
             InputError: a non-finite time, a time outside the range without ``extrapolate="hold"``, or
                 bad ``out`` buffers or ``workers``.
         """
-        table = self._table
         if type(t) is float and extrapolate is _UNSET and out is None:  # the 1 kHz path
-            hold = self._extrapolate is not None  # "hold" (checked at construction)
             t0, tN = self._span
+            hold = self._hold
             if not (t0 <= t <= tN) and not (hold and math.isfinite(t)):
                 _query_times(t, t0, tN, hold)  # raises with the message
-            R = np.empty((1, 3, 3))
-            V = np.empty((4, 1, 3))  # omega, omegadot, and the body ones: one block
-            _k.eval_spline(np.array((t,)), table, hold, 0, R, V)
-            R.setflags(write=False)
-            V.setflags(write=False)  # views taken from here on are read-only too
-            return orientation_sample_fast(t, R[0], V[0, 0], V[1, 0], V[2, 0], V[3, 0])
+            blk = np.empty((7, 3))  # rotation (3 rows), omega, omegadot, their body versions
+            _kernel_at(t, self._table, hold, blk)
+            blk.setflags(write=False)  # views taken from here on are read-only too
+            return orientation_sample_fast(t, blk)
+        table = self._table
         ex = self._extrapolate if extrapolate is _UNSET else check_extrapolate(extrapolate)
         hold = ex == "hold"
         tq, scalar = _query_times(t, table[0, 0], table[-1, 0], hold)
@@ -384,7 +396,7 @@ class OrientationSpline(TimeSpan):
         if scalar:
             if out is not None:
                 raise InputError("out= buffers are for a batch of times, got a scalar t", item="out")
-            return self._sample_one(float(tq[0]), tq, hold)
+            return self._sample_one(float(tq[0]), hold)
         if out is None:
             R, V = np.empty((m, 3, 3)), np.empty((2, m, 3))
         else:
@@ -396,13 +408,12 @@ class OrientationSpline(TimeSpan):
         none = np.empty((0, 3))
         return _make_sample(tq, scalar, R, V[0], V[1], none, none)
 
-    def _sample_one(self, t: float, tq: np.ndarray, hold: bool) -> OrientationSample:
-        R = np.empty((1, 3, 3))
-        V = np.empty((4, 1, 3))  # omega, omegadot, and the body ones: one block
-        _k.eval_spline(tq, self._table, hold, 0, R, V)
-        R.setflags(write=False)
-        V.setflags(write=False)  # views taken from here on are read-only too
-        return orientation_sample_fast(t, R[0], V[0, 0], V[1, 0], V[2, 0], V[3, 0])
+    def _sample_one(self, t: float, hold: bool) -> OrientationSample:
+        """One checked time: the compiled scalar kernel into one (7, 3) block."""
+        blk = np.empty((7, 3))
+        _kernel_at(t, self._table, hold, blk)
+        blk.setflags(write=False)
+        return orientation_sample_fast(t, blk)
 
     @staticmethod
     def empty_buffers(m: int) -> tuple[np.ndarray, np.ndarray]:

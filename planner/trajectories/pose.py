@@ -27,6 +27,7 @@ import numpy as np
 from planner import _kernels as _k
 from planner.checks import check_extrapolate
 from planner.errors import InputError
+from planner.trajectories import orientation as _orientation_module
 from planner.trajectories.position import PositionSpline
 from planner.trajectories.samples import PoseSample, pose_sample_fast
 
@@ -181,10 +182,19 @@ class PoseTrajectory:
         Raises:
             InputError: a time outside the trajectory (never silently extrapolated).
         """
-        if type(t) is float and extrapolate is _UNSET and self._fast is not None:
-            fast = self._fast_sample(t)
-            if fast is not None:
-                return fast
+        fast = self._fast
+        if type(t) is float and extrapolate is _UNSET and fast is not None:  # the 1 kHz path
+            o_table, o_hold, (t0, tN), p_table, _, p_span = fast
+            if p_span is None and ((t0 <= t <= tN) or (o_hold and math.isfinite(t))):
+                blk = np.empty((10, 3) if p_table is not None else (7, 3))  # one pose table: one call
+                _orientation_module._kernel_at(t, o_table, o_hold, blk)
+                blk.setflags(write=False)
+                if p_table is None:
+                    return pose_sample_fast(t, blk, None, None, None)
+                return pose_sample_fast(t, blk, blk[7], blk[8], blk[9])
+            two = self._fast_sample(t)
+            if two is not None:
+                return two
         kw = {} if extrapolate is _UNSET else {"extrapolate": check_extrapolate(extrapolate)}
         o = self._orientation.sample(t, **kw)
         if self._position is None:
@@ -196,29 +206,26 @@ class PoseTrajectory:
         return PoseSample.from_orientation(o, p, v, a)
 
     def _fast_sample(self, t: float) -> PoseSample | None:
-        """The scalar path for an :class:`OrientationSpline` with a :class:`PositionSpline` (or none):
-        compiled kernels on one buffer, no intermediate samples; one kernel call when both share their
-        knots (a pose table). None (take the general path, which raises) for a time outside the
+        """The scalar path for an :class:`OrientationSpline` with a :class:`PositionSpline` on other
+        knots (two kernel calls) or none (one); the shared-knots case (one pose table, one call) is
+        inlined in :meth:`sample`. None (take the general path, which raises) for a time outside the
         orientation's span that it does not hold."""
         if self._fast is None:
             return None
         o_table, o_hold, (t0, tN), p_table, p_hold, p_span = self._fast
         if not (t0 <= t <= tN) and not (o_hold and math.isfinite(t)):
             return None
-        R = np.empty((1, 3, 3))
-        V = np.empty((7, 1, 3))  # omega, omegadot, their body versions, position, velocity, acceleration
-        tq = np.array((t,))
-        if p_span is None:  # one pose table (shared knots, same extrapolation), or no position
-            _k.eval_spline(tq, o_table, o_hold, 0, R, V)
-        else:
-            _k.eval_spline(tq, o_table, o_hold, 0, R, V[:4])
-            tp = t if p_hold else min(max(t, p_span[0]), p_span[1])  # spans agree to SPAN_TOLERANCE
-            _k.eval_position(tq if tp == t else np.array((tp,)), p_table, p_hold, 0, V[4:])
-        R.setflags(write=False)
-        V.setflags(write=False)
-        if p_table is None:
-            return pose_sample_fast(t, R[0], V[0, 0], V[1, 0], V[2, 0], V[3, 0], None, None, None)
-        return pose_sample_fast(t, R[0], V[0, 0], V[1, 0], V[2, 0], V[3, 0], V[4, 0], V[5, 0], V[6, 0])
+        blk = np.empty((7, 3))  # the attitude block of the scalar kernel
+        _orientation_module._kernel_at(t, o_table, o_hold, blk)
+        if p_span is None:  # no position
+            blk.setflags(write=False)
+            return pose_sample_fast(t, blk, None, None, None)
+        P = np.empty((3, 1, 3))
+        tp = t if p_hold else min(max(t, p_span[0]), p_span[1])  # spans agree to SPAN_TOLERANCE
+        _k.eval_position(np.array((tp,)), p_table, p_hold, 0, P)
+        blk.setflags(write=False)
+        P.setflags(write=False)
+        return pose_sample_fast(t, blk, P[0, 0], P[1, 0], P[2, 0])
 
     def _clip_to_position(self, t: Any) -> Any:
         # the orientation accepted t; its span matches the position's to SPAN_TOLERANCE
@@ -262,7 +269,7 @@ def _fast_parts(orientation: Any, position: Any) -> tuple | None:
     ):
         return None
     o_hold = orientation.extrapolate == "hold"
-    if position is None:
+    if position is None:  # the attitude alone: the one-call path with a (7, 3) block
         return (orientation._table, o_hold, orientation._span, None, False, None)
     p_hold = position.extrapolate == "hold"
     ot, pt = orientation._table, position._table

@@ -100,6 +100,8 @@ class PositionSpline(TimeSpan):
         table[:, 5:8] = v
         self._table = table
         self._span = (float(t[0]), float(t[-1]))
+        self._hold = self._extrapolate == "hold"
+        _use_entry_point()
         t.flags.writeable = False
         p.flags.writeable = False
         self._times = t
@@ -150,13 +152,15 @@ class PositionSpline(TimeSpan):
             InputError: a time outside ``[times[0], times[-1]]`` (without ``"hold"``) or not finite, or bad
                 ``out`` buffers or ``workers``.
         """
-        table = self._table
         if type(t) is float and extrapolate is _UNSET and out is None:  # the 1 kHz path
-            hold = self._extrapolate == "hold"
+            hold = self._hold
             t0, tN = self._span
             if not (t0 <= t <= tN) and not (hold and math.isfinite(t)):
                 check_sample_times(t, t0, tN, hold=hold)  # raises with the message
-            return _sample_one(t, np.array((t,)), table, hold)
+            P = np.empty((3, 1, 3))
+            _kernel(np.array((t,)), self._table, hold, 0, P)
+            return position_sample_fast(t, P[0, 0], P[1, 0], P[2, 0])
+        table = self._table
         ex = self._extrapolate if extrapolate is _UNSET else check_extrapolate(extrapolate)
         hold = ex == "hold"
         ta = check_sample_times(t, self.start_time, self.end_time, hold=hold)
@@ -176,8 +180,19 @@ class PositionSpline(TimeSpan):
 
 def _sample_one(t: float, tq: np.ndarray, table: np.ndarray, hold: bool) -> PositionSample:
     P = np.empty((3, 1, 3))
-    _k.eval_position(tq, table, hold, 0, P)
+    _kernel(tq, table, hold, 0, P)
     return position_sample_fast(t, P[0, 0], P[1, 0], P[2, 0])
+
+
+# The kernel as called by the scalar path: numba's dispatcher until a spline is built in this process,
+# then its compiled entry point (no type dispatch; the arguments are built here with its signature).
+_kernel: Any = _k.eval_position
+
+
+def _use_entry_point() -> None:
+    global _kernel
+    if _kernel is _k.eval_position:
+        _kernel = _k.entry_point(_k.eval_position, _k.EVAL_POSITION_SIGNATURE)
 
 
 def _knot_velocities(t: np.ndarray, p: np.ndarray, ends) -> np.ndarray:

@@ -41,6 +41,7 @@ class OrientationSample:
     """
 
     __slots__ = (
+        "_block",
         "_quaternion",
         "_w_body",
         "_wd_body",
@@ -57,6 +58,7 @@ class OrientationSample:
     _w_body: np.ndarray | None
     _wd_body: np.ndarray | None
     _quaternion: np.ndarray | None
+    _block: np.ndarray | None
 
     def __init__(
         self,
@@ -88,21 +90,29 @@ class OrientationSample:
         return out
 
     def _cached(self, slot: str, compute: Any) -> np.ndarray:
-        value = getattr(self, slot)
+        value = getattr(self, slot, None)  # the fast constructors leave the lazy slots unset
         if value is None:
             value = compute()
             object.__setattr__(self, slot, value)
         return value
 
+    def _body(self, slot: str, row: int, world: np.ndarray) -> np.ndarray:
+        """A body-frame rate: given by the producer, else row ``row`` of the scalar kernel's block
+        (which computed it), else ``R^T`` times the world one (computed once)."""
+        block = getattr(self, "_block", None)
+        if block is not None:
+            return self._cached(slot, lambda: block[row])
+        return self._cached(slot, lambda: self._to_body(world))
+
     @property
     def angular_velocity_body(self) -> np.ndarray:
         """Body-frame angular velocity ``R^T omega`` [rad/s], ``(3,)`` or ``(m, 3)``."""
-        return self._cached("_w_body", lambda: self._to_body(self.angular_velocity))
+        return self._body("_w_body", 5, self.angular_velocity)
 
     @property
     def angular_acceleration_body(self) -> np.ndarray:
         """Body-frame angular acceleration ``R^T d omega/dt`` [rad/s^2], ``(3,)`` or ``(m, 3)``."""
-        return self._cached("_wd_body", lambda: self._to_body(self.angular_acceleration))
+        return self._body("_wd_body", 6, self.angular_acceleration)
 
     @property
     def quaternion(self) -> np.ndarray:
@@ -129,17 +139,28 @@ _SLOT_SET = {name: OrientationSample.__dict__[name].__set__ for name in Orientat
 _new = object.__new__
 
 
-def orientation_sample_fast(time, rotation, w, wd, w_body, wd_body) -> OrientationSample:
-    """An :class:`OrientationSample` built without ``__init__``'s generic path (the same fields; about
-    half the cost), for the producers' scalar hot path. The arrays are taken as they are."""
-    s = _new(OrientationSample)
-    _SLOT_SET["time"](s, time)
-    _SLOT_SET["rotation"](s, rotation)
-    _SLOT_SET["angular_velocity"](s, w)
-    _SLOT_SET["angular_acceleration"](s, wd)
-    _SLOT_SET["_w_body"](s, w_body)
-    _SLOT_SET["_wd_body"](s, wd_body)
-    _SLOT_SET["_quaternion"](s, None)
+def orientation_sample_fast(
+    time,
+    block,
+    _new=_new,
+    _cls=OrientationSample,
+    _time=_SLOT_SET["time"],
+    _rotation=_SLOT_SET["rotation"],
+    _w=_SLOT_SET["angular_velocity"],
+    _wd=_SLOT_SET["angular_acceleration"],
+    _block=_SLOT_SET["_block"],
+) -> OrientationSample:
+    """An :class:`OrientationSample` of one time from the scalar kernel's read-only block ``(7, 3)``
+    (:func:`planner._kernels.eval_spline_at`: rows 0-2 the rotation, 3 omega, 4 omegadot, 5-6 their
+    body versions), built without ``__init__``'s generic path: the slot setters bound once, the body
+    rates taken from the block's rows on first access, the lazy slots left unset (read as None). For
+    the producers' scalar hot path."""
+    s = _new(_cls)
+    _time(s, time)
+    _rotation(s, block[:3])
+    _w(s, block[3])
+    _wd(s, block[4])
+    _block(s, block)
     return s
 
 
@@ -191,13 +212,16 @@ class PoseSample(OrientationSample):
         linear_acceleration: np.ndarray | None = None,
     ) -> PoseSample:
         """Pair an orientation sample with position fields (sharing its arrays, no copies)."""
+        block = getattr(orientation, "_block", None)  # the scalar kernel's body rates, or derived later
+        w_body = getattr(orientation, "_w_body", None)
+        wd_body = getattr(orientation, "_wd_body", None)
         return cls(
             orientation.time,
             orientation.rotation,
             orientation.angular_velocity,
             orientation.angular_acceleration,
-            orientation._w_body,
-            orientation._wd_body,
+            block[5] if w_body is None and block is not None else w_body,
+            block[6] if wd_body is None and block is not None else wd_body,
             position,
             linear_velocity,
             linear_acceleration,
@@ -235,20 +259,34 @@ class PoseSample(OrientationSample):
 _POSE_SET = {name: PoseSample.__dict__[name].__set__ for name in PoseSample.__slots__}
 
 
-def pose_sample_fast(time, rotation, w, wd, w_body, wd_body, position, v, a) -> PoseSample:
-    """A :class:`PoseSample` built without ``__init__``'s generic path (see
-    :func:`orientation_sample_fast`)."""
-    s = _new(PoseSample)
-    _SLOT_SET["time"](s, time)
-    _SLOT_SET["rotation"](s, rotation)
-    _SLOT_SET["angular_velocity"](s, w)
-    _SLOT_SET["angular_acceleration"](s, wd)
-    _SLOT_SET["_w_body"](s, w_body)
-    _SLOT_SET["_wd_body"](s, wd_body)
-    _SLOT_SET["_quaternion"](s, None)
-    _POSE_SET["position"](s, position)
-    _POSE_SET["linear_velocity"](s, v)
-    _POSE_SET["linear_acceleration"](s, a)
+def pose_sample_fast(
+    time,
+    block,
+    position,
+    v,
+    a,
+    _new=_new,
+    _cls=PoseSample,
+    _time=_SLOT_SET["time"],
+    _rotation=_SLOT_SET["rotation"],
+    _w=_SLOT_SET["angular_velocity"],
+    _wd=_SLOT_SET["angular_acceleration"],
+    _block=_SLOT_SET["_block"],
+    _p=_POSE_SET["position"],
+    _v=_POSE_SET["linear_velocity"],
+    _a=_POSE_SET["linear_acceleration"],
+) -> PoseSample:
+    """A :class:`PoseSample` of one time from the scalar kernel's read-only attitude block (see
+    :func:`orientation_sample_fast`) and the position fields (None for an orientation-only pose)."""
+    s = _new(_cls)
+    _time(s, time)
+    _rotation(s, block[:3])
+    _w(s, block[3])
+    _wd(s, block[4])
+    _block(s, block)
+    _p(s, position)
+    _v(s, v)
+    _a(s, a)
     return s
 
 
@@ -269,10 +307,11 @@ class PositionSample:
     acceleration: np.ndarray
 
 
-def position_sample_fast(time, position, velocity, acceleration) -> PositionSample:
+def position_sample_fast(
+    time, position, velocity, acceleration, _new=_new, _cls=PositionSample, _set=object.__setattr__
+) -> PositionSample:
     """A :class:`PositionSample` built without the frozen dataclass's ``__init__`` (the same fields)."""
-    s = _new(PositionSample)
-    _set = object.__setattr__
+    s = _new(_cls)
     _set(s, "time", time)
     _set(s, "position", position)
     _set(s, "velocity", velocity)
