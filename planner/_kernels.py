@@ -708,8 +708,9 @@ def eval_position(tq, table, hold, lo, out):
 
 
 @_jit_inline
-def _dq_dv_into(x0, x1, x2, v0, v1, v2, b, da, db, out):
-    """out (3, 3) = d/dv of q(x, v) = (d/dt J_r(x)) v with xdot = v (x fixed; b, da, db at |x|).
+def _dq_dv(x0, x1, x2, v0, v1, v2, b, da, db):
+    """d/dv of q(x, v) = (d/dt J_r(x)) v with xdot = v (x fixed; b, da, db at |x|), as a row-major
+    9-tuple.
 
     q = -da s (x x v) + db s x x (x x v) + b v x (x x v), s = x . v, so with c = x x v,
     d = x x c = s x - y v: dq/dv = u x^T + 2 b x v^T - s (db y + b) I - da s [x]x,
@@ -729,15 +730,94 @@ def _dq_dv_into(x0, x1, x2, v0, v1, v2, b, da, db, out):
     b2 = 2.0 * b
     dg = -s * (db * y + b)
     k = -da * s
-    out[0, 0] = u0 * x0 + b2 * x0 * v0 + dg
-    out[0, 1] = u0 * x1 + b2 * x0 * v1 - k * x2
-    out[0, 2] = u0 * x2 + b2 * x0 * v2 + k * x1
-    out[1, 0] = u1 * x0 + b2 * x1 * v0 + k * x2
-    out[1, 1] = u1 * x1 + b2 * x1 * v1 + dg
-    out[1, 2] = u1 * x2 + b2 * x1 * v2 - k * x0
-    out[2, 0] = u2 * x0 + b2 * x2 * v0 - k * x1
-    out[2, 1] = u2 * x1 + b2 * x2 * v1 + k * x0
-    out[2, 2] = u2 * x2 + b2 * x2 * v2 + dg
+    return (
+        u0 * x0 + b2 * x0 * v0 + dg,
+        u0 * x1 + b2 * x0 * v1 - k * x2,
+        u0 * x2 + b2 * x0 * v2 + k * x1,
+        u1 * x0 + b2 * x1 * v0 + k * x2,
+        u1 * x1 + b2 * x1 * v1 + dg,
+        u1 * x2 + b2 * x1 * v2 - k * x0,
+        u2 * x0 + b2 * x2 * v0 - k * x1,
+        u2 * x1 + b2 * x2 * v1 + k * x0,
+        u2 * x2 + b2 * x2 * v2 + dg,
+    )
+
+
+# 3x3 matrices as row-major 9-tuples in the solver (they stay in registers; small arrays would not)
+
+
+@_jit_inline
+def _m3(A, k):
+    """A[k] (A: (n, 3, 3)) as a 9-tuple."""
+    return (
+        A[k, 0, 0], A[k, 0, 1], A[k, 0, 2],
+        A[k, 1, 0], A[k, 1, 1], A[k, 1, 2],
+        A[k, 2, 0], A[k, 2, 1], A[k, 2, 2],
+    )  # fmt: skip
+
+
+@_jit_inline
+def _put3(A, k, a):
+    """A[k] = the 9-tuple a."""
+    A[k, 0, 0], A[k, 0, 1], A[k, 0, 2] = a[0], a[1], a[2]
+    A[k, 1, 0], A[k, 1, 1], A[k, 1, 2] = a[3], a[4], a[5]
+    A[k, 2, 0], A[k, 2, 1], A[k, 2, 2] = a[6], a[7], a[8]
+
+
+@_jit_inline
+def _mm(a, b):
+    """a b for 9-tuples (each entry a[p,0] b[0,q] + a[p,1] b[1,q] + a[p,2] b[2,q])."""
+    return (
+        a[0] * b[0] + a[1] * b[3] + a[2] * b[6],
+        a[0] * b[1] + a[1] * b[4] + a[2] * b[7],
+        a[0] * b[2] + a[1] * b[5] + a[2] * b[8],
+        a[3] * b[0] + a[4] * b[3] + a[5] * b[6],
+        a[3] * b[1] + a[4] * b[4] + a[5] * b[7],
+        a[3] * b[2] + a[4] * b[5] + a[5] * b[8],
+        a[6] * b[0] + a[7] * b[3] + a[8] * b[6],
+        a[6] * b[1] + a[7] * b[4] + a[8] * b[7],
+        a[6] * b[2] + a[7] * b[5] + a[8] * b[8],
+    )
+
+
+@_jit_inline
+def _scaled(g, a):
+    """g a for a scalar g and a 9-tuple a."""
+    return (g * a[0], g * a[1], g * a[2], g * a[3], g * a[4], g * a[5], g * a[6], g * a[7], g * a[8])
+
+
+@_jit_inline
+def _mv(a, v0, v1, v2):
+    """a v for a 9-tuple a."""
+    return (
+        a[0] * v0 + a[1] * v1 + a[2] * v2,
+        a[3] * v0 + a[4] * v1 + a[5] * v2,
+        a[6] * v0 + a[7] * v1 + a[8] * v2,
+    )
+
+
+@_jit_inline
+def _inv3t(m):
+    """(m^-1, |det| / max|m|^3) for a 9-tuple m, by cofactors; the ratio is 0 when m is singular."""
+    k00 = m[4] * m[8] - m[5] * m[7]
+    k01 = m[2] * m[7] - m[1] * m[8]
+    k02 = m[1] * m[5] - m[2] * m[4]
+    k10 = m[5] * m[6] - m[3] * m[8]
+    k11 = m[0] * m[8] - m[2] * m[6]
+    k12 = m[2] * m[3] - m[0] * m[5]
+    k20 = m[3] * m[7] - m[4] * m[6]
+    k21 = m[1] * m[6] - m[0] * m[7]
+    k22 = m[0] * m[4] - m[1] * m[3]
+    det = m[0] * k00 + m[1] * k10 + m[2] * k20
+    big = 0.0
+    for i in range(9):
+        big = max(big, abs(m[i]))
+    if big == 0.0 or det == 0.0 or not math.isfinite(det):
+        return (k00, k01, k02, k10, k11, k12, k20, k21, k22), 0.0
+    r = 1.0 / det
+    return (k00 * r, k01 * r, k02 * r, k10 * r, k11 * r, k12 * r, k20 * r, k21 * r, k22 * r), abs(det) / (
+        big * big * big
+    )
 
 
 @_jit
@@ -752,171 +832,164 @@ def segment_coefficients(dx, out):
 
 
 @_jit
-def exact_system(
-    W, dx, h, Jr, Jinv, cf, natural_start, natural_end, w_start, w_end, F, L, D, U, want_jac, qscale
-):
-    """Residual F (n, 3) of the exact continuity conditions at W (n, 3), and (if want_jac) the blocks
-    of G = -dF/dW: row k reads L[k] W[k-1] + D[k] W[k] + U[k] W[k+1]. Returns (max |F| over the
-    non-fixed rows, max row magnitude of the terms) for the convergence test.
-
-    ``qscale`` multiplies the quadratic term ``q`` (1: the exact system; in [0, 1): the homotopy from
-    the linear part, ``qscale = 0``, used by the globalised solver).
-    """
-    n = W.shape[0]
-    v = np.empty(3)
-    qv = np.empty(3)
-    dq = np.empty((3, 3))
-    tmp = np.empty((3, 3))
-    res = 0.0
-    scale = 0.0
-    for k in range(n):
-        for p in range(3):
-            F[k, p] = 0.0
-        if want_jac:
-            for p in range(3):
-                for q in range(3):
-                    L[k, p, q] = 0.0
-                    D[k, p, q] = 0.0
-                    U[k, p, q] = 0.0
-        fixed = (k == 0 and not natural_start) or (k == n - 1 and not natural_end)
-        if fixed:
-            for p in range(3):
-                F[k, p] = (w_start[p] if k == 0 else w_end[p]) - W[k, p]
-                if want_jac:
-                    D[k, p, p] = 1.0
-            continue
-        rowmag = 0.0
-        # contribution of the segment after k (k -> k+1): 6 dx_k/h_k^2 - (4 w_k + 2 Jinv_k w_{k+1})/h_k
-        if k < n - 1:
-            ih = 1.0 / h[k]
-            for p in range(3):
-                jw = Jinv[k, p, 0] * W[k + 1, 0] + Jinv[k, p, 1] * W[k + 1, 1] + Jinv[k, p, 2] * W[k + 1, 2]
-                t1 = 6.0 * dx[k, p] * ih * ih
-                t2 = 4.0 * W[k, p] * ih
-                t3 = 2.0 * jw * ih
-                F[k, p] += t1 - t2 - t3
-                rowmag = max(rowmag, abs(t1) + abs(t2) + abs(t3))
-                if want_jac:
-                    D[k, p, p] += 4.0 * ih
-                    for q in range(3):
-                        U[k, p, q] = 2.0 * Jinv[k, p, q] * ih
-        # contribution of the segment before k (k-1 -> k):
-        # 6 dx_{k-1}/h^2 - (2 J_{k-1} w_{k-1} + 4 w_k)/h - q(dx_{k-1}, Jinv_{k-1} w_k)
-        if k > 0:
-            m = k - 1
-            ih = 1.0 / h[m]
-            for p in range(3):
-                v[p] = Jinv[m, p, 0] * W[k, 0] + Jinv[m, p, 1] * W[k, 1] + Jinv[m, p, 2] * W[k, 2]
-            b = cf[m, 0]
-            da = cf[m, 1]
-            db = cf[m, 2]
-            qv[0], qv[1], qv[2] = _jr_dot_v(dx[m, 0], dx[m, 1], dx[m, 2], v[0], v[1], v[2], b, da, db)
-            for p in range(3):
-                qv[p] *= qscale
-            for p in range(3):
-                jw = Jr[m, p, 0] * W[m, 0] + Jr[m, p, 1] * W[m, 1] + Jr[m, p, 2] * W[m, 2]
-                t1 = 6.0 * dx[m, p] * ih * ih
-                t2 = 2.0 * jw * ih
-                t3 = 4.0 * W[k, p] * ih
-                F[k, p] += t1 - t2 - t3 - qv[p]
-                rowmag = max(rowmag, abs(t1) + abs(t2) + abs(t3) + abs(qv[p]))
-            if want_jac:
-                _dq_dv_into(dx[m, 0], dx[m, 1], dx[m, 2], v[0], v[1], v[2], b, da, db, dq)
-                for p in range(3):
-                    for q in range(3):
-                        tmp[p, q] = (
-                            dq[p, 0] * Jinv[m, 0, q] + dq[p, 1] * Jinv[m, 1, q] + dq[p, 2] * Jinv[m, 2, q]
-                        )
-                for p in range(3):
-                    D[k, p, p] += 4.0 * ih
-                    for q in range(3):
-                        L[k, p, q] = 2.0 * Jr[m, p, q] * ih
-                        D[k, p, q] += qscale * tmp[p, q]
-        for p in range(3):
-            res = max(res, abs(F[k, p]))
-        scale = max(scale, rowmag)
-    return res, scale
+def segment_jacobians(dx, Jr, Jinv, cf):
+    """For each segment rotation vector dx (n-1, 3): Jr = J_r(dx), Jinv = J_r(dx)^-1 (n-1, 3, 3) and
+    cf = (b, da, db) at |dx| (n-1, 3), in one pass (what jr_batch, jr_inv_batch and
+    segment_coefficients give one by one)."""
+    for j in range(dx.shape[0]):
+        x0, x1, x2 = dx[j, 0], dx[j, 1], dx[j, 2]
+        _jr_into(x0, x1, x2, 1.0, Jr[j])
+        _jr_inv_into(x0, x1, x2, Jinv[j])
+        y = x0 * x0 + x1 * x1 + x2 * x2
+        _, _, b, da, db = coef_all(y)
+        cf[j, 0] = b
+        cf[j, 1] = da
+        cf[j, 2] = db
 
 
-@_jit_inline
-def _inv3(M, out):
-    """out = M^-1 by cofactors; returns |det| / max|M|^3 (0 when singular)."""
-    m00, m01, m02 = M[0, 0], M[0, 1], M[0, 2]
-    m10, m11, m12 = M[1, 0], M[1, 1], M[1, 2]
-    m20, m21, m22 = M[2, 0], M[2, 1], M[2, 2]
-    k00 = m11 * m22 - m12 * m21
-    k01 = m02 * m21 - m01 * m22
-    k02 = m01 * m12 - m02 * m11
-    k10 = m12 * m20 - m10 * m22
-    k11 = m00 * m22 - m02 * m20
-    k12 = m02 * m10 - m00 * m12
-    k20 = m10 * m21 - m11 * m20
-    k21 = m01 * m20 - m00 * m21
-    k22 = m00 * m11 - m01 * m10
-    det = m00 * k00 + m01 * k10 + m02 * k20
-    big = 0.0
-    for p in range(3):
-        for q in range(3):
-            big = max(big, abs(M[p, q]))
-    if big == 0.0 or det == 0.0 or not math.isfinite(det):
-        return 0.0
-    r = 1.0 / det
-    out[0, 0] = k00 * r
-    out[0, 1] = k01 * r
-    out[0, 2] = k02 * r
-    out[1, 0] = k10 * r
-    out[1, 1] = k11 * r
-    out[1, 2] = k12 * r
-    out[2, 0] = k20 * r
-    out[2, 1] = k21 * r
-    out[2, 2] = k22 * r
-    return abs(det) / (big * big * big)
+# modes of exact_system (bits)
+SYSTEM_JACOBIAN = 1  # the Newton step X = G^-1 F (block-Thomas fused with the assembly)
+SYSTEM_BLOCKS = 2  # also store the blocks L, D, U of G (for products with G and the banded fallback)
+SYSTEM_QUADRATIC = 4  # also Q = the quadratic term per row (F_0 - F_1) and, with the step, Z = G^-1 Q
 
 
 @_jit
-def block_thomas(L, D, U, F, X, Cp, dp):
-    """Solve the block-tridiagonal system L[k] X[k-1] + D[k] X[k] + U[k] X[k+1] = F[k] (3x3 blocks) in
-    O(n) by block LU without pivoting between blocks. Cp (n, 3, 3), dp (n, 3) are work arrays.
+def exact_system(
+    W, dx, h, Jr, Jinv, cf, natural_start, natural_end, ends, qscale, mode, F, Q, X, Z, L, D, U, Cp, dp
+):
+    """Residual F (n, 3) of the exact continuity conditions at W (n, 3), the blocks of G = -dF/dW (row
+    k reads L[k] W[k-1] + D[k] W[k] + U[k] W[k+1]) and the Newton step, in one O(n) pass.
 
-    Returns the smallest relative pivot |det S| / max|S|^3 met (0: breakdown; the caller falls back to
-    a pivoted banded solve).
+    ``mode`` (bits): SYSTEM_JACOBIAN solves G X = F by block LU without pivoting between blocks
+    (block-Thomas), eliminating each row as soon as it is assembled (the blocks need not be stored);
+    SYSTEM_BLOCKS stores L, D, U; SYSTEM_QUADRATIC writes Q, the quadratic term of each row, and
+    solves G Z = Q with the same factors. ``qscale`` multiplies the quadratic term ``q`` (1: the exact
+    system; in [0, 1): the homotopy from the linear part, ``qscale = 0``). ``ends`` (2, 3): the given
+    body rates at the first and last waypoint (rows fixed unless natural). Cp (n, 3, 3) and dp
+    (n, 6) are work arrays (the factors C'_k = S_k^-1 U_k, d'_k = S_k^-1 (F_k - L_k d'_{k-1})).
+
+    Returns (max |F| over the non-fixed rows, max row magnitude of their terms, smallest relative pivot
+    |det S| / max|S|^3 met; 0 when a pivot broke down or no step was asked for: X, Z are then not
+    written and the caller falls back to a pivoted banded solve of the stored blocks).
     """
-    n = F.shape[0]
-    S = np.empty((3, 3))
-    Si = np.empty((3, 3))
-    r = np.empty(3)
-    worst = np.inf
+    n = W.shape[0]
+    jac = (mode & SYSTEM_JACOBIAN) != 0
+    store = (mode & SYSTEM_BLOCKS) != 0
+    quad = (mode & SYSTEM_QUADRATIC) != 0
+    res = 0.0
+    scale = 0.0
+    worst = np.inf if jac else 0.0
+    zero9 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    C = zero9  # C'_{k-1}
+    d0 = d1 = d2 = e0 = e1 = e2 = 0.0  # d'_{k-1} for F and for Q
     for k in range(n):
-        for p in range(3):
-            r[p] = F[k, p]
-            for q in range(3):
-                S[p, q] = D[k, p, q]
-        if k > 0:
-            for p in range(3):
-                for q in range(3):
-                    S[p, q] -= (
-                        L[k, p, 0] * Cp[k - 1, 0, q]
-                        + L[k, p, 1] * Cp[k - 1, 1, q]
-                        + L[k, p, 2] * Cp[k - 1, 2, q]
-                    )
-                r[p] -= L[k, p, 0] * dp[k - 1, 0] + L[k, p, 1] * dp[k - 1, 1] + L[k, p, 2] * dp[k - 1, 2]
-        piv = _inv3(S, Si)
-        if piv < worst:
-            worst = piv
-        if piv < 1e-14:
-            return 0.0
-        for p in range(3):
-            dp[k, p] = Si[p, 0] * r[0] + Si[p, 1] * r[1] + Si[p, 2] * r[2]
-            for q in range(3):
-                Cp[k, p, q] = Si[p, 0] * U[k, 0, q] + Si[p, 1] * U[k, 1, q] + Si[p, 2] * U[k, 2, q]
-    for p in range(3):
-        X[n - 1, p] = dp[n - 1, p]
-    for k in range(n - 2, -1, -1):
-        for p in range(3):
-            X[k, p] = dp[k, p] - (
-                Cp[k, p, 0] * X[k + 1, 0] + Cp[k, p, 1] * X[k + 1, 1] + Cp[k, p, 2] * X[k + 1, 2]
-            )
-    return worst
+        Lk = zero9
+        Uk = zero9
+        q0 = q1 = q2 = 0.0
+        fixed = (k == 0 and not natural_start) or (k == n - 1 and not natural_end)
+        if fixed:
+            e = 0 if k == 0 else 1
+            f0 = ends[e, 0] - W[k, 0]
+            f1 = ends[e, 1] - W[k, 1]
+            f2 = ends[e, 2] - W[k, 2]
+            Dk = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+        else:
+            f0 = f1 = f2 = 0.0
+            Dk = zero9
+            rowmag = 0.0
+            # the segment after k (k -> k+1): 6 dx_k/h_k^2 - (4 w_k + 2 Jinv_k w_{k+1})/h_k
+            if k < n - 1:
+                ih = 1.0 / h[k]
+                Ji = _m3(Jinv, k)
+                j0, j1, j2 = _mv(Ji, W[k + 1, 0], W[k + 1, 1], W[k + 1, 2])
+                f0, m0 = _row_terms(f0, 6.0 * dx[k, 0] * ih * ih, 4.0 * W[k, 0] * ih, 2.0 * j0 * ih, 0.0)
+                f1, m1 = _row_terms(f1, 6.0 * dx[k, 1] * ih * ih, 4.0 * W[k, 1] * ih, 2.0 * j1 * ih, 0.0)
+                f2, m2 = _row_terms(f2, 6.0 * dx[k, 2] * ih * ih, 4.0 * W[k, 2] * ih, 2.0 * j2 * ih, 0.0)
+                rowmag = max(rowmag, m0, m1, m2)
+                g = 4.0 * ih
+                Dk = (g, 0.0, 0.0, 0.0, g, 0.0, 0.0, 0.0, g)
+                g = 2.0 * ih
+                Uk = _scaled(g, Ji)
+            # the segment before k (k-1 -> k):
+            # 6 dx_{k-1}/h^2 - (2 J_{k-1} w_{k-1} + 4 w_k)/h - q(dx_{k-1}, Jinv_{k-1} w_k)
+            if k > 0:
+                m = k - 1
+                ih = 1.0 / h[m]
+                Jm = _m3(Jinv, m)
+                v0, v1, v2 = _mv(Jm, W[k, 0], W[k, 1], W[k, 2])
+                b = cf[m, 0]
+                da = cf[m, 1]
+                db = cf[m, 2]
+                x0, x1, x2 = dx[m, 0], dx[m, 1], dx[m, 2]
+                q0, q1, q2 = _jr_dot_v(x0, x1, x2, v0, v1, v2, b, da, db)
+                Rm = _m3(Jr, m)
+                j0, j1, j2 = _mv(Rm, W[m, 0], W[m, 1], W[m, 2])
+                f0, m0 = _row_terms(f0, 6.0 * x0 * ih * ih, 2.0 * j0 * ih, 4.0 * W[k, 0] * ih, q0 * qscale)
+                f1, m1 = _row_terms(f1, 6.0 * x1 * ih * ih, 2.0 * j1 * ih, 4.0 * W[k, 1] * ih, q1 * qscale)
+                f2, m2 = _row_terms(f2, 6.0 * x2 * ih * ih, 2.0 * j2 * ih, 4.0 * W[k, 2] * ih, q2 * qscale)
+                rowmag = max(rowmag, m0, m1, m2)
+                if jac or store:
+                    T = _mm(_dq_dv(x0, x1, x2, v0, v1, v2, b, da, db), Jm)
+                    g = 4.0 * ih
+                    Dk = (
+                        Dk[0] + g + qscale * T[0], Dk[1] + qscale * T[1], Dk[2] + qscale * T[2],
+                        Dk[3] + qscale * T[3], Dk[4] + g + qscale * T[4], Dk[5] + qscale * T[5],
+                        Dk[6] + qscale * T[6], Dk[7] + qscale * T[7], Dk[8] + g + qscale * T[8],
+                    )  # fmt: skip
+                    g = 2.0 * ih
+                    Lk = _scaled(g, Rm)
+            scale = max(scale, rowmag)
+            res = max(res, abs(f0), abs(f1), abs(f2))
+        F[k, 0], F[k, 1], F[k, 2] = f0, f1, f2
+        if quad:
+            Q[k, 0], Q[k, 1], Q[k, 2] = q0, q1, q2
+        if store:
+            _put3(L, k, Lk)
+            _put3(D, k, Dk)
+            _put3(U, k, Uk)
+        if worst > 0.0:  # block-Thomas, forward: S = D_k - L_k C'_{k-1}, d'_k = S^-1 (F_k - L_k d'_{k-1})
+            LC = _mm(Lk, C)
+            S = (
+                Dk[0] - LC[0], Dk[1] - LC[1], Dk[2] - LC[2],
+                Dk[3] - LC[3], Dk[4] - LC[4], Dk[5] - LC[5],
+                Dk[6] - LC[6], Dk[7] - LC[7], Dk[8] - LC[8],
+            )  # fmt: skip
+            Si, piv = _inv3t(S)
+            worst = min(worst, piv)
+            if piv < 1e-14:
+                worst = 0.0
+            else:
+                l0, l1, l2 = _mv(Lk, d0, d1, d2)
+                d0, d1, d2 = _mv(Si, f0 - l0, f1 - l1, f2 - l2)
+                dp[k, 0], dp[k, 1], dp[k, 2] = d0, d1, d2
+                if quad:
+                    l0, l1, l2 = _mv(Lk, e0, e1, e2)
+                    e0, e1, e2 = _mv(Si, q0 - l0, q1 - l1, q2 - l2)
+                    dp[k, 3], dp[k, 4], dp[k, 5] = e0, e1, e2
+                C = _mm(Si, Uk)
+                _put3(Cp, k, C)
+    if worst > 0.0:  # back substitution: X_k = d'_k - C'_k X_{k+1}
+        x0, x1, x2 = dp[n - 1, 0], dp[n - 1, 1], dp[n - 1, 2]
+        z0, z1, z2 = dp[n - 1, 3], dp[n - 1, 4], dp[n - 1, 5]
+        X[n - 1, 0], X[n - 1, 1], X[n - 1, 2] = x0, x1, x2
+        if quad:
+            Z[n - 1, 0], Z[n - 1, 1], Z[n - 1, 2] = z0, z1, z2
+        for k in range(n - 2, -1, -1):
+            Ck = _m3(Cp, k)
+            c0, c1, c2 = _mv(Ck, x0, x1, x2)
+            x0, x1, x2 = dp[k, 0] - c0, dp[k, 1] - c1, dp[k, 2] - c2
+            X[k, 0], X[k, 1], X[k, 2] = x0, x1, x2
+            if quad:
+                c0, c1, c2 = _mv(Ck, z0, z1, z2)
+                z0, z1, z2 = dp[k, 3] - c0, dp[k, 4] - c1, dp[k, 5] - c2
+                Z[k, 0], Z[k, 1], Z[k, 2] = z0, z1, z2
+    return res, scale, worst
+
+
+@_jit_inline
+def _row_terms(f, t1, t2, t3, t4):
+    """f + t1 - t2 - t3 - t4 and |t1| + |t2| + |t3| + |t4| (one component of a continuity row)."""
+    return f + (t1 - t2 - t3 - t4), abs(t1) + abs(t2) + abs(t3) + abs(t4)
 
 
 @_jit
@@ -944,13 +1017,11 @@ SPLINE_KERNELS = (
     rotation_check,
     project_batch,
     relative_logs,
-    jr_inv_batch,
-    jr_batch,
-    segment_coefficients,
+    segment_jacobians,
     exact_system,
-    block_thomas,
     matvec_batch,
     eval_spline,
+    eval_spline_at,
 )
 SPLINE_COMPILE_SECONDS = 6.0
 POSITION_KERNELS = (eval_position,)

@@ -149,6 +149,7 @@ def test_block_transpose_products_match_the_dense_jacobian(rng):
     times, R = _hard_set(rng)
     dx, h, Jr, Jinv, _ = _system(times, R)
     system = er._System(dx, h, Jr, Jinv, None, np.zeros(3))
+    system.keep_blocks = True  # as the trust region does
     n = system.n
     system.evaluate(rng.normal(size=(n, 3)), 1.0)
     G = np.zeros((3 * n, 3 * n))
@@ -233,6 +234,7 @@ def test_exact_jacobian_against_finite_differences_at_edge_angles(angle):
     R = _chain(angle, n=4, seed=1)
     dx, h, Jr, Jinv, _ = _system(np.array([0.0, 0.3, 2.0, 2.1]), R)
     system = er._System(dx, h, Jr, Jinv, None, None)
+    system.keep_blocks = True
     rng = np.random.default_rng(2)
     W = rng.normal(size=(system.n, 3))
     for s in (0.4, 1.0):

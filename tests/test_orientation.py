@@ -14,6 +14,7 @@ from scipy.spatial.transform import Rotation
 
 import planner
 from planner.errors import ConvergenceError, InputError
+from planner.trajectories import exact_rates as er
 from planner.trajectories import so3
 from planner.trajectories.orientation import AngleAxisTrajectory, OrientationSpline
 from planner.trajectories.timescaling import CUBIC, QUINTIC
@@ -441,27 +442,43 @@ def test_bad_two_orientation_input(args, kwargs, match):
 
 
 def test_block_solvers_agree(rng):
-    """The compiled block-Thomas solve and its pivoted banded fallback give the same solution."""
-    from planner import _kernels
+    """The fused assembly + block-Thomas solve (both right-hand sides) equals the pivoted banded
+    fallback on the stored blocks and the dense solve of the block-tridiagonal matrix."""
     from planner.trajectories.exact_rates import _solve_block_banded
 
-    n = 7
-    L, D, U = rng.normal(size=(3, n, 3, 3))
-    D += 8.0 * np.eye(3)
-    L[0] = 0.0
-    U[-1] = 0.0
-    F = rng.normal(size=(n, 3))
-    X = np.empty((n, 3))
-    assert _kernels.block_thomas(L, D, U, F, X, np.empty((n, 3, 3)), np.empty((n, 3))) > 0
-    np.testing.assert_allclose(_solve_block_banded(L, D, U, F), X, atol=1e-13)
-    A = np.zeros((3 * n, 3 * n))
-    for k in range(n):
-        A[3 * k : 3 * k + 3, 3 * k : 3 * k + 3] = D[k]
-        if k > 0:
-            A[3 * k : 3 * k + 3, 3 * k - 3 : 3 * k] = L[k]
-        if k < n - 1:
-            A[3 * k : 3 * k + 3, 3 * k + 3 : 3 * k + 6] = U[k]
-    np.testing.assert_allclose(A @ X.reshape(-1), F.reshape(-1), atol=1e-12)
+    for ends in (None, np.zeros(3)):
+        n = 7
+        _, R = _waypoints(rng, n, step=2.0)
+        h = rng.uniform(0.2, 2.0, n - 1)
+        dx = so3.log(np.einsum("nji,njk->nik", R[:-1], R[1:]))
+        system = er._System(dx, h, so3.right_jacobian(dx), so3.right_jacobian_inverse(dx), ends, ends)
+        system.keep_blocks = True
+        W = rng.normal(size=(n, 3))
+        system.evaluate(W, 0.7, quad=True)
+        X, Z = system.X.copy(), system.Z.copy()
+        L, D, U = system.L, system.D, system.U
+        np.testing.assert_allclose(_solve_block_banded(L, D, U, system.F), X, atol=1e-12)
+        np.testing.assert_allclose(_solve_block_banded(L, D, U, system.Q), Z, atol=1e-12)
+        A = np.zeros((3 * n, 3 * n))
+        for k in range(n):
+            A[3 * k : 3 * k + 3, 3 * k : 3 * k + 3] = D[k]
+            if k > 0:
+                A[3 * k : 3 * k + 3, 3 * k - 3 : 3 * k] = L[k]
+            if k < n - 1:
+                A[3 * k : 3 * k + 3, 3 * k + 3 : 3 * k + 6] = U[k]
+        np.testing.assert_allclose(A @ X.reshape(-1), system.F.reshape(-1), atol=1e-11)
+        np.testing.assert_allclose(A @ Z.reshape(-1), system.Q.reshape(-1), atol=1e-11)
+        # Q is the quadratic term: F_0 - F_1
+        F = {}
+        for s in (0.0, 1.0):
+            system.evaluate(W, s, False)
+            F[s] = system.F.copy()
+        np.testing.assert_allclose(F[0.0] - F[1.0], system.Q, rtol=1e-12, atol=1e-12 * np.abs(F[0.0]).max())
+        # the step without stored blocks is the same
+        system.keep_blocks = False
+        system.evaluate(W, 0.7, quad=True)
+        np.testing.assert_array_equal(system.X, X)
+        np.testing.assert_array_equal(system.Z, Z)
 
 
 def test_readme_trajectories_example_output(capsys):
@@ -487,16 +504,24 @@ def test_newton_jacobian_against_finite_differences(rng, ends):
     h = rng.uniform(0.2, 2.0, n - 1)
     dx = np.empty((n - 1, 3))
     _kernels.relative_logs(R, dx)
-    Jr, Jinv = so3.right_jacobian(dx), so3.right_jacobian_inverse(dx)
-    cf = np.empty((n - 1, 3))
-    _kernels.segment_coefficients(dx, cf)
+    Jr, Jinv, cf = np.empty((n - 1, 3, 3)), np.empty((n - 1, 3, 3)), np.empty((n - 1, 3))
+    _kernels.segment_jacobians(dx, Jr, Jinv, cf)
+    np.testing.assert_allclose(Jr, so3.right_jacobian(dx), rtol=1e-14, atol=1e-15)
+    np.testing.assert_allclose(Jinv, so3.right_jacobian_inverse(dx), rtol=1e-14, atol=1e-15)
+    cf_ref = np.empty((n - 1, 3))
+    _kernels.segment_coefficients(dx, cf_ref)
+    np.testing.assert_array_equal(cf, cf_ref)
     W = rng.normal(size=(n, 3))
-    ws, we = rng.normal(size=(2, 3))
+    w_ends = rng.normal(size=(2, 3))
+    mode = _kernels.SYSTEM_JACOBIAN | _kernels.SYSTEM_BLOCKS
 
     def F(Wc):
-        out = np.empty((n, 3))
+        out, Q, X, Z = np.empty((4, n, 3))
         blocks = np.empty((3, n, 3, 3))
-        _kernels.exact_system(Wc, dx, h, Jr, Jinv, cf, *ends, ws, we, out, *blocks, True, 1.0)
+        _kernels.exact_system(
+            Wc, dx, h, Jr, Jinv, cf, *ends, w_ends, 1.0, mode, out, Q, X, Z, *blocks, np.empty((n, 3, 3)),
+            np.empty((n, 6)),
+        )  # fmt: skip
         return out, blocks
 
     _, (L, D, U) = F(W)

@@ -61,6 +61,10 @@ TRUST_REGION_STEPS = 100
 CORRECTOR_TOLERANCE = 1e-6
 """Relative residual an intermediate continuation point is solved to."""
 
+PREDICTION_MARGIN = 1e3
+"""Factor by which Newton's predicted next residual must undercut ``tol`` for the last trial to be
+evaluated without factorizing (a speed choice only: the iterates are the same either way)."""
+
 
 @dataclass(frozen=True, eq=False)
 class ExactRates:
@@ -75,24 +79,40 @@ class ExactRates:
 
 
 class _System:
-    """The exact continuity system at fixed waypoints: residual, Jacobian blocks and O(n) solves."""
+    """The exact continuity system at fixed waypoints: residual, Jacobian blocks and O(n) solves.
 
-    def __init__(self, dx, h, Jr, Jinv, wb_start, wb_end):
+    Every :meth:`evaluate` with ``jac`` also solves for the Newton step at that point in the same
+    compiled pass (block-Thomas fused with the assembly, the blocks never stored unless
+    :attr:`keep_blocks`, which the trust region's products with ``G`` need); :meth:`newton_step`
+    hands it out.
+    """
+
+    keep_blocks = False
+
+    def __init__(self, dx, h, Jr, Jinv, wb_start, wb_end, cf=None):
         n = dx.shape[0] + 1
         self.n = n
-        self.args = (dx, h, Jr, Jinv)
+        if cf is None:
+            cf = np.empty((n - 1, 3))
+            _k.segment_coefficients(dx, cf)
+        self.args = (dx, h, Jr, Jinv, cf)
         self.nat_s = wb_start is None
         self.nat_e = wb_end is None
-        self.ws = np.zeros(3) if self.nat_s else np.ascontiguousarray(wb_start, dtype=float)
-        self.we = np.zeros(3) if self.nat_e else np.ascontiguousarray(wb_end, dtype=float)
-        self.cf = np.empty((n - 1, 3))
-        _k.segment_coefficients(dx, self.cf)
+        self.ends = np.zeros((2, 3))
+        if not self.nat_s:
+            self.ends[0] = wb_start
+        if not self.nat_e:
+            self.ends[1] = wb_end
         self.F = np.empty((n, 3))
-        self.L = np.empty((n, 3, 3))
+        self.Q = np.empty((n, 3))  # the quadratic term per row (evaluate(..., quad=True))
+        self.X = np.empty((n, 3))  # G^-1 F at the last evaluation with jac
+        self.Z = np.empty((n, 3))  # G^-1 Q at the last evaluation with jac and quad
+        self.L = np.empty((n, 3, 3))  # written only with keep_blocks (or for the banded fallback)
         self.D = np.empty((n, 3, 3))
         self.U = np.empty((n, 3, 3))
         self._Cp = np.empty((n, 3, 3))
-        self._dp = np.empty((n, 3))
+        self._dp = np.empty((n, 6))
+        self._step_ok = False
         # scales of the trust region: c_k [s] (rates -> angles), r_k [s^2] (rows -> angles)
         ih = 1.0 / h
         inv = np.zeros(n)
@@ -111,25 +131,42 @@ class _System:
         self.fixed[0] = not self.nat_s
         self.fixed[-1] = not self.nat_e
 
-    def evaluate(self, W: np.ndarray, s: float = 1.0, jac: bool = True) -> float:
-        """Fill F (and the blocks of G = -dF/dW) at W for the homotopy parameter s; return the
-        relative residual (inf when not finite)."""
-        dx, h, Jr, Jinv = self.args
-        res, scale = _k.exact_system(
-            W, dx, h, Jr, Jinv, self.cf, self.nat_s, self.nat_e, self.ws, self.we,
-            self.F, self.L, self.D, self.U, jac, s,
+    def _run(self, W: np.ndarray, s: float, mode: int) -> tuple[float, float, float]:
+        dx, h, Jr, Jinv, cf = self.args
+        return _k.exact_system(
+            W, dx, h, Jr, Jinv, cf, self.nat_s, self.nat_e, self.ends, s, mode,
+            self.F, self.Q, self.X, self.Z, self.L, self.D, self.U, self._Cp, self._dp,
         )  # fmt: skip
+
+    def evaluate(self, W: np.ndarray, s: float = 1.0, jac: bool = True, quad: bool = False) -> float:
+        """Fill F at W for the homotopy parameter s and, with ``jac``, the Newton step G^-1 F (G =
+        -dF/dW; with ``quad`` also Q, the quadratic term, and G^-1 Q); return the relative residual
+        (inf when not finite). Where block-Thomas meets a tiny pivot, the step comes from the pivoted
+        banded solve of the blocks."""
+        mode = (_k.SYSTEM_JACOBIAN if jac else 0) | (_k.SYSTEM_QUADRATIC if quad else 0)
+        if self.keep_blocks:
+            mode |= _k.SYSTEM_BLOCKS
+        res, scale, pivot = self._run(W, s, mode)
+        if jac:
+            self._step_ok = pivot > 0.0 and bool(np.isfinite(self.X).all())
+            if quad:
+                self._step_ok = self._step_ok and bool(np.isfinite(self.Z).all())
+            if not self._step_ok:  # the blocks, then scipy's pivoted banded solve
+                if not self.keep_blocks:
+                    self._run(W, s, _k.SYSTEM_BLOCKS | (_k.SYSTEM_QUADRATIC if quad else 0))
+                self.X[:] = _solve_block_banded(self.L, self.D, self.U, self.F)
+                if quad:
+                    self.Z[:] = _solve_block_banded(self.L, self.D, self.U, self.Q)
+                self._step_ok = bool(np.isfinite(self.X).all())
         if not (math.isfinite(res) and math.isfinite(scale)):
             return math.inf
         return res / scale if scale > 0.0 else 0.0
 
     def newton_step(self, out: np.ndarray) -> bool:
-        """out = G^-1 F (so that W + out zeroes the linearised F); False if not finite."""
-        if _k.block_thomas(self.L, self.D, self.U, self.F, out, self._Cp, self._dp) == 0.0 or not (
-            np.isfinite(out).all()
-        ):
-            out[:] = _solve_block_banded(self.L, self.D, self.U, self.F)
-        return bool(np.isfinite(out).all())
+        """out = G^-1 F at the last evaluation with ``jac`` (so that W + out zeroes the linearised F);
+        False if not finite."""
+        out[:] = self.X
+        return self._step_ok
 
     def G(self, x: np.ndarray) -> np.ndarray:
         """G x for x (n, 3)."""
@@ -225,17 +262,25 @@ def _newton(system, W, s, tol, budget, max_steps, memory=None) -> tuple[float, b
             return rel, False
         W_old[:] = W
         ref = max(history[-memory:])
+        # where Newton's quadratic rate (the next residual ~ rel^3 / previous^2) predicts convergence
+        # with a margin, the trial is evaluated without the factorization for the step after it
+        # (done below if the prediction fails): the same iterates, one factorization less
+        last = len(history) > 1 and rel**3 * PREDICTION_MARGIN <= tol * history[-2] ** 2
         lam = 1.0
         while True:
-            W[:] = W_old + lam * step
-            rel_new = system.evaluate(W, s)
+            np.multiply(step, lam, out=W)
+            W += W_old  # W_old + lam step
+            rel_new = system.evaluate(W, s, jac=not last)
             if rel_new < (1.0 - 1e-4 * lam) * ref or rel_new <= tol or lam < 1e-6:
                 break
             lam *= 0.5
+            last = False
         if not rel_new < ref:
             W[:] = W_old
             system.evaluate(W, s)
             return rel, False
+        if last and rel_new > tol:  # the prediction failed: the step from here needs the factors
+            system.evaluate(W, s)
         rel = rel_new
         history.append(rel)
         if s == 1.0:
@@ -243,23 +288,13 @@ def _newton(system, W, s, tol, budget, max_steps, memory=None) -> tuple[float, b
     return rel, rel <= tol
 
 
-def _quadratic(system, W) -> np.ndarray:
-    """q(W) stacked per row (the s-derivative of -F_s): F_0(W) - F_1(W)."""
-    system.evaluate(W, 0.0, False)
-    F0 = system.F.copy()
-    system.evaluate(W, 1.0, False)
-    return F0 - system.F
-
-
 def _tangent(system, W, s, c, orient, budget) -> tuple[np.ndarray, float] | None:
     """Unit tangent (tW, ts) of the path F_s(W) = 0 at (W, s), in the norm |W / c|^2 + s^2, oriented
     along ``orient`` (or towards increasing s)."""
-    Q = _quadratic(system, W)
-    system.evaluate(W, s)
-    system.F[:] = Q
-    z = np.empty_like(W)
-    if not (budget.spend() and system.newton_step(z)):  # z = G^-1 q; the tangent is (-ts z, ts)
+    system.evaluate(W, s, quad=True)
+    if not (budget.spend() and system._step_ok):  # z = G^-1 q; the tangent is (-ts z, ts)
         return None
+    z = system.Z.copy()
     ts = 1.0 / math.sqrt(1.0 + float(np.sum((z / c) ** 2)))
     tW = -ts * z
     if orient is None:
@@ -276,15 +311,14 @@ def _corrector(system, W, s, tangent, c, budget, max_steps) -> tuple[float, bool
     a = np.empty_like(W)
     z = np.empty_like(W)
     for _ in range(max_steps):
-        Q = _quadratic(system, W)
-        rel = system.evaluate(W, s)
+        rel = system.evaluate(W, s, quad=True)  # F, Q, a = G^-1 F and z = G^-1 Q in one pass
         if rel <= CORRECTOR_TOLERANCE:
             return s, True
         if not (math.isfinite(rel) and budget.spend() and system.newton_step(a)):
             return s, False
-        system.F[:] = Q
-        if not (budget.spend() and system.newton_step(z)):
+        if not budget.spend():  # the second right-hand side counts as a linear solve of its own
             return s, False
+        z[:] = system.Z
         # F_s(W + dW) ~ F - G dW - q ds = 0  ->  dW = a - ds z;  the plane: <tW, W + dW - W_pred>_c + ts (...)
         plane = float(np.sum(tW * (W - W_pred) / (c * c))) + ts * (s - s_pred)
         den = ts - float(np.sum(tW * z / (c * c)))
@@ -332,6 +366,14 @@ def _dogleg(system, W, tol, budget, max_steps) -> bool:
     """Powell's dogleg trust region on |r F|^2 / 2 in the scaled rates u = W / c (W in place)."""
     c = system.c[:, None]
     r = system.r[:, None]
+    system.keep_blocks = True  # products with G and G^T below
+    try:
+        return _dogleg_steps(system, W, tol, budget, max_steps, c, r)
+    finally:
+        system.keep_blocks = False
+
+
+def _dogleg_steps(system, W, tol, budget, max_steps, c, r) -> bool:
     rel = system.evaluate(W)
     budget.note(system, W, rel)
     f = r * system.F
@@ -391,20 +433,23 @@ def _dogleg_point(su_n, su_c, g, radius) -> np.ndarray:
     return su_c + t * d
 
 
-def solve_exact_rates(dx, h, Jr, Jinv, wb_start, wb_end, tol: float, max_iterations: int) -> ExactRates:
+def solve_exact_rates(
+    dx, h, Jr, Jinv, wb_start, wb_end, tol: float, max_iterations: int, cf=None
+) -> ExactRates:
     """Solve the exact continuity system for the waypoint body rates (see the module docstring).
 
     Args:
         dx: segment rotation vectors ``(n-1, 3)`` [rad]; h: durations ``(n-1,)`` [s]; Jr, Jinv: ``J_r(dx)``
             and its inverse ``(n-1, 3, 3)``; wb_start, wb_end: given body end rates ``(3,)`` [rad/s] or
             None (natural end); tol: relative residual accepted; max_iterations: linear solves allowed
-            after the start.
+            after the start; cf: ``(b, da, db)`` at ``|dx|`` ``(n-1, 3)``, computed when None
+            (:func:`planner._kernels.segment_jacobians` gives it with ``Jr`` and ``Jinv``).
 
     Raises:
         ConvergenceError: no strategy reached ``tol``; the message gives the smallest relative residual
             reached, where it is largest (which waypoint, which segments) and the strategies tried.
     """
-    system = _System(dx, h, Jr, Jinv, wb_start, wb_end)
+    system = _System(dx, h, Jr, Jinv, wb_start, wb_end, cf)
     n = system.n
     W = np.zeros((n, 3))
     step = np.empty((n, 3))

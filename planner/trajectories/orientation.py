@@ -283,8 +283,10 @@ class OrientationSpline(TimeSpan):
         # body-frame end rates
         wb_start = None if w_start is None else R[0].T @ w_start
         wb_end = None if w_end is None else R[-1].T @ w_end
+        Jr = np.empty((n - 1, 3, 3))
         Jinv = np.empty((n - 1, 3, 3))
-        _k.jr_inv_batch(dx, Jinv)
+        cf = np.empty((n - 1, 3))
+        _k.segment_jacobians(dx, Jr, Jinv, cf)
         if method == "linear":
             xdot = self._solve_linear(dx, h, Jinv, wb_start, wb_end)
             v0 = np.ascontiguousarray(xdot[:-1])
@@ -293,9 +295,7 @@ class OrientationSpline(TimeSpan):
             self.residual = 0.0
             self.solver: str | None = None
         else:
-            Jr = np.empty((n - 1, 3, 3))
-            _k.jr_batch(dx, Jr)
-            sol = solve_exact_rates(dx, h, Jr, Jinv, wb_start, wb_end, tol, int(max_iterations))
+            sol = solve_exact_rates(dx, h, Jr, Jinv, wb_start, wb_end, tol, int(max_iterations), cf)
             W, self.iterations, self.residual = sol.rates, sol.iterations, sol.residual
             self.solver = sol.strategy
             v0 = np.ascontiguousarray(W[:-1])
@@ -308,9 +308,7 @@ class OrientationSpline(TimeSpan):
         # true body rate at each waypoint: right limit (segment starting there), last: left limit
         wb = np.empty((n, 3))
         wb[:-1] = v0
-        Jr_last = np.empty((1, 3, 3))
-        _k.jr_batch(np.ascontiguousarray(dx[-1:]), Jr_last)
-        wb[-1] = Jr_last[0] @ v1[-1]
+        wb[-1] = Jr[-1] @ v1[-1]
         self._wb = wb
         w_world = np.empty((n, 3))
         _k.matvec_batch(R, wb, w_world)
