@@ -102,12 +102,48 @@ def coef_exp(y):
             _h9(y, a0, a1, a2, a3, a4, a5, a6, a7, a8),
         )
     th = math.sqrt(y)
-    return math.sin(th) / th, (1.0 - math.cos(th)) / y
+    s, c = _sincos(th)
+    return s / th, (1.0 - c) / y
+
+
+# sin and cos together (fdlibm's method): x = k pi/2 + r with |r| <= pi/4 (Cody-Waite, pi/2 in three
+# parts of 33 bits, so k * part is exact for |k| < 2^20), then the minimax polynomials of fdlibm's
+# __kernel_sin / __kernel_cos on [-pi/4, pi/4] (error below 1 ulp of the result plus the reduction's),
+# the quadrant from k mod 4; beyond |x| = 1e5 rad, libm's sin and cos. One short branch-free
+# evaluation instead of two library calls (about half their cost in the spline kernels).
+_PIO2_1 = 1.57079632673412561417e00
+_PIO2_2 = 6.07710050630396597660e-11
+_PIO2_3 = 2.02226624871116645580e-21
+_TWO_OVER_PI = 6.36619772367581382433e-01
+_S1, _S2, _S3 = -1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04
+_S4, _S5, _S6 = 2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10
+_C1, _C2, _C3 = 4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05
+_C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11
+SINCOS_REDUCTION_LIMIT = 1e5
+
+
+@_jit_inline
+def _sincos(x):
+    """(sin x, cos x) (see the constants above)."""
+    if abs(x) > SINCOS_REDUCTION_LIMIT:
+        return math.sin(x), math.cos(x)
+    k = math.floor(x * _TWO_OVER_PI + 0.5)
+    r = ((x - k * _PIO2_1) - k * _PIO2_2) - k * _PIO2_3
+    z = r * r
+    s = r + r * z * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))))
+    c = 1.0 - 0.5 * z + z * z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (_C5 + z * _C6)))))
+    q = int(k)
+    if q & 1:  # selects, not branches (the quadrant is unpredictable along a batch)
+        s, c = c, -s
+    if q & 2:
+        s, c = -s, -c
+    return s, c
 
 
 @_jit_inline
 def coef_all(y):
-    """(A, a, b, da, db) from y = theta^2 (see the module docstring)."""
+    """(A, a, b, da, db) from y = theta^2 (see the module docstring); the closed forms with one
+    division (1/y, and 1/theta = theta / y)."""
     if y < _Y_SERIES:
         return (
             _h9(y, A0, A1, A2, A3, A4, A5, A6, A7, A8),
@@ -117,15 +153,17 @@ def coef_all(y):
             _h9(y, db0, db1, db2, db3, db4, db5, db6, db7, db8),
         )
     th = math.sqrt(y)
-    s = math.sin(th)
-    omc = 1.0 - math.cos(th)
+    s, c = _sincos(th)
+    omc = 1.0 - c
     tms = th - s
+    iy = 1.0 / y
+    ith = th * iy
     return (
-        s / th,
-        omc / y,
-        tms / (y * th),
-        (th * s - 2.0 * omc) / (y * y),
-        (th * omc - 3.0 * tms) / (y * y * th),
+        s * ith,
+        omc * iy,
+        tms * iy * ith,
+        (th * s - 2.0 * omc) * (iy * iy),
+        (th * omc - 3.0 * tms) * (iy * iy * ith),
     )
 
 
@@ -138,8 +176,8 @@ def coef_c(y):
             + y * (c2 + y * (c3 + y * (c4 + y * (c5 + y * (c6 + y * (c7 + y * (c8 + y * (c9 + y * c10))))))))
         )
     th = math.sqrt(y)
-    half = 0.5 * th
-    return 1.0 / y - math.cos(half) / (2.0 * th * math.sin(half))
+    s, c = _sincos(0.5 * th)
+    return 1.0 / y - c / (2.0 * th * s)
 
 
 @_jit
@@ -853,9 +891,9 @@ SYSTEM_BLOCKS = 2  # also store the blocks L, D, U of G (for products with G and
 SYSTEM_QUADRATIC = 4  # also Q = the quadratic term per row (F_0 - F_1) and, with the step, Z = G^-1 Q
 
 
-@_jit
+@_jit_eval
 def exact_system(
-    W, dx, h, Jr, Jinv, cf, natural_start, natural_end, ends, qscale, mode, F, Q, X, Z, L, D, U, Cp, dp
+    W, dx, h, Jr, Jinv, cf, natural_start, natural_end, ends, qscale, mode, F, Q, X, Z, L, D, U, Cp, dp, dz
 ):
     """Residual F (n, 3) of the exact continuity conditions at W (n, 3), the blocks of G = -dF/dW (row
     k reads L[k] W[k-1] + D[k] W[k] + U[k] W[k+1]) and the Newton step, in one O(n) pass.
@@ -865,12 +903,14 @@ def exact_system(
     SYSTEM_BLOCKS stores L, D, U; SYSTEM_QUADRATIC writes Q, the quadratic term of each row, and
     solves G Z = Q with the same factors. ``qscale`` multiplies the quadratic term ``q`` (1: the exact
     system; in [0, 1): the homotopy from the linear part, ``qscale = 0``). ``ends`` (2, 3): the given
-    body rates at the first and last waypoint (rows fixed unless natural). Cp (n, 3, 3) and dp
-    (n, 6) are work arrays (the factors C'_k = S_k^-1 U_k, d'_k = S_k^-1 (F_k - L_k d'_{k-1})).
+    body rates at the first and last waypoint (rows fixed unless natural). Cp (n, 3, 3), dp and dz
+    (n, 3) are work arrays (the factors C'_k = S_k^-1 U_k, d'_k = S_k^-1 (F_k - L_k d'_{k-1}), and d'
+    for Q).
 
     Returns (max |F| over the non-fixed rows, max row magnitude of their terms, smallest relative pivot
-    |det S| / max|S|^3 met; 0 when a pivot broke down or no step was asked for: X, Z are then not
-    written and the caller falls back to a pivoted banded solve of the stored blocks).
+    |det S| / max|S|^3 met; 0 when a pivot broke down, the step is not finite, or no step was asked
+    for: X, Z are then not to be used, and the caller falls back to a pivoted banded solve of the
+    stored blocks).
     """
     n = W.shape[0]
     jac = (mode & SYSTEM_JACOBIAN) != 0
@@ -928,7 +968,7 @@ def exact_system(
                 f1, m1 = _row_terms(f1, 6.0 * x1 * ih * ih, 2.0 * j1 * ih, 4.0 * W[k, 1] * ih, q1 * qscale)
                 f2, m2 = _row_terms(f2, 6.0 * x2 * ih * ih, 2.0 * j2 * ih, 4.0 * W[k, 2] * ih, q2 * qscale)
                 rowmag = max(rowmag, m0, m1, m2)
-                if jac or store:
+                if (jac or store) and qscale != 0.0:
                     T = _mm(_dq_dv(x0, x1, x2, v0, v1, v2, b, da, db), Jm)
                     g = 4.0 * ih
                     Dk = (
@@ -936,6 +976,10 @@ def exact_system(
                         Dk[3] + qscale * T[3], Dk[4] + g + qscale * T[4], Dk[5] + qscale * T[5],
                         Dk[6] + qscale * T[6], Dk[7] + qscale * T[7], Dk[8] + g + qscale * T[8],
                     )  # fmt: skip
+                elif jac or store:  # no quadratic term (the homotopy's start): its Jacobian is not needed
+                    g = 4.0 * ih
+                    Dk = (Dk[0] + g, Dk[1], Dk[2], Dk[3], Dk[4] + g, Dk[5], Dk[6], Dk[7], Dk[8] + g)
+                if jac or store:
                     g = 2.0 * ih
                     Lk = _scaled(g, Rm)
             scale = max(scale, rowmag)
@@ -965,24 +1009,32 @@ def exact_system(
                 if quad:
                     l0, l1, l2 = _mv(Lk, e0, e1, e2)
                     e0, e1, e2 = _mv(Si, q0 - l0, q1 - l1, q2 - l2)
-                    dp[k, 3], dp[k, 4], dp[k, 5] = e0, e1, e2
+                    dz[k, 0], dz[k, 1], dz[k, 2] = e0, e1, e2
                 C = _mm(Si, Uk)
                 _put3(Cp, k, C)
     if worst > 0.0:  # back substitution: X_k = d'_k - C'_k X_{k+1}
         x0, x1, x2 = dp[n - 1, 0], dp[n - 1, 1], dp[n - 1, 2]
-        z0, z1, z2 = dp[n - 1, 3], dp[n - 1, 4], dp[n - 1, 5]
+        z0, z1, z2 = (dz[n - 1, 0], dz[n - 1, 1], dz[n - 1, 2]) if quad else (0.0, 0.0, 0.0)
         X[n - 1, 0], X[n - 1, 1], X[n - 1, 2] = x0, x1, x2
         if quad:
             Z[n - 1, 0], Z[n - 1, 1], Z[n - 1, 2] = z0, z1, z2
+        finite = 0.0  # stays finite unless a component of X or Z is not (or the sum overflows)
         for k in range(n - 2, -1, -1):
             Ck = _m3(Cp, k)
             c0, c1, c2 = _mv(Ck, x0, x1, x2)
             x0, x1, x2 = dp[k, 0] - c0, dp[k, 1] - c1, dp[k, 2] - c2
             X[k, 0], X[k, 1], X[k, 2] = x0, x1, x2
+            finite += 0.0 * (x0 + x1 + x2)
             if quad:
                 c0, c1, c2 = _mv(Ck, z0, z1, z2)
-                z0, z1, z2 = dp[k, 3] - c0, dp[k, 4] - c1, dp[k, 5] - c2
+                z0, z1, z2 = dz[k, 0] - c0, dz[k, 1] - c1, dz[k, 2] - c2
                 Z[k, 0], Z[k, 1], Z[k, 2] = z0, z1, z2
+                finite += 0.0 * (z0 + z1 + z2)
+        finite += 0.0 * (dp[n - 1, 0] + dp[n - 1, 1] + dp[n - 1, 2])
+        if quad:
+            finite += 0.0 * (z0 + z1 + z2)
+        if not math.isfinite(finite):
+            worst = 0.0  # a step that is not finite: the caller's fallback decides
     return res, scale, worst
 
 
@@ -990,6 +1042,54 @@ def exact_system(
 def _row_terms(f, t1, t2, t3, t4):
     """f + t1 - t2 - t3 - t4 and |t1| + |t2| + |t3| + |t4| (one component of a continuity row)."""
     return f + (t1 - t2 - t3 - t4), abs(t1) + abs(t2) + abs(t3) + abs(t4)
+
+
+@_jit
+def spline_table(times, R, dx, h, W, Jr, Jinv, exact, table, wb, w):
+    """The evaluation table (n, TABLE_WIDTH) of an orientation spline and its waypoint rates, in one
+    pass: rows ``t_j, h_j, R_j (9), dx_j, h_j v0_j, h_j v1_j`` (the last ``t_N, 0, R_N, 0``), where
+    ``v0_j, v1_j`` are the chart rates ``x'`` at both ends of segment j: with ``exact``, W holds the body
+    rates ``w_k`` and ``v0_j = w_j``, ``v1_j = J_r(dx_j)^-1 w_{j+1}``; otherwise W holds the chart
+    rates ``xdot`` shared by consecutive charts (``v0_j = xdot_j``, ``v1_j = xdot_{j+1}``).
+
+    wb (n, 3): the true body rate at each waypoint (``v0_j``, and ``J_r(dx) v1`` at the last), w (n, 3):
+    the world one ``R_k wb_k``. The sampler evaluates each segment in its local time from the table
+    (see :func:`eval_spline`), so knots hold to rounding for any durations.
+    """
+    n = times.shape[0]
+    for j in range(n):
+        table[j, 0] = times[j]
+        for p in range(3):
+            for q in range(3):
+                table[j, 2 + 3 * p + q] = R[j, p, q]
+        if j == n - 1:
+            table[j, 1] = 0.0
+            for c in range(11, TABLE_WIDTH):
+                table[j, c] = 0.0
+            break
+        hj = h[j]
+        table[j, 1] = hj
+        for p in range(3):
+            if exact:
+                v1 = Jinv[j, p, 0] * W[j + 1, 0] + Jinv[j, p, 1] * W[j + 1, 1] + Jinv[j, p, 2] * W[j + 1, 2]
+            else:
+                v1 = W[j + 1, p]
+            table[j, 11 + p] = dx[j, p]
+            table[j, 14 + p] = hj * W[j, p]
+            table[j, 17 + p] = hj * v1
+            wb[j, p] = W[j, p]
+    m = n - 2  # the last waypoint: the left limit J_r(dx_m) v1_m
+    v = np.empty(3)
+    for p in range(3):
+        if exact:
+            v[p] = Jinv[m, p, 0] * W[n - 1, 0] + Jinv[m, p, 1] * W[n - 1, 1] + Jinv[m, p, 2] * W[n - 1, 2]
+        else:
+            v[p] = W[n - 1, p]
+    for p in range(3):
+        wb[n - 1, p] = Jr[m, p, 0] * v[0] + Jr[m, p, 1] * v[1] + Jr[m, p, 2] * v[2]
+    for k in range(n):
+        for p in range(3):
+            w[k, p] = R[k, p, 0] * wb[k, 0] + R[k, p, 1] * wb[k, 1] + R[k, p, 2] * wb[k, 2]
 
 
 @_jit
@@ -1019,7 +1119,7 @@ SPLINE_KERNELS = (
     relative_logs,
     segment_jacobians,
     exact_system,
-    matvec_batch,
+    spline_table,
     eval_spline,
     eval_spline_at,
 )

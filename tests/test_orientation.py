@@ -520,7 +520,7 @@ def test_newton_jacobian_against_finite_differences(rng, ends):
         blocks = np.empty((3, n, 3, 3))
         _kernels.exact_system(
             Wc, dx, h, Jr, Jinv, cf, *ends, w_ends, 1.0, mode, out, Q, X, Z, *blocks, np.empty((n, 3, 3)),
-            np.empty((n, 6)),
+            np.empty((n, 3)), np.empty((n, 3)),
         )  # fmt: skip
         return out, blocks
 

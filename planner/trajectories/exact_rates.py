@@ -111,7 +111,8 @@ class _System:
         self.D = np.empty((n, 3, 3))
         self.U = np.empty((n, 3, 3))
         self._Cp = np.empty((n, 3, 3))
-        self._dp = np.empty((n, 6))
+        self._dp = np.empty((n, 3))
+        self._dz = np.empty((n, 3))
         self._step_ok = False
         # scales of the trust region: c_k [s] (rates -> angles), r_k [s^2] (rows -> angles)
         ih = 1.0 / h
@@ -135,7 +136,7 @@ class _System:
         dx, h, Jr, Jinv, cf = self.args
         return _k.exact_system(
             W, dx, h, Jr, Jinv, cf, self.nat_s, self.nat_e, self.ends, s, mode,
-            self.F, self.Q, self.X, self.Z, self.L, self.D, self.U, self._Cp, self._dp,
+            self.F, self.Q, self.X, self.Z, self.L, self.D, self.U, self._Cp, self._dp, self._dz,
         )  # fmt: skip
 
     def evaluate(self, W: np.ndarray, s: float = 1.0, jac: bool = True, quad: bool = False) -> float:
@@ -148,9 +149,7 @@ class _System:
             mode |= _k.SYSTEM_BLOCKS
         res, scale, pivot = self._run(W, s, mode)
         if jac:
-            self._step_ok = pivot > 0.0 and bool(np.isfinite(self.X).all())
-            if quad:
-                self._step_ok = self._step_ok and bool(np.isfinite(self.Z).all())
+            self._step_ok = pivot > 0.0  # the kernel checks that X (and Z) are finite
             if not self._step_ok:  # the blocks, then scipy's pivoted banded solve
                 if not self.keep_blocks:
                     self._run(W, s, _k.SYSTEM_BLOCKS | (_k.SYSTEM_QUADRATIC if quad else 0))
@@ -167,6 +166,12 @@ class _System:
         False if not finite."""
         out[:] = self.X
         return self._step_ok
+
+    def take_step(self, buffer: np.ndarray) -> tuple[np.ndarray, bool]:
+        """:meth:`newton_step` without the copy: returns the step's own array (and whether it is
+        finite), taking ``buffer`` (same shape) as the array the next evaluation solves into."""
+        step, self.X = self.X, buffer
+        return step, self._step_ok
 
     def G(self, x: np.ndarray) -> np.ndarray:
         """G x for x (n, 3)."""
@@ -258,7 +263,10 @@ def _newton(system, W, s, tol, budget, max_steps, memory=None) -> tuple[float, b
     for _ in range(max_steps):
         if rel <= tol:
             return rel, True
-        if not (math.isfinite(rel) and budget.spend() and system.newton_step(step)):
+        if not (math.isfinite(rel) and budget.spend()):
+            return rel, False
+        step, ok = system.take_step(step)
+        if not ok:
             return rel, False
         W_old[:] = W
         ref = max(history[-memory:])
@@ -453,8 +461,9 @@ def solve_exact_rates(
     n = system.n
     W = np.zeros((n, 3))
     step = np.empty((n, 3))
-    # the start: the solution of the linear part, one Newton step from W = 0 (where dq/dW vanishes)
-    system.evaluate(W, 1.0)
+    # the start: the solution of the linear part, one Newton step from W = 0, where q and dq/dW vanish
+    # (so the system at s = 0 is the same, and skips computing them)
+    system.evaluate(W, 0.0)
     if system.newton_step(step):
         W += step
     linear = W.copy()

@@ -288,9 +288,7 @@ class OrientationSpline(TimeSpan):
         cf = np.empty((n - 1, 3))
         _k.segment_jacobians(dx, Jr, Jinv, cf)
         if method == "linear":
-            xdot = self._solve_linear(dx, h, Jinv, wb_start, wb_end)
-            v0 = np.ascontiguousarray(xdot[:-1])
-            v1 = np.ascontiguousarray(xdot[1:])
+            W = self._solve_linear(dx, h, Jinv, wb_start, wb_end)  # the chart rates xdot
             self.iterations = 0
             self.residual = 0.0
             self.solver: str | None = None
@@ -298,21 +296,16 @@ class OrientationSpline(TimeSpan):
             sol = solve_exact_rates(dx, h, Jr, Jinv, wb_start, wb_end, tol, int(max_iterations), cf)
             W, self.iterations, self.residual = sol.rates, sol.iterations, sol.residual
             self.solver = sol.strategy
-            v0 = np.ascontiguousarray(W[:-1])
-            v1 = np.empty((n - 1, 3))
-            _k.matvec_batch(Jinv, np.ascontiguousarray(W[1:]), v1)
-        self._table = _segment_table(t, R, dx, h, v0, v1)
+        # the evaluation table and the true body and world rates at each waypoint (right limit: the
+        # segment starting there; the last one: left limit), in one pass
+        self._table = np.empty((n, _k.TABLE_WIDTH))
+        self._wb = np.empty((n, 3))
+        self._w = np.empty((n, 3))
+        exact = method == "exact"
+        _k.spline_table(t, R, dx, h, np.ascontiguousarray(W), Jr, Jinv, exact, self._table, self._wb, self._w)
         self._span = (float(t[0]), float(t[-1]))
         self._hold = self._extrapolate == "hold"
         _use_entry_points()
-        # true body rate at each waypoint: right limit (segment starting there), last: left limit
-        wb = np.empty((n, 3))
-        wb[:-1] = v0
-        wb[-1] = Jr[-1] @ v1[-1]
-        self._wb = wb
-        w_world = np.empty((n, 3))
-        _k.matvec_batch(R, wb, w_world)
-        self._w = w_world
 
     # -- solvers ---------------------------------------------------------------------------------
 
@@ -458,24 +451,6 @@ class OrientationSpline(TimeSpan):
             f"OrientationSpline(n={len(self)}, t=[{self._times[0]:g}, {self._times[-1]:g}] s, "
             f"method={self._method!r}{it})"
         )
-
-
-def _segment_table(times, R, dx, h, v0, v1) -> np.ndarray:
-    """The evaluation table (n, ``_kernels.TABLE_WIDTH``): per knot ``t_j, h_j, R_j, dx_j, h_j v0_j,
-    h_j v1_j`` (last row ``t_N, 0, R_N, 0``), where ``v0_j, v1_j`` are the chart rates ``x'`` at both
-    ends of segment ``j``. The sampler evaluates each segment in its local time ``u = (t - t_j) / h_j``
-    from these (see :func:`planner._kernels.eval_spline`), so knots hold to rounding for any durations."""
-    n = times.shape[0]
-    table = np.empty((n, _k.TABLE_WIDTH))
-    table[:, 0] = times
-    table[:-1, 1] = h
-    table[:, 2:11] = R.reshape(n, 9)
-    table[:-1, 11:14] = dx
-    np.multiply(h[:, None], v0, out=table[:-1, 14:17])
-    np.multiply(h[:, None], v1, out=table[:-1, 17:20])
-    table[-1, 1] = 0.0
-    table[-1, 11:] = 0.0
-    return table
 
 
 def _as_quaternions(quaternions) -> np.ndarray:
