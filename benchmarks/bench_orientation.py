@@ -365,12 +365,14 @@ def speed_rows(args) -> list[tuple[str, float, float, float]]:
     w = _sampling.default_workers(m_eval)
     t_out = best_wall(lambda: ours.sample(tq, out=(R, V)), 4 * rep)
     rows.append((name + f", out= buffers, {w} threads, wall", t_ref, t_out, t_fill))
-    t_crit = min(critical_path(_k.eval_spline, tq, (ours._table, False), (R, V), w) for _ in range(rep))
+    outs = (R.reshape(3 * m_eval, 3), V.reshape(2 * m_eval, 3), 0, m_eval, 2)  # as sample() passes them
+    t_crit = min(critical_path(_k.eval_spline, tq, (ours._table, False), outs, w) for _ in range(rep))
     rows.append((name + f", out= buffers, {w} threads, crit. path", t_ref, t_crit, t_fill))
 
     ts = float(tq[len(tq) // 3])
-    tq1, R1, V1 = np.array((ts,)), np.empty((1, 3, 3)), np.empty((4, 1, 3))
-    floor1 = per_call(lambda: _k.eval_spline(tq1, ours._table, False, 0, R1, V1))
+    blk = np.empty((8, 3))  # one time: one block, the time in its last row (as sample(t) passes it)
+    blk[7, 0] = ts
+    floor1 = per_call(lambda: _k.eval_spline(blk[7], ours._table, False, 0, blk, blk, 3, 1, 4))
     rows.append(
         (
             "one scalar sample(t) (R, w, wdot)",
@@ -384,9 +386,10 @@ def speed_rows(args) -> list[tuple[str, float, float, float]]:
     cs = CubicSpline(times, pos, bc_type=((1, np.zeros(3)), (1, np.zeros(3))))
     ps = PositionSpline(times, pos)
     pose = PoseTrajectory(ours, ps)
-    V7 = np.empty((7, 1, 3))
+    blk7 = np.empty((11, 3))
+    blk7[10, 0] = ts
     pose_table = pose._fast[0]  # shared knots: orientation and position in one table, one call
-    floor_pose = per_call(lambda: _k.eval_spline(tq1, pose_table, False, 0, R1, V7))
+    floor_pose = per_call(lambda: _k.eval_spline(blk7[10], pose_table, False, 0, blk7, blk7, 3, 1, 7))
     rows.append(
         (
             "one scalar pose sample(t) (R, w, wdot, p, v, a)",

@@ -82,6 +82,9 @@ _Y_SERIES = SERIES_THRESHOLD**2
 
 _jit = nb.njit(cache=True, nogil=True, error_model="numpy")
 _jit_inline = nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+# small helpers compiled once and called (LLVM inlines such small callees into the kernels at link time,
+# while numba types them once instead of once per caller: less compile time for the same code)
+_jit_helper = nb.njit(cache=True, nogil=True, error_model="numpy")
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -102,42 +105,7 @@ def coef_exp(y):
             _h9(y, a0, a1, a2, a3, a4, a5, a6, a7, a8),
         )
     th = math.sqrt(y)
-    s, c = _sincos(th)
-    return s / th, (1.0 - c) / y
-
-
-# sin and cos together (fdlibm's method): x = k pi/2 + r with |r| <= pi/4 (Cody-Waite, pi/2 in three
-# parts of 33 bits, so k * part is exact for |k| < 2^20), then the minimax polynomials of fdlibm's
-# __kernel_sin / __kernel_cos on [-pi/4, pi/4] (error below 1 ulp of the result plus the reduction's),
-# the quadrant from k mod 4; beyond |x| = 1e5 rad, libm's sin and cos. One short branch-free
-# evaluation instead of two library calls (about half their cost in the spline kernels).
-_PIO2_1 = 1.57079632673412561417e00
-_PIO2_2 = 6.07710050630396597660e-11
-_PIO2_3 = 2.02226624871116645580e-21
-_TWO_OVER_PI = 6.36619772367581382433e-01
-_S1, _S2, _S3 = -1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04
-_S4, _S5, _S6 = 2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10
-_C1, _C2, _C3 = 4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05
-_C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11
-SINCOS_REDUCTION_LIMIT = 1e5
-
-
-@_jit_inline
-def _sincos(x):
-    """(sin x, cos x) (see the constants above)."""
-    if abs(x) > SINCOS_REDUCTION_LIMIT:
-        return math.sin(x), math.cos(x)
-    k = math.floor(x * _TWO_OVER_PI + 0.5)
-    r = ((x - k * _PIO2_1) - k * _PIO2_2) - k * _PIO2_3
-    z = r * r
-    s = r + r * z * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))))
-    c = 1.0 - 0.5 * z + z * z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (_C5 + z * _C6)))))
-    q = int(k)
-    if q & 1:  # selects, not branches (the quadrant is unpredictable along a batch)
-        s, c = c, -s
-    if q & 2:
-        s, c = -s, -c
-    return s, c
+    return math.sin(th) / th, (1.0 - math.cos(th)) / y
 
 
 @_jit_inline
@@ -153,8 +121,8 @@ def coef_all(y):
             _h9(y, db0, db1, db2, db3, db4, db5, db6, db7, db8),
         )
     th = math.sqrt(y)
-    s, c = _sincos(th)
-    omc = 1.0 - c
+    s = math.sin(th)
+    omc = 1.0 - math.cos(th)
     tms = th - s
     iy = 1.0 / y
     ith = th * iy
@@ -176,8 +144,8 @@ def coef_c(y):
             + y * (c2 + y * (c3 + y * (c4 + y * (c5 + y * (c6 + y * (c7 + y * (c8 + y * (c9 + y * c10))))))))
         )
     th = math.sqrt(y)
-    s, c = _sincos(0.5 * th)
-    return 1.0 / y - c / (2.0 * th * s)
+    half = 0.5 * th
+    return 1.0 / y - math.cos(half) / (2.0 * th * math.sin(half))
 
 
 @_jit
@@ -225,40 +193,48 @@ def exp_batch(phi, out):
 
 
 @_jit_inline
-def _quat_from_matrix(R):
-    """Unit quaternion (x, y, z, w) of a rotation matrix (Shepperd's method), w >= 0.
+def _quat_from_matrix(R, i):
+    """Unit quaternion (x, y, z, w) of the rotation matrix R[i] (R: (n, 3, 3)), as _quat_of."""
+    return _quat_of(
+        R[i, 0, 0], R[i, 0, 1], R[i, 0, 2],
+        R[i, 1, 0], R[i, 1, 1], R[i, 1, 2],
+        R[i, 2, 0], R[i, 2, 1], R[i, 2, 2],
+    )  # fmt: skip
+
+
+@_jit_inline
+def _quat_of(r00, r01, r02, r10, r11, r12, r20, r21, r22):
+    """Unit quaternion (x, y, z, w) of a rotation matrix given by its entries (Shepperd's method),
+    w >= 0 (scalars, not a view: one compiled type less per caller).
 
     Within PI_AXIS_TOLERANCE of a half turn (|w| tiny) the sign is chosen so that the vector part's
     largest-magnitude component is positive (a deterministic axis at 180 degrees).
     """
-    r00 = R[0, 0]
-    r11 = R[1, 1]
-    r22 = R[2, 2]
     tr = r00 + r11 + r22
     if tr >= r00 and tr >= r11 and tr >= r22:
         w = 0.5 * math.sqrt(max(1.0 + tr, 0.0))
         f = 0.25 / w
-        x = (R[2, 1] - R[1, 2]) * f
-        y = (R[0, 2] - R[2, 0]) * f
-        z = (R[1, 0] - R[0, 1]) * f
+        x = (r21 - r12) * f
+        y = (r02 - r20) * f
+        z = (r10 - r01) * f
     elif r00 >= r11 and r00 >= r22:
         x = 0.5 * math.sqrt(max(1.0 + r00 - r11 - r22, 0.0))
         f = 0.25 / x
-        w = (R[2, 1] - R[1, 2]) * f
-        y = (R[0, 1] + R[1, 0]) * f
-        z = (R[0, 2] + R[2, 0]) * f
+        w = (r21 - r12) * f
+        y = (r01 + r10) * f
+        z = (r02 + r20) * f
     elif r11 >= r22:
         y = 0.5 * math.sqrt(max(1.0 - r00 + r11 - r22, 0.0))
         f = 0.25 / y
-        w = (R[0, 2] - R[2, 0]) * f
-        x = (R[0, 1] + R[1, 0]) * f
-        z = (R[1, 2] + R[2, 1]) * f
+        w = (r02 - r20) * f
+        x = (r01 + r10) * f
+        z = (r12 + r21) * f
     else:
         z = 0.5 * math.sqrt(max(1.0 - r00 - r11 + r22, 0.0))
         f = 0.25 / z
-        w = (R[1, 0] - R[0, 1]) * f
-        x = (R[0, 2] + R[2, 0]) * f
-        y = (R[1, 2] + R[2, 1]) * f
+        w = (r10 - r01) * f
+        x = (r02 + r20) * f
+        y = (r12 + r21) * f
     nrm = math.sqrt(x * x + y * y + z * z + w * w)
     x /= nrm
     y /= nrm
@@ -296,7 +272,7 @@ def _log_quat(x, y, z, w):
 def log_batch(R, out):
     """out (n, 3) = Log(R (n, 3, 3)), |phi| <= pi (up to pi + 2e-10 at a half turn, see _quat_from_matrix)."""
     for i in range(R.shape[0]):
-        x, y, z, w = _quat_from_matrix(R[i])
+        x, y, z, w = _quat_from_matrix(R, i)
         out[i, 0], out[i, 1], out[i, 2] = _log_quat(x, y, z, w)
 
 
@@ -304,20 +280,21 @@ def log_batch(R, out):
 def quat_batch(R, out):
     """out (n, 4) = quaternion (x, y, z, w) of R (n, 3, 3), as in _quat_from_matrix."""
     for i in range(R.shape[0]):
-        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = _quat_from_matrix(R[i])
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = _quat_from_matrix(R, i)
 
 
 @_jit_inline
-def _quat_to_matrix(x, y, z, w, out):
-    out[0, 0] = 1.0 - 2.0 * (y * y + z * z)
-    out[1, 1] = 1.0 - 2.0 * (x * x + z * z)
-    out[2, 2] = 1.0 - 2.0 * (x * x + y * y)
-    out[0, 1] = 2.0 * (x * y - z * w)
-    out[1, 0] = 2.0 * (x * y + z * w)
-    out[0, 2] = 2.0 * (x * z + y * w)
-    out[2, 0] = 2.0 * (x * z - y * w)
-    out[1, 2] = 2.0 * (y * z - x * w)
-    out[2, 1] = 2.0 * (y * z + x * w)
+def _quat_to_matrix(x, y, z, w, out, i):
+    """out[i] (out: (n, 3, 3)) = the rotation matrix of the unit quaternion (x, y, z, w)."""
+    out[i, 0, 0] = 1.0 - 2.0 * (y * y + z * z)
+    out[i, 1, 1] = 1.0 - 2.0 * (x * x + z * z)
+    out[i, 2, 2] = 1.0 - 2.0 * (x * x + y * y)
+    out[i, 0, 1] = 2.0 * (x * y - z * w)
+    out[i, 1, 0] = 2.0 * (x * y + z * w)
+    out[i, 0, 2] = 2.0 * (x * z + y * w)
+    out[i, 2, 0] = 2.0 * (x * z - y * w)
+    out[i, 1, 2] = 2.0 * (y * z - x * w)
+    out[i, 2, 1] = 2.0 * (y * z + x * w)
 
 
 @_jit
@@ -332,11 +309,10 @@ def rotation_check(R, err, det):
                     s -= 1.0
                 m = max(m, abs(s))
         err[i] = m
-        r = R[i]
         det[i] = (
-            r[0, 0] * (r[1, 1] * r[2, 2] - r[1, 2] * r[2, 1])
-            - r[0, 1] * (r[1, 0] * r[2, 2] - r[1, 2] * r[2, 0])
-            + r[0, 2] * (r[1, 0] * r[2, 1] - r[1, 1] * r[2, 0])
+            R[i, 0, 0] * (R[i, 1, 1] * R[i, 2, 2] - R[i, 1, 2] * R[i, 2, 1])
+            - R[i, 0, 1] * (R[i, 1, 0] * R[i, 2, 2] - R[i, 1, 2] * R[i, 2, 0])
+            + R[i, 0, 2] * (R[i, 1, 0] * R[i, 2, 1] - R[i, 1, 1] * R[i, 2, 0])
         )
 
 
@@ -344,8 +320,8 @@ def rotation_check(R, err, det):
 def project_batch(R, out):
     """out (n, 3, 3): the rotation of R's unit quaternion (re-orthonormalizes near-rotations)."""
     for i in range(R.shape[0]):
-        x, y, z, w = _quat_from_matrix(R[i])
-        _quat_to_matrix(x, y, z, w, out[i])
+        x, y, z, w = _quat_from_matrix(R, i)
+        _quat_to_matrix(x, y, z, w, out, i)
 
 
 @_jit_inline
@@ -431,14 +407,14 @@ def jr_dot_batch(x, v, out):
 @_jit
 def relative_logs(R, out):
     """out (n-1, 3) = Log(R_j^T R_{j+1}) for R (n, 3, 3)."""
-    M = np.empty((3, 3))
+    M = np.empty((3, 3, 3))  # M[0] = R_j^T R_{j+1}, as a 3-D array: _quat_from_matrix's one type
     for j in range(R.shape[0] - 1):
         for p in range(3):
             for q in range(3):
-                M[p, q] = (
+                M[0, p, q] = (
                     R[j, 0, p] * R[j + 1, 0, q] + R[j, 1, p] * R[j + 1, 1, q] + R[j, 2, p] * R[j + 1, 2, q]
                 )
-        x, y, z, w = _quat_from_matrix(M)
+        x, y, z, w = _quat_from_matrix(M, 0)
         out[j, 0], out[j, 1], out[j, 2] = _log_quat(x, y, z, w)
 
 
@@ -522,176 +498,126 @@ def _position_into(table, j, c, h, ih, B0, B1, B2, D0, D1, D2, S0, S1, S2, out, 
 _jit_eval = nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
 
 
-@_jit_inline
-def _attitude_at(row, t):
-    """Rotation and exact rates of the segment whose table row is ``row`` at time t: R (9, row-major),
-    omega, omegadot (world), omega_body, omegadot_body, and the local time u, as a tuple of 22 floats.
-
-    The body of :func:`eval_spline` (batches) and :func:`eval_spline_at` (one time), inlined into both
-    (a call per sample would cost about a third of the sample).
-    """
-    h = row[1]
-    u = (t - row[0]) / h  # exactly 1 at t = t_{j+1} (h is that very difference)
-    B0, B1, B2, D0, D1, D2, S0, S1, S2 = _hermite_basis(u)
-    ih = 1.0 / h
-    ih2 = ih * ih
-    x0 = row[11] * B0 + row[14] * B1 + row[17] * B2
-    x1 = row[12] * B0 + row[15] * B1 + row[18] * B2
-    x2 = row[13] * B0 + row[16] * B1 + row[19] * B2
-    v0 = (row[11] * D0 + row[14] * D1 + row[17] * D2) * ih
-    v1 = (row[12] * D0 + row[15] * D1 + row[18] * D2) * ih
-    v2 = (row[13] * D0 + row[16] * D1 + row[19] * D2) * ih
-    g0 = (row[11] * S0 + row[14] * S1 + row[17] * S2) * ih2
-    g1 = (row[12] * S0 + row[15] * S1 + row[18] * S2) * ih2
-    g2 = (row[13] * S0 + row[16] * S1 + row[19] * S2) * ih2
-    y = x0 * x0 + x1 * x1 + x2 * x2
-    A, a, b, da, db = coef_all(y)
-    # Exp(x)
-    e00 = 1.0 - a * (x1 * x1 + x2 * x2)
-    e11 = 1.0 - a * (x0 * x0 + x2 * x2)
-    e22 = 1.0 - a * (x0 * x0 + x1 * x1)
-    p01 = a * x0 * x1
-    p02 = a * x0 * x2
-    p12 = a * x1 * x2
-    e01 = p01 - A * x2
-    e10 = p01 + A * x2
-    e02 = p02 + A * x1
-    e20 = p02 - A * x1
-    e12 = p12 - A * x0
-    e21 = p12 + A * x0
-    # body rate J_r(x) v = v - a x x v + b x x (x x v)
-    s0 = x1 * v2 - x2 * v1
-    s1 = x2 * v0 - x0 * v2
-    s2 = x0 * v1 - x1 * v0
-    wb0 = v0 - a * s0 + b * (x1 * s2 - x2 * s1)
-    wb1 = v1 - a * s1 + b * (x2 * s0 - x0 * s2)
-    wb2 = v2 - a * s2 + b * (x0 * s1 - x1 * s0)
-    # body acceleration J_r(x) g + (d/dt J_r) v
-    u0 = x1 * g2 - x2 * g1
-    u1 = x2 * g0 - x0 * g2
-    u2 = x0 * g1 - x1 * g0
-    q0, q1, q2 = _jr_dot_v(x0, x1, x2, v0, v1, v2, b, da, db)
-    ab0 = g0 - a * u0 + b * (x1 * u2 - x2 * u1) + q0
-    ab1 = g1 - a * u1 + b * (x2 * u0 - x0 * u2) + q1
-    ab2 = g2 - a * u2 + b * (x0 * u1 - x1 * u0) + q2
-    # R = R_j Exp(x), world rates R w_body
-    r0, r1, r2 = row[2], row[3], row[4]
-    R00 = r0 * e00 + r1 * e10 + r2 * e20
-    R01 = r0 * e01 + r1 * e11 + r2 * e21
-    R02 = r0 * e02 + r1 * e12 + r2 * e22
-    r0, r1, r2 = row[5], row[6], row[7]
-    R10 = r0 * e00 + r1 * e10 + r2 * e20
-    R11 = r0 * e01 + r1 * e11 + r2 * e21
-    R12 = r0 * e02 + r1 * e12 + r2 * e22
-    r0, r1, r2 = row[8], row[9], row[10]
-    R20 = r0 * e00 + r1 * e10 + r2 * e20
-    R21 = r0 * e01 + r1 * e11 + r2 * e21
-    R22 = r0 * e02 + r1 * e12 + r2 * e22
-    return (
-        R00, R01, R02, R10, R11, R12, R20, R21, R22,
-        R00 * wb0 + R01 * wb1 + R02 * wb2,
-        R10 * wb0 + R11 * wb1 + R12 * wb2,
-        R20 * wb0 + R21 * wb1 + R22 * wb2,
-        R00 * ab0 + R01 * ab1 + R02 * ab2,
-        R10 * ab0 + R11 * ab1 + R12 * ab2,
-        R20 * ab0 + R21 * ab1 + R22 * ab2,
-        wb0, wb1, wb2, ab0, ab1, ab2, u,
-    )  # fmt: skip
-
-
 @_jit_eval
-def eval_spline(tq, table, hold, lo, out_R, out_V):
-    """Evaluate the orientation spline at tq (m,) into rows lo .. lo+m-1 of the outputs: rotation
-    out_R (M, 3, 3) and rates out_V (K, M, 3): V[0] omega, V[1] omegadot (world) and, if K >= 4,
-    V[2] omega_body, V[3] omegadot_body; with a pose table (POSE_WIDTH columns) and K = 7, also
-    V[4] position, V[5] velocity, V[6] acceleration (as eval_position).
+def eval_spline(tq, table, hold, lo, out_R, out_V, vofs, M, K):
+    """Evaluate the orientation spline at the times tq, samples lo .. lo+m-1 of M (m = the length of tq,
+    at most M - lo), into 2-D row blocks: the rotation of sample o in rows 3o .. 3o+2 of out_R, its
+    K rates in rows vofs + r M + o of out_V: r = 0 omega, 1 omegadot (world), and with K >= 4
+    2 omega_body, 3 omegadot_body; with a pose table (POSE_WIDTH columns) and K = 7 also 4 position,
+    5 velocity, 6 acceleration (as eval_position).
 
-    With hold, times outside [t_0, t_N] give the end rotation and zero rates (otherwise the caller has
-    checked the range). One signature: C-contiguous float64 arrays, a bool and an int64.
+    A batch passes its (m, 3, 3) and (K, m, 3) buffers reshaped ((3m, 3), (K m, 3): the same memory),
+    vofs = 0 and M = m. One time passes one (4 + K, 3) block as out_R and out_V with vofs = 3, M = 1:
+    rows 0-2 the rotation, 3 .. 2 + K the rates, and the time in its last row, which is also tq (so
+    that the sample's fields are rows of one fresh array, and no other array is made). With hold,
+    times outside [t_0, t_N] give the end rotation and zero rates (otherwise the caller has checked
+    the range). One signature: C-contiguous float64 arrays, a bool and int64s.
     """
     last = table.shape[0] - 1
     t0 = table[0, 0]
     tN = table[last, 0]
-    body = out_V.shape[0] > 2
-    pose = out_V.shape[0] > 6 and table.shape[1] >= POSE_WIDTH
+    body = K >= 4
+    pose = K >= 7 and table.shape[1] >= POSE_WIDTH
     j = 0
-    for i in range(tq.shape[0]):
+    for i in range(min(tq.shape[0], M - lo)):
         t = tq[i]
         o = lo + i
         if hold and (t < t0 or t > tN):
             k = 0 if t < t0 else last
             for p in range(3):
                 for q in range(3):
-                    out_R[o, p, q] = table[k, 2 + 3 * p + q]
-            for r in range(out_V.shape[0]):
+                    out_R[3 * o + p, q] = table[k, 2 + 3 * p + q]
+            for r in range(K):
                 for p in range(3):
-                    out_V[r, o, p] = 0.0
+                    out_V[vofs + r * M + o, p] = 0.0
             if pose:
                 for p in range(3):
-                    out_V[4, o, p] = table[k, TABLE_WIDTH + p]
+                    out_V[vofs + 4 * M + o, p] = table[k, TABLE_WIDTH + p]
             continue
         j = _segment(t, table, j)
-        s = _attitude_at(table[j], t)
-        for p in range(3):
-            for q in range(3):
-                out_R[o, p, q] = s[3 * p + q]
-            out_V[0, o, p] = s[9 + p]
-            out_V[1, o, p] = s[12 + p]
-        if body:
-            for p in range(3):
-                out_V[2, o, p] = s[15 + p]
-                out_V[3, o, p] = s[18 + p]
-        if pose:
-            h = table[j, 1]
-            B0, B1, B2, D0, D1, D2, S0, S1, S2 = _hermite_basis(s[21])
-            _position_into(table, j, TABLE_WIDTH, h, 1.0 / h, B0, B1, B2, D0, D1, D2, S0, S1, S2, out_V, 4, o)
-
-
-@_jit_eval
-def eval_spline_at(t, table, hold, out):
-    """Evaluate the orientation spline at the one time t [s] into out (K, 3): rows 0-2 the rotation,
-    3 omega, 4 omegadot (world), 5 omega_body, 6 omegadot_body; with a pose table (POSE_WIDTH columns)
-    and K = 10, also 7 position, 8 velocity, 9 acceleration. The scalar path of ``sample(t)``: one
-    float instead of a times array, one output block (the caller's sample fields are its rows).
-
-    With hold, a time outside [t_0, t_N] gives the end rotation and zero rates. One signature: a
-    float64, a C-contiguous float64 table, a bool, a C-contiguous float64 (K, 3) output.
-    """
-    last = table.shape[0] - 1
-    pose = out.shape[0] > 9 and table.shape[1] >= POSE_WIDTH
-    if hold and (t < table[0, 0] or t > table[last, 0]):
-        k = 0 if t < table[0, 0] else last
-        for p in range(3):
-            for q in range(3):
-                out[p, q] = table[k, 2 + 3 * p + q]
-        for r in range(3, out.shape[0]):
-            for p in range(3):
-                out[r, p] = 0.0
-        if pose:
-            for p in range(3):
-                out[7, p] = table[k, TABLE_WIDTH + p]
-        return
-    j = _segment(t, table, 0)
-    s = _attitude_at(table[j], t)
-    for p in range(3):
-        for q in range(3):
-            out[p, q] = s[3 * p + q]
-    for r in range(4):
-        for p in range(3):
-            out[3 + r, p] = s[9 + 3 * r + p]
-    if pose:
         h = table[j, 1]
-        B0, B1, B2, D0, D1, D2, S0, S1, S2 = _hermite_basis(s[21])
+        u = (t - table[j, 0]) / h  # exactly 1 at t = t_{j+1} (h is that very difference)
+        B0, B1, B2, D0, D1, D2, S0, S1, S2 = _hermite_basis(u)
         ih = 1.0 / h
-        for p in range(3):
-            pa = table[j, TABLE_WIDTH + p]
-            pb = table[j + 1, TABLE_WIDTH + p]
-            va = h * table[j, TABLE_WIDTH + 3 + p]
-            vb = h * table[j + 1, TABLE_WIDTH + 3 + p]
-            d = pb - pa
-            out[7, p] = pa * (1.0 - B0) + pb * B0 + va * B1 + vb * B2
-            out[8, p] = (d * D0 + va * D1 + vb * D2) * ih
-            out[9, p] = (d * S0 + va * S1 + vb * S2) * (ih * ih)
+        ih2 = ih * ih
+        x0 = table[j, 11] * B0 + table[j, 14] * B1 + table[j, 17] * B2
+        x1 = table[j, 12] * B0 + table[j, 15] * B1 + table[j, 18] * B2
+        x2 = table[j, 13] * B0 + table[j, 16] * B1 + table[j, 19] * B2
+        v0 = (table[j, 11] * D0 + table[j, 14] * D1 + table[j, 17] * D2) * ih
+        v1 = (table[j, 12] * D0 + table[j, 15] * D1 + table[j, 18] * D2) * ih
+        v2 = (table[j, 13] * D0 + table[j, 16] * D1 + table[j, 19] * D2) * ih
+        g0 = (table[j, 11] * S0 + table[j, 14] * S1 + table[j, 17] * S2) * ih2
+        g1 = (table[j, 12] * S0 + table[j, 15] * S1 + table[j, 18] * S2) * ih2
+        g2 = (table[j, 13] * S0 + table[j, 16] * S1 + table[j, 19] * S2) * ih2
+        y = x0 * x0 + x1 * x1 + x2 * x2
+        A, a, b, da, db = coef_all(y)
+        # Exp(x)
+        e00 = 1.0 - a * (x1 * x1 + x2 * x2)
+        e11 = 1.0 - a * (x0 * x0 + x2 * x2)
+        e22 = 1.0 - a * (x0 * x0 + x1 * x1)
+        p01 = a * x0 * x1
+        p02 = a * x0 * x2
+        p12 = a * x1 * x2
+        e01 = p01 - A * x2
+        e10 = p01 + A * x2
+        e02 = p02 + A * x1
+        e20 = p02 - A * x1
+        e12 = p12 - A * x0
+        e21 = p12 + A * x0
+        # body rate J_r(x) v = v - a x x v + b x x (x x v)
+        s0 = x1 * v2 - x2 * v1
+        s1 = x2 * v0 - x0 * v2
+        s2 = x0 * v1 - x1 * v0
+        wb0 = v0 - a * s0 + b * (x1 * s2 - x2 * s1)
+        wb1 = v1 - a * s1 + b * (x2 * s0 - x0 * s2)
+        wb2 = v2 - a * s2 + b * (x0 * s1 - x1 * s0)
+        # body acceleration J_r(x) g + (d/dt J_r) v
+        u0 = x1 * g2 - x2 * g1
+        u1 = x2 * g0 - x0 * g2
+        u2 = x0 * g1 - x1 * g0
+        q0, q1, q2 = _jr_dot_v(x0, x1, x2, v0, v1, v2, b, da, db)
+        ab0 = g0 - a * u0 + b * (x1 * u2 - x2 * u1) + q0
+        ab1 = g1 - a * u1 + b * (x2 * u0 - x0 * u2) + q1
+        ab2 = g2 - a * u2 + b * (x0 * u1 - x1 * u0) + q2
+        # R = R_j Exp(x), world rates R w_body
+        r0, r1, r2 = table[j, 2], table[j, 3], table[j, 4]
+        R00 = r0 * e00 + r1 * e10 + r2 * e20
+        R01 = r0 * e01 + r1 * e11 + r2 * e21
+        R02 = r0 * e02 + r1 * e12 + r2 * e22
+        r0, r1, r2 = table[j, 5], table[j, 6], table[j, 7]
+        R10 = r0 * e00 + r1 * e10 + r2 * e20
+        R11 = r0 * e01 + r1 * e11 + r2 * e21
+        R12 = r0 * e02 + r1 * e12 + r2 * e22
+        r0, r1, r2 = table[j, 8], table[j, 9], table[j, 10]
+        R20 = r0 * e00 + r1 * e10 + r2 * e20
+        R21 = r0 * e01 + r1 * e11 + r2 * e21
+        R22 = r0 * e02 + r1 * e12 + r2 * e22
+        out_R[3 * o, 0], out_R[3 * o, 1], out_R[3 * o, 2] = R00, R01, R02
+        out_R[3 * o + 1, 0], out_R[3 * o + 1, 1], out_R[3 * o + 1, 2] = R10, R11, R12
+        out_R[3 * o + 2, 0], out_R[3 * o + 2, 1], out_R[3 * o + 2, 2] = R20, R21, R22
+        r = vofs + o
+        out_V[r, 0] = R00 * wb0 + R01 * wb1 + R02 * wb2
+        out_V[r, 1] = R10 * wb0 + R11 * wb1 + R12 * wb2
+        out_V[r, 2] = R20 * wb0 + R21 * wb1 + R22 * wb2
+        r += M
+        out_V[r, 0] = R00 * ab0 + R01 * ab1 + R02 * ab2
+        out_V[r, 1] = R10 * ab0 + R11 * ab1 + R12 * ab2
+        out_V[r, 2] = R20 * ab0 + R21 * ab1 + R22 * ab2
+        if body:
+            r += M
+            out_V[r, 0], out_V[r, 1], out_V[r, 2] = wb0, wb1, wb2
+            r += M
+            out_V[r, 0], out_V[r, 1], out_V[r, 2] = ab0, ab1, ab2
+        if pose:
+            for p in range(3):
+                pa = table[j, TABLE_WIDTH + p]
+                pb = table[j + 1, TABLE_WIDTH + p]
+                va = h * table[j, TABLE_WIDTH + 3 + p]
+                vb = h * table[j + 1, TABLE_WIDTH + 3 + p]
+                d = pb - pa
+                out_V[vofs + 4 * M + o, p] = pa * (1.0 - B0) + pb * B0 + va * B1 + vb * B2
+                out_V[vofs + 5 * M + o, p] = (d * D0 + va * D1 + vb * D2) * ih
+                out_V[vofs + 6 * M + o, p] = (d * S0 + va * S1 + vb * S2) * ih2
 
 
 def entry_point(dispatcher, signature):
@@ -707,7 +633,7 @@ def entry_point(dispatcher, signature):
 _F1 = nb.types.Array(nb.float64, 1, "C")
 _F2 = nb.types.Array(nb.float64, 2, "C")
 _F3 = nb.types.Array(nb.float64, 3, "C")
-EVAL_SPLINE_AT_SIGNATURE = (nb.float64, _F2, nb.boolean, _F2)
+EVAL_SPLINE_SIGNATURE = (_F1, _F2, nb.boolean, nb.int64, _F2, _F2, nb.int64, nb.int64, nb.int64)
 EVAL_POSITION_SIGNATURE = (_F1, _F2, nb.boolean, nb.int64, _F3)
 
 
@@ -745,7 +671,7 @@ def eval_position(tq, table, hold, lo, out):
 # Exact spline: Newton on the block-tridiagonal continuity system
 
 
-@_jit_inline
+@_jit_helper
 def _dq_dv(x0, x1, x2, v0, v1, v2, b, da, db):
     """d/dv of q(x, v) = (d/dt J_r(x)) v with xdot = v (x fixed; b, da, db at |x|), as a row-major
     9-tuple.
@@ -784,7 +710,7 @@ def _dq_dv(x0, x1, x2, v0, v1, v2, b, da, db):
 # 3x3 matrices as row-major 9-tuples in the solver (they stay in registers; small arrays would not)
 
 
-@_jit_inline
+@_jit_helper
 def _m3(A, k):
     """A[k] (A: (n, 3, 3)) as a 9-tuple."""
     return (
@@ -794,7 +720,7 @@ def _m3(A, k):
     )  # fmt: skip
 
 
-@_jit_inline
+@_jit_helper
 def _put3(A, k, a):
     """A[k] = the 9-tuple a."""
     A[k, 0, 0], A[k, 0, 1], A[k, 0, 2] = a[0], a[1], a[2]
@@ -802,7 +728,7 @@ def _put3(A, k, a):
     A[k, 2, 0], A[k, 2, 1], A[k, 2, 2] = a[6], a[7], a[8]
 
 
-@_jit_inline
+@_jit_helper
 def _mm(a, b):
     """a b for 9-tuples (each entry a[p,0] b[0,q] + a[p,1] b[1,q] + a[p,2] b[2,q])."""
     return (
@@ -818,13 +744,13 @@ def _mm(a, b):
     )
 
 
-@_jit_inline
+@_jit_helper
 def _scaled(g, a):
     """g a for a scalar g and a 9-tuple a."""
     return (g * a[0], g * a[1], g * a[2], g * a[3], g * a[4], g * a[5], g * a[6], g * a[7], g * a[8])
 
 
-@_jit_inline
+@_jit_helper
 def _mv(a, v0, v1, v2):
     """a v for a 9-tuple a."""
     return (
@@ -834,7 +760,7 @@ def _mv(a, v0, v1, v2):
     )
 
 
-@_jit_inline
+@_jit_helper
 def _inv3t(m):
     """(m^-1, |det| / max|m|^3) for a 9-tuple m, by cofactors; the ratio is 0 when m is singular."""
     k00 = m[4] * m[8] - m[5] * m[7]
@@ -871,57 +797,82 @@ def segment_coefficients(dx, out):
 
 @_jit
 def segment_jacobians(dx, Jr, Jinv, cf):
-    """For each segment rotation vector dx (n-1, 3): Jr = J_r(dx), Jinv = J_r(dx)^-1 (n-1, 3, 3) and
-    cf = (b, da, db) at |dx| (n-1, 3), in one pass (what jr_batch, jr_inv_batch and
-    segment_coefficients give one by one)."""
+    """For each segment rotation vector dx (n-1, 3): Jr = J_r(dx) = I - a [x]x + b [x]x^2, Jinv =
+    J_r(dx)^-1 = I + [x]x / 2 + c [x]x^2 (n-1, 3, 3) and cf = (b, da, db) at |dx| (n-1, 3), in one pass
+    (what jr_batch, jr_inv_batch and segment_coefficients give one by one)."""
     for j in range(dx.shape[0]):
         x0, x1, x2 = dx[j, 0], dx[j, 1], dx[j, 2]
-        _jr_into(x0, x1, x2, 1.0, Jr[j])
-        _jr_inv_into(x0, x1, x2, Jinv[j])
         y = x0 * x0 + x1 * x1 + x2 * x2
-        _, _, b, da, db = coef_all(y)
+        _, a, b, da, db = coef_all(y)
+        c = coef_c(y)
         cf[j, 0] = b
         cf[j, 1] = da
         cf[j, 2] = db
+        s00 = -(x1 * x1 + x2 * x2)  # [x]x^2 = x x^T - y I
+        s11 = -(x0 * x0 + x2 * x2)
+        s22 = -(x0 * x0 + x1 * x1)
+        s01 = x0 * x1
+        s02 = x0 * x2
+        s12 = x1 * x2
+        Jr[j, 0, 0] = 1.0 + b * s00
+        Jr[j, 1, 1] = 1.0 + b * s11
+        Jr[j, 2, 2] = 1.0 + b * s22
+        Jr[j, 0, 1] = b * s01 + a * x2
+        Jr[j, 1, 0] = b * s01 - a * x2
+        Jr[j, 0, 2] = b * s02 - a * x1
+        Jr[j, 2, 0] = b * s02 + a * x1
+        Jr[j, 1, 2] = b * s12 + a * x0
+        Jr[j, 2, 1] = b * s12 - a * x0
+        Jinv[j, 0, 0] = 1.0 + c * s00
+        Jinv[j, 1, 1] = 1.0 + c * s11
+        Jinv[j, 2, 2] = 1.0 + c * s22
+        Jinv[j, 0, 1] = c * s01 - 0.5 * x2
+        Jinv[j, 1, 0] = c * s01 + 0.5 * x2
+        Jinv[j, 0, 2] = c * s02 + 0.5 * x1
+        Jinv[j, 2, 0] = c * s02 - 0.5 * x1
+        Jinv[j, 1, 2] = c * s12 - 0.5 * x0
+        Jinv[j, 2, 1] = c * s12 + 0.5 * x0
 
 
 # modes of exact_system (bits)
 SYSTEM_JACOBIAN = 1  # the Newton step X = G^-1 F (block-Thomas fused with the assembly)
 SYSTEM_BLOCKS = 2  # also store the blocks L, D, U of G (for products with G and the banded fallback)
-SYSTEM_QUADRATIC = 4  # also Q = the quadratic term per row (F_0 - F_1) and, with the step, Z = G^-1 Q
+SYSTEM_QUADRATIC = 4  # also Q = the quadratic term per row (F_0 - F_1)
+SYSTEM_SOLVE_Q = 8  # the step solves G X = Q instead of F
 
 
 @_jit_eval
 def exact_system(
-    W, dx, h, Jr, Jinv, cf, natural_start, natural_end, ends, qscale, mode, F, Q, X, Z, L, D, U, Cp, dp, dz
+    W, dx, h, Jr, Jinv, cf, natural_start, natural_end, ends, qscale, mode, F, Q, X, L, D, U, Cp, dp
 ):
     """Residual F (n, 3) of the exact continuity conditions at W (n, 3), the blocks of G = -dF/dW (row
     k reads L[k] W[k-1] + D[k] W[k] + U[k] W[k+1]) and the Newton step, in one O(n) pass.
 
     ``mode`` (bits): SYSTEM_JACOBIAN solves G X = F by block LU without pivoting between blocks
     (block-Thomas), eliminating each row as soon as it is assembled (the blocks need not be stored);
-    SYSTEM_BLOCKS stores L, D, U; SYSTEM_QUADRATIC writes Q, the quadratic term of each row, and
-    solves G Z = Q with the same factors. ``qscale`` multiplies the quadratic term ``q`` (1: the exact
-    system; in [0, 1): the homotopy from the linear part, ``qscale = 0``). ``ends`` (2, 3): the given
-    body rates at the first and last waypoint (rows fixed unless natural). Cp (n, 3, 3), dp and dz
-    (n, 3) are work arrays (the factors C'_k = S_k^-1 U_k, d'_k = S_k^-1 (F_k - L_k d'_{k-1}), and d'
-    for Q).
+    SYSTEM_BLOCKS stores L, D, U; SYSTEM_QUADRATIC writes Q, the quadratic term of each row;
+    SYSTEM_SOLVE_Q solves G X = Q instead (the continuation's tangent). ``qscale`` multiplies the
+    quadratic term ``q`` (1: the exact system; in [0, 1): the homotopy from the linear part,
+    ``qscale = 0``). ``ends`` (2, 3): the given
+    body rates at the first and last waypoint (rows fixed unless natural). Cp (n, 3, 3) and dp (n, 3)
+    are work arrays (the factors C'_k = S_k^-1 U_k, d'_k = S_k^-1 (F_k - L_k d'_{k-1})).
 
     Returns (max |F| over the non-fixed rows, max row magnitude of their terms, smallest relative pivot
     |det S| / max|S|^3 met; 0 when a pivot broke down, the step is not finite, or no step was asked
-    for: X, Z are then not to be used, and the caller falls back to a pivoted banded solve of the
-    stored blocks).
+    for: X is then not to be used, and the caller falls back to a pivoted banded solve of the stored
+    blocks).
     """
     n = W.shape[0]
     jac = (mode & SYSTEM_JACOBIAN) != 0
     store = (mode & SYSTEM_BLOCKS) != 0
     quad = (mode & SYSTEM_QUADRATIC) != 0
+    solve_q = (mode & SYSTEM_SOLVE_Q) != 0
     res = 0.0
     scale = 0.0
     worst = np.inf if jac else 0.0
     zero9 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     C = zero9  # C'_{k-1}
-    d0 = d1 = d2 = e0 = e1 = e2 = 0.0  # d'_{k-1} for F and for Q
+    d0 = d1 = d2 = 0.0  # d'_{k-1}
     for k in range(n):
         Lk = zero9
         Uk = zero9
@@ -1004,41 +955,28 @@ def exact_system(
                 worst = 0.0
             else:
                 l0, l1, l2 = _mv(Lk, d0, d1, d2)
-                d0, d1, d2 = _mv(Si, f0 - l0, f1 - l1, f2 - l2)
+                if solve_q:
+                    d0, d1, d2 = _mv(Si, q0 - l0, q1 - l1, q2 - l2)
+                else:
+                    d0, d1, d2 = _mv(Si, f0 - l0, f1 - l1, f2 - l2)
                 dp[k, 0], dp[k, 1], dp[k, 2] = d0, d1, d2
-                if quad:
-                    l0, l1, l2 = _mv(Lk, e0, e1, e2)
-                    e0, e1, e2 = _mv(Si, q0 - l0, q1 - l1, q2 - l2)
-                    dz[k, 0], dz[k, 1], dz[k, 2] = e0, e1, e2
                 C = _mm(Si, Uk)
                 _put3(Cp, k, C)
     if worst > 0.0:  # back substitution: X_k = d'_k - C'_k X_{k+1}
         x0, x1, x2 = dp[n - 1, 0], dp[n - 1, 1], dp[n - 1, 2]
-        z0, z1, z2 = (dz[n - 1, 0], dz[n - 1, 1], dz[n - 1, 2]) if quad else (0.0, 0.0, 0.0)
         X[n - 1, 0], X[n - 1, 1], X[n - 1, 2] = x0, x1, x2
-        if quad:
-            Z[n - 1, 0], Z[n - 1, 1], Z[n - 1, 2] = z0, z1, z2
-        finite = 0.0  # stays finite unless a component of X or Z is not (or the sum overflows)
+        finite = 0.0 * (x0 + x1 + x2)  # stays finite unless a component of X is not
         for k in range(n - 2, -1, -1):
-            Ck = _m3(Cp, k)
-            c0, c1, c2 = _mv(Ck, x0, x1, x2)
+            c0, c1, c2 = _mv(_m3(Cp, k), x0, x1, x2)
             x0, x1, x2 = dp[k, 0] - c0, dp[k, 1] - c1, dp[k, 2] - c2
             X[k, 0], X[k, 1], X[k, 2] = x0, x1, x2
             finite += 0.0 * (x0 + x1 + x2)
-            if quad:
-                c0, c1, c2 = _mv(Ck, z0, z1, z2)
-                z0, z1, z2 = dz[k, 0] - c0, dz[k, 1] - c1, dz[k, 2] - c2
-                Z[k, 0], Z[k, 1], Z[k, 2] = z0, z1, z2
-                finite += 0.0 * (z0 + z1 + z2)
-        finite += 0.0 * (dp[n - 1, 0] + dp[n - 1, 1] + dp[n - 1, 2])
-        if quad:
-            finite += 0.0 * (z0 + z1 + z2)
         if not math.isfinite(finite):
             worst = 0.0  # a step that is not finite: the caller's fallback decides
     return res, scale, worst
 
 
-@_jit_inline
+@_jit_helper
 def _row_terms(f, t1, t2, t3, t4):
     """f + t1 - t2 - t3 - t4 and |t1| + |t2| + |t3| + |t4| (one component of a continuity row)."""
     return f + (t1 - t2 - t3 - t4), abs(t1) + abs(t2) + abs(t3) + abs(t4)
@@ -1079,14 +1017,15 @@ def spline_table(times, R, dx, h, W, Jr, Jinv, exact, table, wb, w):
             table[j, 17 + p] = hj * v1
             wb[j, p] = W[j, p]
     m = n - 2  # the last waypoint: the left limit J_r(dx_m) v1_m
-    v = np.empty(3)
+    v0, v1, v2 = W[n - 1, 0], W[n - 1, 1], W[n - 1, 2]
+    if exact:
+        v0, v1, v2 = (
+            Jinv[m, 0, 0] * v0 + Jinv[m, 0, 1] * v1 + Jinv[m, 0, 2] * v2,
+            Jinv[m, 1, 0] * v0 + Jinv[m, 1, 1] * v1 + Jinv[m, 1, 2] * v2,
+            Jinv[m, 2, 0] * v0 + Jinv[m, 2, 1] * v1 + Jinv[m, 2, 2] * v2,
+        )
     for p in range(3):
-        if exact:
-            v[p] = Jinv[m, p, 0] * W[n - 1, 0] + Jinv[m, p, 1] * W[n - 1, 1] + Jinv[m, p, 2] * W[n - 1, 2]
-        else:
-            v[p] = W[n - 1, p]
-    for p in range(3):
-        wb[n - 1, p] = Jr[m, p, 0] * v[0] + Jr[m, p, 1] * v[1] + Jr[m, p, 2] * v[2]
+        wb[n - 1, p] = Jr[m, p, 0] * v0 + Jr[m, p, 1] * v1 + Jr[m, p, 2] * v2
     for k in range(n):
         for p in range(3):
             w[k, p] = R[k, p, 0] * wb[k, 0] + R[k, p, 1] * wb[k, 1] + R[k, p, 2] * wb[k, 2]
@@ -1121,7 +1060,6 @@ SPLINE_KERNELS = (
     exact_system,
     spline_table,
     eval_spline,
-    eval_spline_at,
 )
 SPLINE_COMPILE_SECONDS = 6.0
 POSITION_KERNELS = (eval_position,)

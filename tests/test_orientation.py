@@ -516,11 +516,11 @@ def test_newton_jacobian_against_finite_differences(rng, ends):
     mode = _kernels.SYSTEM_JACOBIAN | _kernels.SYSTEM_BLOCKS
 
     def F(Wc):
-        out, Q, X, Z = np.empty((4, n, 3))
+        out, Q, X = np.empty((3, n, 3))
         blocks = np.empty((3, n, 3, 3))
         _kernels.exact_system(
-            Wc, dx, h, Jr, Jinv, cf, *ends, w_ends, 1.0, mode, out, Q, X, Z, *blocks, np.empty((n, 3, 3)),
-            np.empty((n, 3)), np.empty((n, 3)),
+            Wc, dx, h, Jr, Jinv, cf, *ends, w_ends, 1.0, mode, out, Q, X, *blocks, np.empty((n, 3, 3)),
+            np.empty((n, 3)),
         )  # fmt: skip
         return out, blocks
 

@@ -78,10 +78,11 @@ def check_out(out: Any, m: int, names: Sequence[str], shapes: Sequence[tuple[int
 
 
 def run_chunked(
-    kernel: Callable[..., None], tq: np.ndarray, head: tuple, outs: Sequence[np.ndarray], workers: int
+    kernel: Callable[..., None], tq: np.ndarray, head: tuple, outs: Sequence[Any], workers: int
 ) -> None:
     """``kernel(tq[lo:hi], *head, lo, *outs)`` over ``workers`` contiguous chunks, one thread each (the
-    calling thread takes the first). The kernel must release the GIL (``nogil=True``)."""
+    calling thread takes the first; ``outs``: the output arrays and any trailing arguments). The kernel
+    must release the GIL (``nogil=True``)."""
     m = tq.shape[0]
     if workers <= 1 or m < 2:
         kernel(tq, *head, 0, *outs)

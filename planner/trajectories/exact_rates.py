@@ -112,7 +112,6 @@ class _System:
         self.U = np.empty((n, 3, 3))
         self._Cp = np.empty((n, 3, 3))
         self._dp = np.empty((n, 3))
-        self._dz = np.empty((n, 3))
         self._step_ok = False
         # scales of the trust region: c_k [s] (rates -> angles), r_k [s^2] (rows -> angles)
         ih = 1.0 / h
@@ -132,11 +131,11 @@ class _System:
         self.fixed[0] = not self.nat_s
         self.fixed[-1] = not self.nat_e
 
-    def _run(self, W: np.ndarray, s: float, mode: int) -> tuple[float, float, float]:
+    def _run(self, W: np.ndarray, s: float, mode: int, X: np.ndarray) -> tuple[float, float, float]:
         dx, h, Jr, Jinv, cf = self.args
         return _k.exact_system(
             W, dx, h, Jr, Jinv, cf, self.nat_s, self.nat_e, self.ends, s, mode,
-            self.F, self.Q, self.X, self.Z, self.L, self.D, self.U, self._Cp, self._dp, self._dz,
+            self.F, self.Q, X, self.L, self.D, self.U, self._Cp, self._dp,
         )  # fmt: skip
 
     def evaluate(self, W: np.ndarray, s: float = 1.0, jac: bool = True, quad: bool = False) -> float:
@@ -147,16 +146,19 @@ class _System:
         mode = (_k.SYSTEM_JACOBIAN if jac else 0) | (_k.SYSTEM_QUADRATIC if quad else 0)
         if self.keep_blocks:
             mode |= _k.SYSTEM_BLOCKS
-        res, scale, pivot = self._run(W, s, mode)
+        res, scale, pivot = self._run(W, s, mode, self.X)
         if jac:
-            self._step_ok = pivot > 0.0  # the kernel checks that X (and Z) are finite
-            if not self._step_ok:  # the blocks, then scipy's pivoted banded solve
+            ok = pivot > 0.0  # the kernel checks that X is finite
+            if ok and quad:  # G^-1 Q: the same factors again, with Q as the right-hand side
+                ok = self._run(W, s, _k.SYSTEM_JACOBIAN | _k.SYSTEM_SOLVE_Q, self.Z)[2] > 0.0
+            if not ok:  # the blocks, then scipy's pivoted banded solve
                 if not self.keep_blocks:
-                    self._run(W, s, _k.SYSTEM_BLOCKS | (_k.SYSTEM_QUADRATIC if quad else 0))
+                    self._run(W, s, _k.SYSTEM_BLOCKS | (_k.SYSTEM_QUADRATIC if quad else 0), self.X)
                 self.X[:] = _solve_block_banded(self.L, self.D, self.U, self.F)
                 if quad:
                     self.Z[:] = _solve_block_banded(self.L, self.D, self.U, self.Q)
-                self._step_ok = bool(np.isfinite(self.X).all())
+                ok = bool(np.isfinite(self.X).all()) and (not quad or bool(np.isfinite(self.Z).all()))
+            self._step_ok = ok
         if not (math.isfinite(res) and math.isfinite(scale)):
             return math.inf
         return res / scale if scale > 0.0 else 0.0

@@ -178,16 +178,16 @@ def _make_sample(t, scalar, R, w, wd, wb, wdb) -> OrientationSample:
     )
 
 
-# The scalar kernel as called by sample(t): numba's dispatcher until a spline is built in this process,
-# then its compiled entry point (no type dispatch; the arguments are built here with its signature).
-# Module-level, not per instance, so that splines stay picklable.
-_kernel_at: Any = _k.eval_spline_at
+# The kernel as called by sample(t) for one time: numba's dispatcher until a spline is built in this
+# process, then its compiled entry point (no type dispatch; the arguments are built here with its
+# signature). Module-level, not per instance, so that splines stay picklable.
+_kernel: Any = _k.eval_spline
 
 
 def _use_entry_points() -> None:
-    global _kernel_at
-    if _kernel_at is _k.eval_spline_at:
-        _kernel_at = _k.entry_point(_k.eval_spline_at, _k.EVAL_SPLINE_AT_SIGNATURE)
+    global _kernel
+    if _kernel is _k.eval_spline:
+        _kernel = _k.entry_point(_k.eval_spline, _k.EVAL_SPLINE_SIGNATURE)
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -375,8 +375,9 @@ class OrientationSpline(TimeSpan):
             hold = self._hold
             if not (t0 <= t <= tN) and not (hold and math.isfinite(t)):
                 _query_times(t, t0, tN, hold)  # raises with the message
-            blk = np.empty((7, 3))  # rotation (3 rows), omega, omegadot, their body versions
-            _kernel_at(t, self._table, hold, blk)
+            blk = np.empty((8, 3))  # rotation (3 rows), omega, omegadot, their body versions; the time
+            blk[7, 0] = t
+            _kernel(blk[7], self._table, hold, 0, blk, blk, 3, 1, 4)
             blk.setflags(write=False)  # views taken from here on are read-only too
             return orientation_sample_fast(t, blk)
         table = self._table
@@ -393,7 +394,9 @@ class OrientationSpline(TimeSpan):
         else:
             R, V = _s.check_out(out, m, ("rotation", "rates"), ((m, 3, 3), (2, m, 3)))
         # a batch derives its body rates lazily (R^T omega) on first access: less memory to fill
-        _s.run_chunked(_k.eval_spline, tq, (table, hold), (R, V), _s.check_workers(workers, m))
+        if m:
+            outs = (R.reshape(3 * m, 3), V.reshape(2 * m, 3), 0, m, 2)  # the same memory, 2-D
+            _s.run_chunked(_k.eval_spline, tq, (table, hold), outs, _s.check_workers(workers, m))
         if out is not None:
             R, V = _readonly(R), _readonly(V)
         none = np.empty((0, 3))
@@ -401,8 +404,9 @@ class OrientationSpline(TimeSpan):
 
     def _sample_one(self, t: float, hold: bool) -> OrientationSample:
         """One checked time: the compiled scalar kernel into one (7, 3) block."""
-        blk = np.empty((7, 3))
-        _kernel_at(t, self._table, hold, blk)
+        blk = np.empty((8, 3))
+        blk[7, 0] = t
+        _kernel(blk[7], self._table, hold, 0, blk, blk, 3, 1, 4)
         blk.setflags(write=False)
         return orientation_sample_fast(t, blk)
 

@@ -186,8 +186,12 @@ class PoseTrajectory:
         if type(t) is float and extrapolate is _UNSET and fast is not None:  # the 1 kHz path
             o_table, o_hold, (t0, tN), p_table, _, p_span = fast
             if p_span is None and ((t0 <= t <= tN) or (o_hold and math.isfinite(t))):
-                blk = np.empty((10, 3) if p_table is not None else (7, 3))  # one pose table: one call
-                _orientation_module._kernel_at(t, o_table, o_hold, blk)
+                # one pose table, one call: rotation, 4 angular and 3 linear rates, the time (see
+                # planner._kernels.eval_spline)
+                K = 7 if p_table is not None else 4
+                blk = np.empty((4 + K, 3))
+                blk[3 + K, 0] = t
+                _orientation_module._kernel(blk[3 + K], o_table, o_hold, 0, blk, blk, 3, 1, K)
                 blk.setflags(write=False)
                 if p_table is None:
                     return pose_sample_fast(t, blk, None, None, None)
@@ -215,8 +219,9 @@ class PoseTrajectory:
         o_table, o_hold, (t0, tN), p_table, p_hold, p_span = self._fast
         if not (t0 <= t <= tN) and not (o_hold and math.isfinite(t)):
             return None
-        blk = np.empty((7, 3))  # the attitude block of the scalar kernel
-        _orientation_module._kernel_at(t, o_table, o_hold, blk)
+        blk = np.empty((8, 3))  # the attitude block of the scalar kernel, the time in its last row
+        blk[7, 0] = t
+        _orientation_module._kernel(blk[7], o_table, o_hold, 0, blk, blk, 3, 1, 4)
         if p_span is None:  # no position
             blk.setflags(write=False)
             return pose_sample_fast(t, blk, None, None, None)
