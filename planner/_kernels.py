@@ -1031,26 +1031,12 @@ def spline_table(times, R, dx, h, W, Jr, Jinv, exact, table, wb, w):
             w[k, p] = R[k, p, 0] * wb[k, 0] + R[k, p, 1] * wb[k, 1] + R[k, p, 2] * wb[k, 2]
 
 
-@_jit
-def matvec_batch(M, v, out):
-    """out[i] = M[i] @ v[i] for M (n, 3, 3), v (n, 3)."""
-    for i in range(M.shape[0]):
-        for p in range(3):
-            out[i, p] = M[i, p, 0] * v[i, 0] + M[i, p, 1] * v[i, 1] + M[i, p, 2] * v[i, 2]
-
-
-@_jit
-def matTvec_batch(M, v, out):
-    """out[i] = M[i]^T @ v[i] for M (n, 3, 3), v (n, 3)."""
-    for i in range(M.shape[0]):
-        for p in range(3):
-            out[i, p] = M[i, 0, p] * v[i, 0] + M[i, 1, p] * v[i, 1] + M[i, 2, p] * v[i, 2]
-
-
 # ----------------------------------------------------------------------------------------------------
 # The kernels a first build and sample compile, for the one notice a cold cache gives
 # (planner._numba_cache.announce, called by the spline constructors); the compile times together as
-# measured by bench_orientation's cold first call on the project's 2-core machine.
+# measured with numba's compile events on an empty NUMBA_CACHE_DIR on the project's 2-core machine
+# (2026-12-15: 5.2 s for these 7 kernels, the first build and sample 5.7 s of CPU; before, 5.1 s for
+# 10 kernels).
 
 SPLINE_KERNELS = (
     rotation_check,
@@ -1061,6 +1047,6 @@ SPLINE_KERNELS = (
     spline_table,
     eval_spline,
 )
-SPLINE_COMPILE_SECONDS = 6.0
+SPLINE_COMPILE_SECONDS = 5.5
 POSITION_KERNELS = (eval_position,)
 POSITION_COMPILE_SECONDS = 0.5

@@ -293,3 +293,55 @@ def test_seeded_second_start_reaches_a_root_the_continuation_misses():
     assert _acceleration_jump(traj) < 1e-8 and _natural_end_acceleration(traj) < 1e-8
     with pytest.raises(ConvergenceError, match="Newton from seeded starts"):
         OrientationSpline.from_quaternions(RESTART_TIMES, RESTART_QUATS, max_iterations=350, **kw)
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_predicted_last_trial_gives_the_same_iterates(seed, monkeypatch):
+    """The last Newton trial evaluated without factorizing (when the quadratic rate predicts
+    convergence) changes only the work: the rates, the iterations, the residual and the strategy are
+    the same as with the factorization at every trial (PREDICTION_MARGIN = inf: never predicted)."""
+    rng = np.random.default_rng(seed)
+    times, R = _hard_set(rng) if seed % 2 else (
+        np.concatenate([[0.0], np.cumsum(rng.uniform(0.1, 2.0, 30))]),
+        Rotation.from_rotvec(rng.normal(scale=0.9, size=(31, 3))).as_matrix(),
+    )  # fmt: skip
+    ends = {} if seed % 3 else {"start_velocity": "natural", "end_velocity": "natural"}
+
+    def build():
+        try:
+            sp = OrientationSpline(times, R, **ends)
+        except ConvergenceError as e:
+            return str(e)
+        return sp.waypoint_angular_velocities_body.copy(), sp.iterations, sp.residual, sp.solver
+
+    fast = build()
+    monkeypatch.setattr(er, "PREDICTION_MARGIN", math.inf)
+    slow = build()
+    if isinstance(fast, str):
+        assert fast == slow
+        return
+    np.testing.assert_array_equal(fast[0], slow[0])
+    assert fast[1:] == slow[1:]
+
+
+def test_pivot_breakdown_falls_back_to_the_banded_solve(rng):
+    """Where block-Thomas reports a broken-down pivot, the step comes from scipy's pivoted banded
+    solve of the blocks (stored for it), and equals the compiled step to rounding."""
+    times, R = _hard_set(rng)
+    dx, h, Jr, Jinv, _ = _system(times, R)
+
+    class Broken(er._System):
+        def _run(self, W, s, mode, X):
+            res, scale, _ = super()._run(W, s, mode, X)
+            return res, scale, 0.0  # as if a pivot had broken down
+
+    W = rng.normal(size=(len(times), 3))
+    good, broken = er._System(dx, h, Jr, Jinv, None, None), Broken(dx, h, Jr, Jinv, None, None)
+    for system in (good, broken):
+        system.evaluate(W, 0.8, quad=True)
+    assert broken._step_ok
+    np.testing.assert_allclose(broken.X, good.X, rtol=1e-10, atol=1e-12 * np.abs(good.X).max())
+    np.testing.assert_allclose(broken.Z, good.Z, rtol=1e-10, atol=1e-12 * np.abs(good.Z).max())
+    a, b = np.empty_like(W), np.empty_like(W)
+    assert good.newton_step(a) and broken.newton_step(b)
+    np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-12 * np.abs(a).max())

@@ -224,3 +224,85 @@ def test_scalar_fast_paths_refuse_like_the_general_path(rng, t):
     for traj in (sp, ps, PoseTrajectory(sp, ps)):
         with pytest.raises(InputError, match=r"not finite|outside"):
             traj.sample(t)
+
+
+@settings(max_examples=25, deadline=None, derandomize=True)
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    hold=st.booleans(),
+    step=st.floats(0.05, 3.0),  # rotation-vector steps [rad]: both sides of the series threshold
+)
+def test_one_time_equals_the_batch_bit_for_bit(seed, hold, step):
+    """sample(float) (one (8, 3) block through the kernel's entry point) gives the batch's bits for
+    the rotation and the world rates, the body rates R^T omega to rounding, and the same as the
+    general scalar path (np.float64, 0-d array); with hold, also outside the span."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 12))
+    times = np.concatenate([[0.0], np.cumsum(rng.uniform(0.05, 3.0, n - 1))])
+    rots = Rotation.from_rotvec(rng.normal(scale=step, size=(n, 3)))
+    method = "linear" if seed % 3 == 0 else "exact"
+    sp = OrientationSpline(times, rots, extrapolate="hold" if hold else None, method=method)
+    ts = rng.uniform(times[0], times[-1], 6)
+    if hold:
+        ts = np.append(ts, [times[0] - 1.0, times[-1] + 2.5])
+    ts = np.append(ts, times)  # the knots themselves
+    batch = sp.sample(ts)
+    for i, t in enumerate(ts):
+        one = sp.sample(float(t))
+        assert one.time == float(t) and type(one.time) is float
+        np.testing.assert_array_equal(one.rotation, batch.rotation[i])
+        np.testing.assert_array_equal(one.angular_velocity, batch.angular_velocity[i])
+        np.testing.assert_array_equal(one.angular_acceleration, batch.angular_acceleration[i])
+        np.testing.assert_allclose(
+            one.angular_velocity_body, batch.angular_velocity_body[i], rtol=0, atol=1e-12
+        )
+        np.testing.assert_allclose(
+            one.angular_acceleration_body, batch.angular_acceleration_body[i], rtol=0, atol=1e-11
+        )
+        for general in (sp.sample(np.float64(t)), sp.sample(np.array(t))):
+            for name in ("rotation", "angular_velocity", "angular_acceleration", "angular_velocity_body"):
+                np.testing.assert_array_equal(getattr(one, name), getattr(general, name))
+        for name in ("rotation", "angular_velocity", "angular_acceleration", "angular_velocity_body",
+                     "angular_acceleration_body"):  # fmt: skip
+            assert not getattr(one, name).flags.writeable, name
+        np.testing.assert_allclose(one.quaternion, batch.quaternion[i], atol=1e-15)
+
+
+@settings(max_examples=20, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**31 - 1), hold=st.booleans())
+def test_one_pose_time_equals_the_batch_bit_for_bit(seed, hold):
+    """PoseTrajectory.sample(float) on shared knots (one kernel call on the pose table) and
+    PositionSpline.sample(float) (the position kernel's entry point) give the batch paths' bits."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 10))
+    times = np.concatenate([[0.0], np.cumsum(rng.uniform(0.05, 3.0, n - 1))])
+    ex = "hold" if hold else None
+    sp = OrientationSpline(times, Rotation.from_rotvec(rng.normal(size=(n, 3))), extrapolate=ex)
+    ps = PositionSpline(times, rng.normal(size=(n, 3)), start_velocity="natural", extrapolate=ex)
+    pose = PoseTrajectory(sp, ps)
+    assert pose._fast[5] is None  # the one-call path
+    ts = np.append(rng.uniform(times[0], times[-1], 6), times)
+    if hold:
+        ts = np.append(ts, [times[0] - 0.5, times[-1] + 0.5])
+    o_batch, p_batch = sp.sample(ts), ps.sample(ts)
+    for i, t in enumerate(ts):
+        one = pose.sample(float(t))
+        np.testing.assert_array_equal(one.rotation, o_batch.rotation[i])
+        np.testing.assert_array_equal(one.angular_velocity, o_batch.angular_velocity[i])
+        np.testing.assert_array_equal(one.angular_acceleration, o_batch.angular_acceleration[i])
+        np.testing.assert_allclose(one.position, p_batch.position[i], rtol=0, atol=1e-14)
+        np.testing.assert_allclose(one.linear_velocity, p_batch.velocity[i], rtol=0, atol=1e-13)
+        np.testing.assert_allclose(one.linear_acceleration, p_batch.acceleration[i], rtol=0, atol=1e-12)
+        p_one = ps.sample(float(t))
+        np.testing.assert_array_equal(p_one.position, p_batch.position[i])
+        np.testing.assert_array_equal(p_one.velocity, p_batch.velocity[i])
+        np.testing.assert_array_equal(p_one.acceleration, p_batch.acceleration[i])
+
+
+def test_one_time_path_has_its_own_arrays(rng):
+    """Two samples of one time never share memory (a fresh block each), and the block is read-only."""
+    sp, _ = _random_spline(rng)
+    a, b = sp.sample(0.3), sp.sample(0.3)
+    assert not np.shares_memory(a.rotation, b.rotation)
+    with pytest.raises(ValueError, match="read-only"):
+        a.angular_velocity[0] = 1.0

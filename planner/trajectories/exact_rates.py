@@ -4,9 +4,11 @@ The unknowns are the body angular velocities ``W = (w_0 .. w_{n-1})`` ``(n, 3)``
 waypoints; the equations ``F(W) = 0`` are the continuity of the true angular acceleration at every
 interior waypoint plus the two end rows (module docstring of :mod:`planner.trajectories.orientation`).
 ``F`` is the sum of a linear part and a term ``q`` quadratic in the rates; its Jacobian is
-block-tridiagonal (3x3 blocks), so every step below costs O(n): one compiled evaluation
-(``_kernels.exact_system``), one block-Thomas solve (pivoted ``solve_banded`` if a pivot breaks down) and,
-for the trust region, two block matrix-vector products.
+block-tridiagonal (3x3 blocks), so every step below costs O(n): one compiled pass
+(``_kernels.exact_system``: the residual, the Jacobian blocks and their block-Thomas elimination row by
+row, then the back substitution; pivoted ``solve_banded`` if a pivot breaks down) and, for the trust
+region, two block matrix-vector products. Where Newton's quadratic rate predicts that a trial point
+converges, it is evaluated without the factorization (the same iterates, one factorization less).
 
 Strategies, in order, each started only if the previous one failed, within one iteration budget
 (``max_iterations`` counts every linear solve):
@@ -113,23 +115,39 @@ class _System:
         self._Cp = np.empty((n, 3, 3))
         self._dp = np.empty((n, 3))
         self._step_ok = False
-        # scales of the trust region: c_k [s] (rates -> angles), r_k [s^2] (rows -> angles)
-        ih = 1.0 / h
-        inv = np.zeros(n)
-        inv[:-1] += ih
-        inv[1:] += ih
-        inv2 = np.zeros(n)
-        inv2[:-1] += ih * ih
-        inv2[1:] += ih * ih
-        self.c = 1.0 / inv
-        self.r = 1.0 / inv2
-        if not self.nat_s:
-            self.r[0] = self.c[0]
-        if not self.nat_e:
-            self.r[-1] = self.c[-1]
-        self.fixed = np.zeros(n, dtype=bool)
-        self.fixed[0] = not self.nat_s
-        self.fixed[-1] = not self.nat_e
+        self._scales: tuple[np.ndarray, np.ndarray] | None = None
+
+    def _scale_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """The scales of the trust region and the continuation, c_k [s] (rates -> angles) and r_k
+        [s^2] (rows -> angles), from the adjacent durations (computed on first use: Newton alone
+        needs neither)."""
+        if self._scales is None:
+            n, h = self.n, self.args[1]
+            ih = 1.0 / h
+            inv = np.zeros(n)
+            inv[:-1] += ih
+            inv[1:] += ih
+            inv2 = np.zeros(n)
+            inv2[:-1] += ih * ih
+            inv2[1:] += ih * ih
+            c = 1.0 / inv
+            r = 1.0 / inv2
+            if not self.nat_s:
+                r[0] = c[0]
+            if not self.nat_e:
+                r[-1] = c[-1]
+            self._scales = (c, r)
+        return self._scales
+
+    @property
+    def c(self) -> np.ndarray:
+        """Column scales c_k [s] (see :meth:`_scale_arrays`)."""
+        return self._scale_arrays()[0]
+
+    @property
+    def r(self) -> np.ndarray:
+        """Row scales r_k [s^2] (see :meth:`_scale_arrays`)."""
+        return self._scale_arrays()[1]
 
     def _run(self, W: np.ndarray, s: float, mode: int, X: np.ndarray) -> tuple[float, float, float]:
         dx, h, Jr, Jinv, cf = self.args
