@@ -279,41 +279,45 @@ def _newton(system, W, s, tol, budget, max_steps, memory=None) -> tuple[float, b
         budget.note(system, W, rel)
     history = [rel]
     step = np.empty_like(W)
-    W_old = np.empty_like(W)
-    for _ in range(max_steps):
-        if rel <= tol:
-            return rel, True
-        if not (math.isfinite(rel) and budget.spend()):
-            return rel, False
-        step, ok = system.take_step(step)
-        if not ok:
-            return rel, False
-        W_old[:] = W
-        ref = max(history[-memory:])
-        # where Newton's quadratic rate (the next residual ~ rel^3 / previous^2) predicts convergence
-        # with a margin, the trial is evaluated without the factorization for the step after it
-        # (done below if the prediction fails): the same iterates, one factorization less
-        last = len(history) > 1 and rel**3 * PREDICTION_MARGIN <= tol * history[-2] ** 2
-        lam = 1.0
-        while True:
-            np.multiply(step, lam, out=W)
-            W += W_old  # W_old + lam step
-            rel_new = system.evaluate(W, s, jac=not last)
-            if rel_new < (1.0 - 1e-4 * lam) * ref or rel_new <= tol or lam < 1e-6:
-                break
-            lam *= 0.5
-            last = False
-        if not rel_new < ref:
-            W[:] = W_old
-            system.evaluate(W, s)
-            return rel, False
-        if last and rel_new > tol:  # the prediction failed: the step from here needs the factors
-            system.evaluate(W, s)
-        rel = rel_new
-        history.append(rel)
-        if s == 1.0:
-            budget.note(system, W, rel)
-    return rel, rel <= tol
+    cur, trial = W, np.empty_like(W)  # the current point and the trial (swapped on acceptance)
+    try:
+        for _ in range(max_steps):
+            if rel <= tol:
+                return rel, True
+            if not (math.isfinite(rel) and budget.spend()):
+                return rel, False
+            step, ok = system.take_step(step)
+            if not ok:
+                return rel, False
+            ref = max(history[-memory:])
+            # where Newton's quadratic rate (the next residual ~ rel^3 / previous^2) predicts
+            # convergence with a margin, the trial is evaluated without the factorization for the
+            # step after it (done below if the prediction fails): the same iterates, one
+            # factorization less
+            last = len(history) > 1 and rel**3 * PREDICTION_MARGIN <= tol * history[-2] ** 2
+            lam = 1.0
+            while True:
+                np.multiply(step, lam, out=trial)
+                trial += cur  # cur + lam step
+                rel_new = system.evaluate(trial, s, jac=not last)
+                if rel_new < (1.0 - 1e-4 * lam) * ref or rel_new <= tol or lam < 1e-6:
+                    break
+                lam *= 0.5
+                last = False
+            if not rel_new < ref:
+                system.evaluate(cur, s)
+                return rel, False
+            cur, trial = trial, cur
+            if last and rel_new > tol:  # the prediction failed: the step from here needs the factors
+                system.evaluate(cur, s)
+            rel = rel_new
+            history.append(rel)
+            if s == 1.0:
+                budget.note(system, cur, rel)
+        return rel, rel <= tol
+    finally:
+        if cur is not W:  # the result in the caller's array
+            W[:] = cur
 
 
 def _tangent(system, W, s, c, orient, budget) -> tuple[np.ndarray, float] | None:
