@@ -15,8 +15,9 @@ also prints the floor, the bare cost of the calls no implementation can avoid, a
    arrays on one thread, then into reused ``out=`` buffers on one thread and on all available CPUs.
    Floor: writing the 120 MB of results into existing memory (``ndarray.fill``, one thread).
 2. One scalar ``sample(t)`` (the per-tick cost of a 1 kHz loop), the best of 40 bursts of ~2 ms (so
-   that preemption on a shared machine is left out, for both). Floor: the bare kernel call on
-   preallocated arrays (numba's dispatch of its arguments plus the arithmetic).
+   that preemption on a shared machine is left out, for both). Floor: the bare compiled call on a
+   preallocated block (its entry point, as ``sample`` calls it: the unboxing of its arguments plus
+   the arithmetic).
 3. A pose: ``PoseTrajectory.sample(t)`` against scipy's ``RotationSpline`` (three calls) plus
    ``CubicSpline`` (three calls; floor: our one kernel call on the pose table); 1e6 positions against
    ``CubicSpline`` (three calls).
@@ -372,7 +373,8 @@ def speed_rows(args) -> list[tuple[str, float, float, float]]:
     ts = float(tq[len(tq) // 3])
     blk = np.empty((8, 3))  # one time: one block, the time in its last row (as sample(t) passes it)
     blk[7, 0] = ts
-    floor1 = per_call(lambda: _k.eval_spline(blk[7], ours._table, False, 0, blk, blk, 3, 1, 4))
+    kernel = _k.entry_point(_k.eval_spline, _k.EVAL_SPLINE_SIGNATURE)  # the call without type dispatch
+    floor1 = per_call(lambda: kernel(blk[7], ours._table, False, 0, blk, blk, 3, 1, 4))
     rows.append(
         (
             "one scalar sample(t) (R, w, wdot)",
@@ -389,7 +391,7 @@ def speed_rows(args) -> list[tuple[str, float, float, float]]:
     blk7 = np.empty((11, 3))
     blk7[10, 0] = ts
     pose_table = pose._fast[0]  # shared knots: orientation and position in one table, one call
-    floor_pose = per_call(lambda: _k.eval_spline(blk7[10], pose_table, False, 0, blk7, blk7, 3, 1, 7))
+    floor_pose = per_call(lambda: kernel(blk7[10], pose_table, False, 0, blk7, blk7, 3, 1, 7))
     rows.append(
         (
             "one scalar pose sample(t) (R, w, wdot, p, v, a)",
