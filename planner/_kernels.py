@@ -843,10 +843,11 @@ SYSTEM_SOLVE_Q = 8  # the step solves G X = Q instead of F
 
 @_jit_eval
 def exact_system(
-    W, dx, h, Jr, Jinv, cf, natural_start, natural_end, ends, qscale, mode, F, Q, X, L, D, U, Cp, dp
+    W, dx, ih_, Jr, Jinv, cf, natural_start, natural_end, ends, qscale, mode, F, Q, X, L, D, U, Cp, dp
 ):
     """Residual F (n, 3) of the exact continuity conditions at W (n, 3), the blocks of G = -dF/dW (row
-    k reads L[k] W[k-1] + D[k] W[k] + U[k] W[k+1]) and the Newton step, in one O(n) pass.
+    k reads L[k] W[k-1] + D[k] W[k] + U[k] W[k+1]) and the Newton step, in one O(n) pass; ``ih_`` (n-1,)
+    holds ``1 / h_j`` [1/s] (computed once per build rather than twice per row and pass).
 
     ``mode`` (bits): SYSTEM_JACOBIAN solves G X = F by block LU without pivoting between blocks
     (block-Thomas), eliminating each row as soon as it is assembled (the blocks need not be stored);
@@ -890,7 +891,7 @@ def exact_system(
             rowmag = 0.0
             # the segment after k (k -> k+1): 6 dx_k/h_k^2 - (4 w_k + 2 Jinv_k w_{k+1})/h_k
             if k < n - 1:
-                ih = 1.0 / h[k]
+                ih = ih_[k]
                 Ji = _m3(Jinv, k)
                 j0, j1, j2 = _mv(Ji, W[k + 1, 0], W[k + 1, 1], W[k + 1, 2])
                 f0, m0 = _row_terms(f0, 6.0 * dx[k, 0] * ih * ih, 4.0 * W[k, 0] * ih, 2.0 * j0 * ih, 0.0)
@@ -905,7 +906,7 @@ def exact_system(
             # 6 dx_{k-1}/h^2 - (2 J_{k-1} w_{k-1} + 4 w_k)/h - q(dx_{k-1}, Jinv_{k-1} w_k)
             if k > 0:
                 m = k - 1
-                ih = 1.0 / h[m]
+                ih = ih_[m]
                 Jm = _m3(Jinv, m)
                 v0, v1, v2 = _mv(Jm, W[k, 0], W[k, 1], W[k, 2])
                 b = cf[m, 0]

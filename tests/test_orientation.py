@@ -519,7 +519,7 @@ def test_newton_jacobian_against_finite_differences(rng, ends):
         out, Q, X = np.empty((3, n, 3))
         blocks = np.empty((3, n, 3, 3))
         _kernels.exact_system(
-            Wc, dx, h, Jr, Jinv, cf, *ends, w_ends, 1.0, mode, out, Q, X, *blocks, np.empty((n, 3, 3)),
+            Wc, dx, 1.0 / h, Jr, Jinv, cf, *ends, w_ends, 1.0, mode, out, Q, X, *blocks, np.empty((n, 3, 3)),
             np.empty((n, 3)),
         )  # fmt: skip
         return out, blocks

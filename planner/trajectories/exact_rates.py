@@ -98,6 +98,7 @@ class _System:
             cf = np.empty((n - 1, 3))
             _k.segment_coefficients(dx, cf)
         self.args = (dx, h, Jr, Jinv, cf)
+        self._ih = 1.0 / h  # the kernel's reciprocal durations, the same values it used to divide out
         self.nat_s = wb_start is None
         self.nat_e = wb_end is None
         self.ends = np.zeros((2, 3))
@@ -150,9 +151,9 @@ class _System:
         return self._scale_arrays()[1]
 
     def _run(self, W: np.ndarray, s: float, mode: int, X: np.ndarray) -> tuple[float, float, float]:
-        dx, h, Jr, Jinv, cf = self.args
+        dx, _, Jr, Jinv, cf = self.args
         return _k.exact_system(
-            W, dx, h, Jr, Jinv, cf, self.nat_s, self.nat_e, self.ends, s, mode,
+            W, dx, self._ih, Jr, Jinv, cf, self.nat_s, self.nat_e, self.ends, s, mode,
             self.F, self.Q, X, self.L, self.D, self.U, self._Cp, self._dp,
         )  # fmt: skip
 
