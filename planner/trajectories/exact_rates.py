@@ -298,8 +298,11 @@ def _newton(system, W, s, tol, budget, max_steps, memory=None) -> tuple[float, b
             last = len(history) > 1 and rel**3 * PREDICTION_MARGIN <= tol * history[-2] ** 2
             lam = 1.0
             while True:
-                np.multiply(step, lam, out=trial)
-                trial += cur  # cur + lam step
+                if lam == 1.0:
+                    np.add(cur, step, out=trial)  # the full step: cur + 1.0 step, the same bits
+                else:
+                    np.multiply(step, lam, out=trial)
+                    trial += cur  # cur + lam step
                 rel_new = system.evaluate(trial, s, jac=not last)
                 if rel_new < (1.0 - 1e-4 * lam) * ref or rel_new <= tol or lam < 1e-6:
                     break
