@@ -82,6 +82,9 @@ _Y_SERIES = SERIES_THRESHOLD**2
 
 _jit = nb.njit(cache=True, nogil=True, error_model="numpy")
 _jit_inline = nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+# small helpers compiled once and called (LLVM inlines such small callees into the kernels at link time,
+# while numba types them once instead of once per caller: less compile time for the same code)
+_jit_helper = nb.njit(cache=True, nogil=True, error_model="numpy")
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -107,7 +110,8 @@ def coef_exp(y):
 
 @_jit_inline
 def coef_all(y):
-    """(A, a, b, da, db) from y = theta^2 (see the module docstring)."""
+    """(A, a, b, da, db) from y = theta^2 (see the module docstring); the closed forms with one
+    division (1/y, and 1/theta = theta / y)."""
     if y < _Y_SERIES:
         return (
             _h9(y, A0, A1, A2, A3, A4, A5, A6, A7, A8),
@@ -120,12 +124,14 @@ def coef_all(y):
     s = math.sin(th)
     omc = 1.0 - math.cos(th)
     tms = th - s
+    iy = 1.0 / y
+    ith = th * iy
     return (
-        s / th,
-        omc / y,
-        tms / (y * th),
-        (th * s - 2.0 * omc) / (y * y),
-        (th * omc - 3.0 * tms) / (y * y * th),
+        s * ith,
+        omc * iy,
+        tms * iy * ith,
+        (th * s - 2.0 * omc) * (iy * iy),
+        (th * omc - 3.0 * tms) * (iy * iy * ith),
     )
 
 
@@ -187,40 +193,48 @@ def exp_batch(phi, out):
 
 
 @_jit_inline
-def _quat_from_matrix(R):
-    """Unit quaternion (x, y, z, w) of a rotation matrix (Shepperd's method), w >= 0.
+def _quat_from_matrix(R, i):
+    """Unit quaternion (x, y, z, w) of the rotation matrix R[i] (R: (n, 3, 3)), as _quat_of."""
+    return _quat_of(
+        R[i, 0, 0], R[i, 0, 1], R[i, 0, 2],
+        R[i, 1, 0], R[i, 1, 1], R[i, 1, 2],
+        R[i, 2, 0], R[i, 2, 1], R[i, 2, 2],
+    )  # fmt: skip
+
+
+@_jit_inline
+def _quat_of(r00, r01, r02, r10, r11, r12, r20, r21, r22):
+    """Unit quaternion (x, y, z, w) of a rotation matrix given by its entries (Shepperd's method),
+    w >= 0 (scalars, not a view: one compiled type less per caller).
 
     Within PI_AXIS_TOLERANCE of a half turn (|w| tiny) the sign is chosen so that the vector part's
     largest-magnitude component is positive (a deterministic axis at 180 degrees).
     """
-    r00 = R[0, 0]
-    r11 = R[1, 1]
-    r22 = R[2, 2]
     tr = r00 + r11 + r22
     if tr >= r00 and tr >= r11 and tr >= r22:
         w = 0.5 * math.sqrt(max(1.0 + tr, 0.0))
         f = 0.25 / w
-        x = (R[2, 1] - R[1, 2]) * f
-        y = (R[0, 2] - R[2, 0]) * f
-        z = (R[1, 0] - R[0, 1]) * f
+        x = (r21 - r12) * f
+        y = (r02 - r20) * f
+        z = (r10 - r01) * f
     elif r00 >= r11 and r00 >= r22:
         x = 0.5 * math.sqrt(max(1.0 + r00 - r11 - r22, 0.0))
         f = 0.25 / x
-        w = (R[2, 1] - R[1, 2]) * f
-        y = (R[0, 1] + R[1, 0]) * f
-        z = (R[0, 2] + R[2, 0]) * f
+        w = (r21 - r12) * f
+        y = (r01 + r10) * f
+        z = (r02 + r20) * f
     elif r11 >= r22:
         y = 0.5 * math.sqrt(max(1.0 - r00 + r11 - r22, 0.0))
         f = 0.25 / y
-        w = (R[0, 2] - R[2, 0]) * f
-        x = (R[0, 1] + R[1, 0]) * f
-        z = (R[1, 2] + R[2, 1]) * f
+        w = (r02 - r20) * f
+        x = (r01 + r10) * f
+        z = (r12 + r21) * f
     else:
         z = 0.5 * math.sqrt(max(1.0 - r00 - r11 + r22, 0.0))
         f = 0.25 / z
-        w = (R[1, 0] - R[0, 1]) * f
-        x = (R[0, 2] + R[2, 0]) * f
-        y = (R[1, 2] + R[2, 1]) * f
+        w = (r10 - r01) * f
+        x = (r02 + r20) * f
+        y = (r12 + r21) * f
     nrm = math.sqrt(x * x + y * y + z * z + w * w)
     x /= nrm
     y /= nrm
@@ -258,7 +272,7 @@ def _log_quat(x, y, z, w):
 def log_batch(R, out):
     """out (n, 3) = Log(R (n, 3, 3)), |phi| <= pi (up to pi + 2e-10 at a half turn, see _quat_from_matrix)."""
     for i in range(R.shape[0]):
-        x, y, z, w = _quat_from_matrix(R[i])
+        x, y, z, w = _quat_from_matrix(R, i)
         out[i, 0], out[i, 1], out[i, 2] = _log_quat(x, y, z, w)
 
 
@@ -266,20 +280,21 @@ def log_batch(R, out):
 def quat_batch(R, out):
     """out (n, 4) = quaternion (x, y, z, w) of R (n, 3, 3), as in _quat_from_matrix."""
     for i in range(R.shape[0]):
-        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = _quat_from_matrix(R[i])
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = _quat_from_matrix(R, i)
 
 
 @_jit_inline
-def _quat_to_matrix(x, y, z, w, out):
-    out[0, 0] = 1.0 - 2.0 * (y * y + z * z)
-    out[1, 1] = 1.0 - 2.0 * (x * x + z * z)
-    out[2, 2] = 1.0 - 2.0 * (x * x + y * y)
-    out[0, 1] = 2.0 * (x * y - z * w)
-    out[1, 0] = 2.0 * (x * y + z * w)
-    out[0, 2] = 2.0 * (x * z + y * w)
-    out[2, 0] = 2.0 * (x * z - y * w)
-    out[1, 2] = 2.0 * (y * z - x * w)
-    out[2, 1] = 2.0 * (y * z + x * w)
+def _quat_to_matrix(x, y, z, w, out, i):
+    """out[i] (out: (n, 3, 3)) = the rotation matrix of the unit quaternion (x, y, z, w)."""
+    out[i, 0, 0] = 1.0 - 2.0 * (y * y + z * z)
+    out[i, 1, 1] = 1.0 - 2.0 * (x * x + z * z)
+    out[i, 2, 2] = 1.0 - 2.0 * (x * x + y * y)
+    out[i, 0, 1] = 2.0 * (x * y - z * w)
+    out[i, 1, 0] = 2.0 * (x * y + z * w)
+    out[i, 0, 2] = 2.0 * (x * z + y * w)
+    out[i, 2, 0] = 2.0 * (x * z - y * w)
+    out[i, 1, 2] = 2.0 * (y * z - x * w)
+    out[i, 2, 1] = 2.0 * (y * z + x * w)
 
 
 @_jit
@@ -294,11 +309,10 @@ def rotation_check(R, err, det):
                     s -= 1.0
                 m = max(m, abs(s))
         err[i] = m
-        r = R[i]
         det[i] = (
-            r[0, 0] * (r[1, 1] * r[2, 2] - r[1, 2] * r[2, 1])
-            - r[0, 1] * (r[1, 0] * r[2, 2] - r[1, 2] * r[2, 0])
-            + r[0, 2] * (r[1, 0] * r[2, 1] - r[1, 1] * r[2, 0])
+            R[i, 0, 0] * (R[i, 1, 1] * R[i, 2, 2] - R[i, 1, 2] * R[i, 2, 1])
+            - R[i, 0, 1] * (R[i, 1, 0] * R[i, 2, 2] - R[i, 1, 2] * R[i, 2, 0])
+            + R[i, 0, 2] * (R[i, 1, 0] * R[i, 2, 1] - R[i, 1, 1] * R[i, 2, 0])
         )
 
 
@@ -306,8 +320,8 @@ def rotation_check(R, err, det):
 def project_batch(R, out):
     """out (n, 3, 3): the rotation of R's unit quaternion (re-orthonormalizes near-rotations)."""
     for i in range(R.shape[0]):
-        x, y, z, w = _quat_from_matrix(R[i])
-        _quat_to_matrix(x, y, z, w, out[i])
+        x, y, z, w = _quat_from_matrix(R, i)
+        _quat_to_matrix(x, y, z, w, out, i)
 
 
 @_jit_inline
@@ -393,14 +407,14 @@ def jr_dot_batch(x, v, out):
 @_jit
 def relative_logs(R, out):
     """out (n-1, 3) = Log(R_j^T R_{j+1}) for R (n, 3, 3)."""
-    M = np.empty((3, 3))
+    M = np.empty((3, 3, 3))  # M[0] = R_j^T R_{j+1}, as a 3-D array: _quat_from_matrix's one type
     for j in range(R.shape[0] - 1):
         for p in range(3):
             for q in range(3):
-                M[p, q] = (
+                M[0, p, q] = (
                     R[j, 0, p] * R[j + 1, 0, q] + R[j, 1, p] * R[j + 1, 1, q] + R[j, 2, p] * R[j + 1, 2, q]
                 )
-        x, y, z, w = _quat_from_matrix(M)
+        x, y, z, w = _quat_from_matrix(M, 0)
         out[j, 0], out[j, 1], out[j, 2] = _log_quat(x, y, z, w)
 
 
@@ -481,53 +495,60 @@ def _position_into(table, j, c, h, ih, B0, B1, B2, D0, D1, D2, S0, S1, S2, out, 
         out[r + 2, o, p] = (d * S0 + va * S1 + vb * S2) * (ih * ih)
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
-def eval_spline(tq, table, hold, lo, out_R, out_V):
-    """Evaluate the orientation spline at tq (m,) into rows lo .. lo+m-1 of the outputs: rotation
-    out_R (M, 3, 3) and rates out_V (K, M, 3): V[0] omega, V[1] omegadot (world) and, if K >= 4,
-    V[2] omega_body, V[3] omegadot_body; with a pose table (POSE_WIDTH columns) and K = 7, also
-    V[4] position, V[5] velocity, V[6] acceleration (as eval_position).
+_jit_eval = nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
 
-    With hold, times outside [t_0, t_N] give the end rotation and zero rates (otherwise the caller has
-    checked the range). One signature: C-contiguous float64 arrays, a bool and an int64.
+
+@_jit_eval
+def eval_spline(tq, table, hold, lo, out_R, out_V, vofs, M, K):
+    """Evaluate the orientation spline at the times tq, samples lo .. lo+m-1 of M (m = the length of tq,
+    at most M - lo), into 2-D row blocks: the rotation of sample o in rows 3o .. 3o+2 of out_R, its
+    K rates in rows vofs + r M + o of out_V: r = 0 omega, 1 omegadot (world), and with K >= 4
+    2 omega_body, 3 omegadot_body; with a pose table (POSE_WIDTH columns) and K = 7 also 4 position,
+    5 velocity, 6 acceleration (as eval_position).
+
+    A batch passes its (m, 3, 3) and (K, m, 3) buffers reshaped ((3m, 3), (K m, 3): the same memory),
+    vofs = 0 and M = m. One time passes one (4 + K, 3) block as out_R and out_V with vofs = 3, M = 1:
+    rows 0-2 the rotation, 3 .. 2 + K the rates, and the time in its last row, which is also tq (so
+    that the sample's fields are rows of one fresh array, and no other array is made). With hold,
+    times outside [t_0, t_N] give the end rotation and zero rates (otherwise the caller has checked
+    the range). One signature: C-contiguous float64 arrays, a bool and int64s.
     """
     last = table.shape[0] - 1
     t0 = table[0, 0]
     tN = table[last, 0]
-    body = out_V.shape[0] > 2
-    pose = out_V.shape[0] > 6 and table.shape[1] >= POSE_WIDTH
+    body = K >= 4
+    pose = K >= 7 and table.shape[1] >= POSE_WIDTH
     j = 0
-    for i in range(tq.shape[0]):
+    for i in range(min(tq.shape[0], M - lo)):
         t = tq[i]
         o = lo + i
         if hold and (t < t0 or t > tN):
             k = 0 if t < t0 else last
             for p in range(3):
                 for q in range(3):
-                    out_R[o, p, q] = table[k, 2 + 3 * p + q]
-            for r in range(out_V.shape[0]):
+                    out_R[3 * o + p, q] = table[k, 2 + 3 * p + q]
+            for r in range(K):
                 for p in range(3):
-                    out_V[r, o, p] = 0.0
+                    out_V[vofs + r * M + o, p] = 0.0
             if pose:
                 for p in range(3):
-                    out_V[4, o, p] = table[k, TABLE_WIDTH + p]
+                    out_V[vofs + 4 * M + o, p] = table[k, TABLE_WIDTH + p]
             continue
         j = _segment(t, table, j)
-        row = table[j]
-        h = row[1]
-        u = (t - row[0]) / h  # exactly 1 at t = t_{j+1} (h is that very difference)
+        h = table[j, 1]
+        u = (t - table[j, 0]) / h  # exactly 1 at t = t_{j+1} (h is that very difference)
         B0, B1, B2, D0, D1, D2, S0, S1, S2 = _hermite_basis(u)
         ih = 1.0 / h
         ih2 = ih * ih
-        x0 = row[11] * B0 + row[14] * B1 + row[17] * B2
-        x1 = row[12] * B0 + row[15] * B1 + row[18] * B2
-        x2 = row[13] * B0 + row[16] * B1 + row[19] * B2
-        v0 = (row[11] * D0 + row[14] * D1 + row[17] * D2) * ih
-        v1 = (row[12] * D0 + row[15] * D1 + row[18] * D2) * ih
-        v2 = (row[13] * D0 + row[16] * D1 + row[19] * D2) * ih
-        g0 = (row[11] * S0 + row[14] * S1 + row[17] * S2) * ih2
-        g1 = (row[12] * S0 + row[15] * S1 + row[18] * S2) * ih2
-        g2 = (row[13] * S0 + row[16] * S1 + row[19] * S2) * ih2
+        x0 = table[j, 11] * B0 + table[j, 14] * B1 + table[j, 17] * B2
+        x1 = table[j, 12] * B0 + table[j, 15] * B1 + table[j, 18] * B2
+        x2 = table[j, 13] * B0 + table[j, 16] * B1 + table[j, 19] * B2
+        v0 = (table[j, 11] * D0 + table[j, 14] * D1 + table[j, 17] * D2) * ih
+        v1 = (table[j, 12] * D0 + table[j, 15] * D1 + table[j, 18] * D2) * ih
+        v2 = (table[j, 13] * D0 + table[j, 16] * D1 + table[j, 19] * D2) * ih
+        g0 = (table[j, 11] * S0 + table[j, 14] * S1 + table[j, 17] * S2) * ih2
+        g1 = (table[j, 12] * S0 + table[j, 15] * S1 + table[j, 18] * S2) * ih2
+        g2 = (table[j, 13] * S0 + table[j, 16] * S1 + table[j, 19] * S2) * ih2
         y = x0 * x0 + x1 * x1 + x2 * x2
         A, a, b, da, db = coef_all(y)
         # Exp(x)
@@ -558,27 +579,62 @@ def eval_spline(tq, table, hold, lo, out_R, out_V):
         ab0 = g0 - a * u0 + b * (x1 * u2 - x2 * u1) + q0
         ab1 = g1 - a * u1 + b * (x2 * u0 - x0 * u2) + q1
         ab2 = g2 - a * u2 + b * (x0 * u1 - x1 * u0) + q2
-        for p in range(3):
-            r0 = row[2 + 3 * p]
-            r1 = row[3 + 3 * p]
-            r2 = row[4 + 3 * p]
-            R0 = r0 * e00 + r1 * e10 + r2 * e20
-            R1 = r0 * e01 + r1 * e11 + r2 * e21
-            R2 = r0 * e02 + r1 * e12 + r2 * e22
-            out_R[o, p, 0] = R0
-            out_R[o, p, 1] = R1
-            out_R[o, p, 2] = R2
-            out_V[0, o, p] = R0 * wb0 + R1 * wb1 + R2 * wb2
-            out_V[1, o, p] = R0 * ab0 + R1 * ab1 + R2 * ab2
+        # R = R_j Exp(x), world rates R w_body
+        r0, r1, r2 = table[j, 2], table[j, 3], table[j, 4]
+        R00 = r0 * e00 + r1 * e10 + r2 * e20
+        R01 = r0 * e01 + r1 * e11 + r2 * e21
+        R02 = r0 * e02 + r1 * e12 + r2 * e22
+        r0, r1, r2 = table[j, 5], table[j, 6], table[j, 7]
+        R10 = r0 * e00 + r1 * e10 + r2 * e20
+        R11 = r0 * e01 + r1 * e11 + r2 * e21
+        R12 = r0 * e02 + r1 * e12 + r2 * e22
+        r0, r1, r2 = table[j, 8], table[j, 9], table[j, 10]
+        R20 = r0 * e00 + r1 * e10 + r2 * e20
+        R21 = r0 * e01 + r1 * e11 + r2 * e21
+        R22 = r0 * e02 + r1 * e12 + r2 * e22
+        out_R[3 * o, 0], out_R[3 * o, 1], out_R[3 * o, 2] = R00, R01, R02
+        out_R[3 * o + 1, 0], out_R[3 * o + 1, 1], out_R[3 * o + 1, 2] = R10, R11, R12
+        out_R[3 * o + 2, 0], out_R[3 * o + 2, 1], out_R[3 * o + 2, 2] = R20, R21, R22
+        r = vofs + o
+        out_V[r, 0] = R00 * wb0 + R01 * wb1 + R02 * wb2
+        out_V[r, 1] = R10 * wb0 + R11 * wb1 + R12 * wb2
+        out_V[r, 2] = R20 * wb0 + R21 * wb1 + R22 * wb2
+        r += M
+        out_V[r, 0] = R00 * ab0 + R01 * ab1 + R02 * ab2
+        out_V[r, 1] = R10 * ab0 + R11 * ab1 + R12 * ab2
+        out_V[r, 2] = R20 * ab0 + R21 * ab1 + R22 * ab2
         if body:
-            out_V[2, o, 0] = wb0
-            out_V[2, o, 1] = wb1
-            out_V[2, o, 2] = wb2
-            out_V[3, o, 0] = ab0
-            out_V[3, o, 1] = ab1
-            out_V[3, o, 2] = ab2
+            r += M
+            out_V[r, 0], out_V[r, 1], out_V[r, 2] = wb0, wb1, wb2
+            r += M
+            out_V[r, 0], out_V[r, 1], out_V[r, 2] = ab0, ab1, ab2
         if pose:
-            _position_into(table, j, TABLE_WIDTH, h, ih, B0, B1, B2, D0, D1, D2, S0, S1, S2, out_V, 4, o)
+            for p in range(3):
+                pa = table[j, TABLE_WIDTH + p]
+                pb = table[j + 1, TABLE_WIDTH + p]
+                va = h * table[j, TABLE_WIDTH + 3 + p]
+                vb = h * table[j + 1, TABLE_WIDTH + 3 + p]
+                d = pb - pa
+                out_V[vofs + 4 * M + o, p] = pa * (1.0 - B0) + pb * B0 + va * B1 + vb * B2
+                out_V[vofs + 5 * M + o, p] = (d * D0 + va * D1 + vb * D2) * ih
+                out_V[vofs + 6 * M + o, p] = (d * S0 + va * S1 + vb * S2) * ih2
+
+
+def entry_point(dispatcher, signature):
+    """The compiled entry point of ``dispatcher`` for ``signature`` (compiled, or loaded from the cache,
+    now): a call without numba's type dispatch (about 0.2 us less per call). Only for arguments of
+    exactly that signature, which the callers build themselves. Under ``NUMBA_DISABLE_JIT`` (no
+    compiled code), the function itself."""
+    if not hasattr(dispatcher, "compile"):
+        return dispatcher
+    return dispatcher.compile(signature)  # numba returns the overload's entry point
+
+
+_F1 = nb.types.Array(nb.float64, 1, "C")
+_F2 = nb.types.Array(nb.float64, 2, "C")
+_F3 = nb.types.Array(nb.float64, 3, "C")
+EVAL_SPLINE_SIGNATURE = (_F1, _F2, nb.boolean, nb.int64, _F2, _F2, nb.int64, nb.int64, nb.int64)
+EVAL_POSITION_SIGNATURE = (_F1, _F2, nb.boolean, nb.int64, _F3)
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
@@ -615,9 +671,10 @@ def eval_position(tq, table, hold, lo, out):
 # Exact spline: Newton on the block-tridiagonal continuity system
 
 
-@_jit_inline
-def _dq_dv_into(x0, x1, x2, v0, v1, v2, b, da, db, out):
-    """out (3, 3) = d/dv of q(x, v) = (d/dt J_r(x)) v with xdot = v (x fixed; b, da, db at |x|).
+@_jit_helper
+def _dq_dv(x0, x1, x2, v0, v1, v2, b, da, db):
+    """d/dv of q(x, v) = (d/dt J_r(x)) v with xdot = v (x fixed; b, da, db at |x|), as a row-major
+    9-tuple.
 
     q = -da s (x x v) + db s x x (x x v) + b v x (x x v), s = x . v, so with c = x x v,
     d = x x c = s x - y v: dq/dv = u x^T + 2 b x v^T - s (db y + b) I - da s [x]x,
@@ -637,15 +694,94 @@ def _dq_dv_into(x0, x1, x2, v0, v1, v2, b, da, db, out):
     b2 = 2.0 * b
     dg = -s * (db * y + b)
     k = -da * s
-    out[0, 0] = u0 * x0 + b2 * x0 * v0 + dg
-    out[0, 1] = u0 * x1 + b2 * x0 * v1 - k * x2
-    out[0, 2] = u0 * x2 + b2 * x0 * v2 + k * x1
-    out[1, 0] = u1 * x0 + b2 * x1 * v0 + k * x2
-    out[1, 1] = u1 * x1 + b2 * x1 * v1 + dg
-    out[1, 2] = u1 * x2 + b2 * x1 * v2 - k * x0
-    out[2, 0] = u2 * x0 + b2 * x2 * v0 - k * x1
-    out[2, 1] = u2 * x1 + b2 * x2 * v1 + k * x0
-    out[2, 2] = u2 * x2 + b2 * x2 * v2 + dg
+    return (
+        u0 * x0 + b2 * x0 * v0 + dg,
+        u0 * x1 + b2 * x0 * v1 - k * x2,
+        u0 * x2 + b2 * x0 * v2 + k * x1,
+        u1 * x0 + b2 * x1 * v0 + k * x2,
+        u1 * x1 + b2 * x1 * v1 + dg,
+        u1 * x2 + b2 * x1 * v2 - k * x0,
+        u2 * x0 + b2 * x2 * v0 - k * x1,
+        u2 * x1 + b2 * x2 * v1 + k * x0,
+        u2 * x2 + b2 * x2 * v2 + dg,
+    )
+
+
+# 3x3 matrices as row-major 9-tuples in the solver (they stay in registers; small arrays would not)
+
+
+@_jit_helper
+def _m3(A, k):
+    """A[k] (A: (n, 3, 3)) as a 9-tuple."""
+    return (
+        A[k, 0, 0], A[k, 0, 1], A[k, 0, 2],
+        A[k, 1, 0], A[k, 1, 1], A[k, 1, 2],
+        A[k, 2, 0], A[k, 2, 1], A[k, 2, 2],
+    )  # fmt: skip
+
+
+@_jit_helper
+def _put3(A, k, a):
+    """A[k] = the 9-tuple a."""
+    A[k, 0, 0], A[k, 0, 1], A[k, 0, 2] = a[0], a[1], a[2]
+    A[k, 1, 0], A[k, 1, 1], A[k, 1, 2] = a[3], a[4], a[5]
+    A[k, 2, 0], A[k, 2, 1], A[k, 2, 2] = a[6], a[7], a[8]
+
+
+@_jit_helper
+def _mm(a, b):
+    """a b for 9-tuples (each entry a[p,0] b[0,q] + a[p,1] b[1,q] + a[p,2] b[2,q])."""
+    return (
+        a[0] * b[0] + a[1] * b[3] + a[2] * b[6],
+        a[0] * b[1] + a[1] * b[4] + a[2] * b[7],
+        a[0] * b[2] + a[1] * b[5] + a[2] * b[8],
+        a[3] * b[0] + a[4] * b[3] + a[5] * b[6],
+        a[3] * b[1] + a[4] * b[4] + a[5] * b[7],
+        a[3] * b[2] + a[4] * b[5] + a[5] * b[8],
+        a[6] * b[0] + a[7] * b[3] + a[8] * b[6],
+        a[6] * b[1] + a[7] * b[4] + a[8] * b[7],
+        a[6] * b[2] + a[7] * b[5] + a[8] * b[8],
+    )
+
+
+@_jit_helper
+def _scaled(g, a):
+    """g a for a scalar g and a 9-tuple a."""
+    return (g * a[0], g * a[1], g * a[2], g * a[3], g * a[4], g * a[5], g * a[6], g * a[7], g * a[8])
+
+
+@_jit_helper
+def _mv(a, v0, v1, v2):
+    """a v for a 9-tuple a."""
+    return (
+        a[0] * v0 + a[1] * v1 + a[2] * v2,
+        a[3] * v0 + a[4] * v1 + a[5] * v2,
+        a[6] * v0 + a[7] * v1 + a[8] * v2,
+    )
+
+
+@_jit_helper
+def _inv3t(m):
+    """(m^-1, |det| / max|m|^3) for a 9-tuple m, by cofactors; the ratio is 0 when m is singular."""
+    k00 = m[4] * m[8] - m[5] * m[7]
+    k01 = m[2] * m[7] - m[1] * m[8]
+    k02 = m[1] * m[5] - m[2] * m[4]
+    k10 = m[5] * m[6] - m[3] * m[8]
+    k11 = m[0] * m[8] - m[2] * m[6]
+    k12 = m[2] * m[3] - m[0] * m[5]
+    k20 = m[3] * m[7] - m[4] * m[6]
+    k21 = m[1] * m[6] - m[0] * m[7]
+    k22 = m[0] * m[4] - m[1] * m[3]
+    det = m[0] * k00 + m[1] * k10 + m[2] * k20
+    big = 0.0
+    for i in range(9):
+        big = max(big, abs(m[i]))
+    if big == 0.0 or det == 0.0 or not math.isfinite(det):
+        return (k00, k01, k02, k10, k11, k12, k20, k21, k22), 0.0
+    r = 1.0 / det
+    return (k00 * r, k01 * r, k02 * r, k10 * r, k11 * r, k12 * r, k20 * r, k21 * r, k22 * r), abs(det) / (
+        big * big * big
+    )
 
 
 @_jit
@@ -660,206 +796,258 @@ def segment_coefficients(dx, out):
 
 
 @_jit
-def exact_system(
-    W, dx, h, Jr, Jinv, cf, natural_start, natural_end, w_start, w_end, F, L, D, U, want_jac, qscale
-):
-    """Residual F (n, 3) of the exact continuity conditions at W (n, 3), and (if want_jac) the blocks
-    of G = -dF/dW: row k reads L[k] W[k-1] + D[k] W[k] + U[k] W[k+1]. Returns (max |F| over the
-    non-fixed rows, max row magnitude of the terms) for the convergence test.
+def segment_jacobians(dx, Jr, Jinv, cf):
+    """For each segment rotation vector dx (n-1, 3): Jr = J_r(dx) = I - a [x]x + b [x]x^2, Jinv =
+    J_r(dx)^-1 = I + [x]x / 2 + c [x]x^2 (n-1, 3, 3) and cf = (b, da, db) at |dx| (n-1, 3), in one pass
+    (what jr_batch, jr_inv_batch and segment_coefficients give one by one)."""
+    for j in range(dx.shape[0]):
+        x0, x1, x2 = dx[j, 0], dx[j, 1], dx[j, 2]
+        y = x0 * x0 + x1 * x1 + x2 * x2
+        _, a, b, da, db = coef_all(y)
+        c = coef_c(y)
+        cf[j, 0] = b
+        cf[j, 1] = da
+        cf[j, 2] = db
+        s00 = -(x1 * x1 + x2 * x2)  # [x]x^2 = x x^T - y I
+        s11 = -(x0 * x0 + x2 * x2)
+        s22 = -(x0 * x0 + x1 * x1)
+        s01 = x0 * x1
+        s02 = x0 * x2
+        s12 = x1 * x2
+        Jr[j, 0, 0] = 1.0 + b * s00
+        Jr[j, 1, 1] = 1.0 + b * s11
+        Jr[j, 2, 2] = 1.0 + b * s22
+        Jr[j, 0, 1] = b * s01 + a * x2
+        Jr[j, 1, 0] = b * s01 - a * x2
+        Jr[j, 0, 2] = b * s02 - a * x1
+        Jr[j, 2, 0] = b * s02 + a * x1
+        Jr[j, 1, 2] = b * s12 + a * x0
+        Jr[j, 2, 1] = b * s12 - a * x0
+        Jinv[j, 0, 0] = 1.0 + c * s00
+        Jinv[j, 1, 1] = 1.0 + c * s11
+        Jinv[j, 2, 2] = 1.0 + c * s22
+        Jinv[j, 0, 1] = c * s01 - 0.5 * x2
+        Jinv[j, 1, 0] = c * s01 + 0.5 * x2
+        Jinv[j, 0, 2] = c * s02 + 0.5 * x1
+        Jinv[j, 2, 0] = c * s02 - 0.5 * x1
+        Jinv[j, 1, 2] = c * s12 - 0.5 * x0
+        Jinv[j, 2, 1] = c * s12 + 0.5 * x0
 
-    ``qscale`` multiplies the quadratic term ``q`` (1: the exact system; in [0, 1): the homotopy from
-    the linear part, ``qscale = 0``, used by the globalised solver).
+
+# modes of exact_system (bits)
+SYSTEM_JACOBIAN = 1  # the Newton step X = G^-1 F (block-Thomas fused with the assembly)
+SYSTEM_BLOCKS = 2  # also store the blocks L, D, U of G (for products with G and the banded fallback)
+SYSTEM_QUADRATIC = 4  # also Q = the quadratic term per row (F_0 - F_1)
+SYSTEM_SOLVE_Q = 8  # the step solves G X = Q instead of F
+
+
+@_jit_eval
+def exact_system(
+    W, dx, ih_, Jr, Jinv, cf, natural_start, natural_end, ends, qscale, mode, F, Q, X, L, D, U, Cp, dp
+):
+    """Residual F (n, 3) of the exact continuity conditions at W (n, 3), the blocks of G = -dF/dW (row
+    k reads L[k] W[k-1] + D[k] W[k] + U[k] W[k+1]) and the Newton step, in one O(n) pass; ``ih_`` (n-1,)
+    holds ``1 / h_j`` [1/s] (computed once per build rather than twice per row and pass).
+
+    ``mode`` (bits): SYSTEM_JACOBIAN solves G X = F by block LU without pivoting between blocks
+    (block-Thomas), eliminating each row as soon as it is assembled (the blocks need not be stored);
+    SYSTEM_BLOCKS stores L, D, U; SYSTEM_QUADRATIC writes Q, the quadratic term of each row;
+    SYSTEM_SOLVE_Q solves G X = Q instead (the continuation's tangent). ``qscale`` multiplies the
+    quadratic term ``q`` (1: the exact system; in [0, 1): the homotopy from the linear part,
+    ``qscale = 0``). ``ends`` (2, 3): the given
+    body rates at the first and last waypoint (rows fixed unless natural). Cp (n, 3, 3) and dp (n, 3)
+    are work arrays (the factors C'_k = S_k^-1 U_k, d'_k = S_k^-1 (F_k - L_k d'_{k-1})).
+
+    Returns (max |F| over the non-fixed rows, max row magnitude of their terms, smallest relative pivot
+    |det S| / max|S|^3 met; 0 when a pivot broke down, the step is not finite, or no step was asked
+    for: X is then not to be used, and the caller falls back to a pivoted banded solve of the stored
+    blocks).
     """
     n = W.shape[0]
-    v = np.empty(3)
-    qv = np.empty(3)
-    dq = np.empty((3, 3))
-    tmp = np.empty((3, 3))
+    jac = (mode & SYSTEM_JACOBIAN) != 0
+    store = (mode & SYSTEM_BLOCKS) != 0
+    quad = (mode & SYSTEM_QUADRATIC) != 0
+    solve_q = (mode & SYSTEM_SOLVE_Q) != 0
     res = 0.0
     scale = 0.0
+    worst = np.inf if jac else 0.0
+    zero9 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    C = zero9  # C'_{k-1}
+    d0 = d1 = d2 = 0.0  # d'_{k-1}
     for k in range(n):
-        for p in range(3):
-            F[k, p] = 0.0
-        if want_jac:
-            for p in range(3):
-                for q in range(3):
-                    L[k, p, q] = 0.0
-                    D[k, p, q] = 0.0
-                    U[k, p, q] = 0.0
+        Lk = zero9
+        Uk = zero9
+        q0 = q1 = q2 = 0.0
         fixed = (k == 0 and not natural_start) or (k == n - 1 and not natural_end)
         if fixed:
-            for p in range(3):
-                F[k, p] = (w_start[p] if k == 0 else w_end[p]) - W[k, p]
-                if want_jac:
-                    D[k, p, p] = 1.0
-            continue
-        rowmag = 0.0
-        # contribution of the segment after k (k -> k+1): 6 dx_k/h_k^2 - (4 w_k + 2 Jinv_k w_{k+1})/h_k
-        if k < n - 1:
-            ih = 1.0 / h[k]
-            for p in range(3):
-                jw = Jinv[k, p, 0] * W[k + 1, 0] + Jinv[k, p, 1] * W[k + 1, 1] + Jinv[k, p, 2] * W[k + 1, 2]
-                t1 = 6.0 * dx[k, p] * ih * ih
-                t2 = 4.0 * W[k, p] * ih
-                t3 = 2.0 * jw * ih
-                F[k, p] += t1 - t2 - t3
-                rowmag = max(rowmag, abs(t1) + abs(t2) + abs(t3))
-                if want_jac:
-                    D[k, p, p] += 4.0 * ih
-                    for q in range(3):
-                        U[k, p, q] = 2.0 * Jinv[k, p, q] * ih
-        # contribution of the segment before k (k-1 -> k):
-        # 6 dx_{k-1}/h^2 - (2 J_{k-1} w_{k-1} + 4 w_k)/h - q(dx_{k-1}, Jinv_{k-1} w_k)
-        if k > 0:
-            m = k - 1
-            ih = 1.0 / h[m]
-            for p in range(3):
-                v[p] = Jinv[m, p, 0] * W[k, 0] + Jinv[m, p, 1] * W[k, 1] + Jinv[m, p, 2] * W[k, 2]
-            b = cf[m, 0]
-            da = cf[m, 1]
-            db = cf[m, 2]
-            qv[0], qv[1], qv[2] = _jr_dot_v(dx[m, 0], dx[m, 1], dx[m, 2], v[0], v[1], v[2], b, da, db)
-            for p in range(3):
-                qv[p] *= qscale
-            for p in range(3):
-                jw = Jr[m, p, 0] * W[m, 0] + Jr[m, p, 1] * W[m, 1] + Jr[m, p, 2] * W[m, 2]
-                t1 = 6.0 * dx[m, p] * ih * ih
-                t2 = 2.0 * jw * ih
-                t3 = 4.0 * W[k, p] * ih
-                F[k, p] += t1 - t2 - t3 - qv[p]
-                rowmag = max(rowmag, abs(t1) + abs(t2) + abs(t3) + abs(qv[p]))
-            if want_jac:
-                _dq_dv_into(dx[m, 0], dx[m, 1], dx[m, 2], v[0], v[1], v[2], b, da, db, dq)
-                for p in range(3):
-                    for q in range(3):
-                        tmp[p, q] = (
-                            dq[p, 0] * Jinv[m, 0, q] + dq[p, 1] * Jinv[m, 1, q] + dq[p, 2] * Jinv[m, 2, q]
-                        )
-                for p in range(3):
-                    D[k, p, p] += 4.0 * ih
-                    for q in range(3):
-                        L[k, p, q] = 2.0 * Jr[m, p, q] * ih
-                        D[k, p, q] += qscale * tmp[p, q]
-        for p in range(3):
-            res = max(res, abs(F[k, p]))
-        scale = max(scale, rowmag)
-    return res, scale
+            e = 0 if k == 0 else 1
+            f0 = ends[e, 0] - W[k, 0]
+            f1 = ends[e, 1] - W[k, 1]
+            f2 = ends[e, 2] - W[k, 2]
+            Dk = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+        else:
+            f0 = f1 = f2 = 0.0
+            Dk = zero9
+            rowmag = 0.0
+            # the segment after k (k -> k+1): 6 dx_k/h_k^2 - (4 w_k + 2 Jinv_k w_{k+1})/h_k
+            if k < n - 1:
+                ih = ih_[k]
+                Ji = _m3(Jinv, k)
+                j0, j1, j2 = _mv(Ji, W[k + 1, 0], W[k + 1, 1], W[k + 1, 2])
+                f0, m0 = _row_terms(f0, 6.0 * dx[k, 0] * ih * ih, 4.0 * W[k, 0] * ih, 2.0 * j0 * ih, 0.0)
+                f1, m1 = _row_terms(f1, 6.0 * dx[k, 1] * ih * ih, 4.0 * W[k, 1] * ih, 2.0 * j1 * ih, 0.0)
+                f2, m2 = _row_terms(f2, 6.0 * dx[k, 2] * ih * ih, 4.0 * W[k, 2] * ih, 2.0 * j2 * ih, 0.0)
+                rowmag = max(rowmag, m0, m1, m2)
+                g = 4.0 * ih
+                Dk = (g, 0.0, 0.0, 0.0, g, 0.0, 0.0, 0.0, g)
+                g = 2.0 * ih
+                Uk = _scaled(g, Ji)
+            # the segment before k (k-1 -> k):
+            # 6 dx_{k-1}/h^2 - (2 J_{k-1} w_{k-1} + 4 w_k)/h - q(dx_{k-1}, Jinv_{k-1} w_k)
+            if k > 0:
+                m = k - 1
+                ih = ih_[m]
+                Jm = _m3(Jinv, m)
+                v0, v1, v2 = _mv(Jm, W[k, 0], W[k, 1], W[k, 2])
+                b = cf[m, 0]
+                da = cf[m, 1]
+                db = cf[m, 2]
+                x0, x1, x2 = dx[m, 0], dx[m, 1], dx[m, 2]
+                q0, q1, q2 = _jr_dot_v(x0, x1, x2, v0, v1, v2, b, da, db)
+                Rm = _m3(Jr, m)
+                j0, j1, j2 = _mv(Rm, W[m, 0], W[m, 1], W[m, 2])
+                f0, m0 = _row_terms(f0, 6.0 * x0 * ih * ih, 2.0 * j0 * ih, 4.0 * W[k, 0] * ih, q0 * qscale)
+                f1, m1 = _row_terms(f1, 6.0 * x1 * ih * ih, 2.0 * j1 * ih, 4.0 * W[k, 1] * ih, q1 * qscale)
+                f2, m2 = _row_terms(f2, 6.0 * x2 * ih * ih, 2.0 * j2 * ih, 4.0 * W[k, 2] * ih, q2 * qscale)
+                rowmag = max(rowmag, m0, m1, m2)
+                if (jac or store) and qscale != 0.0:
+                    T = _mm(_dq_dv(x0, x1, x2, v0, v1, v2, b, da, db), Jm)
+                    g = 4.0 * ih
+                    Dk = (
+                        Dk[0] + g + qscale * T[0], Dk[1] + qscale * T[1], Dk[2] + qscale * T[2],
+                        Dk[3] + qscale * T[3], Dk[4] + g + qscale * T[4], Dk[5] + qscale * T[5],
+                        Dk[6] + qscale * T[6], Dk[7] + qscale * T[7], Dk[8] + g + qscale * T[8],
+                    )  # fmt: skip
+                elif jac or store:  # no quadratic term (the homotopy's start): its Jacobian is not needed
+                    g = 4.0 * ih
+                    Dk = (Dk[0] + g, Dk[1], Dk[2], Dk[3], Dk[4] + g, Dk[5], Dk[6], Dk[7], Dk[8] + g)
+                if jac or store:
+                    g = 2.0 * ih
+                    Lk = _scaled(g, Rm)
+            scale = max(scale, rowmag)
+            res = max(res, abs(f0), abs(f1), abs(f2))
+        F[k, 0], F[k, 1], F[k, 2] = f0, f1, f2
+        if quad:
+            Q[k, 0], Q[k, 1], Q[k, 2] = q0, q1, q2
+        if store:
+            _put3(L, k, Lk)
+            _put3(D, k, Dk)
+            _put3(U, k, Uk)
+        if worst > 0.0:  # block-Thomas, forward: S = D_k - L_k C'_{k-1}, d'_k = S^-1 (F_k - L_k d'_{k-1})
+            LC = _mm(Lk, C)
+            S = (
+                Dk[0] - LC[0], Dk[1] - LC[1], Dk[2] - LC[2],
+                Dk[3] - LC[3], Dk[4] - LC[4], Dk[5] - LC[5],
+                Dk[6] - LC[6], Dk[7] - LC[7], Dk[8] - LC[8],
+            )  # fmt: skip
+            Si, piv = _inv3t(S)
+            worst = min(worst, piv)
+            if piv < 1e-14:
+                worst = 0.0
+            else:
+                l0, l1, l2 = _mv(Lk, d0, d1, d2)
+                if solve_q:
+                    d0, d1, d2 = _mv(Si, q0 - l0, q1 - l1, q2 - l2)
+                else:
+                    d0, d1, d2 = _mv(Si, f0 - l0, f1 - l1, f2 - l2)
+                dp[k, 0], dp[k, 1], dp[k, 2] = d0, d1, d2
+                C = _mm(Si, Uk)
+                _put3(Cp, k, C)
+    if worst > 0.0:  # back substitution: X_k = d'_k - C'_k X_{k+1}
+        x0, x1, x2 = dp[n - 1, 0], dp[n - 1, 1], dp[n - 1, 2]
+        X[n - 1, 0], X[n - 1, 1], X[n - 1, 2] = x0, x1, x2
+        finite = 0.0 * (x0 + x1 + x2)  # stays finite unless a component of X is not
+        for k in range(n - 2, -1, -1):
+            c0, c1, c2 = _mv(_m3(Cp, k), x0, x1, x2)
+            x0, x1, x2 = dp[k, 0] - c0, dp[k, 1] - c1, dp[k, 2] - c2
+            X[k, 0], X[k, 1], X[k, 2] = x0, x1, x2
+            finite += 0.0 * (x0 + x1 + x2)
+        if not math.isfinite(finite):
+            worst = 0.0  # a step that is not finite: the caller's fallback decides
+    return res, scale, worst
 
 
-@_jit_inline
-def _inv3(M, out):
-    """out = M^-1 by cofactors; returns |det| / max|M|^3 (0 when singular)."""
-    m00, m01, m02 = M[0, 0], M[0, 1], M[0, 2]
-    m10, m11, m12 = M[1, 0], M[1, 1], M[1, 2]
-    m20, m21, m22 = M[2, 0], M[2, 1], M[2, 2]
-    k00 = m11 * m22 - m12 * m21
-    k01 = m02 * m21 - m01 * m22
-    k02 = m01 * m12 - m02 * m11
-    k10 = m12 * m20 - m10 * m22
-    k11 = m00 * m22 - m02 * m20
-    k12 = m02 * m10 - m00 * m12
-    k20 = m10 * m21 - m11 * m20
-    k21 = m01 * m20 - m00 * m21
-    k22 = m00 * m11 - m01 * m10
-    det = m00 * k00 + m01 * k10 + m02 * k20
-    big = 0.0
-    for p in range(3):
-        for q in range(3):
-            big = max(big, abs(M[p, q]))
-    if big == 0.0 or det == 0.0 or not math.isfinite(det):
-        return 0.0
-    r = 1.0 / det
-    out[0, 0] = k00 * r
-    out[0, 1] = k01 * r
-    out[0, 2] = k02 * r
-    out[1, 0] = k10 * r
-    out[1, 1] = k11 * r
-    out[1, 2] = k12 * r
-    out[2, 0] = k20 * r
-    out[2, 1] = k21 * r
-    out[2, 2] = k22 * r
-    return abs(det) / (big * big * big)
+@_jit_helper
+def _row_terms(f, t1, t2, t3, t4):
+    """f + t1 - t2 - t3 - t4 and |t1| + |t2| + |t3| + |t4| (one component of a continuity row)."""
+    return f + (t1 - t2 - t3 - t4), abs(t1) + abs(t2) + abs(t3) + abs(t4)
 
 
 @_jit
-def block_thomas(L, D, U, F, X, Cp, dp):
-    """Solve the block-tridiagonal system L[k] X[k-1] + D[k] X[k] + U[k] X[k+1] = F[k] (3x3 blocks) in
-    O(n) by block LU without pivoting between blocks. Cp (n, 3, 3), dp (n, 3) are work arrays.
+def spline_table(times, R, dx, h, W, Jr, Jinv, exact, table, wb, w):
+    """The evaluation table (n, TABLE_WIDTH) of an orientation spline and its waypoint rates, in one
+    pass: rows ``t_j, h_j, R_j (9), dx_j, h_j v0_j, h_j v1_j`` (the last ``t_N, 0, R_N, 0``), where
+    ``v0_j, v1_j`` are the chart rates ``x'`` at both ends of segment j: with ``exact``, W holds the body
+    rates ``w_k`` and ``v0_j = w_j``, ``v1_j = J_r(dx_j)^-1 w_{j+1}``; otherwise W holds the chart
+    rates ``xdot`` shared by consecutive charts (``v0_j = xdot_j``, ``v1_j = xdot_{j+1}``).
 
-    Returns the smallest relative pivot |det S| / max|S|^3 met (0: breakdown; the caller falls back to
-    a pivoted banded solve).
+    wb (n, 3): the true body rate at each waypoint (``v0_j``, and ``J_r(dx) v1`` at the last), w (n, 3):
+    the world one ``R_k wb_k``. The sampler evaluates each segment in its local time from the table
+    (see :func:`eval_spline`), so knots hold to rounding for any durations.
     """
-    n = F.shape[0]
-    S = np.empty((3, 3))
-    Si = np.empty((3, 3))
-    r = np.empty(3)
-    worst = np.inf
+    n = times.shape[0]
+    for j in range(n):
+        table[j, 0] = times[j]
+        for p in range(3):
+            for q in range(3):
+                table[j, 2 + 3 * p + q] = R[j, p, q]
+        if j == n - 1:
+            table[j, 1] = 0.0
+            for c in range(11, TABLE_WIDTH):
+                table[j, c] = 0.0
+            break
+        hj = h[j]
+        table[j, 1] = hj
+        for p in range(3):
+            if exact:
+                v1 = Jinv[j, p, 0] * W[j + 1, 0] + Jinv[j, p, 1] * W[j + 1, 1] + Jinv[j, p, 2] * W[j + 1, 2]
+            else:
+                v1 = W[j + 1, p]
+            table[j, 11 + p] = dx[j, p]
+            table[j, 14 + p] = hj * W[j, p]
+            table[j, 17 + p] = hj * v1
+            wb[j, p] = W[j, p]
+    m = n - 2  # the last waypoint: the left limit J_r(dx_m) v1_m
+    v0, v1, v2 = W[n - 1, 0], W[n - 1, 1], W[n - 1, 2]
+    if exact:
+        v0, v1, v2 = (
+            Jinv[m, 0, 0] * v0 + Jinv[m, 0, 1] * v1 + Jinv[m, 0, 2] * v2,
+            Jinv[m, 1, 0] * v0 + Jinv[m, 1, 1] * v1 + Jinv[m, 1, 2] * v2,
+            Jinv[m, 2, 0] * v0 + Jinv[m, 2, 1] * v1 + Jinv[m, 2, 2] * v2,
+        )
+    for p in range(3):
+        wb[n - 1, p] = Jr[m, p, 0] * v0 + Jr[m, p, 1] * v1 + Jr[m, p, 2] * v2
     for k in range(n):
         for p in range(3):
-            r[p] = F[k, p]
-            for q in range(3):
-                S[p, q] = D[k, p, q]
-        if k > 0:
-            for p in range(3):
-                for q in range(3):
-                    S[p, q] -= (
-                        L[k, p, 0] * Cp[k - 1, 0, q]
-                        + L[k, p, 1] * Cp[k - 1, 1, q]
-                        + L[k, p, 2] * Cp[k - 1, 2, q]
-                    )
-                r[p] -= L[k, p, 0] * dp[k - 1, 0] + L[k, p, 1] * dp[k - 1, 1] + L[k, p, 2] * dp[k - 1, 2]
-        piv = _inv3(S, Si)
-        if piv < worst:
-            worst = piv
-        if piv < 1e-14:
-            return 0.0
-        for p in range(3):
-            dp[k, p] = Si[p, 0] * r[0] + Si[p, 1] * r[1] + Si[p, 2] * r[2]
-            for q in range(3):
-                Cp[k, p, q] = Si[p, 0] * U[k, 0, q] + Si[p, 1] * U[k, 1, q] + Si[p, 2] * U[k, 2, q]
-    for p in range(3):
-        X[n - 1, p] = dp[n - 1, p]
-    for k in range(n - 2, -1, -1):
-        for p in range(3):
-            X[k, p] = dp[k, p] - (
-                Cp[k, p, 0] * X[k + 1, 0] + Cp[k, p, 1] * X[k + 1, 1] + Cp[k, p, 2] * X[k + 1, 2]
-            )
-    return worst
-
-
-@_jit
-def matvec_batch(M, v, out):
-    """out[i] = M[i] @ v[i] for M (n, 3, 3), v (n, 3)."""
-    for i in range(M.shape[0]):
-        for p in range(3):
-            out[i, p] = M[i, p, 0] * v[i, 0] + M[i, p, 1] * v[i, 1] + M[i, p, 2] * v[i, 2]
-
-
-@_jit
-def matTvec_batch(M, v, out):
-    """out[i] = M[i]^T @ v[i] for M (n, 3, 3), v (n, 3)."""
-    for i in range(M.shape[0]):
-        for p in range(3):
-            out[i, p] = M[i, 0, p] * v[i, 0] + M[i, 1, p] * v[i, 1] + M[i, 2, p] * v[i, 2]
+            w[k, p] = R[k, p, 0] * wb[k, 0] + R[k, p, 1] * wb[k, 1] + R[k, p, 2] * wb[k, 2]
 
 
 # ----------------------------------------------------------------------------------------------------
 # The kernels a first build and sample compile, for the one notice a cold cache gives
 # (planner._numba_cache.announce, called by the spline constructors); the compile times together as
-# measured by bench_orientation's cold first call on the project's 2-core machine.
+# measured with numba's compile events on an empty NUMBA_CACHE_DIR on the project's 2-core machine
+# (2026-12-15: 5.2 s for these 7 kernels, the first build and sample 5.7 s of CPU; before, 5.1 s for
+# 10 kernels).
 
 SPLINE_KERNELS = (
     rotation_check,
     project_batch,
     relative_logs,
-    jr_inv_batch,
-    jr_batch,
-    segment_coefficients,
+    segment_jacobians,
     exact_system,
-    block_thomas,
-    matvec_batch,
+    spline_table,
     eval_spline,
 )
-SPLINE_COMPILE_SECONDS = 6.0
+SPLINE_COMPILE_SECONDS = 5.5
 POSITION_KERNELS = (eval_position,)
 POSITION_COMPILE_SECONDS = 0.5

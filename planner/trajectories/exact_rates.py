@@ -4,9 +4,11 @@ The unknowns are the body angular velocities ``W = (w_0 .. w_{n-1})`` ``(n, 3)``
 waypoints; the equations ``F(W) = 0`` are the continuity of the true angular acceleration at every
 interior waypoint plus the two end rows (module docstring of :mod:`planner.trajectories.orientation`).
 ``F`` is the sum of a linear part and a term ``q`` quadratic in the rates; its Jacobian is
-block-tridiagonal (3x3 blocks), so every step below costs O(n): one compiled evaluation
-(``_kernels.exact_system``), one block-Thomas solve (pivoted ``solve_banded`` if a pivot breaks down) and,
-for the trust region, two block matrix-vector products.
+block-tridiagonal (3x3 blocks), so every step below costs O(n): one compiled pass
+(``_kernels.exact_system``: the residual, the Jacobian blocks and their block-Thomas elimination row by
+row, then the back substitution; pivoted ``solve_banded`` if a pivot breaks down) and, for the trust
+region, two block matrix-vector products. Where Newton's quadratic rate predicts that a trial point
+converges, it is evaluated without the factorization (the same iterates, one factorization less).
 
 Strategies, in order, each started only if the previous one failed, within one iteration budget
 (``max_iterations`` counts every linear solve):
@@ -61,6 +63,10 @@ TRUST_REGION_STEPS = 100
 CORRECTOR_TOLERANCE = 1e-6
 """Relative residual an intermediate continuation point is solved to."""
 
+PREDICTION_MARGIN = 1e3
+"""Factor by which Newton's predicted next residual must undercut ``tol`` for the last trial to be
+evaluated without factorizing (a speed choice only: the iterates are the same either way)."""
+
 
 @dataclass(frozen=True, eq=False)
 class ExactRates:
@@ -75,61 +81,118 @@ class ExactRates:
 
 
 class _System:
-    """The exact continuity system at fixed waypoints: residual, Jacobian blocks and O(n) solves."""
+    """The exact continuity system at fixed waypoints: residual, Jacobian blocks and O(n) solves.
 
-    def __init__(self, dx, h, Jr, Jinv, wb_start, wb_end):
+    Every :meth:`evaluate` with ``jac`` also solves for the Newton step at that point in the same
+    compiled pass (block-Thomas fused with the assembly, the blocks never stored unless
+    :attr:`keep_blocks`, which the trust region's products with ``G`` need); :meth:`newton_step`
+    hands it out.
+    """
+
+    keep_blocks = False
+
+    def __init__(self, dx, h, Jr, Jinv, wb_start, wb_end, cf=None):
         n = dx.shape[0] + 1
         self.n = n
-        self.args = (dx, h, Jr, Jinv)
+        if cf is None:
+            cf = np.empty((n - 1, 3))
+            _k.segment_coefficients(dx, cf)
+        self.args = (dx, h, Jr, Jinv, cf)
+        self._ih = 1.0 / h  # the kernel's reciprocal durations, the same values it used to divide out
         self.nat_s = wb_start is None
         self.nat_e = wb_end is None
-        self.ws = np.zeros(3) if self.nat_s else np.ascontiguousarray(wb_start, dtype=float)
-        self.we = np.zeros(3) if self.nat_e else np.ascontiguousarray(wb_end, dtype=float)
-        self.cf = np.empty((n - 1, 3))
-        _k.segment_coefficients(dx, self.cf)
+        self.ends = np.zeros((2, 3))
+        if not self.nat_s:
+            self.ends[0] = wb_start
+        if not self.nat_e:
+            self.ends[1] = wb_end
         self.F = np.empty((n, 3))
-        self.L = np.empty((n, 3, 3))
+        self.Q = np.empty((n, 3))  # the quadratic term per row (evaluate(..., quad=True))
+        self.X = np.empty((n, 3))  # G^-1 F at the last evaluation with jac
+        self.Z = np.empty((n, 3))  # G^-1 Q at the last evaluation with jac and quad
+        self.L = np.empty((n, 3, 3))  # written only with keep_blocks (or for the banded fallback)
         self.D = np.empty((n, 3, 3))
         self.U = np.empty((n, 3, 3))
         self._Cp = np.empty((n, 3, 3))
         self._dp = np.empty((n, 3))
-        # scales of the trust region: c_k [s] (rates -> angles), r_k [s^2] (rows -> angles)
-        ih = 1.0 / h
-        inv = np.zeros(n)
-        inv[:-1] += ih
-        inv[1:] += ih
-        inv2 = np.zeros(n)
-        inv2[:-1] += ih * ih
-        inv2[1:] += ih * ih
-        self.c = 1.0 / inv
-        self.r = 1.0 / inv2
-        if not self.nat_s:
-            self.r[0] = self.c[0]
-        if not self.nat_e:
-            self.r[-1] = self.c[-1]
-        self.fixed = np.zeros(n, dtype=bool)
-        self.fixed[0] = not self.nat_s
-        self.fixed[-1] = not self.nat_e
+        self._step_ok = False
+        self._scales: tuple[np.ndarray, np.ndarray] | None = None
 
-    def evaluate(self, W: np.ndarray, s: float = 1.0, jac: bool = True) -> float:
-        """Fill F (and the blocks of G = -dF/dW) at W for the homotopy parameter s; return the
-        relative residual (inf when not finite)."""
-        dx, h, Jr, Jinv = self.args
-        res, scale = _k.exact_system(
-            W, dx, h, Jr, Jinv, self.cf, self.nat_s, self.nat_e, self.ws, self.we,
-            self.F, self.L, self.D, self.U, jac, s,
+    def _scale_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """The scales of the trust region and the continuation, c_k [s] (rates -> angles) and r_k
+        [s^2] (rows -> angles), from the adjacent durations (computed on first use: Newton alone
+        needs neither)."""
+        if self._scales is None:
+            n, h = self.n, self.args[1]
+            ih = 1.0 / h
+            inv = np.zeros(n)
+            inv[:-1] += ih
+            inv[1:] += ih
+            inv2 = np.zeros(n)
+            inv2[:-1] += ih * ih
+            inv2[1:] += ih * ih
+            c = 1.0 / inv
+            r = 1.0 / inv2
+            if not self.nat_s:
+                r[0] = c[0]
+            if not self.nat_e:
+                r[-1] = c[-1]
+            self._scales = (c, r)
+        return self._scales
+
+    @property
+    def c(self) -> np.ndarray:
+        """Column scales c_k [s] (see :meth:`_scale_arrays`)."""
+        return self._scale_arrays()[0]
+
+    @property
+    def r(self) -> np.ndarray:
+        """Row scales r_k [s^2] (see :meth:`_scale_arrays`)."""
+        return self._scale_arrays()[1]
+
+    def _run(self, W: np.ndarray, s: float, mode: int, X: np.ndarray) -> tuple[float, float, float]:
+        dx, _, Jr, Jinv, cf = self.args
+        return _k.exact_system(
+            W, dx, self._ih, Jr, Jinv, cf, self.nat_s, self.nat_e, self.ends, s, mode,
+            self.F, self.Q, X, self.L, self.D, self.U, self._Cp, self._dp,
         )  # fmt: skip
+
+    def evaluate(self, W: np.ndarray, s: float = 1.0, jac: bool = True, quad: bool = False) -> float:
+        """Fill F at W for the homotopy parameter s and, with ``jac``, the Newton step G^-1 F (G =
+        -dF/dW; with ``quad`` also Q, the quadratic term, and G^-1 Q); return the relative residual
+        (inf when not finite). Where block-Thomas meets a tiny pivot, the step comes from the pivoted
+        banded solve of the blocks."""
+        mode = (_k.SYSTEM_JACOBIAN if jac else 0) | (_k.SYSTEM_QUADRATIC if quad else 0)
+        if self.keep_blocks:
+            mode |= _k.SYSTEM_BLOCKS
+        res, scale, pivot = self._run(W, s, mode, self.X)
+        if jac:
+            ok = pivot > 0.0  # the kernel checks that X is finite
+            if ok and quad:  # G^-1 Q: the same factors again, with Q as the right-hand side
+                ok = self._run(W, s, _k.SYSTEM_JACOBIAN | _k.SYSTEM_SOLVE_Q, self.Z)[2] > 0.0
+            if not ok:  # the blocks, then scipy's pivoted banded solve
+                if not self.keep_blocks:
+                    self._run(W, s, _k.SYSTEM_BLOCKS | (_k.SYSTEM_QUADRATIC if quad else 0), self.X)
+                self.X[:] = _solve_block_banded(self.L, self.D, self.U, self.F)
+                if quad:
+                    self.Z[:] = _solve_block_banded(self.L, self.D, self.U, self.Q)
+                ok = bool(np.isfinite(self.X).all()) and (not quad or bool(np.isfinite(self.Z).all()))
+            self._step_ok = ok
         if not (math.isfinite(res) and math.isfinite(scale)):
             return math.inf
         return res / scale if scale > 0.0 else 0.0
 
     def newton_step(self, out: np.ndarray) -> bool:
-        """out = G^-1 F (so that W + out zeroes the linearised F); False if not finite."""
-        if _k.block_thomas(self.L, self.D, self.U, self.F, out, self._Cp, self._dp) == 0.0 or not (
-            np.isfinite(out).all()
-        ):
-            out[:] = _solve_block_banded(self.L, self.D, self.U, self.F)
-        return bool(np.isfinite(out).all())
+        """out = G^-1 F at the last evaluation with ``jac`` (so that W + out zeroes the linearised F);
+        False if not finite."""
+        out[:] = self.X
+        return self._step_ok
+
+    def take_step(self, buffer: np.ndarray) -> tuple[np.ndarray, bool]:
+        """:meth:`newton_step` without the copy: returns the step's own array (and whether it is
+        finite), taking ``buffer`` (same shape) as the array the next evaluation solves into."""
+        step, self.X = self.X, buffer
+        return step, self._step_ok
 
     def G(self, x: np.ndarray) -> np.ndarray:
         """G x for x (n, 3)."""
@@ -217,49 +280,57 @@ def _newton(system, W, s, tol, budget, max_steps, memory=None) -> tuple[float, b
         budget.note(system, W, rel)
     history = [rel]
     step = np.empty_like(W)
-    W_old = np.empty_like(W)
-    for _ in range(max_steps):
-        if rel <= tol:
-            return rel, True
-        if not (math.isfinite(rel) and budget.spend() and system.newton_step(step)):
-            return rel, False
-        W_old[:] = W
-        ref = max(history[-memory:])
-        lam = 1.0
-        while True:
-            W[:] = W_old + lam * step
-            rel_new = system.evaluate(W, s)
-            if rel_new < (1.0 - 1e-4 * lam) * ref or rel_new <= tol or lam < 1e-6:
-                break
-            lam *= 0.5
-        if not rel_new < ref:
-            W[:] = W_old
-            system.evaluate(W, s)
-            return rel, False
-        rel = rel_new
-        history.append(rel)
-        if s == 1.0:
-            budget.note(system, W, rel)
-    return rel, rel <= tol
-
-
-def _quadratic(system, W) -> np.ndarray:
-    """q(W) stacked per row (the s-derivative of -F_s): F_0(W) - F_1(W)."""
-    system.evaluate(W, 0.0, False)
-    F0 = system.F.copy()
-    system.evaluate(W, 1.0, False)
-    return F0 - system.F
+    cur, trial = W, np.empty_like(W)  # the current point and the trial (swapped on acceptance)
+    try:
+        for _ in range(max_steps):
+            if rel <= tol:
+                return rel, True
+            if not (math.isfinite(rel) and budget.spend()):
+                return rel, False
+            step, ok = system.take_step(step)
+            if not ok:
+                return rel, False
+            ref = max(history[-memory:])
+            # where Newton's quadratic rate (the next residual ~ rel^3 / previous^2) predicts
+            # convergence with a margin, the trial is evaluated without the factorization for the
+            # step after it (done below if the prediction fails): the same iterates, one
+            # factorization less
+            last = len(history) > 1 and rel**3 * PREDICTION_MARGIN <= tol * history[-2] ** 2
+            lam = 1.0
+            while True:
+                if lam == 1.0:
+                    np.add(cur, step, out=trial)  # the full step: cur + 1.0 step, the same bits
+                else:
+                    np.multiply(step, lam, out=trial)
+                    trial += cur  # cur + lam step
+                rel_new = system.evaluate(trial, s, jac=not last)
+                if rel_new < (1.0 - 1e-4 * lam) * ref or rel_new <= tol or lam < 1e-6:
+                    break
+                lam *= 0.5
+                last = False
+            if not rel_new < ref:
+                system.evaluate(cur, s)
+                return rel, False
+            cur, trial = trial, cur
+            if last and rel_new > tol:  # the prediction failed: the step from here needs the factors
+                system.evaluate(cur, s)
+            rel = rel_new
+            history.append(rel)
+            if s == 1.0:
+                budget.note(system, cur, rel)
+        return rel, rel <= tol
+    finally:
+        if cur is not W:  # the result in the caller's array
+            W[:] = cur
 
 
 def _tangent(system, W, s, c, orient, budget) -> tuple[np.ndarray, float] | None:
     """Unit tangent (tW, ts) of the path F_s(W) = 0 at (W, s), in the norm |W / c|^2 + s^2, oriented
     along ``orient`` (or towards increasing s)."""
-    Q = _quadratic(system, W)
-    system.evaluate(W, s)
-    system.F[:] = Q
-    z = np.empty_like(W)
-    if not (budget.spend() and system.newton_step(z)):  # z = G^-1 q; the tangent is (-ts z, ts)
+    system.evaluate(W, s, quad=True)
+    if not (budget.spend() and system._step_ok):  # z = G^-1 q; the tangent is (-ts z, ts)
         return None
+    z = system.Z.copy()
     ts = 1.0 / math.sqrt(1.0 + float(np.sum((z / c) ** 2)))
     tW = -ts * z
     if orient is None:
@@ -276,15 +347,14 @@ def _corrector(system, W, s, tangent, c, budget, max_steps) -> tuple[float, bool
     a = np.empty_like(W)
     z = np.empty_like(W)
     for _ in range(max_steps):
-        Q = _quadratic(system, W)
-        rel = system.evaluate(W, s)
+        rel = system.evaluate(W, s, quad=True)  # F, Q, a = G^-1 F and z = G^-1 Q in one pass
         if rel <= CORRECTOR_TOLERANCE:
             return s, True
         if not (math.isfinite(rel) and budget.spend() and system.newton_step(a)):
             return s, False
-        system.F[:] = Q
-        if not (budget.spend() and system.newton_step(z)):
+        if not budget.spend():  # the second right-hand side counts as a linear solve of its own
             return s, False
+        z[:] = system.Z
         # F_s(W + dW) ~ F - G dW - q ds = 0  ->  dW = a - ds z;  the plane: <tW, W + dW - W_pred>_c + ts (...)
         plane = float(np.sum(tW * (W - W_pred) / (c * c))) + ts * (s - s_pred)
         den = ts - float(np.sum(tW * z / (c * c)))
@@ -332,6 +402,14 @@ def _dogleg(system, W, tol, budget, max_steps) -> bool:
     """Powell's dogleg trust region on |r F|^2 / 2 in the scaled rates u = W / c (W in place)."""
     c = system.c[:, None]
     r = system.r[:, None]
+    system.keep_blocks = True  # products with G and G^T below
+    try:
+        return _dogleg_steps(system, W, tol, budget, max_steps, c, r)
+    finally:
+        system.keep_blocks = False
+
+
+def _dogleg_steps(system, W, tol, budget, max_steps, c, r) -> bool:
     rel = system.evaluate(W)
     budget.note(system, W, rel)
     f = r * system.F
@@ -391,25 +469,29 @@ def _dogleg_point(su_n, su_c, g, radius) -> np.ndarray:
     return su_c + t * d
 
 
-def solve_exact_rates(dx, h, Jr, Jinv, wb_start, wb_end, tol: float, max_iterations: int) -> ExactRates:
+def solve_exact_rates(
+    dx, h, Jr, Jinv, wb_start, wb_end, tol: float, max_iterations: int, cf=None
+) -> ExactRates:
     """Solve the exact continuity system for the waypoint body rates (see the module docstring).
 
     Args:
         dx: segment rotation vectors ``(n-1, 3)`` [rad]; h: durations ``(n-1,)`` [s]; Jr, Jinv: ``J_r(dx)``
             and its inverse ``(n-1, 3, 3)``; wb_start, wb_end: given body end rates ``(3,)`` [rad/s] or
             None (natural end); tol: relative residual accepted; max_iterations: linear solves allowed
-            after the start.
+            after the start; cf: ``(b, da, db)`` at ``|dx|`` ``(n-1, 3)``, computed when None
+            (:func:`planner._kernels.segment_jacobians` gives it with ``Jr`` and ``Jinv``).
 
     Raises:
         ConvergenceError: no strategy reached ``tol``; the message gives the smallest relative residual
             reached, where it is largest (which waypoint, which segments) and the strategies tried.
     """
-    system = _System(dx, h, Jr, Jinv, wb_start, wb_end)
+    system = _System(dx, h, Jr, Jinv, wb_start, wb_end, cf)
     n = system.n
     W = np.zeros((n, 3))
     step = np.empty((n, 3))
-    # the start: the solution of the linear part, one Newton step from W = 0 (where dq/dW vanishes)
-    system.evaluate(W, 1.0)
+    # the start: the solution of the linear part, one Newton step from W = 0, where q and dq/dW vanish
+    # (so the system at s = 0 is the same, and skips computing them)
+    system.evaluate(W, 0.0)
     if system.newton_step(step):
         W += step
     linear = W.copy()

@@ -178,6 +178,18 @@ def _make_sample(t, scalar, R, w, wd, wb, wdb) -> OrientationSample:
     )
 
 
+# The kernel as called by sample(t) for one time: numba's dispatcher until a spline is built in this
+# process, then its compiled entry point (no type dispatch; the arguments are built here with its
+# signature). Module-level, not per instance, so that splines stay picklable.
+_kernel: Any = _k.eval_spline
+
+
+def _use_entry_points() -> None:
+    global _kernel
+    if _kernel is _k.eval_spline:
+        _kernel = _k.entry_point(_k.eval_spline, _k.EVAL_SPLINE_SIGNATURE)
+
+
 def _readonly(a: np.ndarray) -> np.ndarray:
     a = a.view()
     a.flags.writeable = False
@@ -271,36 +283,29 @@ class OrientationSpline(TimeSpan):
         # body-frame end rates
         wb_start = None if w_start is None else R[0].T @ w_start
         wb_end = None if w_end is None else R[-1].T @ w_end
+        Jr = np.empty((n - 1, 3, 3))
         Jinv = np.empty((n - 1, 3, 3))
-        _k.jr_inv_batch(dx, Jinv)
+        cf = np.empty((n - 1, 3))
+        _k.segment_jacobians(dx, Jr, Jinv, cf)
         if method == "linear":
-            xdot = self._solve_linear(dx, h, Jinv, wb_start, wb_end)
-            v0 = np.ascontiguousarray(xdot[:-1])
-            v1 = np.ascontiguousarray(xdot[1:])
+            W = self._solve_linear(dx, h, Jinv, wb_start, wb_end)  # the chart rates xdot
             self.iterations = 0
             self.residual = 0.0
             self.solver: str | None = None
         else:
-            Jr = np.empty((n - 1, 3, 3))
-            _k.jr_batch(dx, Jr)
-            sol = solve_exact_rates(dx, h, Jr, Jinv, wb_start, wb_end, tol, int(max_iterations))
+            sol = solve_exact_rates(dx, h, Jr, Jinv, wb_start, wb_end, tol, int(max_iterations), cf)
             W, self.iterations, self.residual = sol.rates, sol.iterations, sol.residual
             self.solver = sol.strategy
-            v0 = np.ascontiguousarray(W[:-1])
-            v1 = np.empty((n - 1, 3))
-            _k.matvec_batch(Jinv, np.ascontiguousarray(W[1:]), v1)
-        self._table = _segment_table(t, R, dx, h, v0, v1)
+        # the evaluation table and the true body and world rates at each waypoint (right limit: the
+        # segment starting there; the last one: left limit), in one pass
+        self._table = np.empty((n, _k.TABLE_WIDTH))
+        self._wb = np.empty((n, 3))
+        self._w = np.empty((n, 3))
+        exact = method == "exact"
+        _k.spline_table(t, R, dx, h, np.ascontiguousarray(W), Jr, Jinv, exact, self._table, self._wb, self._w)
         self._span = (float(t[0]), float(t[-1]))
-        # true body rate at each waypoint: right limit (segment starting there), last: left limit
-        wb = np.empty((n, 3))
-        wb[:-1] = v0
-        Jr_last = np.empty((1, 3, 3))
-        _k.jr_batch(np.ascontiguousarray(dx[-1:]), Jr_last)
-        wb[-1] = Jr_last[0] @ v1[-1]
-        self._wb = wb
-        w_world = np.empty((n, 3))
-        _k.matvec_batch(R, wb, w_world)
-        self._w = w_world
+        self._hold = self._extrapolate == "hold"
+        _use_entry_points()
 
     # -- solvers ---------------------------------------------------------------------------------
 
@@ -365,18 +370,17 @@ class OrientationSpline(TimeSpan):
             InputError: a non-finite time, a time outside the range without ``extrapolate="hold"``, or
                 bad ``out`` buffers or ``workers``.
         """
-        table = self._table
         if type(t) is float and extrapolate is _UNSET and out is None:  # the 1 kHz path
-            hold = self._extrapolate is not None  # "hold" (checked at construction)
             t0, tN = self._span
+            hold = self._hold
             if not (t0 <= t <= tN) and not (hold and math.isfinite(t)):
                 _query_times(t, t0, tN, hold)  # raises with the message
-            R = np.empty((1, 3, 3))
-            V = np.empty((4, 1, 3))  # omega, omegadot, and the body ones: one block
-            _k.eval_spline(np.array((t,)), table, hold, 0, R, V)
-            R.setflags(write=False)
-            V.setflags(write=False)  # views taken from here on are read-only too
-            return orientation_sample_fast(t, R[0], V[0, 0], V[1, 0], V[2, 0], V[3, 0])
+            blk = np.empty((8, 3))  # rotation (3 rows), omega, omegadot, their body versions; the time
+            blk[7, 0] = t
+            _kernel(blk[7], self._table, hold, 0, blk, blk, 3, 1, 4)
+            blk.setflags(write=False)  # views taken from here on are read-only too
+            return orientation_sample_fast(t, blk)
+        table = self._table
         ex = self._extrapolate if extrapolate is _UNSET else check_extrapolate(extrapolate)
         hold = ex == "hold"
         tq, scalar = _query_times(t, table[0, 0], table[-1, 0], hold)
@@ -384,25 +388,27 @@ class OrientationSpline(TimeSpan):
         if scalar:
             if out is not None:
                 raise InputError("out= buffers are for a batch of times, got a scalar t", item="out")
-            return self._sample_one(float(tq[0]), tq, hold)
+            return self._sample_one(float(tq[0]), hold)
         if out is None:
             R, V = np.empty((m, 3, 3)), np.empty((2, m, 3))
         else:
             R, V = _s.check_out(out, m, ("rotation", "rates"), ((m, 3, 3), (2, m, 3)))
         # a batch derives its body rates lazily (R^T omega) on first access: less memory to fill
-        _s.run_chunked(_k.eval_spline, tq, (table, hold), (R, V), _s.check_workers(workers, m))
+        if m:
+            outs = (R.reshape(3 * m, 3), V.reshape(2 * m, 3), 0, m, 2)  # the same memory, 2-D
+            _s.run_chunked(_k.eval_spline, tq, (table, hold), outs, _s.check_workers(workers, m))
         if out is not None:
             R, V = _readonly(R), _readonly(V)
         none = np.empty((0, 3))
         return _make_sample(tq, scalar, R, V[0], V[1], none, none)
 
-    def _sample_one(self, t: float, tq: np.ndarray, hold: bool) -> OrientationSample:
-        R = np.empty((1, 3, 3))
-        V = np.empty((4, 1, 3))  # omega, omegadot, and the body ones: one block
-        _k.eval_spline(tq, self._table, hold, 0, R, V)
-        R.setflags(write=False)
-        V.setflags(write=False)  # views taken from here on are read-only too
-        return orientation_sample_fast(t, R[0], V[0, 0], V[1, 0], V[2, 0], V[3, 0])
+    def _sample_one(self, t: float, hold: bool) -> OrientationSample:
+        """One checked time: the compiled scalar kernel into one (7, 3) block."""
+        blk = np.empty((8, 3))
+        blk[7, 0] = t
+        _kernel(blk[7], self._table, hold, 0, blk, blk, 3, 1, 4)
+        blk.setflags(write=False)
+        return orientation_sample_fast(t, blk)
 
     @staticmethod
     def empty_buffers(m: int) -> tuple[np.ndarray, np.ndarray]:
@@ -449,24 +455,6 @@ class OrientationSpline(TimeSpan):
             f"OrientationSpline(n={len(self)}, t=[{self._times[0]:g}, {self._times[-1]:g}] s, "
             f"method={self._method!r}{it})"
         )
-
-
-def _segment_table(times, R, dx, h, v0, v1) -> np.ndarray:
-    """The evaluation table (n, ``_kernels.TABLE_WIDTH``): per knot ``t_j, h_j, R_j, dx_j, h_j v0_j,
-    h_j v1_j`` (last row ``t_N, 0, R_N, 0``), where ``v0_j, v1_j`` are the chart rates ``x'`` at both
-    ends of segment ``j``. The sampler evaluates each segment in its local time ``u = (t - t_j) / h_j``
-    from these (see :func:`planner._kernels.eval_spline`), so knots hold to rounding for any durations."""
-    n = times.shape[0]
-    table = np.empty((n, _k.TABLE_WIDTH))
-    table[:, 0] = times
-    table[:-1, 1] = h
-    table[:, 2:11] = R.reshape(n, 9)
-    table[:-1, 11:14] = dx
-    np.multiply(h[:, None], v0, out=table[:-1, 14:17])
-    np.multiply(h[:, None], v1, out=table[:-1, 17:20])
-    table[-1, 1] = 0.0
-    table[-1, 11:] = 0.0
-    return table
 
 
 def _as_quaternions(quaternions) -> np.ndarray:
