@@ -194,8 +194,10 @@ def test_without_daqp_general_rows_go_to_osqp_exactly(ur5, home, monkeypatch):
     q, v0, sample = far_tick(ur5, home)
     wall = LinearLimit([g], [h], name="wall")
     with_daqp = DifferentialIK(ur5, limits=[wall]).step(q, v0, sample, DT)
-    without = [s for s in qpsolvers.available_solvers if s != "daqp"]
-    monkeypatch.setattr(qpsolvers, "available_solvers", without)
+    from planner.ik import backends
+
+    real = backends.installed
+    monkeypatch.setattr(backends, "installed", lambda name: name != "daqp" and real(name))
     ik = DifferentialIK(ur5, limits=[wall])
     assert ik._general_backend.name == "osqp"
     v = ik.step(q, v0, sample, DT)

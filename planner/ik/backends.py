@@ -7,14 +7,17 @@ for ``min 1/2 x^T H x + c^T x`` s.t. ``lb <= x <= ub`` and, when given, ``G x <=
   active-set method; OSQP with the exact polish when DAQP is not installed) instead.
 - OSQP (:class:`OSQPBackend`) is set up once and updated in place with warm start; DAQP and quadprog
   are called directly; any other ``qpsolvers`` backend goes through ``qpsolvers.solve_problem``.
+
+``qpsolvers`` itself (about 0.8 s to import, with ``scipy.sparse``) is imported only where it is used:
+for a backend other than the three direct ones, and to list the installed backends in an error.
 """
 
 from __future__ import annotations
 
+import importlib.util
 from typing import Any
 
 import numpy as np
-import qpsolvers
 
 from planner import _numba_cache
 from planner.errors import InputError
@@ -31,9 +34,20 @@ BOX = "box"
 GENERAL_DEFAULT = "daqp"
 
 
+def installed(name: str) -> bool:
+    """Whether the QP solver ``name`` is installed. The direct backends (``osqp``, ``daqp``,
+    ``quadprog``) are found by their module, without importing ``qpsolvers``; any other name is looked
+    up in ``qpsolvers.available_solvers``."""
+    if name in _DIRECT:
+        return importlib.util.find_spec(name) is not None
+    import qpsolvers
+
+    return name in qpsolvers.available_solvers
+
+
 def general_default() -> str:
     """:data:`GENERAL_DEFAULT` if installed, else ``"osqp"`` (polished to the exact optimum as well)."""
-    return GENERAL_DEFAULT if GENERAL_DEFAULT in qpsolvers.available_solvers else "osqp"
+    return GENERAL_DEFAULT if installed(GENERAL_DEFAULT) else "osqp"
 
 
 class OSQPBackend:
@@ -345,6 +359,7 @@ class QpsolversBackend:
     def solve(self, H, c, lb, ub, G=None, h=None):
         import warnings
 
+        import qpsolvers
         from qpsolvers.warnings import SparseConversionWarning
 
         problem = qpsolvers.Problem(P=H.copy(), q=c.copy(), lb=lb.copy(), ub=ub.copy(),
@@ -373,11 +388,13 @@ def make_backend(name: str, n: int, options: dict[str, Any] | None = None, *, di
         InputError: ``name`` is not an installed ``qpsolvers`` backend (lists the installed ones).
     """
     key = str(name).lower()
-    installed = list(qpsolvers.available_solvers)
-    if key not in installed:
+    if not installed(key):
+        import qpsolvers
+
         raise InputError(
             f"unknown or uninstalled QP solver '{name}'; installed qpsolvers backends: "
-            f"{', '.join(sorted(installed))} (or '{BOX}', the compiled box-QP solver, the default)",
+            f"{', '.join(sorted(qpsolvers.available_solvers))} (or '{BOX}', the compiled box-QP solver, "
+            "the default)",
             item="solver",
         )
     opts = dict(options or {})

@@ -86,11 +86,10 @@ a deceleration within the acceleration limits, and :attr:`DifferentialIK.last_fa
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
-import qpsolvers
 
 from planner import _numba_cache
 from planner.checks import ROTATION_TOLERANCE
@@ -101,6 +100,9 @@ from planner.ik.backends import BOX, general_default, make_backend, solve_with_r
 from planner.ik.limits import AccelerationLimit, ConfigurationLimit, VelocityLimit
 from planner.ik.options import check_solver_options
 from planner.ik.tasks import FrameTask, OrientationTask, PositionTask, PostureTask
+
+if TYPE_CHECKING:  # imported where a Problem is built: qpsolvers costs about 0.8 s to import
+    import qpsolvers
 
 __all__ = ["LIMIT_TOLERANCE", "NEW_RUN_JUMP", "POSITION_MODES", "Binding", "DifferentialIK", "IKGains",
            "StaticSolution", "make_backend"]  # fmt: skip
@@ -676,6 +678,8 @@ class DifferentialIK:
         H = self._view(K.O_H, (nv, nv), buf, lay)
         c, lb, ub = (self._view(o, (nv,), buf, lay) for o in (K.O_C, K.O_LB, K.O_UB))
         G, h = (None, None) if rows is None else (rows[0].copy(), rows[1].copy())
+        import qpsolvers
+
         return qpsolvers.Problem(P=H.copy(), q=c.copy(), lb=lb.copy(), ub=ub.copy(), G=G, h=h)
 
     def build(self, q: Any, v_prev: Any, sample: Any, dt: float) -> qpsolvers.Problem:
