@@ -13,6 +13,15 @@ Two passes over the recorded configurations ``q (N, nq)``:
    (``certified``); otherwise the minimum lies between ``pair_lower`` (the smallest unchecked bound) and
    ``pair_min``, found on the stride and refined around its best.
 
+Before each mesh call, the distance of the meshes' **convex hulls** (coal's GJK, about 5 us against
+0.1-0.7 ms for a mesh pair) is a second lower bound: a hull contains its mesh, so the mesh distance is
+at least the hull distance. When that bound is above the pair's smallest mesh distance found so far
+(by more than both computations' tolerances, :data:`_HULL_MARGIN`), the mesh distance at that tick
+cannot be smaller, so the mesh call would not change any reported figure: the tick counts as checked
+without it. The minima, their times, the certified lower bounds and the witness points are exactly those
+of the same passes without the hulls (tested against them on seeded runs); ``mesh_checks`` counts
+the mesh calls actually made and ``approximation_error`` is measured on those.
+
 The approximation error of the fast representation is measured on the way: ``mesh - capsule`` at every
 checked (tick, pair), never negative up to coal's tolerance.
 
@@ -32,6 +41,10 @@ from planner.errors import InputError
 __all__ = ["Clearances", "clearances"]
 
 _MESH_TOLERANCE = 1e-6  # [m] coal's distance is exact to about this on these meshes
+# [m] how far above the best mesh distance a hull distance must be to skip the mesh call: coal's GJK
+# stops within its tolerance (1e-6, relative) of the hull distance, the mesh distance within
+# _MESH_TOLERANCE of its own; 1e-5 m plus 1e-5 relative covers both with a factor of ten
+_HULL_MARGIN = 1e-5
 
 
 @dataclass(frozen=True, eq=False)
@@ -48,7 +61,7 @@ class Clearances:
         certified: per pair, whether ``pair_min`` is the exact minimum over the ticks, ``(P,)`` bool.
         safety_distance: ``d_s`` [m] of the verdict.
         approximation_error: largest ``mesh - capsule`` distance over the checked ticks [m].
-        mesh_checks: number of mesh distance calls made.
+        mesh_checks: number of mesh distance calls made (the hull bound skips the others).
         relaxed_ticks: ticks whose collision rows were relaxed by the QP's slack (0 if unknown).
         closest_points: the mesh witness points ``(2, 3)`` [m] of the closest pair at its closest
             approach (on body A, on body B), or None.
@@ -211,6 +224,20 @@ def mesh_scene(robot: Any, limit: Any) -> tuple[Any, list[int]]:
     return gm, index
 
 
+def hull_scene(gm: Any) -> Any:
+    """A copy of the geometry model ``gm`` with every mesh (BVH) replaced by its convex hull (coal's
+    qhull), the other shapes and the collision pairs kept: its distances are lower bounds of ``gm``'s."""
+    import coal
+
+    hulls = gm.copy()
+    for obj in hulls.geometryObjects:
+        if isinstance(obj.geometry, coal.BVHModelBase):
+            mesh = obj.geometry.clone()
+            mesh.buildConvexHull(True, "Qt")
+            obj.geometry = mesh.convex
+    return hulls
+
+
 def clearances(
     robot: Any,
     limit: Any,
@@ -220,6 +247,7 @@ def clearances(
     first_checks: int = 20,
     samples: int = 200,
     relaxed_ticks: int = 0,
+    hulls: bool = True,
 ) -> Clearances:
     """Clearances of the run ``q (N, nq)`` at times ``t (N,)`` for the body pairs of ``limit``.
 
@@ -231,6 +259,8 @@ def clearances(
         samples: about this many more per pair on a regular stride of ticks (skipping ticks whose bound is
             above the smallest mesh distance found), then every tick within one stride of the best.
         relaxed_ticks: recorded by the loop, stored for the summary.
+        hulls: skip the mesh calls that the convex hulls' distances prove cannot change the result
+            (the same figures, see the module docstring; ``False`` makes every mesh call of the passes).
     """
     import pinocchio as pin
 
@@ -244,6 +274,8 @@ def clearances(
     gm, index = mesh_scene(robot, limit)
     gd = pin.GeometryData(gm)
     data = robot.model.createData()
+    hm = hull_scene(gm)
+    hd = pin.GeometryData(hm)
     pair_min, pair_time = np.full(P, np.inf), np.zeros(P)
     pair_lower, certified = np.full(P, np.inf), np.zeros(P, dtype=bool)
     err, checks = 0.0, 0
@@ -256,6 +288,11 @@ def clearances(
             if done[k] or caps[k, p] > pair_min[p] + _MESH_TOLERANCE:
                 return
             done[k] = True
+            if hulls and pair_min[p] < np.inf:
+                pin.updateGeometryPlacements(robot.model, data, hm, hd, q[k])
+                hull = float(pin.computeDistance(hm, hd, index[p]).min_distance)
+                if hull > pair_min[p] + _HULL_MARGIN * (1.0 + abs(hull)):
+                    return  # the mesh distance here is above pair_min: the mesh call cannot change it
             pin.updateGeometryPlacements(robot.model, data, gm, gd, q[k])
             dist = float(pin.computeDistance(gm, gd, index[p]).min_distance)
             checks += 1
@@ -277,6 +314,7 @@ def clearances(
     closest = None
     if P:
         p = int(np.argmin(pair_min))
+        gd = pin.GeometryData(gm)  # fresh: coal's cached guesses of earlier calls move the last bit
         pin.updateGeometryPlacements(robot.model, data, gm, gd, q[int(np.argmin(np.abs(t - pair_time[p])))])
         res = pin.computeDistance(gm, gd, index[p])
         closest = np.array([res.getNearestPoint1(), res.getNearestPoint2()], dtype=float)
