@@ -344,10 +344,6 @@ def _homogeneous(rotation: np.ndarray, position: np.ndarray) -> np.ndarray:
     return out
 
 
-def _js_quaternion(rotation: np.ndarray) -> list[float]:
-    return [float(v) for v in Rotation.from_matrix(rotation).as_quat()]
-
-
 def _start_local_server() -> tuple[subprocess.Popen, str, str]:
     """Start Meshcat's server in a subprocess listening on 127.0.0.1 only; returns (proc, zmq, web)."""
     proc = subprocess.Popen(
@@ -652,21 +648,29 @@ class RobotScene:
         model, data = self.visualizer.model, self.visualizer.data
         gmodel, gdata = self.visualizer.visual_model, self.visualizer.visual_data
         anim = Animation(default_framerate=fps)
-        link_paths = [f"{NODE_PATHS['robot']}/{g.name}" for g in gmodel.geometryObjects]
-        for i in frames:
-            frame = float((t[i] - t[0]) * fps)  # key time = frame / fps = t[i] - t[0]
+        paths = [f"{NODE_PATHS['robot']}/{g.name}" for g in gmodel.geometryObjects]
+        paths += [NODE_PATHS["tool"], NODE_PATHS["reference"]]
+        rotations = np.empty((len(frames), len(paths), 3, 3))
+        positions = np.empty((len(frames), len(paths), 3))
+        for row, i in enumerate(frames):
             pin.forwardKinematics(model, data, q[i])
             pin.updateFramePlacements(model, data)
             pin.updateGeometryPlacements(model, data, gmodel, gdata)
+            tool = data.oMf[self._tool_id]
+            poses = [(m.rotation, m.translation) for m in gdata.oMg] + [(tool.rotation, tool.translation)]
+            r_ref = tool.rotation if reference_rotation is None else np.asarray(reference_rotation[i])
+            p_ref = tool.translation if reference_position is None else np.asarray(reference_position[i])
+            for col, (r, p) in enumerate([*poses, (r_ref, p_ref)]):
+                rotations[row, col], positions[row, col] = r, p
+        # one scipy call for every key's quaternion (a call per key cost 0.15 ms, 0.25 s for the demo)
+        quats = Rotation.from_matrix(rotations.reshape(-1, 3, 3)).as_quat().reshape(*positions.shape[:2], 4)
+        for row, i in enumerate(frames):
+            frame = float((t[i] - t[0]) * fps)  # key time = frame / fps = t[i] - t[0]
             with anim.at_frame(self._viewer, frame) as f:
-                for gid, path in enumerate(link_paths):
-                    m = gdata.oMg[gid]
-                    self._key(f, path, m.rotation, m.translation)
-                tool = data.oMf[self._tool_id]
-                self._key(f, NODE_PATHS["tool"], tool.rotation, tool.translation)
-                r_ref = tool.rotation if reference_rotation is None else np.asarray(reference_rotation[i])
-                p_ref = tool.translation if reference_position is None else np.asarray(reference_position[i])
-                self._key(f, NODE_PATHS["reference"], r_ref, p_ref)
+                for col, path in enumerate(paths):
+                    node = f[path]
+                    node.set_property("position", "vector3", positions[row, col].tolist())
+                    node.set_property("quaternion", "quaternion", quats[row, col].tolist())
         self.display(q[0])
         if reference_rotation is not None or reference_position is not None:
             r0 = self.tool_pose(q[0])
@@ -677,12 +681,6 @@ class RobotScene:
             )
         self._viewer.set_animation(anim, play=play, repetitions=repetitions)
         return frames
-
-    @staticmethod
-    def _key(frame: Any, path: str, rotation: np.ndarray, position: np.ndarray) -> None:
-        node = frame[path]
-        node.set_property("position", "vector3", [float(v) for v in position])
-        node.set_property("quaternion", "quaternion", _js_quaternion(rotation))
 
     def static_html(self) -> str:
         """The scene (with its animation) as one self-contained HTML page that opens offline."""
