@@ -243,7 +243,8 @@ FIRST_CALL = textwrap.dedent(
 )
 
 # the stages of planner.cli.demo.run (the default demo: self-collision and the table on), timed one by
-# one; the background compile processes' CPU (cold cache) is its own row, read when they have exited
+# one; the child processes' CPU (the background compile on a cold cache, the PNG worker) is its own row,
+# read when they have exited
 DEMO_STAGES = textwrap.dedent(
     """
     import resource, time, sys
@@ -260,7 +261,9 @@ DEMO_STAGES = textwrap.dedent(
     from planner.validation.report import begin_run, format_summary, write_report
     from planner.validation.tracking import reference_for_robot, track
     from planner.viz import show_tracking
+    from planner.validation.plot_worker import PlotWorker
     T.append(("imports", now()))
+    plot_worker = PlotWorker()  # as the demo: a child imports matplotlib now, draws the PNGs later
     background = precompile.start(("collision",))  # as the demo
     waypoints = load_waypoints(demo_waypoints_path())
     robot = robots.load(waypoints.robot or "ur5")
@@ -272,22 +275,23 @@ DEMO_STAGES = textwrap.dedent(
     table = load_obstacles(demo_waypoints_path().with_name(DEMO_TABLE))
     args = build_parser().parse_args(["demo", "--out", sys.argv[1]])
     collision = collision_options(args, waypoints.obstacles or table)
-    result = track(robot, reference, q0=None, dt=0.001, solver="osqp", **collision)
+    result = track(robot, reference, q0=None, dt=0.001, solver=args.solver, **collision)
     T.append(("track (IK loop + clearances)", now()))
     out = Path(sys.argv[1])
     begin_run(out)
+    plot_worker.submit(result, out)
     summary = result.summary()
     scene = show_tracking(result, robot, reference=reference, fps=30.0, obstacles=collision["obstacles"])
     scene_path = scene.save_html(out / "scene.html")
     T.append(("scene (Meshcat html)", now()))
-    write_report(result, out, scene=scene, extra_files={"scene": scene_path})
+    write_report(result, out, scene=scene, extra_files={"scene": scene_path}, plot_worker=plot_worker)
     T.append(("report (npz, PNG, report.html)", now()))
     format_summary(summary)
     T.append(("summary", now()))
     for (_, (wa, ca)), (name, (wb, cb)) in zip(T, T[1:]):
         print(f"{name}={wb - wa}={cb - ca}")
     c = resource.getrusage(resource.RUSAGE_CHILDREN)
-    print(f"background compile (workers)=0={c.ru_utime + c.ru_stime}")
+    print(f"children (compile, PNG worker)=0={c.ru_utime + c.ru_stime}")
     """
 )
 

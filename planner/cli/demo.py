@@ -90,14 +90,24 @@ def check_flags(args: argparse.Namespace) -> float:
 
 
 def run(args: argparse.Namespace) -> int:
+    dt = check_flags(args)
+    if args.serve:
+        return _run(args, dt, None)
+    from planner.validation.plot_worker import PlotWorker
+
+    # the PNGs are drawn in a child process (matplotlib imported there while we plan and track, the
+    # figures drawn while we write the page and the scene); it is stopped if anything fails first
+    with PlotWorker() as plot_worker:
+        return _run(args, dt, plot_worker)
+
+
+def _run(args: argparse.Namespace, dt: float, plot_worker: Any) -> int:
     import robots
+    from planner.cli import precompile
     from planner.io.waypoints import load_waypoints
     from planner.validation.report import begin_run, write_report
     from planner.validation.tracking import reference_for_robot, reference_horizon, track
     from planner.viz import show_tracking
-
-    dt = check_flags(args)
-    from planner.cli import precompile
 
     # a cold cache: the collision kernels compile in a background process while we plan (and are
     # waited for before the first tick; an error while planning stops the process)
@@ -129,6 +139,8 @@ def run(args: argparse.Namespace) -> int:
     elapsed = time.perf_counter() - start
     print(f"tracked: {len(result.t)} ticks of {dt * 1e3:g} ms in {elapsed:.2f} s")
     begin_run(args.out)
+    if plot_worker is not None:  # the PNGs are drawn while the scene and the page are written
+        plot_worker.submit(result, args.out)
     summary = result.summary()
 
     # show (the scene is part of the report folder's manifest)
@@ -136,7 +148,8 @@ def run(args: argparse.Namespace) -> int:
         return _serve(args, result, robot, reference, summary, collision["obstacles"])
     scene = show_tracking(result, robot, reference=reference, fps=args.fps, obstacles=collision["obstacles"])
     scene_path = scene.save_html(Path(args.out) / "scene.html")
-    files = write_report(result, args.out, scene=scene, extra_files={"scene": scene_path})
+    files = write_report(result, args.out, scene=scene, extra_files={"scene": scene_path},
+                         plot_worker=plot_worker)  # fmt: skip
     _print_result(summary, files)
     return 0 if summary["passed"] else 1
 

@@ -27,7 +27,8 @@ stale temporary files are removed before the new files are written, so an interr
 SIGINT, ``kill -9``) leaves no ``report.json`` at all rather than a new one beside old files.
 
 This is the only module that imports matplotlib, with the non-interactive Agg backend (no window
-ever opens).
+ever opens), at the first figure it draws. :mod:`planner.validation.plot_worker` draws the PNGs in a
+child process while the parent writes the page (``write_report(..., plot_worker=...)``).
 """
 
 from __future__ import annotations
@@ -38,18 +39,17 @@ import os
 import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import matplotlib
 import numpy as np
-
-matplotlib.use("Agg")
-from matplotlib.figure import Figure
 
 from planner.errors import InputError
 from planner.io.files import atomic_write
 from planner.validation.decimate import MAX_POINTS, decimate, intervals
 from planner.validation.result import Tolerances, TrackingResult
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = ["OUTPUT_NAMES", "begin_run", "finish_run", "format_summary", "plot_angular_velocity",
            "plot_clearance", "plot_joint_accelerations", "plot_joint_positions", "plot_joint_velocities",
@@ -59,6 +59,17 @@ _AXES = ("x", "y", "z")
 _LIMIT = {"color": "tab:red", "lw": 0.9, "ls": "--"}
 _FAIL = {"color": "tab:red", "alpha": 0.15, "lw": 0}
 _MARGINS = {"left": 0.09, "right": 0.985, "bottom": 0.07, "top": 0.92, "hspace": 0.55, "wspace": 0.28}
+
+
+def _figure(**kw: Any) -> Figure:
+    """A new matplotlib ``Figure`` (Agg backend); matplotlib is imported at the first one (0.35 s), not
+    with this module, so a run whose PNGs are drawn elsewhere (:mod:`plot_worker`) never loads it."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    return Figure(**kw)
 
 
 _GRID = "_planner_grid"  # attribute of a figure made here: the (rows, cols) of its axes grid
@@ -80,7 +91,7 @@ def _canvas(fig: Figure | None, rows: int, cols: int, size: tuple[float, float])
         fig.set_size_inches(*size)
         return fig, axs
     if fig is None:
-        fig = Figure(figsize=size)
+        fig = _figure(figsize=size)
     else:
         fig.clear()
         fig.set_size_inches(*size)
@@ -251,7 +262,7 @@ def plot_clearance(result: TrackingResult) -> Figure:
     c = result.clearance
     if c is None:
         raise ValueError("this run has no clearances (track it with obstacles= or self_collision=True)")
-    fig = Figure(figsize=(8, 3.4), layout="constrained")
+    fig = _figure(figsize=(8, 3.4), layout="constrained")
     ax = fig.subplots()
     ax.plot(c.t, c.lower_bound, lw=1.0, label="capsule bound (closest pair)")
     ax.scatter(c.pair_time, c.pair_min, s=14, color="tab:red", zorder=3, label="pair minimum (meshes)")
@@ -278,6 +289,11 @@ _PLOTS = {
     "joint_velocities": plot_joint_velocities,
     "joint_accelerations": plot_joint_accelerations,
 }
+
+
+def plot_names(result: TrackingResult) -> list[str]:
+    """The names of the PNG plots :func:`write_plots` writes for ``result`` (``<name>.png``)."""
+    return [*_PLOTS, *(["clearance"] if result.clearance is not None else [])]
 
 
 def write_plots(
@@ -314,6 +330,7 @@ def write_report(
     page: bool | None = None,
     scene: Any = None,
     extra_files: Mapping[str, str | os.PathLike[str]] | None = None,
+    plot_worker: Any = None,
 ) -> dict[str, Path]:
     """Write the report files into ``out_dir`` (created if needed); returns ``{name: path}``.
 
@@ -329,18 +346,32 @@ def write_report(
     ``files`` every file of this run (``extra_files``, e.g. a scene written into the folder before,
     included) with its size and SHA-256; outputs of an earlier run that this one did not write, and
     temporary files left by an interrupted write, are removed first.
+
+    ``plot_worker``: a :class:`planner.validation.plot_worker.PlotWorker` started earlier: the PNGs
+    are drawn by that child process (the same files) while this one writes the page. It may have been
+    given the run already (after :func:`begin_run`, so that it draws while the caller writes the scene);
+    its PNGs are then kept by this function's :func:`begin_run`.
     """
     out = Path(out_dir)
     summary = result.summary(tolerances)
-    begin_run(out, keep=[Path(p) for p in (extra_files or {}).values()])
+    worker = plot_worker if plots else None
+    if worker is not None and not worker.submitted:
+        worker.submit(result, out, tolerances)
+    kept = [Path(p) for p in (extra_files or {}).values()] + list(worker.paths if worker else ())
+    begin_run(out, keep=kept)
     paths: dict[str, Path] = {}
     paths["timeseries"] = result.save(out)
-    if plots:
+    if plots and worker is None:
         paths.update(write_plots(result, out, tolerances))
+    page_path = None
     if plots if page is None else page:
         from planner.validation.report_page import write_report_page
 
-        paths["page"] = write_report_page(result, out / "report.html", tolerances, scene=scene)
+        page_path = write_report_page(result, out / "report.html", tolerances, scene=scene)
+    if worker is not None:
+        paths.update(worker.wait())
+    if page_path is not None:
+        paths["page"] = page_path
     paths.update({name: Path(p) for name, p in (extra_files or {}).items()})
     paths["report"] = finish_run(out, summary, paths)
     return {"report": paths.pop("report"), **paths}
@@ -349,7 +380,8 @@ def write_report(
 def begin_run(out_dir: str | os.PathLike[str], *, keep: Sequence[Path] = ()) -> None:
     """Prepare ``out_dir`` for a new run's report: create it; remove its ``report.json`` first (so an
     interrupted run leaves no report beside a mix of files), then the files the old manifest listed and
-    the known output names (except ``keep``), and temporary files of interrupted atomic writes."""
+    the known output names (except ``keep``), and temporary files of interrupted atomic writes (except
+    those of ``keep``'s files, which another process may be writing)."""
     out = Path(out_dir)
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -362,8 +394,9 @@ def begin_run(out_dir: str | os.PathLike[str], *, keep: Sequence[Path] = ()) -> 
         path = out / name
         if path.resolve() not in kept and (path.is_file() or path.is_symlink()):
             path.unlink(missing_ok=True)
-    for tmp in out.glob(".*.tmp"):
-        if _TEMP.fullmatch(tmp.name) and tmp.is_file():
+    writing = tuple(f".{p.name}." for p in keep if p.parent.resolve() == out.resolve())
+    for tmp in out.glob(".*.tmp"):  # (a kept file's may be being written by another process)
+        if _TEMP.fullmatch(tmp.name) and tmp.is_file() and not tmp.name.startswith(writing):
             tmp.unlink(missing_ok=True)
 
 
