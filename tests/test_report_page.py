@@ -4,6 +4,7 @@ the cursor and the failing bands in place; the optional libraries are imported o
 from __future__ import annotations
 
 import dataclasses
+import json
 import re
 import subprocess
 import sys
@@ -14,7 +15,7 @@ import pytest
 
 import planner
 from planner.validation.decimate import decimate
-from planner.validation.report_page import build_figure, page_html
+from planner.validation.report_page import build_figure, figure_dict, figure_text, page_html
 
 
 @pytest.fixture(scope="module")
@@ -78,3 +79,29 @@ def test_import_planner_loads_neither_plotly_nor_rosbags():
             "print(sorted(m for m in ('plotly', 'rosbags') if m in sys.modules))")  # fmt: skip
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+@pytest.mark.parametrize("position", ["hold", "free"])
+def test_the_page_figure_is_plotlys_figure_value_for_value(ur5, run, position):
+    """figure_dict (plain dicts, what the page embeds) against build_figure (plotly's validated objects):
+    the same JSON, with and without the position panel and with failing bands in three panels."""
+    one = run if position == "hold" else planner.track(ur5, _spline(ur5), position="free", duration=1.0)
+    assert one.position_tracked == (position == "hold")
+    tight = planner.Tolerances(orientation_error_max=float(np.median(one.orientation_error)),
+                               min_manipulability=float(np.median(one.manipulability)))  # fmt: skip
+    for tol, points in ((None, 1200), (tight, 300)):
+        ours = json.loads(figure_text(figure_dict(one, tol, max_points=points)))
+        assert ours == json.loads(build_figure(one, tol, max_points=points).to_json())
+    assert sum(s["type"] == "rect" for s in ours["layout"]["shapes"]) >= 2
+
+
+def test_figure_text_cannot_close_the_script():
+    text = figure_text({"data": [{"name": "</script><b>", "x": [1.0, float("inf")]}], "layout": {}})
+    assert "</" not in text and "<" not in text
+    assert json.loads(text) == {"data": [{"name": "</script><b>", "x": [1.0, None]}], "layout": {}}
+
+
+def _spline(ur5):
+    R0, _ = planner.DifferentialIK(ur5).tool_pose(ur5.q_home)
+    rotations = np.array([R0, pin.exp3(np.array([0.2, -0.1, 0.2])) @ R0, R0])
+    return planner.OrientationSpline([0.0, 1.5, 3.0], rotations)

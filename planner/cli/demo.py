@@ -134,13 +134,16 @@ def _run(args: argparse.Namespace, dt: float, plot_worker: Any) -> int:
 
     table = load_obstacles(demo_waypoints_path().with_name(DEMO_TABLE)) if robot.name == "ur5" else ()
     collision = collision_options(args, waypoints.obstacles or table)
+    begin_run(args.out)
+
+    def loop_done(run: Any) -> None:  # the time-series PNGs are drawn while the clearances, the scene
+        if plot_worker is not None:  # and the page are computed here
+            plot_worker.submit(run, args.out)
+
     result = track(robot, reference, q0=None, dt=dt, solver=args.solver, **check_gains(args, dt, "--dt"),
-                   **collision)  # fmt: skip
+                   **collision, loop_done=loop_done)  # fmt: skip
     elapsed = time.perf_counter() - start
     print(f"tracked: {len(result.t)} ticks of {dt * 1e3:g} ms in {elapsed:.2f} s")
-    begin_run(args.out)
-    if plot_worker is not None:  # the PNGs are drawn while the scene and the page are written
-        plot_worker.submit(result, args.out)
     summary = result.summary()
 
     # show (the scene is part of the report folder's manifest)

@@ -4,8 +4,10 @@ The PNGs (matplotlib: about 1.3 s for the demo's six figures, and 0.35 s to impo
 the run. A :class:`PlotWorker` starts a fresh interpreter as soon as it is created (``python -m
 planner.validation.plot_worker``: spawned, never forked, so no numba or BLAS thread state is copied);
 the child imports matplotlib and the report module on the other core while the parent tracks, then
-waits. :meth:`PlotWorker.submit` hands it the run (pickled through its stdin by a thread, so the
-parent never blocks on the pipe) and the folder; :meth:`PlotWorker.wait` returns the PNGs' paths. The
+waits. :meth:`PlotWorker.submit` hands it the run and the plots wanted (pickled through its stdin by a
+thread, so the parent never blocks on the pipe): the demo hands it the time-series plots as soon as
+the loop ends and the clearance plot once the clearances are known. :meth:`PlotWorker.wait` returns
+the PNGs' paths. The
 child draws them with :func:`planner.validation.report.write_plots`, so the files are the same bytes
 as when drawn in the parent (tested).
 
@@ -16,9 +18,11 @@ Leaving the ``with`` block without :meth:`~PlotWorker.wait` (an error in the par
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import pickle
+import queue
 import subprocess
 import sys
 import threading
@@ -44,48 +48,63 @@ class PlotWorker:
             )  # fmt: skip
         except OSError as exc:
             raise PlannerError(f"cannot start the plot worker ({sys.executable}): {exc}") from None
+        self._jobs: queue.Queue[bytes | None] = queue.Queue()
         self._feeder: threading.Thread | None = None
-        #: the PNG paths the child writes (known at :meth:`submit`), for ``begin_run(keep=...)``
+        #: the PNG paths the child was asked for so far (for ``begin_run(keep=...)``)
         self.paths: tuple[Path, ...] = ()
 
     @property
-    def submitted(self) -> bool:
-        """Whether the worker has been given its run."""
-        return self._feeder is not None
+    def names(self) -> tuple[str, ...]:
+        """The plot names the child was asked for so far."""
+        return tuple(p.stem for p in self.paths)
 
-    def submit(self, result: Any, out_dir: str | os.PathLike[str], tolerances: Any = None) -> None:
-        """Hand the child the :class:`~planner.validation.result.TrackingResult`, the folder for the
-        PNGs and the :class:`~planner.validation.result.Tolerances` (None: the defaults)."""
+    def submit(self, result: Any, out_dir: str | os.PathLike[str], tolerances: Any = None,
+               names: Any = None) -> None:  # fmt: skip
+        """Ask the child for the plots ``names`` (default: every plot of
+        :func:`~planner.validation.report.plot_names` not asked for yet) of the
+        :class:`~planner.validation.result.TrackingResult` into ``out_dir``, with the
+        :class:`~planner.validation.result.Tolerances` (None: the defaults). May be called again for
+        other plots (the clearance plot once the clearances are known)."""
         from planner.validation.report import plot_names
 
-        if self._proc is None or self.submitted:
-            raise PlannerError("this plot worker was already given its run (one run per worker)")
+        if self._proc is None:
+            raise PlannerError("this plot worker was already waited for or closed")
         out = Path(out_dir)
-        self.paths = tuple(out / f"{name}.png" for name in plot_names(result))
-        job = pickle.dumps({"result": result, "out": str(out), "tolerances": tolerances}, protocol=5)
-        stdin, self._proc.stdin = self._proc.stdin, None  # ours to close; communicate() must not flush it
+        wanted = [n for n in (plot_names(result) if names is None else names) if n not in self.names]
+        if not wanted:
+            return
+        self.paths += tuple(out / f"{name}.png" for name in wanted)
+        job = {"result": result, "out": str(out), "tolerances": tolerances, "names": wanted}
+        self._jobs.put(pickle.dumps(job, protocol=5))
+        if self._feeder is None:
+            stdin, self._proc.stdin = self._proc.stdin, None  # ours to close; communicate() must not
+            self._feeder = threading.Thread(target=self._feed, args=(stdin,), name="plot-worker-feed",
+                                            daemon=True)  # fmt: skip
+            self._feeder.start()
 
-        def feed() -> None:
-            try:
-                if stdin is not None:
-                    stdin.write(job)
-                    stdin.close()
-            except OSError:  # the child died before reading: wait() reports why
-                pass
-
-        self._feeder = threading.Thread(target=feed, name="plot-worker-feed", daemon=True)
-        self._feeder.start()
+    def _feed(self, stdin: Any) -> None:
+        """Write the queued jobs to the child's stdin (a thread: a full pipe never blocks the parent),
+        then close it at the end mark."""
+        try:
+            while (job := self._jobs.get()) is not None:
+                stdin.write(job)
+                stdin.flush()
+        except OSError:  # the child died: wait() reports why
+            pass
+        finally:
+            with contextlib.suppress(OSError):
+                stdin.close()
 
     def wait(self) -> dict[str, Path]:
-        """Wait for the child; returns ``{name: path}`` of the PNGs it wrote (in the order of
-        :func:`~planner.validation.report.write_plots`).
+        """Wait for the child; returns ``{name: path}`` of the PNGs it wrote, in the order asked.
 
         Raises:
-            PlannerError: the child failed, or a PNG it reported is missing.
+            PlannerError: the child failed, or a PNG asked for is missing.
         """
         if self._proc is None or self._feeder is None:
             raise PlannerError("the plot worker has no run to wait for (call submit first)")
         proc, self._proc = self._proc, None
+        self._jobs.put(None)
         out, err_bytes = proc.communicate()
         self._feeder.join()
         err = err_bytes.decode(errors="replace")
@@ -95,13 +114,13 @@ class PlotWorker:
             last = err.strip().splitlines()[-1] if err.strip() else "no message"
             raise PlannerError(f"the plot worker failed (exit code {proc.returncode}): {last}")
         try:
-            paths = {str(k): Path(v) for k, v in json.loads(out).items()}
+            written = {str(k): Path(v) for k, v in json.loads(out).items()}
         except (ValueError, AttributeError) as exc:
             raise PlannerError(f"the plot worker answered {out[:200]!r}, not its file list: {exc}") from None
-        missing = [str(p) for p in self.paths if p not in paths.values() or not p.is_file()]
+        missing = [str(p) for p in self.paths if written.get(p.stem) != p or not p.is_file()]
         if missing:
             raise PlannerError(f"the plot worker did not write {', '.join(missing)}")
-        return paths
+        return {p.stem: p for p in self.paths}
 
     def close(self) -> None:
         """Stop the child if it is still running (idempotent)."""
@@ -110,6 +129,7 @@ class PlotWorker:
             return
         if proc.poll() is None:
             proc.kill()
+        self._jobs.put(None)
         proc.communicate()
 
     def __enter__(self) -> PlotWorker:
@@ -119,16 +139,39 @@ class PlotWorker:
         self.close()
 
 
+def _warm_up() -> None:
+    """Draw a small throw-away figure to memory: matplotlib's first figure loads the fonts, the Agg
+    backend and the PNG encoder (0.35 s on the demo's first PNG), done here while the parent tracks."""
+    import io
+
+    from planner.validation.report import _figure
+
+    fig = _figure(figsize=(2.0, 1.5))
+    ax = fig.subplots()
+    ax.plot([0.0, 1.0], [1e-3, 1e-2], label="warm-up")
+    ax.set_yscale("log")
+    ax.set_xlabel("t [s]")
+    ax.set_title("warm-up", fontsize=9)
+    ax.legend(fontsize=8)
+    fig.suptitle("warm-up")
+    fig.savefig(io.BytesIO(), format="png", dpi=100)
+
+
 def _main() -> int:
-    """The child: import the plotting code at once, then read one job from stdin and draw it."""
+    """The child: import the plotting code and warm it up at once, then read one job from stdin and
+    draw it."""
     from planner.validation.report import write_plots
 
-    data = sys.stdin.buffer.read()
-    if not data:  # the parent went away before submitting
-        return 0
-    job = pickle.loads(data)  # our own parent's pipe: trusted
-    paths = write_plots(job["result"], job["out"], job["tolerances"])
-    sys.stdout.write(json.dumps({name: str(p) for name, p in paths.items()}))
+    _warm_up()
+    written: dict[str, str] = {}
+    while True:
+        try:
+            job = pickle.load(sys.stdin.buffer)  # our own parent's pipe: trusted
+        except EOFError:  # the parent's end mark (or it went away)
+            break
+        paths = write_plots(job["result"], job["out"], job["tolerances"], names=job["names"])
+        written.update({name: str(p) for name, p in paths.items()})
+    sys.stdout.write(json.dumps(written))
     return 0
 
 

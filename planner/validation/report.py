@@ -302,18 +302,27 @@ def write_plots(
     tolerances: Tolerances | None = None,
     *,
     max_points: int | None = MAX_POINTS,
+    names: Sequence[str] | None = None,
 ) -> dict[str, Path]:
-    """Write the PNG plots (``<name>.png`` for each of :data:`_PLOTS`) on one reused figure."""
+    """Write the PNG plots (``<name>.png`` for each of :func:`plot_names`, or only ``names``; the
+    time-series plots on one reused figure)."""
+    wanted = plot_names(result) if names is None else list(names)
+    unknown = [n for n in wanted if n not in plot_names(result)]
+    if unknown:
+        raise InputError(f"unknown plot(s) {', '.join(unknown)} for this run; its plots: "
+                         f"{', '.join(plot_names(result))}", item="names")  # fmt: skip
     fig: Figure | None = None
     paths: dict[str, Path] = {}
     for name, make in _PLOTS.items():
+        if name not in wanted:
+            continue
         fig = make(result, tolerances, fig=fig, max_points=max_points)
 
         def write_png(fh: Any, fig: Figure = fig) -> None:
             fig.savefig(fh, format="png", dpi=100)
 
         paths[name] = atomic_write(Path(out_dir) / f"{name}.png", write_png, binary=True)
-    if result.clearance is not None:  # collision-aware runs
+    if "clearance" in wanted:  # collision-aware runs
         clearance = plot_clearance(result)
         paths["clearance"] = atomic_write(Path(out_dir) / "clearance.png",
                                           lambda fh: clearance.savefig(fh, format="png", dpi=100),
@@ -349,13 +358,14 @@ def write_report(
 
     ``plot_worker``: a :class:`planner.validation.plot_worker.PlotWorker` started earlier: the PNGs
     are drawn by that child process (the same files) while this one writes the page. It may have been
-    given the run already (after :func:`begin_run`, so that it draws while the caller writes the scene);
-    its PNGs are then kept by this function's :func:`begin_run`.
+    given some plots already (after :func:`begin_run`, e.g. the time-series plots when the loop ended,
+    so that it draws while the clearances and the scene are computed): it is asked for the others here,
+    and its PNGs are kept by this function's :func:`begin_run`.
     """
     out = Path(out_dir)
     summary = result.summary(tolerances)
     worker = plot_worker if plots else None
-    if worker is not None and not worker.submitted:
+    if worker is not None:  # the plots not asked for yet (all of them, or the clearance plot)
         worker.submit(result, out, tolerances)
     kept = [Path(p) for p in (extra_files or {}).values()] + list(worker.paths if worker else ())
     begin_run(out, keep=kept)

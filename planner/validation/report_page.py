@@ -16,7 +16,9 @@ The page holds, with no network access needed (every script and mesh inline):
 Page size: each curve is decimated for display (:func:`planner.validation.decimate.decimate`, at most
 ``max_points`` points, default 1,200: each bucket's minimum and maximum kept) and stored as float32;
 plotly's script is 4.8 MB and the UR5's meshes about 10 MB, so a 6 s run makes a page of about 16 MB.
-The files beside it (``timeseries.npz``) keep every tick. This module and :mod:`report` are the only
+The files beside it (``timeseries.npz``) keep every tick. The page embeds :func:`figure_dict`, the
+figure of :func:`build_figure` written as plain dicts (the same JSON, 0.01 s instead of plotly's
+validated objects' 0.14-0.38 s). This module and :mod:`report` are the only
 ones importing the plotting libraries (plotly here, matplotlib there).
 """
 
@@ -34,7 +36,7 @@ from planner.io.files import atomic_write
 from planner.validation.decimate import decimate, intervals
 from planner.validation.result import Tolerances, TrackingResult
 
-__all__ = ["PAGE_MAX_POINTS", "build_figure", "page_html", "write_report_page"]
+__all__ = ["PAGE_MAX_POINTS", "build_figure", "figure_dict", "figure_text", "page_html", "write_report_page"]
 
 PAGE_MAX_POINTS = 1200
 _AXIS_COLORS = ("#d62728", "#2ca02c", "#1f77b4")
@@ -144,6 +146,171 @@ def build_figure(result: TrackingResult, tolerances: Tolerances | None = None, *
     return fig
 
 
+# --- the same figure as plain JSON-ready dicts (the page's fast path; build_figure is the reference) ---
+#
+# build_figure goes through plotly's validated objects: 0.14 s a figure, 0.38 s for the first one in a
+# process (validators and the template loaded). figure_dict writes the same figure (tested: the same
+# JSON, value for value) as dicts: the subplot grid of ``make_subplots(rows=n, cols=1,
+# shared_xaxes=True, vertical_spacing=0.04, subplot_titles=...)`` with plotly's own arithmetic, the
+# ``plotly_white`` template read from plotly's package data, arrays as plotly.js typed arrays.
+
+_SPACING = 0.04
+
+
+def _typed(a: Any) -> dict[str, str]:
+    """A float32 array as plotly.js's typed-array spec (what plotly's ``to_json`` writes)."""
+    import base64
+
+    raw = np.ascontiguousarray(a, dtype=np.float32)
+    return {"dtype": "f4", "bdata": base64.b64encode(raw.tobytes()).decode("ascii")}
+
+
+def _ref(row: int) -> str:
+    return "" if row == 1 else str(row)
+
+
+class _Spec:
+    """Collects the traces and shapes of :func:`figure_dict`, with the calls of :func:`build_figure`."""
+
+    def __init__(self) -> None:
+        self.data: list[dict[str, Any]] = []
+        self.shapes: list[dict[str, Any]] = []
+
+    def line(self, row: int, t: np.ndarray, y: np.ndarray, max_points: int, **kw: Any) -> None:
+        idx = decimate(y, max_points)
+        custom = kw.pop("custom", None)
+        trace = {"mode": "lines", **kw, "x": _typed(t[idx]), "y": _typed(y[idx])}
+        if custom is not None:
+            trace["customdata"] = _typed(custom[idx])
+        self.data.append({**trace, "type": "scatter", "xaxis": f"x{_ref(row)}", "yaxis": f"y{_ref(row)}"})
+
+    def bound(self, row: int, t: np.ndarray, y: float, name: str, first: bool) -> None:
+        self.data.append({"x": [float(t[0]), float(t[-1])], "y": [y, y], "mode": "lines", "name": name,
+                          "line": {"color": "red", "dash": "dash", "width": 1}, "legendgroup": name,
+                          "showlegend": first, "hoverinfo": "skip", "type": "scatter",
+                          "xaxis": f"x{_ref(row)}", "yaxis": f"y{_ref(row)}"})  # fmt: skip
+
+    def shade(self, row: int, t: np.ndarray, mask: np.ndarray) -> None:
+        for a, b in intervals(t, mask):
+            self.shapes.append({"fillcolor": "red", "line": {"width": 0}, "opacity": 0.15, "type": "rect",
+                                "x0": a, "x1": max(b, a + 1e-9), "xref": f"x{_ref(row)}", "y0": 0, "y1": 1,
+                                "yref": f"y{_ref(row)} domain"})  # fmt: skip
+
+
+def _grid(titles: list[str]) -> dict[str, Any]:
+    """The axes and title annotations of plotly's ``make_subplots`` for one column of ``len(titles)``
+    rows sharing the x axis (start cell top-left), with its arithmetic, so the floats are the same."""
+    n = len(titles)
+    heights = [(1.0 - _SPACING * (n - 1)) / n] * n
+    grid_y = [sum(heights[:k]) + k * _SPACING for k in range(n)[::-1]]  # row_dir -1: top row first
+    layout: dict[str, Any] = {}
+    annotations = []
+    for r in range(n):
+        y_s, y_e = grid_y[r], grid_y[r] + heights[-1 - r]
+        y_s, y_e = (min(max(v, 0.0), 1.0) for v in (y_s, y_e))  # plotly clamps within 0.01
+        k = _ref(r + 1)
+        layout[f"xaxis{k}"] = {"anchor": f"y{k}", "domain": [0.0, 1.0]}
+        layout[f"yaxis{k}"] = {"anchor": f"x{k}", "domain": [y_s, y_e]}
+        if r < n - 1:
+            layout[f"xaxis{k}"]["matches"] = f"x{n}"
+        annotations.append({"font": {"size": 16}, "showarrow": False, "text": titles[r], "x": 0.5,
+                            "xanchor": "center", "xref": "paper", "y": y_e, "yanchor": "bottom",
+                            "yref": "paper"})  # fmt: skip
+    layout["annotations"] = annotations
+    return layout
+
+
+def _template() -> dict[str, Any]:
+    from importlib import resources
+
+    text = (resources.files("plotly") / "package_data" / "templates" / "plotly_white.json").read_text()
+    return dict(json.loads(text))
+
+
+def figure_dict(result: TrackingResult, tolerances: Tolerances | None = None, *,
+                max_points: int = PAGE_MAX_POINTS) -> dict[str, Any]:  # fmt: skip
+    """The figure of :func:`build_figure` as a JSON-ready dict (``{"data": [...], "layout": {...}}``,
+    arrays as plotly.js typed arrays), built without plotly's validation: what the page embeds."""
+    tol = tolerances or Tolerances()
+    panels = _panels(result)
+    spec = _Spec()
+    t = result.t
+    spec.shapes.append({"line": {"color": "black", "width": 1.5}, "name": "cursor", "type": "line",
+                        "x0": float(t[0]), "x1": float(t[0]), "xref": "x", "y0": 0, "y1": 1,
+                        "yref": "paper"})  # fmt: skip
+    settled = t >= t[0] + tol.settle_time - 1e-12
+    row = 1
+    errors = [(result.orientation_error, tol.orientation_error_max, "attitude error")]
+    if result.position_tracked:
+        errors.append((result.position_error, tol.position_error_max, "position error"))
+    for err, bound, name in errors:
+        spec.line(row, t, np.maximum(err, 1e-16), max_points, name=name, line={"width": 1.2})
+        spec.bound(row, t, bound, "tolerance", first=row == 1)
+        spec.shade(row, t, settled & (err > bound))
+        row += 1
+    for i, axis in enumerate("xyz"):
+        style = {"width": 1.2, "color": _AXIS_COLORS[i]}
+        spec.line(row, t, result.angular_velocity[:, i], max_points, name=f"omega_{axis}", line=style)
+        spec.line(row, t, result.reference_angular_velocity[:, i], max_points, name=f"omega_{axis} ref",
+                  line={**style, "dash": "dot"})  # fmt: skip
+    spec.line(row + 1, t, result.angular_velocity_error, max_points, name="|omega - omega_ref|",
+              line={"width": 1.2, "color": "#9467bd"})  # fmt: skip
+    _joint_spec(spec, row + 2, result, tol, max_points)
+    last = row + 5
+    spec.line(last, t, result.manipulability, max_points, name="manipulability",
+              line={"width": 1.2, "color": "#2ca02c"})  # fmt: skip
+    spec.bound(last, t, tol.min_manipulability, "lower bound", first=True)
+    spec.shade(last, t, result.manipulability < tol.min_manipulability)
+    layout = _grid([p[0] for p in panels])
+    for r, (_, scale) in enumerate(panels, start=1):
+        layout[f"yaxis{_ref(r)}"].update(type=scale, exponentformat="e" if scale == "log" else "none")
+        layout[f"xaxis{_ref(r)}"]["showticklabels"] = True
+    layout[f"xaxis{_ref(len(panels))}"]["title"] = {"text": "t [s]"}
+    layout.update(shapes=spec.shapes, template=_template(), height=260 * len(panels),
+                  margin={"l": 60, "r": 20, "t": 40, "b": 40}, hovermode="x",
+                  legend={"orientation": "h", "y": 1.01, "yanchor": "bottom"})  # fmt: skip
+    return {"data": spec.data, "layout": layout}
+
+
+def _finite_or_none(value: Any) -> Any:
+    """Non-finite floats as None (JSON null), recursively, as plotly's encoder writes them."""
+    if isinstance(value, float):
+        return value if np.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _finite_or_none(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_finite_or_none(v) for v in value]
+    return value
+
+
+def figure_text(spec: dict[str, Any]) -> str:
+    """:func:`figure_dict`'s figure as JSON the way plotly's ``to_json`` writes it: no whitespace,
+    non-finite numbers as null, and ``<``, ``>``, ``/`` escaped, so that no string of the figure (a
+    joint name, a robot name) can close the page's ``<script>``."""
+    text = json.dumps(_finite_or_none(spec), separators=(",", ":"))
+    return text.replace("<", "\\u003c").replace(">", "\\u003e").replace("/", "\\u002f")
+
+
+def _joint_spec(spec: _Spec, row: int, result: TrackingResult, tol: Tolerances, max_points: int) -> None:
+    """:func:`_joint_rows` for :func:`figure_dict`."""
+    t, names = result.t, result.joint_names
+    lo, hi = result.position_lower, result.position_upper
+    span = np.where(np.isfinite(hi - lo), hi - lo, np.inf)
+    accel = result.joint_acceleration()
+    scaled = ((2.0 * (result.q - lo) / span - 1.0, result.q, "rad"),
+              (result.v / result.velocity_limit, result.v, "rad/s"),
+              (accel / result.acceleration_limit, accel, "rad/s^2"))  # fmt: skip
+    slack = 1.0 + max(tol.limit_tolerance, 1e-9)
+    for k, (frac, raw, unit) in enumerate(scaled):
+        for j, name in enumerate(names):
+            spec.line(row + k, t, frac[:, j], max_points, custom=raw[:, j], name=name, legendgroup=name,
+                      showlegend=k == 0, line={"width": 1.2, "color": _JOINT_COLORS[j % len(_JOINT_COLORS)]},
+                      hovertemplate=f"{name}: %{{customdata:.5g}} {unit}<extra></extra>")  # fmt: skip
+        for b in (-1.0, 1.0):
+            spec.bound(row + k, t, b, "limit", first=k == 0 and b < 0)
+        spec.shade(row + k, t, np.any(np.abs(frac) > slack, axis=1))
+
+
 _STYLE = """
 body { font-family: system-ui, sans-serif; margin: 0; color: #222; }
 header { padding: 10px 16px; border-bottom: 1px solid #ddd; }
@@ -224,7 +391,7 @@ def page_html(result: TrackingResult, tolerances: Tolerances | None = None, *, s
     from plotly.offline import get_plotlyjs
 
     summary = result.summary(tolerances)
-    fig = build_figure(result, tolerances, max_points=max_points)
+    figure = figure_text(figure_dict(result, tolerances, max_points=max_points))
     t0, t1 = float(result.t[0]), float(result.t[-1])
     verdict = "PASSED" if summary["passed"] else "FAILED"
     title = f"tracking report: robot {result.robot_name}, frame {result.tool_frame}"
@@ -259,7 +426,7 @@ def page_html(result: TrackingResult, tolerances: Tolerances | None = None, *, s
 <p class="note">{html.escape(note)}</p>
 <script>{get_plotlyjs()}</script>
 <script>
-const figure = {fig.to_json()};
+const figure = {figure};
 Plotly.newPlot("plots", figure.data, figure.layout, {{responsive: true, displaylogo: false}});
 </script>
 <script>

@@ -244,6 +244,7 @@ def track(
     obstacles: Any = None,
     self_collision: bool = False,
     collision: Any = None,
+    loop_done: Callable[[TrackingResult], Any] | None = None,
     **gain_overrides: float,
 ) -> TrackingResult:
     """Track ``reference`` with the QP differential IK in closed loop and record the run.
@@ -293,6 +294,9 @@ def track(
             clearances on the meshes (:func:`~planner.collision.clearance.clearances`).
         collision: :class:`~planner.collision.CollisionSettings` (safety and influence distance,
             approach speed) or a dict of its fields.
+        loop_done: called with the run's result as soon as the loop ends, before the clearances on
+            the meshes are computed (the result then has ``clearance=None``), e.g. to start drawing
+            its time-series plots in another process (the demo does).
 
     Ticks: the loop runs in time relative to the start, ``tau_k = k dt``, and samples the reference at
     ``t_0 + tau_k``; when the horizon is not a whole number of ticks, a last, shorter tick ends exactly
@@ -363,6 +367,8 @@ def track(
         "q0": None if q0 is None else [float(x) for x in np.asarray(q0, dtype=float)],
     }
     result = run.result(robot, notes, options)
+    if loop_done is not None:
+        loop_done(result)
     if collision_limit is None:
         return result
     from planner.collision.clearance import clearances
