@@ -26,6 +26,9 @@ def result(ur5):
 
 
 def test_the_backend_is_agg():
+    from planner.validation.report import _figure
+
+    _figure()  # matplotlib is set up at the first figure, not when the module is imported
     assert matplotlib.get_backend().lower() == "agg"
 
 
@@ -125,13 +128,13 @@ def test_one_figure_is_reused_for_every_plot(result, tmp_path, monkeypatch):
     import planner.validation.report as report
 
     made = []
-    original = report.Figure
+    original = report._figure  # every figure of the module is made there (matplotlib imported lazily)
 
     def counting(*args, **kwargs):
         made.append(1)
         return original(*args, **kwargs)
 
-    monkeypatch.setattr(report, "Figure", counting)
+    monkeypatch.setattr(report, "_figure", counting)
     paths = report.write_plots(result, tmp_path)
     assert len(paths) == 5 and len(made) == 1
 

@@ -1,0 +1,104 @@
+"""The PNG plots drawn by a child process: the same bytes as drawn in this process, the same report
+folder, and every failure of the child an error here, never a missing file."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import planner
+from planner.errors import PlannerError
+from planner.validation.plot_worker import PlotWorker
+from planner.validation.report import begin_run, plot_names, write_plots, write_report
+
+TABLE = planner.Obstacle.box("table", [1.6, 1.6, 0.05], [0.0, 0.0, -0.025])
+
+
+@pytest.fixture(scope="module")
+def run(ur5):
+    """A short collision-aware run (so it has the clearance plot too)."""
+    R0, _ = planner.DifferentialIK(ur5).tool_pose(ur5.q_home)
+    spline = planner.OrientationSpline([0.0, 0.3], np.array([R0, pin.exp3(np.array([0.2, 0.0, 0.1])) @ R0]))
+    return planner.track(ur5, spline, obstacles=[TABLE], self_collision=True)
+
+
+def test_the_childs_pngs_are_the_bytes_drawn_here(run, tmp_path):
+    """Asked as the demo asks: the time-series plots of the run before its clearances, then the rest."""
+    here = write_plots(run, tmp_path / "here")
+    with PlotWorker() as worker:
+        worker.submit(dataclasses.replace(run, clearance=None), tmp_path / "child")
+        assert worker.names == tuple(n for n in plot_names(run) if n != "clearance")
+        worker.submit(run, tmp_path / "child")
+        assert worker.names == tuple(plot_names(run))
+        child = worker.wait()
+    assert list(child) == list(here) == plot_names(run)
+    for name in here:
+        assert child[name].read_bytes() == here[name].read_bytes(), name
+
+
+def test_write_report_with_a_worker_writes_the_same_folder(run, tmp_path):
+    plain = write_report(run, tmp_path / "plain")
+    with PlotWorker() as worker:
+        worker.submit(dataclasses.replace(run, clearance=None), tmp_path / "worker")  # as the demo
+        fast = write_report(run, tmp_path / "worker", plot_worker=worker)
+    assert list(fast) == list(plain)
+    manifest = [json.loads((tmp_path / d / "report.json").read_text())["files"] for d in ("plain", "worker")]
+    assert list(manifest[0]) == list(manifest[1])
+    for name in plot_names(run):
+        assert manifest[0][name] == manifest[1][name]  # path, size and SHA-256
+    assert sorted(p.name for p in (tmp_path / "worker").iterdir()) == sorted(
+        p.name for p in (tmp_path / "plain").iterdir()
+    )
+
+
+def test_a_failing_child_is_an_error_with_its_message(run, tmp_path):
+    with PlotWorker() as worker:
+        worker.submit(run, tmp_path, names=["no_such_plot"])
+        with pytest.raises(PlannerError, match=r"plot worker failed \(exit code 1\): .*unknown plot\(s\) "
+                                               r"no_such_plot for this run; its plots: orientation_error"):
+            worker.wait()  # fmt: skip
+
+
+def test_a_killed_child_is_an_error_not_a_missing_file(run, tmp_path):
+    with PlotWorker() as worker:
+        worker._proc.kill()  # type: ignore[union-attr]
+        worker.submit(run, tmp_path)
+        with pytest.raises(PlannerError, match=r"plot worker failed \(exit code -9\)"):
+            worker.wait()
+    assert not list(tmp_path.glob("*.png"))
+
+
+def test_a_child_that_writes_nothing_is_an_error(run, tmp_path, monkeypatch):
+    """The child's answer is checked against the files asked for: a PNG it did not write is named."""
+    with PlotWorker() as worker:
+        worker.submit(run, tmp_path, names=["orientation_error"])
+        worker.paths += (tmp_path / "angular_velocity.png",)  # asked for, as the parent believes
+        with pytest.raises(PlannerError, match=r"did not write .*angular_velocity\.png"):
+            worker.wait()
+
+
+def test_leaving_the_block_stops_the_child_and_wait_needs_a_run(run, tmp_path):
+    with PlotWorker() as worker:
+        proc = worker._proc
+        with pytest.raises(PlannerError, match=r"no run to wait for \(call submit first\)"):
+            worker.wait()
+    assert proc is not None and proc.returncode is not None
+    with pytest.raises(PlannerError, match=r"already waited for or closed"):
+        worker.submit(run, tmp_path)
+
+
+def test_begin_run_keeps_the_files_and_temporaries_another_process_writes(tmp_path):
+    (tmp_path / "orientation_error.png").write_bytes(b"old")
+    writing = tmp_path / ".orientation_error.png.abcd1234.tmp"
+    stale = tmp_path / ".joint_positions.png.abcd1234.tmp"
+    writing.write_bytes(b"")
+    stale.write_bytes(b"")
+    begin_run(tmp_path, keep=[tmp_path / "orientation_error.png"])
+    assert writing.exists() and (tmp_path / "orientation_error.png").exists()
+    assert not stale.exists()
+    begin_run(tmp_path)
+    assert not writing.exists() and not (tmp_path / "orientation_error.png").exists()
