@@ -38,9 +38,10 @@ class PlotWorker:
     """A child process that writes the report's PNG plots of one run (see the module docstring)."""
 
     def __init__(self) -> None:
-        root = str(Path(__file__).resolve().parents[2])  # the folder holding this `planner` package
         env = dict(os.environ)
-        env["PYTHONPATH"] = os.pathsep.join([root, *filter(None, [env.get("PYTHONPATH")])])
+        root = _package_root()
+        if root is not None:  # the child imports this very `planner`, also from a source checkout
+            env["PYTHONPATH"] = os.pathsep.join([root, *filter(None, [env.get("PYTHONPATH")])])
         try:
             self._proc: subprocess.Popen[bytes] | None = subprocess.Popen(
                 [sys.executable, "-m", "planner.validation.plot_worker"],
@@ -137,6 +138,17 @@ class PlotWorker:
 
     def __exit__(self, *exc: Any) -> None:
         self.close()
+
+
+def _package_root() -> str | None:
+    """The folder holding this ``planner`` package, unless it is a site-packages folder (an installed
+    package is found there anyway, and putting site-packages ahead of the standard library on the
+    child's path could shadow it)."""
+    import site
+
+    root = str(Path(__file__).resolve().parents[2])
+    sites = {str(Path(p).resolve()) for p in [*site.getsitepackages(), site.getusersitepackages()]}
+    return None if root in sites else root
 
 
 def _warm_up() -> None:
