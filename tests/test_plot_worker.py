@@ -102,3 +102,26 @@ def test_begin_run_keeps_the_files_and_temporaries_another_process_writes(tmp_pa
     assert not stale.exists()
     begin_run(tmp_path)
     assert not writing.exists() and not (tmp_path / "orientation_error.png").exists()
+
+
+def test_the_demo_prestarts_its_worker_and_stops_it_on_bad_input(tmp_path, monkeypatch, capsys):
+    """``prestart``: the worker of a headless demo is started before the parser is built, and stopped
+    (its process ended) when the command fails on a bad flag; ``--serve`` and ``--help`` start none."""
+    import planner.validation.plot_worker as pw
+    from planner.cli import main
+
+    started: list[PlotWorker] = []
+
+    class Recording(pw.PlotWorker):
+        def __init__(self) -> None:
+            super().__init__()
+            started.append(self)
+
+    monkeypatch.setattr(pw, "PlotWorker", Recording)
+    assert main(["demo", "--fps", "-1", "--out", str(tmp_path)]) == 2
+    assert "--fps must be finite and positive" in capsys.readouterr().err
+    assert len(started) == 1 and started[0]._proc is None  # closed: its process was waited for
+    with pytest.raises(SystemExit):
+        main(["demo", "--help"])
+    assert main(["demo", "--serve", "--open", "--fps", "-1"]) == 2
+    assert len(started) == 1

@@ -1,7 +1,11 @@
 """The command line: ``python -m planner <command> ...``.
 
 Each command lives in its own module of this package (:mod:`planner.cli.demo`, ...) and exposes
-``register(subparsers)``, which adds its parser and sets ``func(args) -> int`` (the exit code).
+``register(subparsers)``, which adds its parser and sets ``func(args) -> int`` (the exit code). A
+command module may also define ``prestart(argv)``, a context manager entered with the raw arguments
+before the parser is built (the commands' registration imports the solver, about 0.8 s): what it
+yields is ``args.prestarted`` (the demo starts its PNG worker process there, so that the worker's
+imports run on the other core meanwhile); it is left when the command returns or fails.
 """
 
 from __future__ import annotations
@@ -40,14 +44,26 @@ def build_parser(prog: str | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+def _prestart(argv: list[str]) -> contextlib.AbstractContextManager[object]:
+    """The ``prestart(argv)`` of the command named first in ``argv``, if it has one (else a no-op)."""
+    if argv and argv[0] in COMMANDS:
+        hook = getattr(importlib.import_module(f"planner.cli.{argv[0]}"), "prestart", None)
+        if hook is not None:
+            return hook(argv[1:])
+    return contextlib.nullcontext()
+
+
 def main(argv: Sequence[str] | None = None, *, prog: str | None = None) -> int:
     """Run the command line; returns the exit code (0 success, 1 validation failed, 2 bad input)."""
     from planner.errors import PlannerError
 
-    parser = build_parser(prog)
-    args = parser.parse_args(argv)
+    raw = list(sys.argv[1:] if argv is None else argv)
     try:
-        return int(args.func(args))
+        with _prestart(raw) as prestarted:
+            parser = build_parser(prog)
+            args = parser.parse_args(raw)
+            args.prestarted = prestarted
+            return int(args.func(args))
     except PlannerError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

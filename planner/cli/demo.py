@@ -89,10 +89,27 @@ def check_flags(args: argparse.Namespace) -> float:
     return dt
 
 
+@contextlib.contextmanager
+def prestart(argv: list[str]) -> Iterator[Any]:
+    """Before the parser is built (see :mod:`planner.cli`): start the PNG worker of a headless run (not
+    for ``--serve`` or ``--help``), so that it imports matplotlib while this process imports the rest;
+    it is stopped when the command ends, also on an error."""
+    if {"--serve", "-h", "--help"} & set(argv):
+        yield None
+        return
+    from planner.validation.plot_worker import PlotWorker
+
+    with PlotWorker() as worker:
+        yield worker
+
+
 def run(args: argparse.Namespace) -> int:
     dt = check_flags(args)
     if args.serve:
         return _run(args, dt, None)
+    worker = getattr(args, "prestarted", None)
+    if worker is not None:
+        return _run(args, dt, worker)
     from planner.validation.plot_worker import PlotWorker
 
     # the PNGs are drawn in a child process (matplotlib imported there while we plan and track, the
