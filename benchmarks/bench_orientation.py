@@ -252,6 +252,8 @@ DEMO_STAGES = textwrap.dedent(
     def now():
         return time.perf_counter(), time.process_time()
     T = [("start", now())]
+    from planner.validation.plot_worker import PlotWorker
+    plot_worker = PlotWorker()  # as the demo (its prestart): a child imports matplotlib meanwhile
     import robots
     from planner.cli import build_parser, precompile
     from planner.cli.validate import collision_options
@@ -261,9 +263,7 @@ DEMO_STAGES = textwrap.dedent(
     from planner.validation.report import begin_run, format_summary, write_report
     from planner.validation.tracking import reference_for_robot, track
     from planner.viz import show_tracking
-    from planner.validation.plot_worker import PlotWorker
     T.append(("imports", now()))
-    plot_worker = PlotWorker()  # as the demo: a child imports matplotlib now, draws the PNGs later
     background = precompile.start(("collision",))  # as the demo
     waypoints = load_waypoints(demo_waypoints_path())
     robot = robots.load(waypoints.robot or "ur5")
