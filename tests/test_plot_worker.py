@@ -125,3 +125,25 @@ def test_the_demo_prestarts_its_worker_and_stops_it_on_bad_input(tmp_path, monke
         main(["demo", "--help"])
     assert main(["demo", "--serve", "--open", "--fps", "-1"]) == 2
     assert len(started) == 1
+
+
+def test_a_very_long_demo_draws_its_pngs_here(tmp_path, monkeypatch):
+    """Above WORKER_MAX_TICKS the run is not copied to a second process: the worker is stopped before
+    the loop and the PNGs are drawn in this one (the same files)."""
+    import planner.cli.demo as demo
+    import planner.validation.plot_worker as pw
+    from planner.cli import main
+
+    started: list[PlotWorker] = []
+
+    class Recording(pw.PlotWorker):
+        def __init__(self) -> None:
+            super().__init__()
+            started.append(self)
+
+    monkeypatch.setattr(pw, "PlotWorker", Recording)
+    monkeypatch.setattr(demo, "WORKER_MAX_TICKS", 1000)
+    assert main(["demo", "--out", str(tmp_path), "--dt", "0.004"]) == 0  # 1501 ticks
+    assert len(started) == 1 and started[0]._proc is None and not started[0].paths
+    written = {p.name for p in tmp_path.iterdir()}
+    assert {"orientation_error.png", "clearance.png"} <= written

@@ -36,6 +36,9 @@ from planner.cli.flags import (
 DEMO_WAYPOINTS = "ur5_demo.yaml"
 DEMO_TABLE = "ur5_table.yaml"  # the demo's environment (planner/data)
 DEFAULT_OUT = "planner-out"
+#: runs longer than this many ticks draw their PNGs in this process (the worker gets a pickled copy of
+#: the run: about 0.4 KB per tick)
+WORKER_MAX_TICKS = 1_000_000
 
 
 def demo_waypoints_path() -> Path:
@@ -136,7 +139,9 @@ def _run(args: argparse.Namespace, dt: float, plot_worker: Any) -> int:
         # plan: waypoints relative to the home tool pose are composed with it
         reference = reference_for_robot(waypoints, robot)
         t0, t1 = reference_horizon(reference)
-        check_ticks(t0, t1, dt, 0)
+        if check_ticks(t0, t1, dt, 0) > WORKER_MAX_TICKS and plot_worker is not None:
+            plot_worker.close()  # a very long run: its arrays are not copied to a second process
+            plot_worker = None
         check_replay(t1 - t0, args.fps)
         print(
             f"planned: {len(waypoints)} waypoints from {path.name}, {reference.duration:.3g} s, "
