@@ -72,6 +72,7 @@ _LAZY: dict[str, str] = {
     "load_obstacles": "planner.io.obstacles",
     "parse_obstacles": "planner.io.obstacles",
     "write_report_page": "planner.validation.report_page",
+    "PlotWorker": "planner.validation.plot_worker",
     "exports": "planner.io.exports",
     "ExportRefusedError": "planner.io.exports",
     "viz": "planner.viz",
