@@ -51,6 +51,7 @@ class PlotWorker:
             raise PlannerError(f"cannot start the plot worker ({sys.executable}): {exc}") from None
         self._jobs: queue.Queue[bytes | None] = queue.Queue()
         self._feeder: threading.Thread | None = None
+        self._ended = False
         #: the PNG paths the child was asked for so far (for ``begin_run(keep=...)``)
         self.paths: tuple[Path, ...] = ()
 
@@ -68,7 +69,7 @@ class PlotWorker:
         other plots (the clearance plot once the clearances are known)."""
         from planner.validation.report import plot_names
 
-        if self._proc is None:
+        if self._proc is None or self._ended:
             raise PlannerError("this plot worker was already waited for or closed")
         out = Path(out_dir)
         wanted = [n for n in (plot_names(result) if names is None else names) if n not in self.names]
@@ -82,6 +83,13 @@ class PlotWorker:
             self._feeder = threading.Thread(target=self._feed, args=(stdin,), name="plot-worker-feed",
                                             daemon=True)  # fmt: skip
             self._feeder.start()
+
+    def end(self) -> None:
+        """No more plots will be asked for: the child writes its answer and exits when it has drawn
+        them (called by :meth:`wait`, and by ``write_report`` once it has asked for the last plots)."""
+        if self._feeder is not None and not self._ended:
+            self._ended = True
+            self._jobs.put(None)
 
     def _feed(self, stdin: Any) -> None:
         """Write the queued jobs to the child's stdin (a thread: a full pipe never blocks the parent),
@@ -104,8 +112,8 @@ class PlotWorker:
         """
         if self._proc is None or self._feeder is None:
             raise PlannerError("the plot worker has no run to wait for (call submit first)")
+        self.end()
         proc, self._proc = self._proc, None
-        self._jobs.put(None)
         out, err_bytes = proc.communicate()
         self._feeder.join()
         err = err_bytes.decode(errors="replace")
@@ -130,6 +138,7 @@ class PlotWorker:
             return
         if proc.poll() is None:
             proc.kill()
+        self._ended = True
         self._jobs.put(None)
         proc.communicate()
 
@@ -188,4 +197,9 @@ def _main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(_main())
+    code = _main()  # an exception leaves through the normal exit: its traceback on stderr, code 1
+    sys.stdout.flush()
+    sys.stderr.flush()
+    # every PNG is written and renamed into place: skip the interpreter's teardown (0.1-0.3 s with
+    # numpy, scipy and matplotlib loaded), which the parent would wait for
+    os._exit(code)

@@ -367,6 +367,7 @@ def write_report(
     worker = plot_worker if plots else None
     if worker is not None:  # the plots not asked for yet (all of them, or the clearance plot)
         worker.submit(result, out, tolerances)
+        worker.end()  # the last ones: the child exits once they are drawn
     kept = [Path(p) for p in (extra_files or {}).values()] + list(worker.paths if worker else ())
     begin_run(out, keep=kept)
     paths: dict[str, Path] = {}
