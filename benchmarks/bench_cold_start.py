@@ -36,6 +36,9 @@ DEMO_STAGES = textwrap.dedent(
     def now():
         return time.perf_counter(), time.process_time()
     T = [("start", now())]
+    from planner.validation.plot_worker import PlotWorker
+    plot_worker = PlotWorker()  # as the demo's prestart: a child imports matplotlib meanwhile
+    T.append(("start the PNG worker", now()))
     from planner.cli import build_parser, precompile
     if sys.argv[2] == "peer":
         precompile.start = lambda *a, **k: precompile.Precompile()
@@ -64,23 +67,25 @@ DEMO_STAGES = textwrap.dedent(
     background.wait("ik", "collision")
     background.wait()
     T.append(("wait for the IK + collision", now()))
-    result = track(robot, reference, q0=None, dt=0.001, solver="box", **collision)
-    T.append(("track (IK loop)", now()))
     out = Path(sys.argv[1])
     begin_run(out)
+    result = track(robot, reference, q0=None, dt=0.001, solver="box", **collision,
+                   loop_done=lambda run: plot_worker.submit(run, out))
+    T.append(("track (IK loop + clearances)", now()))
     summary = result.summary()
     scene = show_tracking(result, robot, reference=reference, fps=30.0, obstacles=collision["obstacles"])
     scene_path = scene.save_html(out / "scene.html")
-    T.append(("summary + scene (clearances)", now()))
-    write_report(result, out, scene=scene, extra_files={"scene": scene_path})
+    T.append(("summary + scene", now()))
+    write_report(result, out, scene=scene, extra_files={"scene": scene_path}, plot_worker=plot_worker)
     format_summary(summary)
     T.append(("report (npz, PNG, report.html)", now()))
     for (_, (wa, ca)), (name, (wb, cb)) in zip(T, T[1:]):
         print(f"{name}={wb - wa}={cb - ca}")
     for p in workers:  # reaped only at exit by the demo; here now, to read their CPU time
         p.wait()
+    plot_worker.close()
     c = resource.getrusage(resource.RUSAGE_CHILDREN)
-    print(f"background workers (CPU)=0={c.ru_utime + c.ru_stime}")
+    print(f"background workers + PNG worker (CPU)=0={c.ru_utime + c.ru_stime}")
     """
 )
 

@@ -36,6 +36,9 @@ from planner.cli.flags import (
 DEMO_WAYPOINTS = "ur5_demo.yaml"
 DEMO_TABLE = "ur5_table.yaml"  # the demo's environment (planner/data)
 DEFAULT_OUT = "planner-out"
+#: runs longer than this many ticks draw their PNGs in this process (the worker gets a pickled copy of
+#: the run: about 0.4 KB per tick)
+WORKER_MAX_TICKS = 1_000_000
 
 
 def demo_waypoints_path() -> Path:
@@ -89,8 +92,36 @@ def check_flags(args: argparse.Namespace) -> float:
     return dt
 
 
+@contextlib.contextmanager
+def prestart(argv: list[str]) -> Iterator[Any]:
+    """Before the parser is built (see :mod:`planner.cli`): start the PNG worker of a headless run (not
+    for ``--serve`` or ``--help``), so that it imports matplotlib while this process imports the rest;
+    it is stopped when the command ends, also on an error."""
+    if {"--serve", "-h", "--help"} & set(argv):
+        yield None
+        return
+    from planner.validation.plot_worker import PlotWorker
+
+    with PlotWorker() as worker:
+        yield worker
+
+
 def run(args: argparse.Namespace) -> int:
     dt = check_flags(args)
+    if args.serve:
+        return _run(args, dt, None)
+    worker = getattr(args, "prestarted", None)
+    if worker is not None:
+        return _run(args, dt, worker)
+    from planner.validation.plot_worker import PlotWorker
+
+    # the PNGs are drawn in a child process (matplotlib imported there while we plan and track, the
+    # figures drawn while we write the page and the scene); it is stopped if anything fails first
+    with PlotWorker() as plot_worker:
+        return _run(args, dt, plot_worker)
+
+
+def _run(args: argparse.Namespace, dt: float, plot_worker: Any) -> int:
     from planner.cli import precompile
 
     # a cold cache: the kernel groups compile in background processes from here on (one per core);
@@ -110,7 +141,9 @@ def run(args: argparse.Namespace) -> int:
         background.wait("spline")
         reference = reference_for_robot(waypoints, robot)
         t0, t1 = reference_horizon(reference)
-        check_ticks(t0, t1, dt, 0)
+        if check_ticks(t0, t1, dt, 0) > WORKER_MAX_TICKS and plot_worker is not None:
+            plot_worker.close()  # a very long run: its arrays are not copied to a second process
+            plot_worker = None
         check_replay(t1 - t0, args.fps)
         print(
             f"planned: {len(waypoints)} waypoints from {path.name}, {reference.duration:.3g} s, "
@@ -123,14 +156,19 @@ def run(args: argparse.Namespace) -> int:
         collision = collision_options(args, waypoints.obstacles or table)
         background.wait("ik", *(("collision",) if collision["collision"] is not None else ()))
 
+    begin_run(args.out)
+
+    def loop_done(run: Any) -> None:  # the time-series PNGs are drawn while the clearances, the scene
+        if plot_worker is not None:  # and the page are computed here
+            plot_worker.submit(run, args.out)
+
     # track and validate
     start = time.perf_counter()
     # q0=None: start from the configuration near home that matches the first waypoint
     result = track(robot, reference, q0=None, dt=dt, solver=args.solver, **check_gains(args, dt, "--dt"),
-                   **collision)  # fmt: skip
+                   **collision, loop_done=loop_done)  # fmt: skip
     elapsed = time.perf_counter() - start
     print(f"tracked: {len(result.t)} ticks of {dt * 1e3:g} ms in {elapsed:.2f} s")
-    begin_run(args.out)
     summary = result.summary()
 
     # show (the scene is part of the report folder's manifest)
@@ -138,7 +176,8 @@ def run(args: argparse.Namespace) -> int:
         return _serve(args, result, robot, reference, summary, collision["obstacles"])
     scene = show_tracking(result, robot, reference=reference, fps=args.fps, obstacles=collision["obstacles"])
     scene_path = scene.save_html(Path(args.out) / "scene.html")
-    files = write_report(result, args.out, scene=scene, extra_files={"scene": scene_path})
+    files = write_report(result, args.out, scene=scene, extra_files={"scene": scene_path},
+                         plot_worker=plot_worker)  # fmt: skip
     _print_result(summary, files)
     return 0 if summary["passed"] else 1
 
