@@ -12,6 +12,7 @@ import sys
 import numpy as np
 import pinocchio as pin
 import pytest
+from _plotly_reference import reference_figure
 
 import planner
 from planner.validation.decimate import decimate
@@ -83,7 +84,8 @@ def test_import_planner_loads_neither_plotly_nor_rosbags():
 
 @pytest.mark.parametrize("position", ["hold", "free"])
 def test_the_page_figure_is_plotlys_figure_value_for_value(ur5, run, position):
-    """figure_dict (plain dicts, what the page embeds) against build_figure (plotly's validated objects):
+    """figure_dict (plain dicts, what the page embeds) against the figure built through plotly's
+    validated objects (make_subplots, add_trace, add_vrect: tests/_plotly_reference.py):
     the same JSON, with and without the position panel and with failing bands in three panels."""
     one = run if position == "hold" else planner.track(ur5, _spline(ur5), position="free", duration=1.0)
     assert one.position_tracked == (position == "hold")
@@ -91,7 +93,8 @@ def test_the_page_figure_is_plotlys_figure_value_for_value(ur5, run, position):
                                min_manipulability=float(np.median(one.manipulability)))  # fmt: skip
     for tol, points in ((None, 1200), (tight, 300)):
         ours = json.loads(figure_text(figure_dict(one, tol, max_points=points)))
-        assert ours == json.loads(build_figure(one, tol, max_points=points).to_json())
+        assert ours == json.loads(reference_figure(one, tol, max_points=points).to_json())
+        assert ours == json.loads(build_figure(one, tol, max_points=points).to_json())  # plotly accepts it
     assert sum(s["type"] == "rect" for s in ours["layout"]["shapes"]) >= 2
 
 

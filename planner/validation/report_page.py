@@ -16,9 +16,10 @@ The page holds, with no network access needed (every script and mesh inline):
 Page size: each curve is decimated for display (:func:`planner.validation.decimate.decimate`, at most
 ``max_points`` points, default 1,200: each bucket's minimum and maximum kept) and stored as float32;
 plotly's script is 4.8 MB and the UR5's meshes about 10 MB, so a 6 s run makes a page of about 16 MB.
-The files beside it (``timeseries.npz``) keep every tick. The page embeds :func:`figure_dict`, the
-figure of :func:`build_figure` written as plain dicts (the same JSON, 0.01 s instead of plotly's
-validated objects' 0.14-0.38 s). This module and :mod:`report` are the only
+The files beside it (``timeseries.npz``) keep every tick. The page embeds :func:`figure_dict`: the
+figure as plain dicts, 0.01 s, where building it through plotly's validated objects takes 0.14-0.38 s
+(the tests build it that way too and compare the JSON value for value; :func:`build_figure` hands
+the dicts to plotly for users who want a ``Figure``). This module and :mod:`report` are the only
 ones importing the plotting libraries (plotly here, matplotlib there).
 """
 
@@ -57,102 +58,32 @@ def _panels(result: TrackingResult) -> list[tuple[str, str]]:
     return rows
 
 
-def _line(fig: Any, row: int, t: np.ndarray, y: np.ndarray, max_points: int, **kw: Any) -> None:
-    import plotly.graph_objects as go
-
-    idx = decimate(y, max_points)
-    custom = kw.pop("custom", None)
-    if custom is not None:
-        kw["customdata"] = _f32(custom[idx])
-    fig.add_trace(go.Scatter(x=_f32(t[idx]), y=_f32(y[idx]), mode="lines", **kw), row=row, col=1)
-
-
-def _bound(fig: Any, row: int, t: np.ndarray, y: float, name: str, first: bool) -> None:
-    import plotly.graph_objects as go
-
-    fig.add_trace(go.Scatter(x=[float(t[0]), float(t[-1])], y=[y, y], mode="lines", name=name,
-                             line={"color": "red", "dash": "dash", "width": 1}, legendgroup=name,
-                             showlegend=first, hoverinfo="skip"), row=row, col=1)  # fmt: skip
-
-
-def _shade(fig: Any, row: int, t: np.ndarray, mask: np.ndarray) -> None:
-    for a, b in intervals(t, mask):
-        fig.add_vrect(x0=a, x1=max(b, a + 1e-9), fillcolor="red", opacity=0.15, line_width=0, row=row, col=1)
-
-
-def _joint_rows(fig: Any, row: int, result: TrackingResult, tol: Tolerances, max_points: int) -> None:
-    t, names = result.t, result.joint_names
-    lo, hi = result.position_lower, result.position_upper
-    span = np.where(np.isfinite(hi - lo), hi - lo, np.inf)
-    scaled = (
-        (2.0 * (result.q - lo) / span - 1.0, result.q, "rad"),
-        (result.v / result.velocity_limit, result.v, "rad/s"),
-        (result.joint_acceleration() / result.acceleration_limit, result.joint_acceleration(), "rad/s^2"),
-    )
-    slack = 1.0 + max(tol.limit_tolerance, 1e-9)
-    for k, (frac, raw, unit) in enumerate(scaled):
-        for j, name in enumerate(names):
-            _line(fig, row + k, t, frac[:, j], max_points, custom=raw[:, j], name=name, legendgroup=name,
-                  showlegend=k == 0, line={"width": 1.2, "color": _JOINT_COLORS[j % len(_JOINT_COLORS)]},
-                  hovertemplate=f"{name}: %{{customdata:.5g}} {unit}<extra></extra>")  # fmt: skip
-        for b in (-1.0, 1.0):
-            _bound(fig, row + k, t, b, "limit", first=k == 0 and b < 0)
-        _shade(fig, row + k, t, np.any(np.abs(frac) > slack, axis=1))
-
-
 def build_figure(result: TrackingResult, tolerances: Tolerances | None = None, *,
                  max_points: int = PAGE_MAX_POINTS) -> Any:  # fmt: skip
-    """The plotly figure of the page: one column of panels sharing the time axis (see the module doc).
+    """The page's figure as a plotly ``Figure``: :func:`figure_dict` handed to ``go.Figure``, which
+    validates every property (one column of panels sharing the time axis, see the module doc).
 
     ``layout.shapes[0]`` is the time cursor (named ``"cursor"``, at ``t[0]``)."""
-    from plotly.subplots import make_subplots
+    import base64
 
-    tol = tolerances or Tolerances()
-    panels = _panels(result)
-    fig = make_subplots(rows=len(panels), cols=1, shared_xaxes=True, vertical_spacing=0.04,
-                        subplot_titles=[p[0] for p in panels])  # fmt: skip
-    t = result.t
-    fig.add_shape(type="line", name="cursor", x0=float(t[0]), x1=float(t[0]), xref="x", y0=0, y1=1,
-                  yref="paper", line={"color": "black", "width": 1.5})  # fmt: skip
-    settled = t >= t[0] + tol.settle_time - 1e-12
-    row = 1
-    errors = [(result.orientation_error, tol.orientation_error_max, "attitude error")]
-    if result.position_tracked:
-        errors.append((result.position_error, tol.position_error_max, "position error"))
-    for err, bound, name in errors:
-        _line(fig, row, t, np.maximum(err, 1e-16), max_points, name=name, line={"width": 1.2})
-        _bound(fig, row, t, bound, "tolerance", first=row == 1)
-        _shade(fig, row, t, settled & (err > bound))
-        row += 1
-    for i, axis in enumerate("xyz"):
-        style = {"width": 1.2, "color": _AXIS_COLORS[i]}
-        _line(fig, row, t, result.angular_velocity[:, i], max_points, name=f"omega_{axis}", line=style)
-        _line(fig, row, t, result.reference_angular_velocity[:, i], max_points, name=f"omega_{axis} ref",
-              line={**style, "dash": "dot"})  # fmt: skip
-    _line(fig, row + 1, t, result.angular_velocity_error, max_points, name="|omega - omega_ref|",
-          line={"width": 1.2, "color": "#9467bd"})  # fmt: skip
-    _joint_rows(fig, row + 2, result, tol, max_points)
-    last = row + 5
-    _line(fig, last, t, result.manipulability, max_points, name="manipulability",
-          line={"width": 1.2, "color": "#2ca02c"})  # fmt: skip
-    _bound(fig, last, t, tol.min_manipulability, "lower bound", first=True)
-    _shade(fig, last, t, result.manipulability < tol.min_manipulability)
-    for r, (_, scale) in enumerate(panels, start=1):
-        fig.update_yaxes(type=scale, row=r, col=1, exponentformat="e" if scale == "log" else "none")
-        fig.update_xaxes(title_text="t [s]" if r == len(panels) else None, row=r, col=1, showticklabels=True)
-    fig.update_layout(height=260 * len(panels), margin={"l": 60, "r": 20, "t": 40, "b": 40},
-                      hovermode="x", template="plotly_white", legend={"orientation": "h", "y": 1.01,
-                                                                      "yanchor": "bottom"})  # fmt: skip
-    return fig
+    import plotly.graph_objects as go
+
+    spec = figure_dict(result, tolerances, max_points=max_points)
+    for trace in spec["data"]:  # the typed-array specs back to float32 arrays, as a user reads them
+        for key, value in trace.items():
+            if isinstance(value, dict) and value.keys() == {"dtype", "bdata"}:
+                trace[key] = np.frombuffer(base64.b64decode(value["bdata"]), dtype=np.float32)
+    return go.Figure(spec)
 
 
-# --- the same figure as plain JSON-ready dicts (the page's fast path; build_figure is the reference) ---
+# --- the figure as plain JSON-ready dicts ---
 #
-# build_figure goes through plotly's validated objects: 0.14 s a figure, 0.38 s for the first one in a
-# process (validators and the template loaded). figure_dict writes the same figure (tested: the same
-# JSON, value for value) as dicts: the subplot grid of ``make_subplots(rows=n, cols=1,
-# shared_xaxes=True, vertical_spacing=0.04, subplot_titles=...)`` with plotly's own arithmetic, the
-# ``plotly_white`` template read from plotly's package data, arrays as plotly.js typed arrays.
+# Built through plotly's validated objects (make_subplots, add_trace, ...) the figure takes 0.14 s,
+# 0.38 s for the first one in a process (validators and the template loaded). figure_dict writes the
+# same figure (tested against that build: the same JSON, value for value) as dicts: the subplot grid
+# of ``make_subplots(rows=n, cols=1, shared_xaxes=True, vertical_spacing=0.04, subplot_titles=...)``
+# with plotly's own arithmetic, the ``plotly_white`` template read from plotly's package data, arrays
+# as plotly.js typed arrays.
 
 _SPACING = 0.04
 
@@ -170,7 +101,7 @@ def _ref(row: int) -> str:
 
 
 class _Spec:
-    """Collects the traces and shapes of :func:`figure_dict`, with the calls of :func:`build_figure`."""
+    """Collects the traces and shapes of :func:`figure_dict` (a line, a bound, the shaded intervals)."""
 
     def __init__(self) -> None:
         self.data: list[dict[str, Any]] = []
@@ -229,8 +160,9 @@ def _template() -> dict[str, Any]:
 
 def figure_dict(result: TrackingResult, tolerances: Tolerances | None = None, *,
                 max_points: int = PAGE_MAX_POINTS) -> dict[str, Any]:  # fmt: skip
-    """The figure of :func:`build_figure` as a JSON-ready dict (``{"data": [...], "layout": {...}}``,
-    arrays as plotly.js typed arrays), built without plotly's validation: what the page embeds."""
+    """The page's figure as a JSON-ready dict (``{"data": [...], "layout": {...}}``, arrays as plotly.js
+    typed arrays), built without plotly's validation: what the page embeds. ``layout.shapes[0]`` is
+    the time cursor (named ``"cursor"``, at ``t[0]``)."""
     tol = tolerances or Tolerances()
     panels = _panels(result)
     spec = _Spec()
@@ -292,7 +224,8 @@ def figure_text(spec: dict[str, Any]) -> str:
 
 
 def _joint_spec(spec: _Spec, row: int, result: TrackingResult, tol: Tolerances, max_points: int) -> None:
-    """:func:`_joint_rows` for :func:`figure_dict`."""
+    """The three joint panels (position, velocity, acceleration as fractions of their limits, hover in
+    rad, rad/s, rad/s^2) from ``row`` on, the limits at +-1 and the intervals beyond them shaded."""
     t, names = result.t, result.joint_names
     lo, hi = result.position_lower, result.position_upper
     span = np.where(np.isfinite(hi - lo), hi - lo, np.inf)
@@ -443,7 +376,3 @@ def write_report_page(result: TrackingResult, path: str | os.PathLike[str],
     """Write :func:`page_html` to ``path`` (atomically) and return the path."""
     return atomic_write(path, page_html(result, tolerances, scene=scene, max_points=max_points))
 
-
-def figure_json(result: TrackingResult, tolerances: Tolerances | None = None) -> dict[str, Any]:
-    """The page's figure as a JSON-ready dict (for tests and other front ends)."""
-    return dict(json.loads(build_figure(result, tolerances).to_json()))
