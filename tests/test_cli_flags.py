@@ -247,12 +247,13 @@ def test_sigint_at_any_moment_of_serving_ends_the_wait(moment):
         if moment == "after":
             signal.raise_signal(signal.SIGINT)
 
+    before = signal.getsignal(signal.SIGINT)  # the default handler, or SIG_IGN under a background shell
     with demo_cli._sigint_sets(stop):
         if moment == "before":
             signal.raise_signal(signal.SIGINT)
         demo_cli.serve_until_interrupted(scene, stop, open_browser=True, announce=announce)
     assert stop.is_set() and scene.opened == 1 and lines[0].startswith("serving the live scene at")
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+    assert signal.getsignal(signal.SIGINT) is before  # restored, whatever it was
 
 
 @pytest.mark.parametrize("marker", ["wrote:", "serving the live scene"])
