@@ -1,7 +1,6 @@
-"""``python -m planner``: the command line (see :mod:`planner.cli`)."""
+"""``python -m planner``: the command line (see :mod:`planner.cli`; :func:`planner.cli.exit_now` ends
+the process without the interpreter's teardown once the command has returned)."""
 
-import sys
+from planner.cli import exit_now, main
 
-from planner.cli import main
-
-sys.exit(main())
+exit_now(main())

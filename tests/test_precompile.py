@@ -19,7 +19,6 @@ from planner.cli import main, precompile
 
 # the demo in this process, counting numba's compile events here and the workers started
 DEMO = """
-import runpy, sys
 from numba.core import event
 from planner.cli import precompile
 compiled, spawned = [], []
@@ -31,11 +30,8 @@ class Listener(event.Listener):
 event.register("numba:compile", Listener())
 spawn = precompile._spawn
 precompile._spawn = lambda groups: spawned.append(groups) or spawn(groups)
-sys.argv = ["planner", "demo", "--out", "out"]
-try:
-    runpy.run_module("planner", run_name="__main__")
-except SystemExit as exc:
-    code = exc.code
+from planner.cli import main
+code = main(["demo", "--out", "out"])  # what python -m planner runs, then exit_now(code)
 print("RESULT", code, len(spawned), len(compiled), ",".join(sorted(set(compiled))))
 """
 

@@ -11,11 +11,14 @@ imports run on the other core meanwhile); it is left when the command returns or
 from __future__ import annotations
 
 import argparse
+import atexit
 import contextlib
 import importlib
 import os
 import sys
+import threading
 from collections.abc import Sequence
+from typing import NoReturn
 
 # command modules, in the order the help lists them
 COMMANDS = ("demo", "validate", "plan", "sweep")
@@ -75,3 +78,28 @@ def main(argv: Sequence[str] | None = None, *, prog: str | None = None) -> int:
             devnull = os.open(os.devnull, os.O_WRONLY)
             os.dup2(devnull, sys.stdout.fileno())  # no second error when Python flushes stdout at exit
         return 141  # 128 + SIGPIPE
+
+
+def exit_now(code: int) -> NoReturn:
+    """End the process with ``code`` once a command has returned, without the interpreter's teardown.
+
+    When :func:`main` returns, the command's work is done: its files are written and closed (atomically)
+    and its child processes stopped. What the interpreter still does then is free every module and
+    every Pinocchio and coal model, mesh and BVH, 0.3-0.6 s of a warm ~3.5 s demo, for nothing. Here
+    the exit handlers run (``atexit``: a server stopped, workers reaped), both streams are flushed and
+    the process ends at once (``os._exit``). Where a thread that is not a daemon still runs (it may
+    hold work in progress) the normal exit is taken instead, which waits for it."""
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(OSError, ValueError):  # a reader gone, or a stream already closed
+            stream.flush()
+    others = [t for t in threading.enumerate() if t is not threading.main_thread() and not t.daemon]
+    if others:
+        sys.exit(code)
+    os._exit(code)
+
+
+def console() -> NoReturn:
+    """The ``orientation-planner`` console script: :func:`main`, then :func:`exit_now`."""
+    exit_now(main())
+
