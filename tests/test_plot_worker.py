@@ -104,20 +104,27 @@ def test_begin_run_keeps_the_files_and_temporaries_another_process_writes(tmp_pa
     assert not writing.exists() and not (tmp_path / "orientation_error.png").exists()
 
 
-def test_the_demo_prestarts_its_worker_and_stops_it_on_bad_input(tmp_path, monkeypatch, capsys):
-    """``prestart``: the worker of a headless demo is started before the parser is built, and stopped
-    (its process ended) when the command fails on a bad flag; ``--serve`` and ``--help`` start none."""
+@pytest.fixture
+def started(monkeypatch) -> list[PlotWorker]:
+    """Every PlotWorker the code under test creates, in order (the real class, recorded)."""
     import planner.validation.plot_worker as pw
-    from planner.cli import main
 
-    started: list[PlotWorker] = []
+    created: list[PlotWorker] = []
 
     class Recording(pw.PlotWorker):
         def __init__(self) -> None:
             super().__init__()
-            started.append(self)
+            created.append(self)
 
     monkeypatch.setattr(pw, "PlotWorker", Recording)
+    return created
+
+
+def test_the_demo_prestarts_its_worker_and_stops_it_on_bad_input(tmp_path, capsys, started):
+    """``prestart``: the worker of a headless demo is started before the parser is built, and stopped
+    (its process ended) when the command fails on a bad flag; ``--serve`` and ``--help`` start none."""
+    from planner.cli import main
+
     assert main(["demo", "--fps", "-1", "--out", str(tmp_path)]) == 2
     assert "--fps must be finite and positive" in capsys.readouterr().err
     assert len(started) == 1 and started[0]._proc is None  # closed: its process was waited for
@@ -127,21 +134,12 @@ def test_the_demo_prestarts_its_worker_and_stops_it_on_bad_input(tmp_path, monke
     assert len(started) == 1
 
 
-def test_a_very_long_demo_draws_its_pngs_here(tmp_path, monkeypatch):
+def test_a_very_long_demo_draws_its_pngs_here(tmp_path, monkeypatch, started):
     """Above WORKER_MAX_TICKS the run is not copied to a second process: the worker is stopped before
     the loop and the PNGs are drawn in this one (the same files)."""
     import planner.cli.demo as demo
-    import planner.validation.plot_worker as pw
     from planner.cli import main
 
-    started: list[PlotWorker] = []
-
-    class Recording(pw.PlotWorker):
-        def __init__(self) -> None:
-            super().__init__()
-            started.append(self)
-
-    monkeypatch.setattr(pw, "PlotWorker", Recording)
     monkeypatch.setattr(demo, "WORKER_MAX_TICKS", 1000)
     assert main(["demo", "--out", str(tmp_path), "--dt", "0.004"]) == 0  # 1501 ticks
     assert len(started) == 1 and started[0]._proc is None and not started[0].paths
