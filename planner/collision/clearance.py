@@ -274,8 +274,8 @@ def clearances(
     gm, index = mesh_scene(robot, limit)
     gd = pin.GeometryData(gm)
     data = robot.model.createData()
-    hm = hull_scene(gm)
-    hd = pin.GeometryData(hm)
+    hm = hull_scene(gm) if hulls else None
+    hd = pin.GeometryData(hm) if hulls else None
     pair_min, pair_time = np.full(P, np.inf), np.zeros(P)
     pair_lower, certified = np.full(P, np.inf), np.zeros(P, dtype=bool)
     err, checks = 0.0, 0
@@ -288,12 +288,13 @@ def clearances(
             if done[k] or caps[k, p] > pair_min[p] + _MESH_TOLERANCE:
                 return
             done[k] = True
+            pin.forwardKinematics(robot.model, data, q[k])  # once, for the hulls and the meshes
             if hulls and pair_min[p] < np.inf:
-                pin.updateGeometryPlacements(robot.model, data, hm, hd, q[k])
+                pin.updateGeometryPlacements(robot.model, data, hm, hd)
                 hull = float(pin.computeDistance(hm, hd, index[p]).min_distance)
                 if hull > pair_min[p] + _HULL_MARGIN * (1.0 + abs(hull)):
                     return  # the mesh distance here is above pair_min: the mesh call cannot change it
-            pin.updateGeometryPlacements(robot.model, data, gm, gd, q[k])
+            pin.updateGeometryPlacements(robot.model, data, gm, gd)
             dist = float(pin.computeDistance(gm, gd, index[p]).min_distance)
             checks += 1
             err = max(err, dist - caps[k, p])
