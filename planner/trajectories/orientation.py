@@ -375,6 +375,7 @@ class OrientationSpline(TimeSpan):
             hold = self._hold
             if not (t0 <= t <= tN) and not (hold and math.isfinite(t)):
                 _query_times(t, t0, tN, hold)  # raises with the message
+            # _sample_one's body, written out here: the method call costs ~80 ns of this ~1.7 us path
             blk = np.empty((8, 3))  # rotation (3 rows), omega, omegadot, their body versions; the time
             blk[7, 0] = t
             _kernel(blk[7], self._table, hold, 0, blk, blk, 3, 1, 4)
