@@ -249,8 +249,7 @@ def _warm_ik() -> None:
     6-joint arm, a 2-tick buffer, Pinocchio's outputs copied to C-contiguous float64)."""
     import numpy as np
 
-    _bare_package("planner.ik")
-    from planner.ik import _kernels as K
+    from planner.ik import _kernels as K  # planner.ik bare: see main()
 
     nq = nv = 6
     lay = K.layout(2, nq, nv)
