@@ -313,8 +313,30 @@ _WARM: dict[str, Callable[[], None]] = {
 }
 
 
+def compile_all(timeout: float = 600.0) -> list[str]:
+    """Compile every kernel group now, in :data:`DEMO_WORKERS` parallel processes, and wait for them
+    (``timeout``: the longest silence [s] of a worker); returns the parts still not cached (empty when
+    all compiled). This process imports only the kernel modules, like a worker: it is what the editable
+    install's build step runs (``tools/build_backend.py``), where Pinocchio is not installed."""
+    _bare_package("planner.ik")
+    _bare_package("planner.collision")
+    job = start(DEMO_WORKERS)
+    job.timeout = timeout
+    job.wait()
+    for p in job.owner.values():
+        p.wait()
+    return [q for parts in PARTS.values() for q in parts if not _cached(q)]
+
+
 def main(argv: list[str]) -> int:
-    """The worker: compile the named parts in order (those not cached yet), reporting each done."""
+    """The worker: compile the named parts in order (those not cached yet), reporting each done.
+    ``--all``: every part, in parallel workers (:func:`compile_all`); exit code 1 if some part is
+    still not cached afterwards."""
+    if argv == ["--all"]:
+        missing = compile_all()
+        if missing:
+            print(f"planner: kernels not compiled: {', '.join(missing)}", file=sys.stderr)
+        return 1 if missing else 0
     _bare_package("planner.ik")
     _bare_package("planner.collision")
     for part in argv:

@@ -1,0 +1,89 @@
+"""The build backend's install-time compile (``tools/build_backend.py``): it leaves every kernel group
+cached without Pinocchio, Meshcat or matplotlib importable (pip's build environment has only
+``KERNEL_REQUIRES``), it never fails the install, it pins the build environment to the target's
+numba/numpy, and it can be switched off."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import planner
+from planner.cli import precompile
+
+ROOT = Path(planner.__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "tools"))
+import build_backend  # noqa: E402
+
+# what pip's build environment does not have: importing any of them fails there
+BLOCKED = ("pinocchio", "coal", "meshcat", "matplotlib", "qpsolvers", "example_robot_data", "plotly")
+
+
+def test_the_install_compile_caches_every_group_with_only_the_kernel_requirements(tmp_path, monkeypatch):
+    blocked = tmp_path / "blocked"
+    for name in BLOCKED:
+        (blocked / name).mkdir(parents=True)
+        (blocked / name / "__init__.py").write_text(f"raise ImportError('{name} is not in the build env')\n")
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setenv("PYTHONPATH", str(blocked))
+    assert build_backend.compile_kernels() is True
+    check = (
+        "from planner import _numba_cache\nfrom planner.cli import precompile\n"
+        "print([sum(map(_numba_cache.is_cached, precompile.group_kernels(g)[1])) for g in precompile.GROUPS])"
+    )
+    monkeypatch.delenv("PYTHONPATH")
+    proc = subprocess.run([sys.executable, "-c", check], capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == str([len(precompile.group_kernels(g)[1]) for g in precompile.GROUPS])
+
+
+def test_a_failed_compile_never_fails_the_install(monkeypatch, capsys):
+    def broken(*args, **kwargs):
+        raise OSError("no such interpreter")
+
+    monkeypatch.setattr(build_backend.subprocess, "run", broken)
+    assert build_backend.compile_kernels() is False
+    assert "kernels not compiled at install (no such interpreter)" in capsys.readouterr().err
+
+    def failing(*args, **kwargs):
+        return subprocess.CompletedProcess(
+            args, 1, "", "Traceback ...\nModuleNotFoundError: No module named 'numba'\n"
+        )
+
+    monkeypatch.setattr(build_backend.subprocess, "run", failing)
+    assert build_backend.compile_kernels() is False
+    err = capsys.readouterr().err
+    assert "(exit 1)" in err and "No module named 'numba'" in err
+
+
+def test_the_build_environment_gets_the_installed_numba_and_numpy(monkeypatch):
+    monkeypatch.setattr(build_backend, "_installed_versions",
+                        lambda: {"numba": "0.60.0", "llvmlite": "0.43.0", "numpy": "2.0.1"})  # fmt: skip
+    assert build_backend._requires() == ["numpy==2.0.1", "scipy>=1.10", "numba==0.60.0", "pyyaml>=6.0",
+                                         "llvmlite==0.43.0"]  # fmt: skip
+    monkeypatch.setattr(build_backend, "_installed_versions", dict)
+    assert build_backend._requires() == list(build_backend.KERNEL_REQUIRES)
+
+
+def test_the_installed_versions_are_read_from_this_environment():
+    import numba
+    import numpy
+
+    found = build_backend._installed_versions()
+    assert found["numba"] == numba.__version__ and found["numpy"] == numpy.__version__
+
+
+@pytest.mark.parametrize(
+    ("settings", "env", "wanted"),
+    [(None, None, True), ({"precompile": "0"}, None, False), ({"precompile": "false"}, "1", False),
+     (None, "0", False), (None, "off", False), ({"precompile": "1"}, "0", True), (None, "yes", True)],
+)  # fmt: skip
+def test_the_compile_can_be_switched_off(monkeypatch, settings, env, wanted):
+    if env is None:
+        monkeypatch.delenv("PLANNER_PRECOMPILE", raising=False)
+    else:
+        monkeypatch.setenv("PLANNER_PRECOMPILE", env)
+    assert build_backend._wanted(settings) is wanted
