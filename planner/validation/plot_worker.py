@@ -165,7 +165,7 @@ def _warm_up() -> None:
     backend and the PNG encoder (0.35 s on the demo's first PNG), done here while the parent tracks."""
     import io
 
-    from planner.validation.report import _figure
+    from planner.validation.report import _PNG, _figure
 
     fig = _figure(figsize=(2.0, 1.5))
     ax = fig.subplots()
@@ -175,7 +175,7 @@ def _warm_up() -> None:
     ax.set_title("warm-up", fontsize=9)
     ax.legend(fontsize=8)
     fig.suptitle("warm-up")
-    fig.savefig(io.BytesIO(), format="png", dpi=100)
+    fig.savefig(io.BytesIO(), format="png", **_PNG)
 
 
 def _main() -> int:

@@ -58,6 +58,9 @@ __all__ = ["OUTPUT_NAMES", "begin_run", "finish_run", "format_summary", "plot_an
 _AXES = ("x", "y", "z")
 _LIMIT = {"color": "tab:red", "lw": 0.9, "ls": "--"}
 _FAIL = {"color": "tab:red", "alpha": 0.15, "lw": 0}
+# the PNGs' resolution, and zlib level 1 instead of Pillow's 6: the same pixels, 15% more bytes, and 0.2 s
+# less for the demo's six figures (a quarter of their save time, measured)
+_PNG: dict[str, Any] = {"dpi": 100, "pil_kwargs": {"compress_level": 1}}
 _MARGINS = {"left": 0.09, "right": 0.985, "bottom": 0.07, "top": 0.92, "hspace": 0.55, "wspace": 0.28}
 
 
@@ -262,9 +265,10 @@ def plot_clearance(result: TrackingResult) -> Figure:
     c = result.clearance
     if c is None:
         raise ValueError("this run has no clearances (track it with obstacles= or self_collision=True)")
-    fig = _figure(figsize=(8, 3.4), layout="constrained")
+    fig = _figure(figsize=(8, 3.4))
     ax = fig.subplots()
-    ax.plot(c.t, c.lower_bound, lw=1.0, label="capsule bound (closest pair)")
+    fig.subplots_adjust(left=0.09, right=0.985, bottom=0.14, top=0.9)  # fixed, as the other plots
+    _curve(ax, c.t, c.lower_bound, MAX_POINTS, lw=1.0, label="capsule bound (closest pair)")
     ax.scatter(c.pair_time, c.pair_min, s=14, color="tab:red", zorder=3, label="pair minimum (meshes)")
     k = int(c.pair_min.argmin()) if c.pair_min.size else None
     if k is not None:
@@ -319,13 +323,13 @@ def write_plots(
         fig = make(result, tolerances, fig=fig, max_points=max_points)
 
         def write_png(fh: Any, fig: Figure = fig) -> None:
-            fig.savefig(fh, format="png", dpi=100)
+            fig.savefig(fh, format="png", **_PNG)
 
         paths[name] = atomic_write(Path(out_dir) / f"{name}.png", write_png, binary=True)
     if "clearance" in wanted:  # collision-aware runs
         clearance = plot_clearance(result)
         paths["clearance"] = atomic_write(Path(out_dir) / "clearance.png",
-                                          lambda fh: clearance.savefig(fh, format="png", dpi=100),
+                                          lambda fh: clearance.savefig(fh, format="png", **_PNG),
                                           binary=True)  # fmt: skip
     return paths
 
