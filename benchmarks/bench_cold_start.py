@@ -2,7 +2,11 @@
 the same demo compiling in its own process (the peer: numba's default, no background workers) and the
 warm demo (the floor: the same work with every kernel cached, nothing to compile).
 
-Every run is a fresh process; a cold run gets a new empty ``NUMBA_CACHE_DIR``. The stage table follows
+Every run is a fresh process; a cold run gets a new empty ``NUMBA_CACHE_DIR``. The whole-command rows
+also time what the editable install does (``tools/build_backend.py``: ``python -m planner.cli.precompile
+--all`` on an empty cache, the install's added time) and the first demo after it: what a user of the
+README's first command waits for. A cold run is what a non-editable install, a numba upgrade or a new
+``NUMBA_CACHE_DIR`` gets. The stage table follows
 ``planner.cli.demo.run`` step by step (the background workers start first, as in the demo; the main
 process waits for a group only right before its first use) and prints each stage's wall and CPU
 time, the workers' CPU time as its own row (read when they have exited). The whole-command rows time
@@ -167,12 +171,21 @@ def print_whole(runs: int = 3, no_cold: bool = False, peer: bool = True) -> None
             if not no_cold:
                 run("cold, workers (ours)", cache)
             run("warm (floor)", cache if not no_cold else None)
+        if not no_cold:  # what `pip install -e .` does (tools/build_backend.py), then the first demo
+            with tempfile.TemporaryDirectory() as cache:
+                load = os.getloadavg()[0]
+                _, wall, cpu = fresh(["-m", "planner.cli.precompile", "--all"], cache)
+                rows.setdefault("install's compile", []).append(wall)
+                print(f"the editable install's compile (`planner.cli.precompile --all`, empty cache): "
+                      f"{wall:.2f} s wall, {cpu:.2f} s CPU (load {load:.1f} before)", flush=True)  # fmt: skip
+                run("first after the install", cache)
         if peer and not no_cold:
             with tempfile.TemporaryDirectory() as cache:
                 run("cold, in-process (peer)", cache, is_peer=True)
     med = {label: statistics.median(w) for label, w in rows.items()}
     warm = med["warm (floor)"]
-    parts = [f"{label} {m:.2f} s ({m / warm:.2f}x the floor)" for label, m in med.items()]
+    parts = [f"{label} {m:.2f} s" + ("" if label == "install's compile" else f" ({m / warm:.2f}x the floor)")
+             for label, m in med.items()]  # fmt: skip
     line = "median wall: " + "; ".join(parts)
     if "cold, in-process (peer)" in med and "cold, workers (ours)" in med:
         line += f"; peer / ours {med['cold, in-process (peer)'] / med['cold, workers (ours)']:.2f}x"
