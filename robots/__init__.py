@@ -76,7 +76,10 @@ class Robot:
     Attributes:
         name: registry key.
         model: ``pinocchio.Model`` (fixed base; finger joints locked where the spec says).
-        visual_model, collision_model: ``pinocchio.GeometryModel`` for display and collision checks.
+        visual_model: ``pinocchio.GeometryModel`` for display. Its mesh objects name their files
+            (``meshPath``, ``meshScale``, ``meshColor``), which the viewers draw from; the triangles are
+            not parsed (a one-triangle placeholder, :mod:`robots.visuals`: 0.5 s of the UR5's load).
+        collision_model: ``pinocchio.GeometryModel`` for collision checks, meshes parsed.
         tool_frame: name of the tracked frame; ``tool_frame_id`` its index in ``model.frames``.
         q_home: home posture [rad], ``(nq,)``, non-singular and inside the limits.
         position_lower, position_upper: joint position limits [rad] from the URDF, ``(nq,)``.

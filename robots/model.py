@@ -1,6 +1,7 @@
 """Building a :class:`robots.Robot` from a registered definition or a user's URDF: one path for both.
 
-Steps: read the models (example-robot-data's loader or ``pinocchio.buildModelsFromUrdf``), lock the
+Steps: read the models (example-robot-data's loader steps, or a URDF through Pinocchio's parser; the
+visual model's display meshes referenced by file, not parsed: :mod:`robots.visuals`), lock the
 definition's joints, add the tool-offset frame, check the frame and the joints, settle the
 acceleration limits and the home posture. Every model is built fresh here, so frames added to it
 touch no caller's model.
@@ -44,30 +45,66 @@ class Models:
     srdf_home: np.ndarray | None = None
 
 
-def load_registered(spec: RobotSpec) -> Models:
-    """Read a registered robot's models from the installed example-robot-data."""
-    import example_robot_data
+def read_urdf(path: str, package_dirs: list[str]) -> tuple[Any, Any, Any]:
+    """``(model, collision, visual)`` of a URDF, as ``pinocchio.buildModelsFromUrdf`` reads them, the
+    visual model's display meshes referenced by file instead of parsed (:mod:`robots.visuals`)."""
     import pinocchio as pin
 
+    from robots.visuals import visual_model
+
+    model = pin.buildModelFromUrdf(path)
+    collision = pin.buildGeomFromUrdf(model, path, pin.COLLISION, package_dirs=package_dirs)
+    return model, collision, visual_model(model, path, package_dirs)
+
+
+def load_registered(spec: RobotSpec) -> Models:
+    """Read a registered robot's models from the installed example-robot-data."""
     if spec.urdf:
         from example_robot_data.robots_loader import getModelPath
 
         root = Path(getModelPath(spec.urdf.split("/", 1)[0]))
         path = root / spec.urdf
-        model, collision, visual = pin.buildModelsFromUrdf(str(path), package_dirs=[str(root.parent.parent)])
+        model, collision, visual = read_urdf(str(path), [str(root.parent.parent)])
         return Models(model, visual, collision, os.path.normpath(str(path)))
-    loaded = example_robot_data.load(spec.loader_name)
-    urdf = getattr(loaded, "urdf", "") or ""
-    return Models(loaded.model, loaded.visual_model, loaded.collision_model,
-                  os.path.normpath(str(urdf)) if urdf else "")  # fmt: skip
+    model, visual, collision, urdf = _example_robot(spec.loader_name)
+    return Models(model, visual, collision, os.path.normpath(str(urdf)) if urdf else "")
+
+
+def _example_robot(name: str) -> tuple[Any, Any, Any, str]:
+    """``(model, visual, collision, urdf path)`` of example-robot-data's robot ``name``.
+
+    The steps of its ``RobotLoader`` (example-robot-data 4.x-5.x, ``utils.py``): the URDF with the
+    package folder two levels above its model path; with an SRDF, its rotor parameters where the
+    loader has them, its reference configurations, then every collision pair but those the SRDF
+    disables. The visual meshes are referenced, not parsed (:func:`read_urdf`: 0.5 s of the UR5's
+    0.55 s load). A loader that does more (its own ``__init__``, an SDF file, a free-flyer base) is
+    run as it is. ``tests/test_visuals.py`` compares both ways for every registered robot."""
+    import example_robot_data
+    import pinocchio as pin
+    from example_robot_data import robots_loader
+    from example_robot_data.utils import RobotLoader, getModelPath, readParamsFromSrdf
+
+    cls = robots_loader.ROBOTS.get(name)
+    if (cls is None or cls.__init__ is not RobotLoader.__init__ or not cls.urdf_filename or cls.sdf_filename
+            or cls.free_flyer):  # fmt: skip
+        loaded = example_robot_data.load(name)  # unknown names raise its own error
+        return loaded.model, loaded.visual_model, loaded.collision_model, getattr(loaded, "urdf", "") or ""
+    df_path = os.path.join(cls.path, cls.urdf_subpath, cls.urdf_filename)
+    model_path = cls.model_path or getModelPath(df_path)
+    urdf = os.path.join(model_path, df_path)
+    model, collision, visual = read_urdf(urdf, [os.path.join(model_path, "../..")])
+    if cls.srdf_filename:
+        srdf = os.path.join(model_path, cls.path, cls.srdf_subpath, cls.srdf_filename)
+        readParamsFromSrdf(model, srdf, False, cls.has_rotor_parameters, cls.ref_posture)
+        collision.addAllCollisionPairs()
+        pin.removeCollisionPairs(model, collision, srdf, False)
+    return model, visual, collision, os.path.join(getModelPath(cls.path), df_path)
 
 
 def load_urdf(
     path: str | os.PathLike[str], *, package_dirs: Any, srdf: Any, tool_frame: str | None
 ) -> tuple[Models, RobotSpec]:
     """Read a user's URDF (fixed base) and optional SRDF; the spec states the defaults used."""
-    import pinocchio as pin
-
     urdf = Path(path)
     if not urdf.is_file():
         raise InputError(f"URDF file not found: {urdf}", item="urdf")
@@ -79,8 +116,7 @@ def load_urdf(
     parser_said: list[str] = []
     try:
         with _native_stderr(parser_said):
-            models = pin.buildModelsFromUrdf(str(urdf), package_dirs=dirs or [str(urdf.parent)])
-        model, collision, visual = models
+            model, collision, visual = read_urdf(str(urdf), dirs or [str(urdf.parent)])
     except (ValueError, RuntimeError, OSError) as exc:
         reason = f"{exc}{_parser_details(parser_said)}"
         raise InputError(f"cannot read the URDF {urdf}: {reason}", item="urdf") from None

@@ -38,6 +38,12 @@ def test_the_install_compile_caches_every_group_with_only_the_kernel_requirement
     proc = subprocess.run([sys.executable, "-c", check], capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == str([len(precompile.group_kernels(g)[1]) for g in precompile.GROUPS])
+    check = [sys.executable, "-m", "planner.cli.precompile", "--check"]  # what .ci/run asks after the install
+    assert subprocess.run(check, capture_output=True, cwd=ROOT).returncode == 0
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "empty"))
+    empty = subprocess.run(check, capture_output=True, text=True, cwd=ROOT)
+    assert empty.returncode == 1
+    assert "not compiled: spline, ik, collision.kinematics, collision.distances" in empty.stderr
 
 
 def test_a_failed_compile_never_fails_the_install(monkeypatch, capsys):

@@ -331,9 +331,14 @@ def compile_all(timeout: float = 600.0) -> list[str]:
 def main(argv: list[str]) -> int:
     """The worker: compile the named parts in order (those not cached yet), reporting each done.
     ``--all``: every part, in parallel workers (:func:`compile_all`); exit code 1 if some part is
-    still not cached afterwards."""
-    if argv == ["--all"]:
-        missing = compile_all()
+    still not cached afterwards. ``--check``: compile nothing, exit code 1 if some part is not cached."""
+    if argv in (["--all"], ["--check"]):
+        if argv == ["--all"]:
+            missing = compile_all()
+        else:
+            _bare_package("planner.ik")
+            _bare_package("planner.collision")
+            missing = [q for parts in PARTS.values() for q in parts if not _cached(q)]
         if missing:
             print(f"planner: kernels not compiled: {', '.join(missing)}", file=sys.stderr)
         return 1 if missing else 0
