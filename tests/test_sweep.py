@@ -206,13 +206,20 @@ def test_a_run_over_its_time_limit_is_a_row(tmp_path):
 
 
 def test_local_pool_kills_a_run_stuck_past_its_limit(tmp_path):
-    (tmp_path / "s.yaml").write_text(SPEC.replace("trajectories", "#").replace("[0.004, 0.002]", "[0.004]")
-                                     .replace("[0.0, 1.0e-4]", "[0.0]") + "time_limit: 1.0e-6\n")  # fmt: skip
+    # a run stuck in one call: the parse of a waypoint file of 6,000 waypoints (about 2 s; the limit is
+    # checked between ticks, not inside a call) is past its limit when the pool next looks (0.5 s)
+    (tmp_path / "paths").mkdir()
+    lines = [f"  - {{time: {0.01 * i:.2f}, rpy_deg: [{i % 7}, {i % 5}, 0]}}\n" for i in range(6000)]
+    (tmp_path / "paths" / "long.yaml").write_text("waypoints:\n" + "".join(lines))
+    spec = SPEC.replace("random: {count: 2, seed: 7, max_angle_deg: 12, duration: 0.5, waypoints: 3}\n", "")
+    spec = spec.replace("[0.004, 0.002]", "[0.004]").replace("[0.0, 1.0e-4]", "[0.0]")
+    (tmp_path / "s.yaml").write_text(spec + "time_limit: 1.0e-6\n")
     configs = list(expand(load_sweep_spec(tmp_path / "s.yaml")))
-    engine = LocalEngine(workers=1, kill_grace=0.0)  # the worker is still importing: a run stuck in a call
+    assert len(configs) == 1 and configs[0].trajectory_path is not None
+    engine = LocalEngine(workers=1, kill_grace=0.0)
     rows = list(engine.run(configs))
     engine.close()
-    assert [r["error_type"] for r in rows] == ["RunTimeLimit", "RunTimeLimit"]
+    assert [r["error_type"] for r in rows] == ["RunTimeLimit"]
     assert "its worker killed" in rows[0]["error"] and rows[0]["worker"] is None
 
 
