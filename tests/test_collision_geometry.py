@@ -122,3 +122,16 @@ def test_robot_without_srdf_states_its_rule():
 def test_disabled_pairs_naming_unknown_links_are_refused(ur5, ur5_caps):
     with pytest.raises(InputError, match=r"unknown link 'elbow'; links: base_link, ee_link, forearm_link"):
         self_collision_pairs(ur5, ur5_caps, disabled=[("elbow", "base_link")])
+
+
+def test_the_package_names_load_at_first_use_and_all_are_listed():
+    import importlib
+
+    import planner.collision as C
+
+    assert sorted(C.__all__) == sorted(C._LAZY)
+    for name in C.__all__:
+        module = importlib.import_module(f"planner.collision.{C._LAZY[name]}")
+        assert getattr(C, name) is getattr(module, name)
+    with pytest.raises(AttributeError, match="no attribute 'nope'"):
+        C.nope  # noqa: B018

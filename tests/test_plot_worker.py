@@ -145,3 +145,22 @@ def test_a_very_long_demo_draws_its_pngs_here(tmp_path, monkeypatch, started):
     assert len(started) == 1 and started[0]._proc is None and not started[0].paths
     written = {p.name for p in tmp_path.iterdir()}
     assert {"orientation_error.png", "clearance.png"} <= written
+
+
+def test_the_child_draws_without_loading_the_solver_stack(run, tmp_path):
+    """The child imports the report module and unpickles a collision-aware run, as it does for a job,
+    without importing scipy, numba, Pinocchio or coal (0.8 s of CPU it would spend for nothing)."""
+    import pickle
+    import subprocess
+    import sys
+
+    (tmp_path / "run.pkl").write_bytes(pickle.dumps(run, protocol=5))
+    script = (
+        "import pickle, sys\nimport planner.validation.plot_worker, planner.validation.report\n"
+        f"run = pickle.loads(open({str(tmp_path / 'run.pkl')!r}, 'rb').read())\n"
+        "assert run.clearance is not None\n"
+        "print(sorted(m for m in ('scipy', 'numba', 'pinocchio', 'coal', 'yaml') if m in sys.modules))\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "[]"

@@ -12,10 +12,31 @@ Only this package (with :mod:`planner.ik` and :mod:`planner.validation`) imports
 
 from __future__ import annotations
 
-from planner.collision.clearance import Clearances, clearances
-from planner.collision.geometry import SHAPES, LinkCapsule, Obstacle, fit_capsule, fit_capsules, link_capsules
-from planner.collision.limit import CollisionLimit, CollisionSettings, solve_with_rows
-from planner.collision.pairs import PairSet, self_collision_pairs
+import importlib as _importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from planner.collision.clearance import Clearances, clearances
+    from planner.collision.geometry import (
+        SHAPES,
+        LinkCapsule,
+        Obstacle,
+        fit_capsule,
+        fit_capsules,
+        link_capsules,
+    )
+    from planner.collision.limit import CollisionLimit, CollisionSettings, solve_with_rows
+    from planner.collision.pairs import PairSet, self_collision_pairs
+
+# public name -> its module, imported at the name's first use: unpickling a run's Clearances (the PNG
+# worker) then loads only planner.collision.clearance, not Pinocchio, coal and the compiled kernels
+_LAZY = {
+    "Clearances": "clearance", "clearances": "clearance",
+    "SHAPES": "geometry", "LinkCapsule": "geometry", "Obstacle": "geometry", "fit_capsule": "geometry",
+    "fit_capsules": "geometry", "link_capsules": "geometry",
+    "CollisionLimit": "limit", "CollisionSettings": "limit", "solve_with_rows": "limit",
+    "PairSet": "pairs", "self_collision_pairs": "pairs",
+}  # fmt: skip
 
 __all__ = [
     "SHAPES",
@@ -32,3 +53,15 @@ __all__ = [
     "self_collision_pairs",
     "solve_with_rows",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        value = getattr(_importlib.import_module(f"planner.collision.{_LAZY[name]}"), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'planner.collision' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_LAZY])

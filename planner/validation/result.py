@@ -25,7 +25,6 @@ from typing import Any
 
 import numpy as np
 
-from planner.checks import distinct_digits
 from planner.errors import InputError
 from planner.io.files import atomic_write
 
@@ -313,6 +312,8 @@ class TrackingResult:
             excess = np.maximum(lo - self.q, self.q - hi)
             k, i = (int(x) for x in np.unravel_index(int(np.argmax(excess - scale)), excess.shape))
             side, bound = ("below its lower", lo[i]) if self.q[k, i] < lo[i] else ("above its upper", hi[i])
+            from planner.checks import distinct_digits  # here: the PNG worker loads this module, not scipy
+
             shown = distinct_digits(self.q[k, i], bound)
             reasons.append(
                 f"joint position limit violated: joint '{self._joint(i)}' at t = {self.t[k]:.4g} s is "
