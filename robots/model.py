@@ -70,11 +70,25 @@ def load_registered(spec: RobotSpec) -> Models:
     return Models(model, visual, collision, os.path.normpath(str(urdf)) if urdf else "")
 
 
+#: the example-robot-data releases whose ``RobotLoader`` steps :func:`_example_robot` repeats (checked
+#: against the loader by ``tests/test_visuals.py``); any other release's loader is run as it is
+_ERD_STEPS_CHECKED = ("4.", "5.")
+
+
+def _example_robot_data_version() -> str:
+    from importlib import metadata
+
+    try:
+        return metadata.version("example-robot-data")
+    except metadata.PackageNotFoundError:
+        return ""
+
+
 def _example_robot(name: str) -> tuple[Any, Any, Any, str]:
     """``(model, visual, collision, urdf path)`` of example-robot-data's robot ``name``.
 
-    The steps of its ``RobotLoader`` (example-robot-data 4.x-5.x, ``utils.py``): the URDF with the
-    package folder two levels above its model path; with an SRDF, its rotor parameters where the
+    The steps of its ``RobotLoader`` (example-robot-data 4.x-5.x, :data:`_ERD_STEPS_CHECKED`): the URDF
+    with the package folder two levels above its model path; with an SRDF, its rotor parameters where the
     loader has them, its reference configurations, then every collision pair but those the SRDF
     disables. The visual meshes are referenced, not parsed (:func:`read_urdf`: 0.5 s of the UR5's
     0.55 s load). A loader that does more (its own ``__init__``, an SDF file, a free-flyer base) is
@@ -85,8 +99,9 @@ def _example_robot(name: str) -> tuple[Any, Any, Any, str]:
     from example_robot_data.utils import RobotLoader, getModelPath, readParamsFromSrdf
 
     cls = robots_loader.ROBOTS.get(name)
-    if (cls is None or cls.__init__ is not RobotLoader.__init__ or not cls.urdf_filename or cls.sdf_filename
-            or cls.free_flyer):  # fmt: skip
+    checked = _example_robot_data_version().startswith(_ERD_STEPS_CHECKED)
+    if (not checked or cls is None or cls.__init__ is not RobotLoader.__init__ or not cls.urdf_filename
+            or cls.sdf_filename or cls.free_flyer):  # fmt: skip
         loaded = example_robot_data.load(name)  # unknown names raise its own error
         return loaded.model, loaded.visual_model, loaded.collision_model, getattr(loaded, "urdf", "") or ""
     df_path = os.path.join(cls.path, cls.urdf_subpath, cls.urdf_filename)

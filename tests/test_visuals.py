@@ -189,3 +189,25 @@ def test_the_scene_draws_the_same_robot_from_both_visual_models(ur5):
         assert a == b, path
         assert len(str(a)) > 10_000  # the mesh file itself is in the scene
         np.testing.assert_array_equal(ours.transform(path), theirs.transform(path))
+
+
+@pytest.mark.parametrize("why", ["an unchecked release", "a loader with its own __init__"])
+def test_a_loader_whose_steps_are_not_the_checked_ones_is_run_as_it_is(monkeypatch, why):
+    import example_robot_data
+    from example_robot_data import robots_loader
+
+    called = []
+    real = example_robot_data.load
+    monkeypatch.setattr(example_robot_data, "load", lambda name: called.append(name) or real(name))
+    if why == "an unchecked release":
+        monkeypatch.setattr(M, "_example_robot_data_version", lambda: "6.0.0")
+    else:
+        base = robots_loader.ROBOTS["ur5"]
+
+        def init(self, verbose=False):
+            base.__init__(self, verbose)
+
+        monkeypatch.setitem(robots_loader.ROBOTS, "ur5", type("CustomUR5", (base,), {"__init__": init}))
+    _, visual, _, _ = M._example_robot("ur5")
+    assert called == ["ur5"]
+    assert _placeholders(visual) == 0 and visual.ngeoms > 0  # the loader's own, parsed visual meshes
