@@ -1,7 +1,7 @@
 """The build backend's install-time compile (``tools/build_backend.py``): it leaves every kernel group
 cached without Pinocchio, Meshcat or matplotlib importable (pip's build environment has only
-``KERNEL_REQUIRES``), it never fails the install, it pins the build environment to the target's
-numba/numpy, and it can be switched off."""
+``KERNEL_REQUIRES``), it never fails the install, it skips the compile where the target holds
+another numba (the cache is per version), and it can be switched off."""
 
 from __future__ import annotations
 
@@ -65,21 +65,21 @@ def test_a_failed_compile_never_fails_the_install(monkeypatch, capsys):
     assert "(exit 1)" in err and "No module named 'numba'" in err
 
 
-def test_the_build_environment_gets_the_installed_numba_and_numpy(monkeypatch):
-    monkeypatch.setattr(build_backend, "_installed_versions",
-                        lambda: {"numba": "0.60.0", "llvmlite": "0.43.0", "numpy": "2.0.1"})  # fmt: skip
-    assert build_backend._requires() == ["numpy==2.0.1", "scipy>=1.10", "numba==0.60.0", "pyyaml>=6.0",
-                                         "llvmlite==0.43.0"]  # fmt: skip
-    monkeypatch.setattr(build_backend, "_installed_versions", dict)
-    assert build_backend._requires() == list(build_backend.KERNEL_REQUIRES)
+def test_another_numba_in_the_target_skips_the_compile_and_says_why(monkeypatch, capsys):
+    ran = []
+    monkeypatch.setattr(build_backend.subprocess, "run", lambda *a, **k: ran.append(a))
+    monkeypatch.setattr(build_backend, "_installed_numba", lambda: "0.60.0")
+    monkeypatch.setattr(build_backend, "_build_numba", lambda: "0.68.1")
+    assert build_backend.compile_kernels() is False and not ran
+    assert "numba 0.60.0 is installed, the build environment has 0.68.1" in capsys.readouterr().err
 
 
-def test_the_installed_versions_are_read_from_this_environment():
+def test_the_requirements_are_unpinned_and_the_versions_read_from_this_environment():
     import numba
-    import numpy
 
-    found = build_backend._installed_versions()
-    assert found["numba"] == numba.__version__ and found["numpy"] == numpy.__version__
+    # an exact pin of the target's version could be missing from the index and fail the install
+    assert all(">=" in r and "==" not in r for r in build_backend.KERNEL_REQUIRES)
+    assert build_backend._installed_numba() == numba.__version__ == build_backend._build_numba()
 
 
 @pytest.mark.parametrize(

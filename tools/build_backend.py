@@ -13,9 +13,11 @@ Why this works, and where it does not:
   install (``pip install .``, a wheel) copies the files elsewhere, so nothing is compiled for it: its
   first run compiles in the background as usual (:mod:`planner.cli.precompile`).
 - The compile runs in pip's isolated build environment, which gets numpy, scipy, numba and PyYAML (the
-  kernel modules' only imports; :data:`KERNEL_REQUIRES`). Where the target environment already has
-  numba or numpy, the build environment gets the same versions, so that the cache matches what runs;
-  a mismatch only costs the compile at the first run.
+  kernel modules' only imports; :data:`KERNEL_REQUIRES`), unpinned: an exact pin of what the target
+  holds could be missing from the index and fail the whole install. numba's cache is keyed by numba's
+  version, so where the target environment already has another numba than the build environment got,
+  the step is skipped (it would compile for nothing) and says so; the first run compiles. A target
+  without numba yet gets the release pip resolves for both, normally the same one.
 - A failed or interrupted compile never fails the install: it is reported on stderr (``pip -v``
   shows it) and the first run compiles what is missing.
 - ``PLANNER_PRECOMPILE=0`` in the environment, or ``--config-settings precompile=0``, skips it.
@@ -24,7 +26,6 @@ Why this works, and where it does not:
 from __future__ import annotations
 
 import os
-import re
 import subprocess
 import sys
 import sysconfig
@@ -37,9 +38,6 @@ from setuptools.build_meta import *  # noqa: F403  (the rest of the PEP 517 inte
 #: what the kernel modules import (``planner/_kernels.py``, ``planner/ik/_kernels.py``,
 #: ``planner/collision/distance.py``) plus what the spline warm-up reads (the demo's waypoint file)
 KERNEL_REQUIRES = ("numpy>=1.24", "scipy>=1.10", "numba>=0.59", "pyyaml>=6.0")
-#: the packages whose installed version the build environment copies (numba's cache is keyed by
-#: numba's version; llvmlite follows numba)
-MATCHED = ("numba", "llvmlite", "numpy")
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
@@ -48,38 +46,34 @@ def _wanted(config_settings: dict[str, Any] | None) -> bool:
     return str(setting).strip().lower() not in ("0", "false", "no", "off")
 
 
-def _installed_versions() -> dict[str, str]:
-    """The versions of :data:`MATCHED` already installed in the target environment (pip runs this
-    backend with the target's interpreter, its site-packages hidden from ``sys.path``)."""
+def _installed_numba() -> str | None:
+    """The numba version installed in the target environment, if any (pip runs this backend with the
+    target's interpreter, its site-packages hidden from ``sys.path``: they are read here by path)."""
     from importlib import metadata
 
-    paths = list(
-        dict.fromkeys(p for p in (sysconfig.get_path("purelib"), sysconfig.get_path("platlib")) if p)
-    )
-    found: dict[str, str] = {}
+    paths = [p for p in dict.fromkeys((sysconfig.get_path("purelib"), sysconfig.get_path("platlib"))) if p]
     try:
         for dist in metadata.distributions(path=paths):
-            name = (dist.metadata["Name"] or "").lower()
-            if name in MATCHED and name not in found:
-                found[name] = dist.version
-    except Exception:  # an unreadable site-packages: no pins, the latest releases are taken
-        return {}
-    return found
+            if (dist.metadata["Name"] or "").lower() == "numba":
+                return str(dist.version)
+    except Exception:  # an unreadable site-packages: as if numba were not there
+        return None
+    return None
 
 
-def _requires() -> list[str]:
-    """:data:`KERNEL_REQUIRES`, pinned to the target environment's versions where it has them."""
-    pins = _installed_versions()
-    out = []
-    for req in KERNEL_REQUIRES:
-        name = re.split(r"[<>=!~ ]", req, maxsplit=1)[0].lower()
-        out.append(f"{name}=={pins.pop(name)}" if name in pins else req)
-    return out + [f"{name}=={version}" for name, version in pins.items()]  # llvmlite, when installed
+def _build_numba() -> str | None:
+    """The numba version of the build environment (this process's ``sys.path``), if any."""
+    from importlib import metadata
+
+    try:
+        return metadata.version("numba")
+    except metadata.PackageNotFoundError:
+        return None
 
 
 def get_requires_for_build_editable(config_settings: dict[str, Any] | None = None) -> list[str]:
     requires = list(_setuptools.get_requires_for_build_editable(config_settings))
-    return requires + _requires() if _wanted(config_settings) else requires
+    return requires + list(KERNEL_REQUIRES) if _wanted(config_settings) else requires
 
 
 def build_editable(
@@ -93,7 +87,14 @@ def build_editable(
 
 def compile_kernels() -> bool:
     """Run ``python -m planner.cli.precompile --all`` on the source tree; True when every kernel
-    compiled. Never raises: the install goes on either way."""
+    compiled. Skipped (False) when the target environment holds another numba than this one. Never
+    raises: the install goes on either way."""
+    target, here = _installed_numba(), _build_numba()
+    if target is not None and here is not None and target != here:
+        print(f"planner: kernels not compiled at install: numba {target} is installed, the build "
+              f"environment has {here}, and numba's cache is per version; the first run compiles them",
+              file=sys.stderr)  # fmt: skip
+        return False
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join(p for p in (ROOT, env.get("PYTHONPATH", "")) if p)
     start = time.perf_counter()
