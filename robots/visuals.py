@@ -15,7 +15,8 @@ cylinders, spheres) are left as they are. Its objects' ``geometry`` is that one 
 else than display, parse the meshes with ``pinocchio.buildGeomFromUrdf(model, urdf, pin.VISUAL, ...)``.
 
 Where the copy cannot stand in for the original (a mesh in another format, a mesh file not found, a
-URDF that ``xml.etree`` cannot read, or an object count that differs), the full parse is used, so that
+URDF that ``xml.etree`` cannot read, a copy Pinocchio refuses, or an object count that differs), the
+full parse is used, so that
 the result and Pinocchio's errors are those of ``pinocchio.buildGeomFromUrdf``. ``tests/test_visuals.py``
 checks every registered robot and the test URDFs against the full parse, field by field.
 """
@@ -91,7 +92,10 @@ def _light(pin: Any, model: Any, path: str, package_dirs: list[str]) -> Any:
     if not meshes:
         return None  # nothing to save
     text = ET.tostring(root, encoding="unicode")
-    gm = pin.buildGeomFromUrdfString(model, text, pin.VISUAL, package_dirs=package_dirs)
+    try:
+        gm = pin.buildGeomFromUrdfString(model, text, pin.VISUAL, package_dirs=package_dirs)
+    except (ValueError, RuntimeError):  # the rewritten text where the original may parse: the full parse says
+        return None
     # the link of each object is its parent frame's name; its index among the link's visuals follows
     # the URDF's order, as Pinocchio's parser reads them
     seen: dict[str, int] = {}

@@ -211,3 +211,18 @@ def test_a_loader_whose_steps_are_not_the_checked_ones_is_run_as_it_is(monkeypat
     _, visual, _, _ = M._example_robot("ur5")
     assert called == ["ur5"]
     assert _placeholders(visual) == 0 and visual.ngeoms > 0  # the loader's own, parsed visual meshes
+
+
+def test_a_copy_pinocchio_refuses_falls_back_to_the_full_parse(tmp_path, monkeypatch):
+    (tmp_path / "a.stl").write_text(STL)
+    (tmp_path / "b.stl").write_text(STL)
+    path = _urdf(tmp_path, {"a": "a.stl", "b": "b.stl"})
+    model = pin.buildModelFromUrdf(path)
+
+    def refuse(*args, **kwargs):
+        raise ValueError("cannot parse the copy")
+
+    monkeypatch.setattr(pin, "buildGeomFromUrdfString", refuse)
+    assert visuals._light(pin, model, path, [str(tmp_path)]) is None
+    gm = visuals.visual_model(model, path, [str(tmp_path)])
+    assert gm.ngeoms == 4 and _placeholders(gm) == 0
