@@ -100,12 +100,13 @@ def _light(pin: Any, model: Any, path: str, package_dirs: list[str]) -> Any:
     # the URDF's order, as Pinocchio's parser reads them
     seen: dict[str, int] = {}
     placed = 0
+    placeholder = PLACEHOLDER.resolve()
     for obj in gm.geometryObjects:
         link = model.frames[obj.parentFrame].name
         i = seen.get(link, 0)
         seen[link] = i + 1
         if (link, i) in meshes:
-            if Path(obj.meshPath).resolve() != PLACEHOLDER.resolve():
+            if Path(obj.meshPath).resolve() != placeholder:
                 return None  # not the object taken for this mesh: let the full parse decide
             obj.meshPath = meshes[(link, i)]
             placed += 1

@@ -325,6 +325,11 @@ def compile_all(timeout: float = 600.0) -> list[str]:
     job.wait()
     for p in job.owner.values():
         p.wait()
+    return _missing()
+
+
+def _missing() -> list[str]:
+    """The parts (:data:`PARTS`) whose kernels are not all cached."""
     return [q for parts in PARTS.values() for q in parts if not _cached(q)]
 
 
@@ -332,18 +337,13 @@ def main(argv: list[str]) -> int:
     """The worker: compile the named parts in order (those not cached yet), reporting each done.
     ``--all``: every part, in parallel workers (:func:`compile_all`); exit code 1 if some part is
     still not cached afterwards. ``--check``: compile nothing, exit code 1 if some part is not cached."""
+    _bare_package("planner.ik")
+    _bare_package("planner.collision")
     if argv in (["--all"], ["--check"]):
-        if argv == ["--all"]:
-            missing = compile_all()
-        else:
-            _bare_package("planner.ik")
-            _bare_package("planner.collision")
-            missing = [q for parts in PARTS.values() for q in parts if not _cached(q)]
+        missing = compile_all() if argv == ["--all"] else _missing()
         if missing:
             print(f"planner: kernels not compiled: {', '.join(missing)}", file=sys.stderr)
         return 1 if missing else 0
-    _bare_package("planner.ik")
-    _bare_package("planner.collision")
     for part in argv:
         if not _cached(part):
             _WARM[part]()

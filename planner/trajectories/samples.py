@@ -277,7 +277,9 @@ def pose_sample_fast(
     _a=_POSE_SET["linear_acceleration"],
 ) -> PoseSample:
     """A :class:`PoseSample` of one time from the scalar kernel's read-only attitude block (see
-    :func:`orientation_sample_fast`) and the position fields (None for an orientation-only pose)."""
+    :func:`orientation_sample_fast`) and the position fields (None for an orientation-only pose).
+    The attitude lines repeat :func:`orientation_sample_fast`'s on purpose: calling it costs 80-100 ns
+    of this ~2.4 us pose path (measured)."""
     s = _new(_cls)
     _time(s, time)
     _rotation(s, block[:3])
