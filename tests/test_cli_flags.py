@@ -293,3 +293,17 @@ def test_demo_serve_exits_0_and_stops_its_server_on_sigint_at_a_set_point(
     port = int(urls[-1].rsplit(":", 1)[1])
     with pytest.raises(OSError):  # the server is gone
         socket.create_connection(("127.0.0.1", port), timeout=1).close()
+
+
+def test_the_parser_is_built_without_the_solver_stack():
+    """Every command's parser reads its defaults from light modules (planner.ik.settings,
+    planner.collision.settings): building it imports no numba, scipy, Pinocchio, Meshcat or matplotlib,
+    so a command's work starts at once (the demo loads its robot first and tells the plot worker)."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from planner.cli import build_parser; build_parser(); "
+            "print(sorted(m for m in ('numba', 'scipy', 'pinocchio', 'meshcat', 'matplotlib', 'coal') "
+            "if m in sys.modules))")  # fmt: skip
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"

@@ -11,9 +11,10 @@ import pinocchio as pin
 import pytest
 
 import planner
-from planner.errors import PlannerError
+from planner.errors import InputError, PlannerError
 from planner.validation.plot_worker import PlotWorker
 from planner.validation.report import begin_run, plot_names, write_plots, write_report
+from planner.validation.result import TrackingResult
 
 TABLE = planner.Obstacle.box("table", [1.6, 1.6, 0.05], [0.0, 0.0, -0.025])
 
@@ -26,10 +27,14 @@ def run(ur5):
     return planner.track(ur5, spline, obstacles=[TABLE], self_collision=True)
 
 
-def test_the_childs_pngs_are_the_bytes_drawn_here(run, tmp_path):
-    """Asked as the demo asks: the time-series plots of the run before its clearances, then the rest."""
+@pytest.mark.parametrize("hint", [None, (6, True), (7, False)], ids=["no hint", "its shape", "another shape"])
+def test_the_childs_pngs_are_the_bytes_drawn_here(run, tmp_path, hint):
+    """Asked as the demo asks: the shape of the run (a hint: right, wrong or none), the time-series plots
+    of the run before its clearances, then the rest."""
     here = write_plots(run, tmp_path / "here")
     with PlotWorker() as worker:
+        if hint is not None:
+            worker.prepare(*hint)
         worker.submit(dataclasses.replace(run, clearance=None), tmp_path / "child")
         assert worker.names == tuple(n for n in plot_names(run) if n != "clearance")
         worker.submit(run, tmp_path / "child")
@@ -41,11 +46,18 @@ def test_the_childs_pngs_are_the_bytes_drawn_here(run, tmp_path):
 
 
 def test_write_report_with_a_worker_writes_the_same_folder(run, tmp_path):
+    """The worker draws the PNGs and saves the time series: the same files, named in the same order."""
     plain = write_report(run, tmp_path / "plain")
     with PlotWorker() as worker:
+        worker.prepare(run.v.shape[1])
         worker.submit(dataclasses.replace(run, clearance=None), tmp_path / "worker")  # as the demo
         fast = write_report(run, tmp_path / "worker", plot_worker=worker)
+        assert "timeseries" in worker.names
     assert list(fast) == list(plain)
+    saved = TrackingResult.load(fast["timeseries"])
+    assert saved.clearance is not None and saved.summary() == run.summary()  # the final result's
+    for name in ("q", "v", "orientation_error"):
+        np.testing.assert_array_equal(getattr(saved, name), getattr(run, name))
     manifest = [json.loads((tmp_path / d / "report.json").read_text())["files"] for d in ("plain", "worker")]
     assert list(manifest[0]) == list(manifest[1])
     for name in plot_names(run):
@@ -61,6 +73,23 @@ def test_a_failing_child_is_an_error_with_its_message(run, tmp_path):
         with pytest.raises(PlannerError, match=r"plot worker failed \(exit code 1\): .*unknown plot\(s\) "
                                                r"no_such_plot for this run; its plots: orientation_error"):
             worker.wait()  # fmt: skip
+
+
+def test_a_hint_the_child_cannot_use_costs_nothing_but_a_message(run, tmp_path, capfd):
+    """The shape hint only prepares figures: if preparing fails, the plots are drawn all the same."""
+    here = write_plots(run, tmp_path / "here", names=["joint_positions"])
+    with PlotWorker() as worker:
+        worker._send({"prepare": ("six", True)})  # past prepare()'s checks: fails in the child
+        worker.submit(run, tmp_path / "child", names=["joint_positions"])
+        child = worker.wait()
+    assert child["joint_positions"].read_bytes() == here["joint_positions"].read_bytes()
+    assert "the plot worker could not prepare its figures" in capfd.readouterr().err
+
+
+@pytest.mark.parametrize("joints", [0, -3, True, 2.5, "6", None])
+def test_a_bad_hint_is_refused_here(joints):
+    with PlotWorker() as worker, pytest.raises(InputError, match=r"joints must be a positive whole number"):
+        worker.prepare(joints)
 
 
 def test_a_killed_child_is_an_error_not_a_missing_file(run, tmp_path):

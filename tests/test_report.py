@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import matplotlib
@@ -124,7 +125,9 @@ def test_failing_interval_is_shaded_where_the_error_exceeds_the_tolerance(result
     assert not [p for p in clean.axes[0].patches if isinstance(p, Rectangle)]
 
 
-def test_one_figure_is_reused_for_every_plot(result, tmp_path, monkeypatch):
+def test_one_figure_per_axes_grid_is_made_and_reused(result, tmp_path, monkeypatch):
+    """The five plots have three grids (the joint plots share one): three figures, none made again
+    for a second run drawn with the same pool."""
     import planner.validation.report as report
 
     made = []
@@ -135,8 +138,64 @@ def test_one_figure_is_reused_for_every_plot(result, tmp_path, monkeypatch):
         return original(*args, **kwargs)
 
     monkeypatch.setattr(report, "_figure", counting)
-    paths = report.write_plots(result, tmp_path)
-    assert len(paths) == 5 and len(made) == 1
+    pool = report.FigurePool()
+    paths = report.write_plots(result, tmp_path, pool=pool)
+    assert len(paths) == 5 and len(made) == 3
+    report.write_plots(result, tmp_path / "again", pool=pool)
+    assert len(made) == 3
+
+
+def _png(fig) -> bytes:
+    import io
+
+    from planner.validation.report import _PNG
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", **_PNG)
+    return buf.getvalue()
+
+
+def _other_run(result, seed: int, scale: float):
+    """``result`` with other curves (seeded): other ranges, so other ticks and limits on a reused figure."""
+    rng = np.random.default_rng(seed)
+    n, nv = result.v.shape
+    walk = np.cumsum(rng.normal(size=(n, nv)), axis=0) * scale / np.sqrt(n)
+    return dataclasses.replace(
+        result, q=result.q + walk, v=result.v * (1.0 + scale) + walk,
+        orientation_error=result.orientation_error * 10.0 ** rng.uniform(-3, 3),
+        angular_velocity=result.angular_velocity * (1.0 + scale),
+        manipulability=result.manipulability * (1.0 + 0.5 * scale),
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_reused_figure_draws_the_image_of_a_new_one(result, seed):
+    """Drawn after other runs on the same pool (a prepared one, then a real one), each plot is the
+    image of the same plot on a new figure, byte for byte."""
+    from planner.validation.report import _PLOTS, FigurePool, prepare_plots
+
+    pool = FigurePool()
+    prepare_plots(pool, result.v.shape[1], result.position_tracked)
+    for make in _PLOTS.values():
+        make(_other_run(result, seed + 10, 3.0), fig=pool)
+    run = _other_run(result, seed, 0.5)
+    for name, make in _PLOTS.items():
+        assert _png(make(run, fig=pool)) == _png(make(run)), name
+
+
+def test_prepare_plots_draws_one_plot_per_grid_and_stops_when_asked():
+    from planner.validation.report import FigurePool, prepare_plots
+
+    pool = FigurePool()
+    assert prepare_plots(pool, 7, False) == 3
+    assert sorted(pool._figures) == [(2, 1), (4, 1), (4, 2)]
+    asked: list[int] = []
+
+    def second_time() -> bool:  # a real job arrives after the first plot
+        asked.append(1)
+        return len(asked) > 1
+
+    assert prepare_plots(FigurePool(), 6, True, stop=second_time) == 1
 
 
 def test_a_reused_joint_grid_shows_only_the_current_plot(result):

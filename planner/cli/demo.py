@@ -129,13 +129,15 @@ def _run(args: argparse.Namespace, dt: float, plot_worker: Any) -> int:
     with precompile.start(precompile.DEMO_WORKERS) as background:
         import robots
         from planner.io.waypoints import load_waypoints
-        from planner.validation.report import begin_run, write_report
-        from planner.validation.tracking import reference_for_robot, reference_horizon, track
-        from planner.viz import show_tracking
 
         path = args.waypoints if args.waypoints is not None else demo_waypoints_path()
         waypoints = load_waypoints(path)
         robot = robots.load(args.robot or waypoints.robot or "ur5")
+        if plot_worker is not None:  # the worker makes its figures for this robot while we go on
+            plot_worker.prepare(robot.nv, position_tracked=True)  # position="auto": held or followed
+
+        from planner.validation.report import begin_run, write_report
+        from planner.validation.tracking import reference_for_robot, reference_horizon, track
 
         # plan: waypoints relative to the home tool pose are composed with it
         background.wait("spline")
@@ -174,6 +176,8 @@ def _run(args: argparse.Namespace, dt: float, plot_worker: Any) -> int:
     # show (the scene is part of the report folder's manifest)
     if args.serve:
         return _serve(args, result, robot, reference, summary, collision["obstacles"])
+    from planner.viz import show_tracking  # Meshcat's imports (0.13 s) here, while the worker draws
+
     scene = show_tracking(result, robot, reference=reference, fps=args.fps, obstacles=collision["obstacles"])
     scene_path = scene.save_html(Path(args.out) / "scene.html")
     files = write_report(result, args.out, scene=scene, extra_files={"scene": scene_path},

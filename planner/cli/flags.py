@@ -130,7 +130,7 @@ def check_replay(duration: float, fps: float) -> None:
 
 def add_gain_flags(parser: argparse.ArgumentParser) -> None:
     """``--orientation-gain`` and ``--position-gain`` [1/s] (the IK's feedback gains)."""
-    from planner.ik import IKGains
+    from planner.ik.settings import IKGains
 
     g = IKGains()
     parser.add_argument("--orientation-gain", type=float, default=None, metavar="K",
@@ -144,7 +144,7 @@ def add_gain_flags(parser: argparse.ArgumentParser) -> None:
 def check_gains(args: argparse.Namespace, dt: float, rate_flag: str) -> dict[str, Any]:
     """The gain overrides of the gain flags, checked (finite, > 0, ``gain * dt <= 1``) with the flags'
     names; returns the ``track`` keywords."""
-    from planner.ik import IKGains
+    from planner.ik.settings import IKGains
 
     defaults = IKGains()
     out: dict[str, Any] = {}

@@ -41,7 +41,7 @@ PROGRESS_MIN_TICKS = 5000  # shorter runs finish too fast for a progress bar to 
 
 
 def register(subparsers: Any) -> None:
-    from planner.ik import POSITION_MODES
+    from planner.ik.settings import POSITION_MODES
     from planner.validation.result import Tolerances
 
     tol = Tolerances()
@@ -98,7 +98,7 @@ def register(subparsers: Any) -> None:
 
 def add_collision_options(p: Any, *, default_obstacles: str = "the waypoint file's, if any") -> None:
     """The scene and margin options shared by ``validate`` and ``demo`` (planner.collision)."""
-    from planner.collision.limit import CollisionSettings
+    from planner.collision.settings import CollisionSettings
 
     cs = CollisionSettings()
     p.add_argument("--obstacles", type=Path, default=None,
@@ -116,7 +116,7 @@ def add_collision_options(p: Any, *, default_obstacles: str = "the waypoint file
 def collision_options(args: argparse.Namespace, file_obstacles: Any = ()) -> dict[str, Any]:
     """``track`` keyword arguments from the options: obstacles (the file's unless ``--obstacles``),
     self-collision and the margins."""
-    from planner.collision.limit import CollisionSettings
+    from planner.collision.settings import CollisionSettings
     from planner.io.obstacles import load_obstacles
 
     obstacles = load_obstacles(args.obstacles) if args.obstacles is not None else tuple(file_obstacles)

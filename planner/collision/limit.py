@@ -28,7 +28,6 @@ of the distance in ``tests/test_collision_limit.py``.
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -44,43 +43,12 @@ from planner.collision.distance import (
 )
 from planner.collision.geometry import Obstacle, link_capsules
 from planner.collision.pairs import PairSet, self_collision_pairs
+from planner.collision.settings import CollisionSettings
 from planner.errors import InputError
 from planner.ik.backends import solve_with_rows
 
 __all__ = ["COLLISION_COMPILE_SECONDS", "COLLISION_KERNELS", "CollisionLimit", "CollisionSettings",
            "solve_with_rows"]
-
-
-@dataclass(frozen=True)
-class CollisionSettings:
-    """The damper's distances and speed (all in metres, seconds).
-
-    Attributes:
-        safety_distance: ``d_s`` [m], the clearance the damper keeps (default 0.005 m).
-        influence_distance: ``d_i`` [m], pairs closer than this get a row (default 0.1 m).
-        approach_speed: ``xi`` [m/s], the largest approach rate allowed at ``d_i`` (default 0.3 m/s; at
-            1 kHz that is 0.3 mm per tick, 1/300 of ``d_i - d_s``).
-    """
-
-    safety_distance: float = 0.005
-    influence_distance: float = 0.1
-    approach_speed: float = 0.3
-
-    def __post_init__(self) -> None:
-        for name in ("safety_distance", "influence_distance", "approach_speed"):
-            x = getattr(self, name)
-            if isinstance(x, bool) or not isinstance(x, (int, float)) or not np.isfinite(x) or x < 0:
-                raise InputError(f"{name} must be a finite number >= 0, got {x!r}", item=name)
-        if self.approach_speed <= 0:
-            raise InputError(
-                f"approach_speed must be > 0 [m/s], got {self.approach_speed!r}", item="approach_speed"
-            )
-        if not self.influence_distance > self.safety_distance:
-            raise InputError(
-                f"influence_distance ({self.influence_distance:g} m) must exceed safety_distance "
-                f"({self.safety_distance:g} m)",
-                item="influence_distance",
-            )
 
 
 class CollisionLimit:

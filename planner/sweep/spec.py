@@ -43,6 +43,7 @@ from typing import Any
 import yaml
 
 from planner.errors import InputError
+from planner.ik.settings import POSITION_MODES
 from planner.io.safeload import FileFormatError, load_json, load_yaml, read_document
 
 __all__ = [
@@ -57,7 +58,6 @@ __all__ = [
 
 FORMAT_VERSION = 1
 DEFAULT_TIME_LIMIT = 600.0
-POSITION_MODES = ("auto", "hold", "follow", "free")
 #: grid keys: each a non-empty list; the grid is their product
 GRID_KEYS = ("robots", "dt", "solver", "latency", "noise", "seeds", "position", "retime", "obstacles")
 SPEC_KEYS = ("version", "description", "trajectories", "random", *GRID_KEYS, "tolerances", "time_limit")

@@ -4,12 +4,15 @@ The PNGs (matplotlib: about 1.3 s for the demo's six figures, and 0.35 s to impo
 the run. A :class:`PlotWorker` starts a fresh interpreter as soon as it is created (``python -m
 planner.validation.plot_worker``: spawned, never forked, so no numba or BLAS thread state is copied);
 the child imports matplotlib and the report module on the other core while the parent tracks, then
-waits. :meth:`PlotWorker.submit` hands it the run and the plots wanted (pickled through its stdin by a
-thread, so the parent never blocks on the pipe): the demo hands it the time-series plots as soon as
-the loop ends and the clearance plot once the clearances are known. :meth:`PlotWorker.wait` returns
-the PNGs' paths. The
-child draws them with :func:`planner.validation.report.write_plots`, so the files are the same bytes
-as when drawn in the parent (tested).
+waits. :meth:`PlotWorker.prepare` tells it the run's shape as soon as the robot is known: it then draws
+a made-up run of that shape to memory (:func:`~planner.validation.report.prepare_plots`), so the real
+plots find their figures, axes and ticks made (a quarter of their drawing time); it stops as soon as a
+real job comes. :meth:`PlotWorker.submit` hands it the run and the plots wanted (pickled through its
+stdin by a thread, so the parent never blocks on the pipe): the demo hands it the time-series plots as
+soon as the loop ends, and the clearance plot and the time series to save once the clearances are
+known. :meth:`PlotWorker.wait` returns the files' paths. The child draws the plots with
+:func:`planner.validation.report.write_plots`, so the files are the same bytes as when drawn in the
+parent (tested).
 
 A child that fails (an exception, a signal, a PNG missing after it exits) is a
 :class:`~planner.errors.PlannerError` carrying the child's message, never a silently missing file.
@@ -20,6 +23,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import operator
 import os
 import pickle
 import queue
@@ -29,7 +33,7 @@ import threading
 from pathlib import Path
 from typing import Any
 
-from planner.errors import PlannerError
+from planner.errors import InputError, PlannerError
 
 __all__ = ["PlotWorker"]
 
@@ -52,31 +56,54 @@ class PlotWorker:
         self._jobs: queue.Queue[bytes | None] = queue.Queue()
         self._feeder: threading.Thread | None = None
         self._ended = False
-        #: the PNG paths the child was asked for so far (for ``begin_run(keep=...)``)
+        #: the paths the child was asked for so far, PNGs and ``timeseries.npz`` (for
+        #: ``begin_run(keep=...)``)
         self.paths: tuple[Path, ...] = ()
 
     @property
     def names(self) -> tuple[str, ...]:
-        """The plot names the child was asked for so far."""
+        """The names of the files the child was asked for so far (plot names, ``timeseries``)."""
         return tuple(p.stem for p in self.paths)
 
+    def prepare(self, joints: int, position_tracked: bool = True) -> None:
+        """Tell the child the shape of the run to come (``joints`` joints, the position tracked or free),
+        so that it makes the figures for it while it waits (see the module docstring); only a hint:
+        a run of another shape is drawn as well, on figures made then."""
+        try:
+            n = operator.index(joints)
+        except TypeError:
+            n = 0
+        if isinstance(joints, bool) or n < 1:
+            raise InputError(f"joints must be a positive whole number, got {joints!r}", item="joints")
+        self._send({"prepare": (n, bool(position_tracked))})
+
     def submit(self, result: Any, out_dir: str | os.PathLike[str], tolerances: Any = None,
-               names: Any = None) -> None:  # fmt: skip
+               names: Any = None, *, timeseries: bool = False) -> None:  # fmt: skip
         """Ask the child for the plots ``names`` (default: every plot of
         :func:`~planner.validation.report.plot_names` not asked for yet) of the
         :class:`~planner.validation.result.TrackingResult` into ``out_dir``, with the
-        :class:`~planner.validation.result.Tolerances` (None: the defaults). May be called again for
-        other plots (the clearance plot once the clearances are known)."""
+        :class:`~planner.validation.result.Tolerances` (None: the defaults), and with ``timeseries``
+        for ``timeseries.npz`` too (:meth:`~planner.validation.result.TrackingResult.save`, 0.1 s of
+        compression). May be called again for other plots (the clearance plot once the clearances are
+        known)."""
         from planner.validation.report import plot_names
 
         if self._proc is None or self._ended:
             raise PlannerError("this plot worker was already waited for or closed")
         out = Path(out_dir)
         wanted = [n for n in (plot_names(result) if names is None else names) if n not in self.names]
-        if not wanted:
+        save = timeseries and "timeseries" not in self.names
+        if not wanted and not save:
             return
         self.paths += tuple(out / f"{name}.png" for name in wanted)
-        job = {"result": result, "out": str(out), "tolerances": tolerances, "names": wanted}
+        self.paths += (out / "timeseries.npz",) if save else ()
+        self._send({"result": result, "out": str(out), "tolerances": tolerances, "names": wanted,
+                    "timeseries": save})  # fmt: skip
+
+    def _send(self, job: dict[str, Any]) -> None:
+        """Queue a job for the child (pickled here; written by the feeder thread)."""
+        if self._proc is None or self._ended:
+            raise PlannerError("this plot worker was already waited for or closed")
         self._jobs.put(pickle.dumps(job, protocol=5))
         if self._feeder is None:
             stdin, self._proc.stdin = self._proc.stdin, None  # ours to close; communicate() must not
@@ -105,12 +132,12 @@ class PlotWorker:
                 stdin.close()
 
     def wait(self) -> dict[str, Path]:
-        """Wait for the child; returns ``{name: path}`` of the PNGs it wrote, in the order asked.
+        """Wait for the child; returns ``{name: path}`` of the files it wrote, in the order asked.
 
         Raises:
-            PlannerError: the child failed, or a PNG asked for is missing.
+            PlannerError: the child failed, or a file asked for is missing.
         """
-        if self._proc is None or self._feeder is None:
+        if self._proc is None or self._feeder is None or not self.paths:
             raise PlannerError("the plot worker has no run to wait for (call submit first)")
         self.end()
         proc, self._proc = self._proc, None
@@ -178,19 +205,45 @@ def _warm_up() -> None:
     fig.savefig(io.BytesIO(), format="png", **_PNG)
 
 
-def _main() -> int:
-    """The child: import the plotting code and warm it up at once, then read one job from stdin and
-    draw it."""
-    from planner.validation.report import write_plots
+def _read_jobs(jobs: queue.Queue[Any]) -> None:
+    """Unpickle the parent's jobs from stdin into ``jobs`` (a thread: the drawing thread can then see
+    that a job is waiting); then None at the parent's end mark (or if it went away), or the exception
+    that stopped the reading."""
+    try:
+        while True:
+            jobs.put(pickle.load(sys.stdin.buffer))  # our own parent's pipe: trusted
+    except EOFError:
+        jobs.put(None)
+    except BaseException as exc:  # raised again by the drawing thread: the child fails with it
+        jobs.put(exc)
 
-    _warm_up()
+
+def _main() -> int:
+    """The child: import the plotting code, then draw the jobs as they come: a ``prepare`` job makes
+    the figures of a made-up run (left as soon as a real job is waiting), a real one writes its PNGs.
+    The first figure's one-time costs are paid at once (:func:`_warm_up`) unless a job is waiting."""
+    jobs: queue.Queue[Any] = queue.Queue()  # read from the start: a hint sent meanwhile is seen below
+    threading.Thread(target=_read_jobs, args=(jobs,), name="plot-worker-read", daemon=True).start()
+    from planner.validation.report import FigurePool, prepare_plots, write_plots
+
+    if jobs.empty():
+        _warm_up()
+    pool = FigurePool()
     written: dict[str, str] = {}
-    while True:
-        try:
-            job = pickle.load(sys.stdin.buffer)  # our own parent's pipe: trusted
-        except EOFError:  # the parent's end mark (or it went away)
-            break
-        paths = write_plots(job["result"], job["out"], job["tolerances"], names=job["names"])
+    while (job := jobs.get()) is not None:
+        if isinstance(job, BaseException):
+            raise job
+        if "prepare" in job:  # a hint: if it fails, the plots are drawn all the same, on new figures
+            try:
+                joints, tracked = job["prepare"]
+                prepare_plots(pool, joints, tracked, stop=lambda: not jobs.empty())
+            except Exception as exc:
+                sys.stderr.write(f"planner: the plot worker could not prepare its figures: {exc!r}\n")
+                pool = FigurePool()
+            continue
+        paths = write_plots(job["result"], job["out"], job["tolerances"], names=job["names"], pool=pool)
+        if job.get("timeseries"):
+            paths["timeseries"] = job["result"].save(job["out"])
         written.update({name: str(p) for name, p in paths.items()})
     sys.stdout.write(json.dumps(written))
     return 0

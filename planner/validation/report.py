@@ -19,7 +19,8 @@ place, so a reader never sees half a file):
 Every PNG panel has axis labels and a legend (limit and tolerance lines included); the intervals
 outside a tolerance or beyond a limit are shaded red. Curves are decimated for display
 (:mod:`planner.validation.decimate`: at most 2,000 points each, every bucket's minimum and maximum
-kept) and the five plots are drawn on one reused figure with a fixed layout.
+kept) and the five plots are drawn with a fixed layout on reused figures, one per axes grid
+(:class:`FigurePool`; :func:`prepare_plots` makes them before the run is known).
 
 The folder holds one run: ``report.json`` is written last, with a ``files`` manifest (path, size,
 SHA-256) of this run's files; the previous run's report, its listed files, the known output names and
@@ -37,7 +38,7 @@ import hashlib
 import json
 import os
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -51,9 +52,10 @@ from planner.validation.result import Tolerances, TrackingResult
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-__all__ = ["OUTPUT_NAMES", "begin_run", "finish_run", "format_summary", "plot_angular_velocity",
+__all__ = ["OUTPUT_NAMES", "FigurePool", "begin_run", "finish_run", "format_summary", "plot_angular_velocity",
            "plot_clearance", "plot_joint_accelerations", "plot_joint_positions", "plot_joint_velocities",
-           "plot_orientation_error", "summary_rows", "write_plots", "write_report"]  # fmt: skip
+           "plot_orientation_error", "prepare_plots", "summary_rows", "write_plots",
+           "write_report"]  # fmt: skip
 
 _AXES = ("x", "y", "z")
 _LIMIT = {"color": "tab:red", "lw": 0.9, "ls": "--"}
@@ -78,9 +80,33 @@ def _figure(**kw: Any) -> Figure:
 _GRID = "_planner_grid"  # attribute of a figure made here: the (rows, cols) of its axes grid
 
 
-def _canvas(fig: Figure | None, rows: int, cols: int, size: tuple[float, float]) -> tuple[Figure, Any]:
+class FigurePool:
+    """Figures kept for reuse, one per axes grid: pass it as ``fig=`` to the time-series plots (and to
+    :func:`write_plots` as ``pool=``) to draw each plot on the figure last used for its grid.
+
+    A figure drawn before keeps its axes and their tick objects, so the next plot on it saves their
+    creation (a quarter of a plot's drawing time, measured on the demo's five plots). The result is the
+    same image as on a new figure (tested). Not for concurrent use: one pool per thread.
+    """
+
+    def __init__(self) -> None:
+        self._figures: dict[tuple[int, int], Figure] = {}
+
+    def canvas(self, rows: int, cols: int, size: tuple[float, float]) -> tuple[Figure, Any]:
+        """The pool's figure for a ``rows x cols`` grid (made at the first request) and its axes,
+        emptied."""
+        fig, axs = _canvas(self._figures.get((rows, cols)), rows, cols, size)
+        self._figures[(rows, cols)] = fig
+        return fig, axs
+
+
+def _canvas(fig: Figure | FigurePool | None, rows: int, cols: int,
+            size: tuple[float, float]) -> tuple[Figure, Any]:  # fmt: skip
     """``rows x cols`` axes on ``fig``: one figure is reused for every plot. A figure that already has
-    this grid keeps its axes, emptied (their tick objects, a fifth of the drawing time, are kept)."""
+    this grid keeps its axes, emptied (their tick objects, a fifth of the drawing time, are kept); a
+    :class:`FigurePool` gives its figure for this grid."""
+    if isinstance(fig, FigurePool):
+        return fig.canvas(rows, cols, size)
     if fig is not None and getattr(fig, _GRID, None) == (rows, cols):
         axs = np.array(fig.axes).ravel()
         for ax in axs:
@@ -128,14 +154,14 @@ def plot_orientation_error(
     result: TrackingResult,
     tolerances: Tolerances | None = None,
     *,
-    fig: Figure | None = None,
+    fig: Figure | FigurePool | None = None,
     max_points: int | None = MAX_POINTS,
 ) -> Figure:
     """Attitude error [rad] (and position error [m] when tracked) against the tolerance, and the
     manipulability against its lower bound; intervals outside a tolerance shaded red."""
     tol = tolerances or Tolerances()
-    rows = 3 if result.position_tracked else 2
-    fig, axs = _canvas(fig, rows, 1, (8, 2.3 * rows + 0.7))
+    rows, cols = _grid("orientation_error", result.v.shape[1], result.position_tracked)
+    fig, axs = _canvas(fig, rows, cols, (8, 2.3 * rows + 0.7))
     t, settled = result.t, _after_settle(result, tol)
     panels = [(result.orientation_error, tol.orientation_error_max, "orientation error [rad]", "tab:blue")]
     if result.position_tracked:
@@ -163,12 +189,12 @@ def plot_angular_velocity(
     result: TrackingResult,
     tolerances: Tolerances | None = None,
     *,
-    fig: Figure | None = None,
+    fig: Figure | FigurePool | None = None,
     max_points: int | None = MAX_POINTS,
 ) -> Figure:
     """Reference (dashed) vs achieved tool angular velocity, world frame [rad/s], per axis, and the
     error ``|omega - omega_ref|`` [rad/s]."""
-    fig, axs = _canvas(fig, 4, 1, (8, 8))
+    fig, axs = _canvas(fig, *_grid("angular_velocity", result.v.shape[1], result.position_tracked), (8, 8))
     t = result.t
     for i, ax in enumerate(axs[:3]):
         _curve(ax, t, result.angular_velocity[:, i], max_points, lw=1.2, label="achieved")
@@ -184,13 +210,13 @@ def plot_angular_velocity(
 
 
 def _plot_joints(result: TrackingResult, values: np.ndarray, lower: np.ndarray, upper: np.ndarray,
-                 ylabel: str, title: str, fig: Figure | None, max_points: int | None,
+                 ylabel: str, title: str, fig: Figure | FigurePool | None, max_points: int | None,
                  rel: float) -> Figure:  # fmt: skip
     """One panel per joint: ``values[:, j]`` over time, its limits as red dashed lines (in the legend),
     the ticks beyond a limit (relative slack ``rel``) shaded."""
     n = values.shape[1]
-    rows = (n + 1) // 2
-    fig, axs = _canvas(fig, rows, 2, (10, 2.2 * rows + 0.8))
+    rows, cols = _grid("joints", n, result.position_tracked)
+    fig, axs = _canvas(fig, rows, cols, (10, 2.2 * rows + 0.8))
     for ax in axs[n:]:
         ax.set_visible(False)
     t = result.t
@@ -223,7 +249,7 @@ def plot_joint_positions(
     result: TrackingResult,
     tolerances: Tolerances | None = None,
     *,
-    fig: Figure | None = None,
+    fig: Figure | FigurePool | None = None,
     max_points: int | None = MAX_POINTS,
 ) -> Figure:
     """Each joint position [rad] over time, with its lower and upper limits as red lines."""
@@ -236,7 +262,7 @@ def plot_joint_velocities(
     result: TrackingResult,
     tolerances: Tolerances | None = None,
     *,
-    fig: Figure | None = None,
+    fig: Figure | FigurePool | None = None,
     max_points: int | None = MAX_POINTS,
 ) -> Figure:
     """Each joint velocity [rad/s] over time, with its limits as red lines."""
@@ -249,7 +275,7 @@ def plot_joint_accelerations(
     result: TrackingResult,
     tolerances: Tolerances | None = None,
     *,
-    fig: Figure | None = None,
+    fig: Figure | FigurePool | None = None,
     max_points: int | None = MAX_POINTS,
 ) -> Figure:
     """Each joint acceleration ``(v_k - v_{k-1}) / dt`` [rad/s^2] over time, with its limits."""
@@ -307,20 +333,21 @@ def write_plots(
     *,
     max_points: int | None = MAX_POINTS,
     names: Sequence[str] | None = None,
+    pool: FigurePool | None = None,
 ) -> dict[str, Path]:
     """Write the PNG plots (``<name>.png`` for each of :func:`plot_names`, or only ``names``; the
-    time-series plots on one reused figure)."""
+    time-series plots on the figures of ``pool``, one per axes grid, a new pool if None)."""
     wanted = plot_names(result) if names is None else list(names)
     unknown = [n for n in wanted if n not in plot_names(result)]
     if unknown:
         raise InputError(f"unknown plot(s) {', '.join(unknown)} for this run; its plots: "
                          f"{', '.join(plot_names(result))}", item="names")  # fmt: skip
-    fig: Figure | None = None
+    figures = FigurePool() if pool is None else pool
     paths: dict[str, Path] = {}
     for name, make in _PLOTS.items():
         if name not in wanted:
             continue
-        fig = make(result, tolerances, fig=fig, max_points=max_points)
+        fig = make(result, tolerances, fig=figures, max_points=max_points)
 
         def write_png(fh: Any, fig: Figure = fig) -> None:
             fig.savefig(fh, format="png", **_PNG)
@@ -332,6 +359,63 @@ def write_plots(
                                           lambda fh: clearance.savefig(fh, format="png", **_PNG),
                                           binary=True)  # fmt: skip
     return paths
+
+
+def prepare_plots(pool: FigurePool, joints: int, position_tracked: bool = True,
+                  stop: Callable[[], bool] | None = None) -> int:  # fmt: skip
+    """Draw a made-up run's time-series plots into ``pool`` (to memory, no file), so that a run of
+    ``joints`` joints (with the position tracked, or free) is then drawn on figures whose axes and
+    ticks exist: what :mod:`~planner.validation.plot_worker` does while the parent tracks.
+
+    One plot per axes grid (the joint plots share theirs); ``stop()`` is asked before each and ends
+    the preparation when it returns True (a real job has come). Returns the plots drawn."""
+    import io
+
+    run = _template_run(joints, position_tracked)
+    grids: set[tuple[int, int]] = set()
+    drawn = 0
+    for name, make in _PLOTS.items():
+        grid = _grid(name, joints, position_tracked)
+        if grid in grids:
+            continue
+        if stop is not None and stop():
+            break
+        grids.add(grid)
+        make(run, None, fig=pool).savefig(io.BytesIO(), format="png", **_PNG)
+        drawn += 1
+    return drawn
+
+
+def _grid(name: str, joints: int, position_tracked: bool) -> tuple[int, int]:
+    """The axes grid ``(rows, cols)`` of the time-series plot ``name`` (the three joint plots: any other
+    name), for a run of ``joints`` joints."""
+    if name == "orientation_error":
+        return (3 if position_tracked else 2), 1
+    if name == "angular_velocity":
+        return 4, 1
+    return (joints + 1) // 2, 2
+
+
+def _template_run(joints: int, position_tracked: bool) -> TrackingResult:
+    """A short made-up run (smooth curves, unit limits) of ``joints`` joints for :func:`prepare_plots`."""
+    n, nj = 200, int(joints)
+    t = np.linspace(0.0, 1.0, n)
+    wave = np.sin(2.0 * np.pi * t[:, None] * (1.0 + np.arange(max(nj, 3))[None, :] / 4.0))
+    q = 0.5 * wave[:, :nj]
+    eye = np.broadcast_to(np.eye(3), (n, 3, 3))
+    small = 1e-6 * (1.5 + wave[:, 0])
+    ones = np.ones(nj)
+    return TrackingResult(
+        t=t, q=q, v=q, rotation=eye, position=np.zeros((n, 3)), reference_rotation=eye,
+        reference_position=np.zeros((n, 3)), reference_angular_velocity=wave[:, :3],
+        angular_velocity=wave[:, :3], orientation_error=small, position_error=small,
+        angular_velocity_error=small, manipulability=0.1 + 0.01 * wave[:, 0], solve_time=np.zeros(n),
+        fallback=np.zeros(n, dtype=bool), position_lower=-ones, position_upper=ones, velocity_limit=ones,
+        acceleration_limit=ones, robot_name="robot", tool_frame="tool", solver="box",
+        position_mode="hold" if position_tracked else "free", dt=float(t[1] - t[0]),
+        joint_names=tuple(f"joint {j + 1}" for j in range(nj)), initial_orientation_error=0.0,
+        initial_position_error=0.0,
+    )  # fmt: skip
 
 
 def write_report(
@@ -361,7 +445,8 @@ def write_report(
     temporary files left by an interrupted write, are removed first.
 
     ``plot_worker``: a :class:`planner.validation.plot_worker.PlotWorker` started earlier: the PNGs
-    are drawn by that child process (the same files) while this one writes the page. It may have been
+    are drawn, and ``timeseries.npz`` written, by that child process (the same files) while this one
+    writes the page. It may have been
     given some plots already (after :func:`begin_run`, e.g. the time-series plots when the loop ended,
     so that it draws while the clearances and the scene are computed): it is asked for the others here,
     and its PNGs are kept by this function's :func:`begin_run`.
@@ -369,13 +454,14 @@ def write_report(
     out = Path(out_dir)
     summary = result.summary(tolerances)
     worker = plot_worker if plots else None
-    if worker is not None:  # the plots not asked for yet (all of them, or the clearance plot)
-        worker.submit(result, out, tolerances)
+    if worker is not None:  # the plots not asked for yet (all of them, or the clearance plot), and the
+        worker.submit(result, out, tolerances, timeseries=True)  # time series of the final result
         worker.end()  # the last ones: the child exits once they are drawn
     kept = [Path(p) for p in (extra_files or {}).values()] + list(worker.paths if worker else ())
     begin_run(out, keep=kept)
     paths: dict[str, Path] = {}
-    paths["timeseries"] = result.save(out)
+    if worker is None:
+        paths["timeseries"] = result.save(out)
     if plots and worker is None:
         paths.update(write_plots(result, out, tolerances))
     page_path = None
@@ -384,7 +470,8 @@ def write_report(
 
         page_path = write_report_page(result, out / "report.html", tolerances, scene=scene)
     if worker is not None:
-        paths.update(worker.wait())
+        done = worker.wait()  # (the same order of names as without a worker)
+        paths = {"timeseries": done.pop("timeseries"), **paths, **done}
     if page_path is not None:
         paths["page"] = page_path
     paths.update({name: Path(p) for name, p in (extra_files or {}).items()})
