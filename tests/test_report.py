@@ -160,9 +160,11 @@ def _other_run(result, seed: int, scale: float):
     rng = np.random.default_rng(seed)
     n, nv = result.v.shape
     walk = np.cumsum(rng.normal(size=(n, nv)), axis=0) * scale / np.sqrt(n)
+    error = result.orientation_error * 10.0 ** rng.uniform(-3, 3)
+    error[: rng.integers(1, n // 4)] = 0.0  # exact zeros (a run that starts on the reference): 1e-16
     return dataclasses.replace(
-        result, q=result.q + walk, v=result.v * (1.0 + scale) + walk,
-        orientation_error=result.orientation_error * 10.0 ** rng.uniform(-3, 3),
+        result, q=result.q + walk, v=result.v * (1.0 + scale) + walk, orientation_error=error,
+        position_error=np.abs(walk[:, 0]) * 1e-3,
         angular_velocity=result.angular_velocity * (1.0 + scale),
         manipulability=result.manipulability * (1.0 + 0.5 * scale),
     )  # fmt: skip

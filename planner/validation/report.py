@@ -113,6 +113,8 @@ def _canvas(fig: Figure | FigurePool | None, rows: int, cols: int,
             for artist in [*ax.lines, *ax.patches, *ax.collections]:
                 artist.remove()
             ax.set_prop_cycle(None)
+            if ax.get_yscale() != "linear":  # as a new axes: the plot sets its scale after its curves
+                ax.set_yscale("linear")
             ax.relim()
             ax.set_visible(True)
         for legend in list(fig.legends):

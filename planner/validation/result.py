@@ -86,8 +86,15 @@ class Tolerances:
     def __post_init__(self) -> None:
         for f in fields(self):
             x = getattr(self, f.name)
-            if isinstance(x, bool) or not isinstance(x, numbers.Real) or not math.isfinite(x) or x < 0:
+            if isinstance(x, bool) or not isinstance(x, numbers.Real) or not _finite(x) or x < 0:
                 raise InputError(f"tolerance {f.name} must be a finite number >= 0, got {x!r}", item=f.name)
+
+
+def _finite(x: numbers.Real) -> bool:
+    try:
+        return math.isfinite(x)
+    except OverflowError:  # an int beyond float range
+        return False
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
