@@ -191,6 +191,10 @@ def test_prepare_plots_draws_one_plot_per_grid_and_stops_when_asked():
     pool = FigurePool()
     assert prepare_plots(pool, 7, False) == 3
     assert sorted(pool._figures) == [(2, 1), (4, 1), (4, 2)]
+    assert prepare_plots(pool, 7, False) == 0  # every grid made already
+    early = FigurePool()
+    assert prepare_plots(early, None) == 2 and sorted(early._figures) == [(3, 1), (4, 1)]  # robot unknown
+    assert prepare_plots(early, 6) == 1 and early.has(3, 2)  # then only its joint grid
     asked: list[int] = []
 
     def second_time() -> bool:  # a real job arrives after the first plot

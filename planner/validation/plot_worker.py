@@ -3,14 +3,15 @@
 The PNGs (matplotlib: about 1.3 s for the demo's six figures, and 0.35 s to import matplotlib) need only
 the run. A :class:`PlotWorker` starts a fresh interpreter as soon as it is created (``python -m
 planner.validation.plot_worker``: spawned, never forked, so no numba or BLAS thread state is copied);
-the child imports matplotlib and the report module on the other core while the parent tracks, then
-waits. :meth:`PlotWorker.prepare` tells it the run's shape as soon as the robot is known: it then draws
-a made-up run of that shape to memory (:func:`~planner.validation.report.prepare_plots`), so the real
-plots find their figures, axes and ticks made (a quarter of their drawing time); it stops as soon as a
-real job comes. :meth:`PlotWorker.submit` hands it the run and the plots wanted (pickled through its
-stdin by a thread, so the parent never blocks on the pipe): the demo hands it the time-series plots as
-soon as the loop ends, and the clearance plot and the time series to save once the clearances are
-known. :meth:`PlotWorker.wait` returns the files' paths. The child draws the plots with
+the child imports matplotlib and the report module on the other core while the parent tracks, and
+draws a made-up run to memory (:func:`~planner.validation.report.prepare_plots`), so that the real plots
+find their figures, axes and ticks made (a quarter of their drawing time): first the plots whose axes
+do not depend on the robot, then, once :meth:`PlotWorker.prepare` has told it the run's shape (the
+demo does as soon as the robot is loaded), the joint plots; it stops as soon as a real job comes.
+:meth:`PlotWorker.submit` hands it the run and the plots wanted (pickled through its stdin by a
+thread, so the parent never blocks on the pipe): the demo hands it the time-series plots as soon as the
+loop ends, and the clearance plot and the time series to save as soon as the clearances are known.
+:meth:`PlotWorker.wait` returns the files' paths. The child draws the plots with
 :func:`planner.validation.report.write_plots`, so the files are the same bytes as when drawn in the
 parent (tested).
 
@@ -187,24 +188,6 @@ def _package_root() -> str | None:
     return None if root in sites else root
 
 
-def _warm_up() -> None:
-    """Draw a small throw-away figure to memory: matplotlib's first figure loads the fonts, the Agg
-    backend and the PNG encoder (0.35 s on the demo's first PNG), done here while the parent tracks."""
-    import io
-
-    from planner.validation.report import _PNG, _figure
-
-    fig = _figure(figsize=(2.0, 1.5))
-    ax = fig.subplots()
-    ax.plot([0.0, 1.0], [1e-3, 1e-2], label="warm-up")
-    ax.set_yscale("log")
-    ax.set_xlabel("t [s]")
-    ax.set_title("warm-up", fontsize=9)
-    ax.legend(fontsize=8)
-    fig.suptitle("warm-up")
-    fig.savefig(io.BytesIO(), format="png", **_PNG)
-
-
 def _read_jobs(jobs: queue.Queue[Any]) -> None:
     """Unpickle the parent's jobs from stdin into ``jobs`` (a thread: the drawing thread can then see
     that a job is waiting); then None at the parent's end mark (or if it went away), or the exception
@@ -219,16 +202,19 @@ def _read_jobs(jobs: queue.Queue[Any]) -> None:
 
 
 def _main() -> int:
-    """The child: import the plotting code, then draw the jobs as they come: a ``prepare`` job makes
-    the figures of a made-up run (left as soon as a real job is waiting), a real one writes its PNGs.
-    The first figure's one-time costs are paid at once (:func:`_warm_up`) unless a job is waiting."""
+    """The child: import the plotting code and make the figures that do not depend on the robot (a
+    made-up run drawn to memory, which also pays matplotlib's one-time costs: fonts, the Agg backend,
+    the PNG encoder), then draw the jobs as they come: a ``prepare`` job makes the rest for the
+    robot's shape, a real one writes its files. A preparation stops as soon as a real job is waiting."""
     jobs: queue.Queue[Any] = queue.Queue()  # read from the start: a hint sent meanwhile is seen below
     threading.Thread(target=_read_jobs, args=(jobs,), name="plot-worker-read", daemon=True).start()
     from planner.validation.report import FigurePool, prepare_plots, write_plots
 
-    if jobs.empty():
-        _warm_up()
+    def waiting() -> bool:
+        return not jobs.empty()
+
     pool = FigurePool()
+    prepare_plots(pool, None, stop=waiting)  # the position tracked: the usual run (only a guess)
     written: dict[str, str] = {}
     while (job := jobs.get()) is not None:
         if isinstance(job, BaseException):
@@ -236,7 +222,7 @@ def _main() -> int:
         if "prepare" in job:  # a hint: if it fails, the plots are drawn all the same, on new figures
             try:
                 joints, tracked = job["prepare"]
-                prepare_plots(pool, joints, tracked, stop=lambda: not jobs.empty())
+                prepare_plots(pool, joints, tracked, stop=waiting)
             except Exception as exc:
                 sys.stderr.write(f"planner: the plot worker could not prepare its figures: {exc!r}\n")
                 pool = FigurePool()

@@ -92,6 +92,10 @@ class FigurePool:
     def __init__(self) -> None:
         self._figures: dict[tuple[int, int], Figure] = {}
 
+    def has(self, rows: int, cols: int) -> bool:
+        """Whether the pool holds a figure for a ``rows x cols`` grid."""
+        return (rows, cols) in self._figures
+
     def canvas(self, rows: int, cols: int, size: tuple[float, float]) -> tuple[Figure, Any]:
         """The pool's figure for a ``rows x cols`` grid (made at the first request) and its axes,
         emptied."""
@@ -363,26 +367,25 @@ def write_plots(
     return paths
 
 
-def prepare_plots(pool: FigurePool, joints: int, position_tracked: bool = True,
+def prepare_plots(pool: FigurePool, joints: int | None, position_tracked: bool = True,
                   stop: Callable[[], bool] | None = None) -> int:  # fmt: skip
     """Draw a made-up run's time-series plots into ``pool`` (to memory, no file), so that a run of
     ``joints`` joints (with the position tracked, or free) is then drawn on figures whose axes and
     ticks exist: what :mod:`~planner.validation.plot_worker` does while the parent tracks.
 
-    One plot per axes grid (the joint plots share theirs); ``stop()`` is asked before each and ends
-    the preparation when it returns True (a real job has come). Returns the plots drawn."""
+    One plot per axes grid not in the pool yet (the joint plots share theirs; ``joints=None``: the
+    robot is not known yet, only the grids that do not depend on it); ``stop()`` is asked before each
+    and ends the preparation when it returns True (a real job has come). Returns the plots drawn."""
     import io
 
-    run = _template_run(joints, position_tracked)
-    grids: set[tuple[int, int]] = set()
+    run = _template_run(joints or 1, position_tracked)
     drawn = 0
     for name, make in _PLOTS.items():
-        grid = _grid(name, joints, position_tracked)
-        if grid in grids:
+        grid = _grid(name, joints or 0, position_tracked)
+        if pool.has(*grid) or (joints is None and name.startswith("joint")):
             continue
         if stop is not None and stop():
             break
-        grids.add(grid)
         make(run, None, fig=pool).savefig(io.BytesIO(), format="png", **_PNG)
         drawn += 1
     return drawn
