@@ -51,17 +51,18 @@ DEMO_STAGES = textwrap.dedent(
     workers = list(background.processes)
     T.append(("start background compile", now()))
     import robots
-    from planner.cli.validate import collision_options
     from planner.cli.demo import DEMO_TABLE, demo_waypoints_path
-    from planner.io.obstacles import load_obstacles
     from planner.io.waypoints import load_waypoints
-    from planner.validation.report import begin_run, format_summary, write_report
-    from planner.validation.tracking import reference_for_robot, track
-    from planner.viz import show_tracking
-    T.append(("imports", now()))
+    T.append(("imports (the robot's)", now()))
     waypoints = load_waypoints(demo_waypoints_path())
     robot = robots.load(waypoints.robot or "ur5")
+    plot_worker.prepare(robot.nv, position_tracked=True)  # as the demo: the worker makes its figures
     T.append(("load waypoints + robot", now()))
+    from planner.cli.validate import collision_options
+    from planner.io.obstacles import load_obstacles
+    from planner.validation.report import begin_run, format_summary, write_report
+    from planner.validation.tracking import reference_for_robot, track
+    T.append(("imports (planning, tracking)", now()))
     background.wait("spline")
     T.append(("wait for the spline group", now()))
     reference = reference_for_robot(waypoints, robot)
@@ -77,12 +78,14 @@ DEMO_STAGES = textwrap.dedent(
                    loop_done=lambda run: plot_worker.submit(run, out))
     T.append(("track (IK loop + clearances)", now()))
     summary = result.summary()
+    plot_worker.submit(result, out, timeseries=True)  # the clearance plot, the npz: the worker's
+    from planner.viz import show_tracking
     scene = show_tracking(result, robot, reference=reference, fps=30.0, obstacles=collision["obstacles"])
     scene_path = scene.save_html(out / "scene.html")
     T.append(("summary + scene", now()))
     write_report(result, out, scene=scene, extra_files={"scene": scene_path}, plot_worker=plot_worker)
     format_summary(summary)
-    T.append(("report (npz, PNG, report.html)", now()))
+    T.append(("report (report.html; the worker's PNGs and npz)", now()))
     for (_, (wa, ca)), (name, (wb, cb)) in zip(T, T[1:]):
         print(f"{name}={wb - wa}={cb - ca}")
     for p in workers:  # reaped only at exit by the demo; here now, to read their CPU time
@@ -145,13 +148,13 @@ def print_stages(no_cold: bool = False, peer: bool = True) -> None:
                 with tempfile.TemporaryDirectory() as cache2:
                     runs.append(("cold, in-process (peer)", demo_stages(cache2, "peer")))
         runs.append(("warm (floor)", demo_stages(cache if not no_cold else None)))
-    print(f"| {'stage, wall / CPU [s]':30s} | " + " | ".join(f"{label:>24s}" for label, _ in runs) + " |")
-    print(f"| {'-' * 30} | " + " | ".join("-" * 24 for _ in runs) + " |")
+    print(f"| {'stage, wall / CPU [s]':46s} | " + " | ".join(f"{label:>24s}" for label, _ in runs) + " |")
+    print(f"| {'-' * 46} | " + " | ".join("-" * 24 for _ in runs) + " |")
     for i, (name, _, _) in enumerate(runs[0][1]):
         cells = [f"{r[i][1]:11.2f} / {r[i][2]:10.2f}" for _, r in runs]
-        print(f"| {name:30s} | " + " | ".join(cells) + " |")
+        print(f"| {name:46s} | " + " | ".join(cells) + " |")
     totals = [f"{sum(x[1] for x in r):11.2f} / {sum(x[2] for x in r):10.2f}" for _, r in runs]
-    print(f"| {'total':30s} | " + " | ".join(totals) + " |")
+    print(f"| {'total':46s} | " + " | ".join(totals) + " |")
 
 
 def print_whole(runs: int = 3, no_cold: bool = False, peer: bool = True) -> None:
