@@ -176,6 +176,41 @@ def test_a_very_long_demo_draws_its_pngs_here(tmp_path, monkeypatch, started):
     assert {"orientation_error.png", "clearance.png"} <= written
 
 
+def test_validate_draws_with_a_worker_the_files_drawn_here(tmp_path, capsys, started):
+    """``validate`` prestarts a worker too: its PNGs are the bytes drawn here from the saved run, its
+    report names the same files as without one, and the old report's files are gone."""
+    from planner.cli import main
+    from planner.cli.demo import demo_waypoints_path
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "report.json").write_text('{"files": {"stale": {"path": "stale.txt"}}}')
+    (out / "stale.txt").write_text("old")
+    assert main(["validate", str(demo_waypoints_path()), "--out", str(out)]) == 0
+    assert len(started) == 1 and started[0]._proc is None  # waited for
+    assert "timeseries" in started[0].names
+    assert not (out / "stale.txt").exists()
+    here = write_plots(TrackingResult.load(out), tmp_path / "here")
+    for name, path in here.items():
+        assert (out / path.name).read_bytes() == path.read_bytes(), name
+    files = json.loads((out / "report.json").read_text())["files"]
+    assert set(files) == {"timeseries", "page", *plot_names(TrackingResult.load(out))}
+
+
+def test_validate_starts_no_worker_without_plots_or_for_help(tmp_path, started):
+    from planner.cli import main
+    from planner.cli.demo import demo_waypoints_path
+
+    assert main(["validate", str(demo_waypoints_path()), "--out", str(tmp_path), "--no-plots"]) == 0
+    assert main(["validate", str(demo_waypoints_path()), "--out", str(tmp_path / "b"), "--no-plot"]) == 0
+    assert [w._proc for w in started] == [None]  # the abbreviated flag's worker: stopped at once
+    with pytest.raises(SystemExit):
+        main(["validate", "--help"])
+    assert len(started) == 1
+    assert main(["validate", str(tmp_path / "missing.yaml"), "--out", str(tmp_path / "c")]) == 2
+    assert len(started) == 2 and started[1]._proc is None  # stopped on the error
+
+
 def test_the_child_draws_without_loading_the_solver_stack(run, tmp_path):
     """The child imports the report module and unpickles a collision-aware run, as it does for a job,
     without importing scipy, numba, Pinocchio or coal (0.8 s of CPU it would spend for nothing)."""

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from planner.cli.flags import (
+    WORKER_MAX_TICKS,
     HelpFormatter,
     add_gain_flags,
     check_gains,
@@ -31,14 +32,12 @@ from planner.cli.flags import (
     check_replay,
     check_ticks,
     plain,
+    plot_worker_unless,
 )
 
 DEMO_WAYPOINTS = "ur5_demo.yaml"
 DEMO_TABLE = "ur5_table.yaml"  # the demo's environment (planner/data)
 DEFAULT_OUT = "planner-out"
-#: runs longer than this many ticks draw their PNGs in this process (the worker gets a pickled copy of
-#: the run: about 0.4 KB per tick)
-WORKER_MAX_TICKS = 1_000_000
 
 
 def demo_waypoints_path() -> Path:
@@ -92,18 +91,11 @@ def check_flags(args: argparse.Namespace) -> float:
     return dt
 
 
-@contextlib.contextmanager
-def prestart(argv: list[str]) -> Iterator[Any]:
+def prestart(argv: list[str]) -> contextlib.AbstractContextManager[Any]:
     """Before the parser is built (see :mod:`planner.cli`): start the PNG worker of a headless run (not
     for ``--serve`` or ``--help``), so that it imports matplotlib while this process imports the rest;
     it is stopped when the command ends, also on an error."""
-    if {"--serve", "-h", "--help"} & set(argv):
-        yield None
-        return
-    from planner.validation.plot_worker import PlotWorker
-
-    with PlotWorker() as worker:
-        yield worker
+    return plot_worker_unless(argv, {"--serve"})
 
 
 def run(args: argparse.Namespace) -> int:

@@ -196,3 +196,23 @@ def stdout_to_stderr(enabled: bool = True) -> Iterator[None]:
         _flush_c_streams()  # C code's buffered printf output goes to fd 2 too, not out after the restore
         os.dup2(saved, 1)
         os.close(saved)
+
+
+#: runs longer than this many ticks draw their PNGs in the command's own process (a plot worker gets a
+#: pickled copy of the run: about 0.4 KB per tick)
+WORKER_MAX_TICKS = 1_000_000
+
+
+@contextlib.contextmanager
+def plot_worker_unless(argv: list[str], flags: set[str]) -> Iterator[Any]:
+    """A command's ``prestart``: start the PNG worker (:class:`~planner.validation.plot_worker.PlotWorker`)
+    before the parser is built, so that it imports matplotlib on the other core while the command
+    works, unless one of ``flags`` (or ``-h`` / ``--help``) is in the raw arguments; yields it, or
+    None, and stops it when the command ends, also on an error."""
+    if ({"-h", "--help"} | flags) & set(argv):
+        yield None
+        return
+    from planner.validation.plot_worker import PlotWorker
+
+    with PlotWorker() as worker:
+        yield worker

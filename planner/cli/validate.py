@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from planner.cli.flags import (
+    WORKER_MAX_TICKS,
     HelpFormatter,
     add_gain_flags,
     check_gains,
@@ -24,6 +25,7 @@ from planner.cli.flags import (
     check_out_folder,
     check_ticks,
     plain,
+    plot_worker_unless,
     stdout_to_stderr,
 )
 from planner.cli.robot_export import (
@@ -34,7 +36,7 @@ from planner.cli.robot_export import (
     robot_from_args,
 )
 
-__all__ = ["check_flags", "check_out_folder", "check_run_flags", "register", "run"]
+__all__ = ["check_flags", "check_out_folder", "check_run_flags", "prestart", "register", "run"]
 
 DEFAULT_OUT = "planner-validate"
 PROGRESS_MIN_TICKS = 5000  # shorter runs finish too fast for a progress bar to help
@@ -222,18 +224,32 @@ def _retime(robot: Any, reference: Any, waypoints: Any, q0: Any) -> Any:
     return retime(robot, reference, q0=q0, **{n: getattr(waypoints, n) for n in names})
 
 
+def prestart(argv: list[str]) -> Any:
+    """Before the parser is built (see :mod:`planner.cli`): start the PNG worker (not for
+    ``--no-plots`` or ``--help``), so that it imports matplotlib while this process plans and tracks,
+    draws the plots while the page is written, and saves ``timeseries.npz``; the same files as drawn
+    here. It is stopped when the command ends, also on an error."""
+    return plot_worker_unless(argv, {"--no-plots"})
+
+
 def run(args: argparse.Namespace) -> int:
     from planner.errors import InputError
     from planner.io.waypoints import load_waypoints
     from planner.validation.report import format_summary
     from planner.validation.tracking import reference_for_robot
 
+    worker = getattr(args, "prestarted", None)
+    if worker is not None and args.no_plots:  # (an abbreviated --no-plots, which prestart cannot see)
+        worker.close()
+        worker = None
     dt, tolerances = check_flags(args)
     waypoints = load_waypoints(args.waypoints)
     if args.position == "follow" and waypoints.positions is None:
         raise InputError(f"--position follow needs waypoint positions; {args.waypoints} has none (use auto "
                          "or hold to hold the start position)", item="--position")  # fmt: skip
     robot = robot_from_args(args, args.robot or waypoints.robot or "ur5")
+    if worker is not None:  # it makes its figures for this robot while we plan and track
+        worker.prepare(robot.nv, position_tracked=args.position != "free")
     q0 = check_q0(robot, args.q0)
     reference = reference_for_robot(waypoints, robot)
     collision = collision_options(args, waypoints.obstacles)
@@ -243,8 +259,11 @@ def run(args: argparse.Namespace) -> int:
             reference = retimed
         ticks = check_run_flags(args, reference, dt, tolerances)
         gains = check_gains(args, dt, _rate_flag(args))
+        if worker is not None and ticks > WORKER_MAX_TICKS:  # its arrays are not copied to a second process
+            worker.close()
+            worker = None
         result, files = _track_and_report(args, robot, reference, q0, dt, ticks, tolerances, gains,
-                                          collision, retimed)  # fmt: skip
+                                          collision, retimed, worker)  # fmt: skip
     summary = result.summary(tolerances)
     if args.json:
         from planner.retiming.report import retiming_summary
@@ -265,7 +284,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _track_and_report(
-    args, robot, reference, q0, dt, ticks, tolerances, gains, collision, retimed
+    args, robot, reference, q0, dt, ticks, tolerances, gains, collision, retimed, worker=None
 ) -> tuple[Any, dict[str, Path]]:
     from planner.validation.report import begin_run, write_report
     from planner.validation.tracking import track
@@ -281,15 +300,22 @@ def _track_and_report(
             bar.total = total
             bar.update(done - bar.n)
 
+    def loop_done(run: Any) -> None:  # the worker draws the time-series plots from here on
+        if worker is not None:
+            begin_run(args.out)  # the old report goes before new files are written beside it
+            worker.submit(run, args.out, tolerances)
+
     try:
         result = track(robot, reference, q0=q0, dt=dt, solver=args.solver, position=args.position,
                        latency=args.latency, noise_std=args.noise, seed=args.seed, progress=progress,
-                       **gains, **collision)  # fmt: skip
+                       loop_done=loop_done, **gains, **collision)  # fmt: skip
     finally:
         if bar is not None:
             bar.close()
     extra: dict[str, Path] = {}
-    begin_run(args.out)  # the old report goes before new files are written beside it
+    if worker is not None:  # the clearance plot and the time series, while the scene is made here
+        worker.submit(result, args.out, tolerances, timeseries=True)
+    begin_run(args.out, keep=worker.paths if worker is not None else ())  # the old report goes first
     scene = None
     if args.scene or not args.no_plots:  # the replay, for scene.html and for report.html's robot view
         from planner.viz import show_tracking
@@ -303,5 +329,5 @@ def _track_and_report(
 
         extra.update(write_retiming_report(retimed, args.out, plots=not args.no_plots))
     files = write_report(result, args.out, tolerances, plots=not args.no_plots, page=not args.no_plots,
-                         scene=scene, extra_files=extra)  # fmt: skip
+                         scene=scene, extra_files=extra, plot_worker=worker)  # fmt: skip
     return result, files
