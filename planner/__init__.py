@@ -5,8 +5,7 @@ Public names are imported lazily, so ``import planner`` stays light: the traject
 numpy/scipy, and Pinocchio, Meshcat and matplotlib load only when the names that need them are used.
 """
 
-import importlib as _importlib
-from typing import Any as _Any
+from planner import _lazy
 
 __version__ = "0.1.0"
 
@@ -89,16 +88,5 @@ _LAZY: dict[str, str] = {
 __all__ = sorted(_LAZY)
 
 
-def __getattr__(name: str) -> _Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'planner' has no attribute '{name}'")
-    mod = _importlib.import_module(module)
-    value = mod if module.rsplit(".", 1)[-1] == name else getattr(mod, name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    """The public API only (the lazily loaded names and ``__version__``)."""
-    return sorted({*_LAZY, "__version__"})
+# the public API only in dir() (the lazily loaded names and __version__)
+__getattr__, __dir__ = _lazy.attach(__name__, _LAZY, globals(), extra=("__version__",))

@@ -13,8 +13,9 @@ Only this package (with :mod:`planner.ik` and :mod:`planner.validation`) imports
 
 from __future__ import annotations
 
-import importlib as _importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from planner import _lazy
 
 if TYPE_CHECKING:
     from planner.collision.clearance import Clearances, clearances
@@ -57,13 +58,4 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        value = getattr(_importlib.import_module(f"planner.collision.{_LAZY[name]}"), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'planner.collision' has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted([*globals(), *_LAZY])
+__getattr__, __dir__ = _lazy.attach(__name__, {k: f"{__name__}.{m}" for k, m in _LAZY.items()}, globals())

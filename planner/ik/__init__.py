@@ -15,8 +15,9 @@ first use (PEP 562), so ``planner.ik.settings`` loads without Pinocchio, numba a
 
 from __future__ import annotations
 
-import importlib as _importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from planner import _lazy
 
 if TYPE_CHECKING:
     from planner.ik.backends import make_backend
@@ -61,13 +62,4 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        value = getattr(_importlib.import_module(f"planner.ik.{_LAZY[name]}"), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'planner.ik' has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted([*globals(), *_LAZY])
+__getattr__, __dir__ = _lazy.attach(__name__, {k: f"{__name__}.{m}" for k, m in _LAZY.items()}, globals())
