@@ -92,6 +92,21 @@ def test_a_bad_hint_is_refused_here(joints):
         worker.prepare(joints)
 
 
+def test_a_child_failing_while_its_input_is_open_exits_with_its_message(run, tmp_path):
+    """The child fails while the parent has not closed its stdin yet (its reader thread waits in a
+    read): it still exits with code 1 and its error, not with the interpreter's abort at shutdown."""
+    import time
+
+    with PlotWorker() as worker:
+        worker.submit(run, tmp_path, names=["no_such_plot"])
+        proc = worker._proc
+        deadline = time.monotonic() + 60.0
+        while proc is not None and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)  # the child fails and exits on its own, its stdin still open
+        with pytest.raises(PlannerError, match=r"plot worker failed \(exit code 1\): .*unknown plot\(s\)"):
+            worker.wait()
+
+
 def test_a_killed_child_is_an_error_not_a_missing_file(run, tmp_path):
     with PlotWorker() as worker:
         worker._proc.kill()  # type: ignore[union-attr]

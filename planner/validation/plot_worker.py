@@ -235,10 +235,27 @@ def _main() -> int:
     return 0
 
 
+def _exit_code() -> int:
+    """:func:`_main`'s exit code; an exception's traceback goes to stderr (its last line is the
+    parent's message) and gives 1 (130 for SIGINT, a ``SystemExit``'s own code)."""
+    import traceback
+
+    try:
+        return _main()
+    except SystemExit as exc:
+        return exc.code if isinstance(exc.code, int) else 1
+    except KeyboardInterrupt:
+        return 130
+    except BaseException:
+        traceback.print_exc()
+        return 1
+
+
 if __name__ == "__main__":
-    code = _main()  # an exception leaves through the normal exit: its traceback on stderr, code 1
+    code = _exit_code()
     sys.stdout.flush()
     sys.stderr.flush()
     # every PNG is written and renamed into place: skip the interpreter's teardown (0.1-0.3 s with
-    # numpy, scipy and matplotlib loaded), which the parent would wait for
+    # numpy, scipy and matplotlib loaded), which the parent would wait for. On an error too: the
+    # reader thread may be waiting in a read of stdin, whose lock the teardown would then abort on.
     os._exit(code)
