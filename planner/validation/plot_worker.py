@@ -1,7 +1,8 @@
 """The report's PNG plots drawn in a child process, while the parent writes the scene and the page.
 
-The PNGs (matplotlib: about 1.3 s for the demo's six figures, and 0.35 s to import matplotlib) need only
-the run. A :class:`PlotWorker` starts a fresh interpreter as soon as it is created (``python -m
+The PNGs (matplotlib: about 0.7-0.9 s for the demo's six plots on prepared figures, 0.9-1.1 s on new
+ones, and 0.4 s to import matplotlib) need only the run. A :class:`PlotWorker` starts a fresh
+interpreter as soon as it is created (``python -m
 planner.validation.plot_worker``: spawned, never forked, so no numba or BLAS thread state is copied);
 the child imports matplotlib and the report module on the other core while the parent tracks, and
 draws a made-up run to memory (:func:`~planner.validation.report.prepare_plots`), so that the real plots
