@@ -135,3 +135,25 @@ def test_the_package_names_load_at_first_use_and_all_are_listed():
         assert getattr(C, name) is getattr(module, name)
     with pytest.raises(AttributeError, match="no attribute 'nope'"):
         C.nope  # noqa: B018
+
+
+@pytest.mark.parametrize(
+    ("make", "what"),
+    [
+        (lambda: Obstacle.box("b", ["a", 1, 1], [0, 0, 0]), "size"),
+        (lambda: Obstacle("b", "box", ("x", 1, 1)), "size"),
+        (lambda: Obstacle.box("b", [10**400, 1, 1], [0, 0, 0]), "size"),
+        (lambda: Obstacle.box("b", [[1], [1, 2]], [0, 0, 0]), "size"),
+        (lambda: Obstacle.box("b", [1, 1, 1], ["q", 0, 0]), "position"),
+        (lambda: Obstacle.box("b", [1, 1, 1], [0, 0, 10**400]), "position"),
+        (lambda: Obstacle.box("b", [1, 1, 1], [0, 0, 0], rotation=[["r"] * 3] * 3), "rotation"),
+        (lambda: Obstacle.plane("b", ["n", 0, 1], 0.0), "normal"),
+        (lambda: Obstacle.plane("b", [0, 0, 1], "z"), "size"),
+        (lambda: Obstacle("b", "mesh", (), mesh="m.stl", scale=("s", 1, 1)), "scale"),
+    ],
+)
+def test_numbers_that_are_not_numbers_name_the_obstacle_and_field(make, what):
+    """Text, an int beyond float range or a ragged list: an InputError naming the obstacle and the
+    field, never numpy's ValueError or OverflowError."""
+    with pytest.raises(InputError, match=rf"obstacle 'b': {what} must be numbers, got "):
+        make()

@@ -16,6 +16,7 @@ is the approximation error, measured by :mod:`planner.collision.clearance` again
 from __future__ import annotations
 
 import math
+import reprlib
 import weakref
 from dataclasses import dataclass
 from typing import Any
@@ -30,6 +31,16 @@ __all__ = ["SHAPES", "LinkCapsule", "Obstacle", "fit_capsule", "fit_capsules", "
 SHAPES = {"box": 3, "sphere": 1, "capsule": 2, "cylinder": 2, "plane": 4, "mesh": 0}
 
 _RIGID_TOLERANCE = 1e-6  # max|R^T R - I| accepted for an obstacle's rotation
+
+
+def _numbers(value: Any, item: str, what: str) -> np.ndarray:
+    """``value`` as a float array, or an InputError naming the obstacle and the field (text, a huge
+    int or a ragged list would escape from numpy as ValueError, OverflowError or TypeError)."""
+    try:
+        return np.array(value, dtype=float)
+    except (TypeError, ValueError, OverflowError) as exc:
+        got = reprlib.repr(value)
+        raise InputError(f"{item}: {what} must be numbers, got {got} ({exc})", item=item) from None
 
 
 @dataclass(frozen=True, eq=False)
@@ -62,7 +73,7 @@ class Obstacle:
         item = f"obstacle '{self.name}'"
         if self.shape not in SHAPES:
             raise InputError(f"{item}: unknown shape {self.shape!r}; known: {', '.join(SHAPES)}", item=item)
-        size = tuple(float(x) for x in np.atleast_1d(np.asarray(self.size, dtype=float)))
+        size = tuple(float(x) for x in np.atleast_1d(_numbers(self.size, item, "size")))
         if len(size) != SHAPES[self.shape]:
             raise InputError(
                 f"{item}: a {self.shape} takes {SHAPES[self.shape]} size values, got {len(size)}", item=item
@@ -82,7 +93,7 @@ class Obstacle:
         if self.shape == "mesh":
             if not isinstance(self.mesh, str) or not self.mesh:
                 raise InputError(f"{item}: a mesh obstacle needs the mesh file path", item=item)
-            sc = np.asarray(self.scale, dtype=float)
+            sc = _numbers(self.scale, item, "scale")
             if sc.shape != (3,) or not np.all(np.isfinite(sc)) or np.any(sc <= 0):
                 raise InputError(f"{item}: scale must be 3 finite numbers > 0, got {self.scale!r}", item=item)
             object.__setattr__(self, "scale", tuple(float(x) for x in sc))
@@ -90,8 +101,8 @@ class Obstacle:
         if isinstance(self.ignore, str) or not all(isinstance(x, str) for x in self.ignore):
             raise InputError(f"{item}: ignore must be a list of link names, got {self.ignore!r}", item=item)
         object.__setattr__(self, "ignore", tuple(self.ignore))
-        R = np.eye(3) if self.rotation is None else np.array(self.rotation, dtype=float)
-        p = np.zeros(3) if self.position is None else np.array(self.position, dtype=float)
+        R = np.eye(3) if self.rotation is None else _numbers(self.rotation, item, "rotation")
+        p = np.zeros(3) if self.position is None else _numbers(self.position, item, "position")
         if R.shape != (3, 3) or not np.all(np.isfinite(R)):
             raise InputError(
                 f"{item}: rotation must be a finite (3, 3) matrix, got shape {R.shape}", item=item
@@ -120,14 +131,13 @@ class Obstacle:
     @classmethod
     def box(cls, name: str, size: Any, position: Any, rotation: Any = None, *, ignore: Any = ()) -> Obstacle:
         """A box of full sizes ``size`` [m] centred at ``position``."""
-        return cls(
-            name, "box", tuple(np.asarray(size, dtype=float)), rotation, position, ignore=tuple(ignore)
-        )
+        return cls(name, "box", size, rotation, position, ignore=tuple(ignore))
 
     @classmethod
     def plane(cls, name: str, normal: Any, offset: float) -> Obstacle:
         """The solid half-space ``normal . p <= offset``."""
-        return cls(name, "plane", (*np.asarray(normal, dtype=float), float(offset)))
+        n = np.ravel(_numbers(normal, f"obstacle '{name}'", "normal")).tolist()
+        return cls(name, "plane", (*n, offset))
 
     def bounding_box(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """An oriented box containing the obstacle: rotation, centre [m], half sizes [m] (mesh: from
