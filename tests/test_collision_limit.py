@@ -126,6 +126,8 @@ def test_no_rows_when_every_pair_is_far(ur5):
         ({"influence_distance": 0.001}, r"influence_distance \(0.001 m\) must exceed safety_distance"),
         ({"approach_speed": 0.0}, r"approach_speed must be > 0"),
         ({"approach_speed": float("nan")}, r"approach_speed must be a finite number"),
+        ({"safety_distance": 10**400}, r"safety_distance must be a finite number >= 0"),  # beyond a float
+        ({"approach_speed": "0.3"}, r"approach_speed must be a finite number >= 0, got '0.3'"),
     ],
 )
 def test_settings_refuse_bad_values(kw, match):

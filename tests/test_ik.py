@@ -327,6 +327,15 @@ def test_non_positive_gains(ur5, name, value):
         DifferentialIK(ur5, **{name: value})
 
 
+@pytest.mark.parametrize("value", ["50", 10**400, True, None, 1j])
+def test_gains_that_are_not_real_numbers_are_refused(value):
+    """Text was accepted (and kept as text) before: every gain and weight is a finite real number."""
+    with pytest.raises(InputError, match=r"orientation_gain must be finite and positive, got "):
+        IKGains(orientation_gain=value)
+    with pytest.raises(InputError, match=r"damping must be finite and non-negative, got "):
+        IKGains(damping=value)
+
+
 @pytest.mark.parametrize("name", ["position_weight", "posture_weight", "damping", "lm_damping"])
 def test_negative_weights(name):
     with pytest.raises(InputError, match=f"{name} must be finite and non-negative"):

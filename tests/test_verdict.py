@@ -449,7 +449,7 @@ def test_reasons_fall_back_to_the_joint_index_without_names():
 
 
 @pytest.mark.parametrize("field", [f.name for f in dataclasses.fields(Tolerances)])
-@pytest.mark.parametrize("bad", [-1e-3, float("nan"), float("inf"), True, "0.1", None])
+@pytest.mark.parametrize("bad", [-1e-3, float("nan"), float("inf"), True, "0.1", None, 10**400])
 def test_every_tolerance_refuses_what_is_not_a_finite_number_at_least_zero(field, bad):
     from planner.errors import InputError
 

@@ -6,9 +6,9 @@ defaults without importing the distance kernels, so a command's parser is built 
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
+from planner._numbers import finite_real
 from planner.errors import InputError
 
 __all__ = ["CollisionSettings"]
@@ -32,7 +32,7 @@ class CollisionSettings:
     def __post_init__(self) -> None:
         for name in ("safety_distance", "influence_distance", "approach_speed"):
             x = getattr(self, name)
-            if isinstance(x, bool) or not isinstance(x, (int, float)) or not _finite(x) or x < 0:
+            if not finite_real(x) or x < 0:
                 raise InputError(f"{name} must be a finite number >= 0, got {x!r}", item=name)
         if self.approach_speed <= 0:
             raise InputError(
@@ -45,9 +45,3 @@ class CollisionSettings:
                 item="influence_distance",
             )
 
-
-def _finite(x: float) -> bool:
-    try:
-        return math.isfinite(x)
-    except OverflowError:  # an int beyond float range
-        return False

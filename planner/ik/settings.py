@@ -8,10 +8,10 @@ once and its work (loading the robot first) starts earlier.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
+from planner._numbers import finite_real
 from planner.errors import InputError
 
 __all__ = ["POSITION_MODES", "IKGains"]
@@ -80,20 +80,12 @@ class IKGains:
 
 
 def _check_positive(name: str, value: Any) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError, OverflowError):
-        raise InputError(f"{name} must be a positive number, got {value!r}", item=name) from None
-    if not math.isfinite(x) or x <= 0.0:
+    if not finite_real(value) or value <= 0.0:
         raise InputError(f"{name} must be finite and positive, got {value!r}", item=name)
-    return x
+    return float(value)
 
 
 def _check_nonnegative(name: str, value: Any) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError, OverflowError):
-        raise InputError(f"{name} must be a non-negative number, got {value!r}", item=name) from None
-    if not math.isfinite(x) or x < 0.0:
+    if not finite_real(value) or value < 0.0:
         raise InputError(f"{name} must be finite and non-negative, got {value!r}", item=name)
-    return x
+    return float(value)

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from planner._numbers import finite_real
 from planner.errors import InputError
 from planner.io.files import atomic_write
 
@@ -86,15 +87,9 @@ class Tolerances:
     def __post_init__(self) -> None:
         for f in fields(self):
             x = getattr(self, f.name)
-            if isinstance(x, bool) or not isinstance(x, numbers.Real) or not _finite(x) or x < 0:
+            if not finite_real(x) or x < 0:
                 raise InputError(f"tolerance {f.name} must be a finite number >= 0, got {x!r}", item=f.name)
 
-
-def _finite(x: numbers.Real) -> bool:
-    try:
-        return math.isfinite(x)
-    except OverflowError:  # an int beyond float range
-        return False
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
