@@ -300,9 +300,9 @@ def _track_and_report(
             bar.total = total
             bar.update(done - bar.n)
 
-    def loop_done(run: Any) -> None:  # the worker draws the time-series plots from here on
-        if worker is not None:
-            begin_run(args.out)  # the old report goes before new files are written beside it
+    def loop_done(run: Any) -> None:
+        begin_run(args.out)  # the old report goes before new files are written beside it
+        if worker is not None:  # the worker draws the time-series plots from here on
             worker.submit(run, args.out, tolerances)
 
     try:
@@ -315,7 +315,6 @@ def _track_and_report(
     extra: dict[str, Path] = {}
     if worker is not None:  # the clearance plot and the time series, while the scene is made here
         worker.submit(result, args.out, tolerances, timeseries=True)
-    begin_run(args.out, keep=worker.paths if worker is not None else ())  # the old report goes first
     scene = None
     if args.scene or not args.no_plots:  # the replay, for scene.html and for report.html's robot view
         from planner.viz import show_tracking

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import contextlib
 import json
-import operator
+import numbers
 import os
 import pickle
 import queue
@@ -71,13 +71,9 @@ class PlotWorker:
         """Tell the child the shape of the run to come (``joints`` joints, the position tracked or free),
         so that it makes the figures for it while it waits (see the module docstring); only a hint:
         a run of another shape is drawn as well, on figures made then."""
-        try:
-            n = operator.index(joints)
-        except TypeError:
-            n = 0
-        if isinstance(joints, bool) or n < 1:
+        if isinstance(joints, bool) or not isinstance(joints, numbers.Integral) or joints < 1:
             raise InputError(f"joints must be a positive whole number, got {joints!r}", item="joints")
-        self._send({"prepare": (n, bool(position_tracked))})
+        self._send({"prepare": (int(joints), bool(position_tracked))})
 
     def submit(self, result: Any, out_dir: str | os.PathLike[str], tolerances: Any = None,
                names: Any = None, *, timeseries: bool = False) -> None:  # fmt: skip
