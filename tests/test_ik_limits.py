@@ -203,3 +203,41 @@ def test_without_daqp_general_rows_go_to_osqp_exactly(ur5, home, monkeypatch):
     v = ik.step(q, v0, sample, DT)
     assert g @ v <= h + 1e-9
     np.testing.assert_allclose(v, with_daqp, atol=1e-9)
+
+
+def test_rows_the_box_solution_meets_keep_it_and_skip_the_general_backend(ur5, home, monkeypatch):
+    """A row with slack at the box QP's solution: the step is the box step without the row, bit for
+    bit, and the general backend is never called (the box minimiser lies in the smaller set)."""
+    g, _ = unconstrained_row(ur5, home)
+    q, v0, sample = far_tick(ur5, home)
+    free = DifferentialIK(ur5).step(q, v0, sample, DT)
+    loose = LinearLimit([g, -g], [float(g @ free) + 1e-3, 1.0], name="loose")
+    ik = DifferentialIK(ur5, limits=[ConfigurationLimit(), VelocityLimit(), AccelerationLimit(), loose])
+
+    def no_call(*args, **kwargs):
+        raise AssertionError("the general backend was called for rows that do not bind")
+
+    monkeypatch.setattr(ik._general_backend, "solve", no_call)
+    v, info = ik.step(q, v0, sample, DT, explain=True)
+    np.testing.assert_array_equal(v, free)
+    assert info.rows == () and ik.last_status == "solved" and not ik.last_fallback
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**32 - 1), scale=st.sampled_from([0.2, 0.9, 1.0, 1.5]))
+def test_box_first_or_daqp_the_step_is_the_qp_solution_with_its_rows(ur5, home, seed, scale):
+    """Random rows, binding or not (``scale`` < 1 cuts into the box step, 1 puts it on the row,
+    > 1 leaves slack): the box solver's step meets every row and equals quadprog's solution of the
+    same problem, rows included."""
+    rng = np.random.default_rng(seed)
+    q, v0, sample = far_tick(ur5, home)
+    free = DifferentialIK(ur5).step(q, v0, sample, DT)
+    G = rng.normal(size=(3, 6))
+    along = G @ free
+    h = np.where(along > 0, scale * along, np.abs(along) + 0.1)  # rows the box step points away from: slack
+    ik = DifferentialIK(ur5, limits=[LinearLimit(G, h, name="rows")])
+    problem = ik.build(q, v0, sample, DT)
+    v = ik.step(q, v0, sample, DT)
+    assert np.all(G @ v <= h + 1e-9)
+    reference = qpsolvers.solve_problem(problem, solver="quadprog").x
+    np.testing.assert_allclose(v, reference, atol=1e-8)

@@ -43,6 +43,7 @@ MODE_ASSEMBLE = 0  # assemble H, c, lb, ub (and log the pose and errors) only
 MODE_BOX = 1  # assemble, solve the box QP, accept, record, integrate
 MODE_ACCEPT = 2  # accept the x in the work slot (from another backend), record, integrate
 MODE_SOLVE = 3  # solve the box QP already in the buffer, accept, record, integrate
+MODE_TRY = 4  # solve the box QP already in the buffer into x and the active set; nothing else
 
 # where the bound of a joint came from (the per-joint code in the binding record)
 SRC_NONE, SRC_ACCELERATION, SRC_VELOCITY, SRC_POSITION = 0, 1, 2, 3
@@ -531,6 +532,8 @@ def tick(buf, lay, k, J, T, drift, qm):
                 buf[lay[O_LOGR] + 9 * k + 3 * i + j] = T[i, j]
         if mode == MODE_ASSEMBLE:
             return 0
+    if mode == MODE_TRY:  # the caller checks x against its general rows, then accepts it or not
+        return 0 if _box_qp(buf, lay, nv, int(buf[opar + P_MAXIT])) >= 0 else 1
     ok = True
     if mode == MODE_BOX or mode == MODE_SOLVE:
         ok = _box_qp(buf, lay, nv, int(buf[opar + P_MAXIT])) >= 0

@@ -3,8 +3,9 @@ for ``min 1/2 x^T H x + c^T x`` s.t. ``lb <= x <= ub`` and, when given, ``G x <=
 
 - ``"box"`` (the default of :class:`~planner.ik.DifferentialIK`) is not here: it is the compiled
   exact active-set solve inside the tick kernel (:mod:`planner.ik._kernels`), for boxes only. When a
-  limit contributes general rows, that tick goes to :data:`GENERAL_DEFAULT` (DAQP, also exact: a dual
-  active-set method; OSQP with the exact polish when DAQP is not installed) instead.
+  limit contributes general rows, the box solution is still tried first, and kept when it meets them;
+  a tick whose rows it violates goes to :data:`GENERAL_DEFAULT` (DAQP, also exact: a dual active-set
+  method; OSQP with the exact polish when DAQP is not installed) instead.
 - OSQP (:class:`OSQPBackend`) is set up once and updated in place with warm start; DAQP and quadprog
   are called directly; any other ``qpsolvers`` backend goes through ``qpsolvers.solve_problem``.
 

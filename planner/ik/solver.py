@@ -69,9 +69,12 @@ active-set method warm-started from the previous tick's active set, whose result
 with a KKT certificate (on the tracking benchmark no bound is active on most ticks and the solve is
 one Cholesky factorisation of the ``nv x nv`` cost). It is the default because it is exact (OSQP's
 iterate needs a polish to be) and close to the floor of the Pinocchio calls themselves. A tick with
-general rows is solved by DAQP (exact, dual active set). Named backends: OSQP is set up once and
-updated in place with warm start between ticks; DAQP and quadprog are called directly; any other
-``qpsolvers`` backend goes through ``qpsolvers.solve_problem``.
+general rows first gets the same compiled box solve: when its solution meets the rows (``G x <= h``,
+exactly) it is also the solution with them (the QP is strictly convex, and the box's minimiser lies in
+the smaller feasible set), as on the tracking demo's ticks, whose collision rows are active but do not
+bind. A tick whose rows bind is solved by DAQP (exact, dual active set). Named backends: OSQP is set
+up once and updated in place with warm start between ticks; DAQP and quadprog are called directly; any
+other ``qpsolvers`` backend goes through ``qpsolvers.solve_problem``.
 
 The inputs of each tick are checked at the boundary (numbers of the right shapes, finite, ``q`` within
 the joint limits, the reference rotation a rotation) in one compiled pass of well under a microsecond;
@@ -85,6 +88,7 @@ a deceleration within the acceleration limits, and :attr:`DifferentialIK.last_fa
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -204,7 +208,8 @@ class DifferentialIK:
             general limits (the ``constraint`` protocol of :mod:`planner.ik.limits`); None: the three
             box limits with the robot's numbers.
         solver: ``"box"`` (default: the compiled exact box-QP active-set solver, one compiled call per
-            tick; ticks with general rows go to DAQP, or OSQP without the ``[solvers]`` extra) or a
+            tick; a tick with general rows that its box solution violates goes to DAQP, or OSQP
+            without the ``[solvers]`` extra) or a
             ``qpsolvers`` backend name (``"osqp"``, ``"daqp"``, ``"quadprog"``, ...), used for every
             tick.
         frame: tracked frame (default ``robot.tool_frame``).
@@ -328,7 +333,7 @@ class DifferentialIK:
         buf = self._buf if buf is None else buf
         lay = self._lay if lay is None else lay
         o = int(lay[slot])
-        return buf[o : o + int(np.prod(shape))].reshape(shape)
+        return buf[o : o + math.prod(shape)].reshape(shape)
 
     def _init_buffer(self, buf: np.ndarray, lay: np.ndarray, lims: np.ndarray, q_post: np.ndarray,
                      *, dt: float = 1e-3, track_pos: bool | None = None) -> None:  # fmt: skip
@@ -444,17 +449,23 @@ class DifferentialIK:
             out = lim.constraint(self.model, self.data, q, v_prev, dt)
             if out is None:
                 continue
-            G, h = (np.asarray(x, dtype=float) for x in out)
+            G = np.asarray(out[0], dtype=float)
+            h = np.asarray(out[1], dtype=float)
             if G.ndim != 2 or G.shape[1] != self.nv or h.shape != (G.shape[0],):
                 raise InputError(f"limit '{lim.name}' returned G {G.shape} and h {h.shape}; expected "
                                  f"(m, {self.nv}) and (m,)", item=str(lim.name))  # fmt: skip
-            if not (np.isfinite(G).all() and np.isfinite(h).all()):
+            # a finite sum means finite entries (an inf or a NaN would make it non-finite); a sum that
+            # overflows gets the entry-wise test
+            if not math.isfinite(G.sum() + h.sum()) and not (np.isfinite(G).all() and np.isfinite(h).all()):
                 raise InputError(f"limit '{lim.name}' returned non-finite rows", item=str(lim.name))
             Gs.append(G)
             hs.append(h)
-            names += [(str(lim.name), i) for i in range(G.shape[0])]
+            name = str(lim.name)
+            names += [(name, i) for i in range(G.shape[0])]
         if not Gs:
             return None
+        if len(Gs) == 1:  # the usual tick: one limit with rows (copied, as the stacking does)
+            return np.array(Gs[0], order="C"), hs[0].copy(), names
         return np.ascontiguousarray(np.vstack(Gs)), np.concatenate(hs), names
 
     def _targets(self, sample: Any, dt: float, p_now: np.ndarray):
@@ -564,6 +575,12 @@ class DifferentialIK:
         """Solve the assembled tick ``k`` with the backend (the general one when ``rows``), then let
         the kernel accept the result (or record the fallback)."""
         H, c, lb, ub, x, par = self._backend_views(buf, lay) if views is None else views
+        if rows is not None and self.solver == BOX and self._box_meets_rows(buf, lay, J, T, drift, q, rows,
+                                                                           k, x, par):  # fmt: skip
+            par[K.P_MODE] = K.MODE_ACCEPT
+            ok = K.tick(buf, lay, k, J, T, drift, q) == 0
+            self.last_status = "solved" if ok else "non-finite solution"
+            return ok
         backend = self._backend if rows is None else self._general_backend
         if rows is None:
             xs, status = backend.solve(H, c, lb, ub)
@@ -589,6 +606,19 @@ class DifferentialIK:
         else:
             self.last_status = status
         return ok
+
+    @staticmethod
+    def _box_meets_rows(buf, lay, J, T, drift, q, rows, k: int, x: np.ndarray, par: np.ndarray) -> bool:
+        """Solve the assembled tick's box QP (compiled, exact) into ``x``; True when that solution meets
+        the general rows ``G x <= h`` exactly. Then it is the solution with the rows too: the QP is
+        strictly convex, and the minimiser over the box that lies in the smaller feasible set minimises
+        over it. A tick whose rows bind (or a failed box solve) returns False: the general backend
+        solves it. ``x`` is the buffer's work slot, which that backend overwrites."""
+        par[K.P_MODE] = K.MODE_TRY
+        if K.tick(buf, lay, k, J, T, drift, q) != 0:
+            return False
+        G, h = rows[0], rows[1]
+        return bool((G @ x <= h).all())
 
     def _problem(self, rows=None, buf=None, lay=None) -> qpsolvers.Problem:
         """The QP now in the buffer (the one-tick buffer by default) as a ``qpsolvers.Problem`` (copies)."""

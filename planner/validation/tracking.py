@@ -458,6 +458,7 @@ class _Run:
         self.ref_w = np.zeros((n, 3))
         self._chunk0: _RefArrays | None = None
         self.views = ik._backend_views(self.buf, self.lay)
+        self.vprev = self.view(K.O_VPREV, (ik.nv,))
 
     def view(self, slot: int, shape: tuple[int, ...]) -> np.ndarray:
         return self.ik._view(slot, shape, self.buf, self.lay)
@@ -598,8 +599,7 @@ class _Run:
 
     def _general_tick(self, k: int, J, T, drift, qm, par) -> int:
         ik = self.ik
-        vprev = self.view(K.O_VPREV, (ik.nv,))
-        rows = ik.general_rows(qm, vprev, self.dt)
+        rows = ik.general_rows(qm, self.vprev, self.dt)
         if rows is None and ik.solver == "box":
             par[K.P_MODE] = K.MODE_BOX
             return int(K.tick(self.buf, self.lay, k, J, T, drift, qm))
