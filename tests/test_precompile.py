@@ -150,7 +150,8 @@ def test_first_users_announce_their_group_once_on_a_cold_cache(tmp_path):
     err = proc.stderr
     ik, coll = round(K.IK_COMPILE_SECONDS), round(distance.COLLISION_COMPILE_SECONDS)
     assert err.count(f"compiling IK kernels, once per machine: ~{ik} s (2 of 2 not cached yet") == 1
-    assert err.count(f"compiling collision kernels, once per machine: ~{coll} s (4 of 4 not cached") == 1
+    n = len(distance.COLLISION_KERNELS)
+    assert err.count(f"compiling collision kernels, once per machine: ~{coll} s ({n} of {n} not cached") == 1
 
 
 CANCEL = """

@@ -52,7 +52,8 @@ PARTS = {
 #: the demo's background processes and the parts each compiles, in order: two, for the two cores. The
 #: spline kernels, needed first (planning), lead one; the rest is split so that both end together
 #: (compile CPU measured on the project's machine: spline 5.1 s, IK 4.5 s, the collision kinematics
-#: and rows 0.9 s, the pair distances 2.0 s; each worker also pays ~0.8 s of imports and numba setup)
+#: and rows 0.9 s, the pair distances and the verdict's whole-run pass 2.9 s; each worker also pays
+#: ~0.8 s of imports and numba setup)
 DEMO_WORKERS: tuple[tuple[str, ...], ...] = (
     ("spline", "collision.kinematics"),
     ("ik", "collision.distances"),
@@ -83,7 +84,7 @@ def part_kernels(part: str) -> tuple[Any, ...]:
         from planner.collision import distance as D
 
         kinematics = (D._forward, D._ends, D.damper_rows)
-        return kinematics if part == "collision.kinematics" else (D._pair_distances,)
+        return kinematics if part == "collision.kinematics" else (D._pair_distances, D._run_distances)
     return group_kernels(part)[1]
 
 
@@ -295,7 +296,7 @@ def _warm_kinematics() -> None:
 
 
 def _warm_distances() -> None:
-    """The pair distances (capsule-capsule and capsule-obstacle)."""
+    """The pair distances (capsule-capsule and capsule-obstacle), and the whole run's of the verdict."""
     import numpy as np
 
     from planner.collision import distance as D
@@ -303,6 +304,10 @@ def _warm_distances() -> None:
     x = _collision_inputs()
     D._pair_distances(x["A"], x["B"], np.full(2, 0.1), x["pairs"], x["kind"], x["R"], x["p"], x["prm"],
                       x["d"], x["pa"], x["pb"], x["n"])  # fmt: skip
+    D._run_distances(x["parents"], x["R0"], x["p0"], x["axes"], x["idx"], np.zeros((2, 2)), x["Rj"], x["pj"],
+                     x["E"], np.array([1, 2]), np.zeros((2, 3)), np.ones((2, 3)), x["A"], x["B"],
+                     np.full(2, 0.1), x["pairs"], x["kind"], x["R"], x["p"], x["prm"], x["d"], x["pa"],
+                     x["pb"], x["n"], np.array([0, 1]), np.zeros((2, 2)))  # fmt: skip
 
 
 _WARM: dict[str, Callable[[], None]] = {

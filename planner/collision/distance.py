@@ -302,6 +302,28 @@ def _ends(Rj, pj, cjoint, ca, cb, A, B):
             B[i, r] = pj[j, r] + Rj[j, r, 0] * cb[i, 0] + Rj[j, r, 1] * cb[i, 1] + Rj[j, r, 2] * cb[i, 2]
 
 
+@nb.njit(cache=True)
+def _run_distances(parents, R0, p0, axes, idx, Q, Rj, pj, E, cjoint, ca, cb, A, B, rad, pairs, okind, oR,
+                   op, oprm, d, pa, pb, nrm, starts, out):  # fmt: skip
+    """``out[k, b]``: the smallest capsule distance [m] of body pair ``b`` at the configuration ``Q[k]``
+    (``Q`` ``(N, nq)``), for a whole recorded run in one call: per row, the chain (:func:`_forward`),
+    the segment ends (:func:`_ends`) and every capsule pair (:func:`_pair_distances`), whose pairs
+    are grouped by body pair, pair ``b``'s from ``starts[b]`` on."""
+    nb_ = starts.shape[0]
+    P = pairs.shape[0]
+    for k in range(Q.shape[0]):
+        _forward(parents, R0, p0, axes, idx, Q[k], Rj, pj, E)
+        _ends(Rj, pj, cjoint, ca, cb, A, B)
+        _pair_distances(A, B, rad, pairs, okind, oR, op, oprm, d, pa, pb, nrm)
+        for b in range(nb_):
+            hi = starts[b + 1] if b + 1 < nb_ else P
+            m = d[starts[b]]
+            for i in range(starts[b] + 1, hi):
+                if d[i] < m:
+                    m = d[i]
+            out[k, b] = m
+
+
 def pair_distances(
     A: np.ndarray, B: np.ndarray, radii: np.ndarray, pairs: np.ndarray, obstacles: tuple
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -483,5 +505,6 @@ def damper_rows(J, masks, pairs, d, pa, pb, nrm, d_i, d_s, xi, G, h):
 # The kernels a first collision-aware run compiles, for the one notice a cold cache gives
 # (planner._numba_cache.announce, called by CollisionLimit and planner.cli.precompile); compile seconds
 # measured on the project's 2-core machine (an empty cache).
-COLLISION_KERNELS = (_forward, _ends, _pair_distances, damper_rows)
-COLLISION_COMPILE_SECONDS = 3.0
+COLLISION_KERNELS = (_forward, _ends, _pair_distances, damper_rows, _run_distances)
+# _run_distances took the group's in-process compile from 5.4 to 5.8 s of CPU (on a slower day): 3.0 -> 3.2
+COLLISION_COMPILE_SECONDS = 3.2

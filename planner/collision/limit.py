@@ -38,6 +38,7 @@ from planner.collision.distance import (
     COLLISION_KERNELS,
     CapsuleKinematics,
     _pair_distances,
+    _run_distances,
     damper_rows,
     obstacle_arrays,
 )
@@ -183,6 +184,22 @@ class CollisionLimit:
         if not len(self.pairs):
             return np.zeros(0)
         return np.minimum.reduceat(self.distances(q)[0], self._starts)
+
+    def run_distances(self, q: Any) -> np.ndarray:
+        """:meth:`body_distances` at every row of ``q`` ``(N, nq)`` [rad]: ``(N, len(self))`` [m]. One
+        compiled call for an arm of revolute joints (the capsule kinematics' chain), else a loop."""
+        q = np.array(q, dtype=float, order="C")  # writable too (a run's arrays are read-only): one signature
+        N, P = len(q), len(self)
+        if not len(self.pairs):
+            return np.zeros((N, P))
+        kin = self.kinematics
+        if not kin.compiled:
+            return np.array([self.body_distances(qk) for qk in q]).reshape(N, P)
+        out = np.empty((N, P))
+        _run_distances(kin.parents, kin.R0, kin.p0, kin.axes, kin.idx, q, kin._Rj, kin._pj, kin._E,
+                       kin.cjoint, kin.ca, kin.cb, kin.A, kin.B, self.radii, self.pairs, *self._obs,
+                       self._d, self._pa, self._pb, self._n, self._starts, out)  # fmt: skip
+        return out
 
     def distances(self, q: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``d (P,)`` [m], witness points ``p_A``, ``p_B`` ``(P, 3)``, normals ``(P, 3)`` at ``q``
