@@ -188,3 +188,19 @@ def test_relaxed_rows_when_infeasible():
     )
     assert relaxed and v is not None
     assert v[0] == pytest.approx(-1.0, abs=1e-6)  # pushes as hard as the box allows
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_a_whole_run_s_capsule_distances_are_each_row_s(limit, ur5, compiled, monkeypatch):
+    """``run_distances`` (one compiled call, or the loop for arms the compiled chain does not cover)
+    gives, bit for bit, ``body_distances`` of each row; a read-only run (as a result's arrays are) is
+    taken too, and an empty run gives ``(0, P)``."""
+    rng = np.random.default_rng(7)
+    q = ur5.q_home + rng.normal(0.0, 1.0, (50, ur5.nq))
+    q.setflags(write=False)
+    if not compiled:
+        monkeypatch.setattr(limit.kinematics, "compiled", False)
+    out = limit.run_distances(q)
+    assert out.shape == (50, len(limit))
+    np.testing.assert_array_equal(out, np.array([limit.body_distances(qk) for qk in q]))
+    assert limit.run_distances(np.zeros((0, ur5.nq))).shape == (0, len(limit))
