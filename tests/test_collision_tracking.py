@@ -189,3 +189,52 @@ def test_scene_draws_every_shape(ur5):
     np.testing.assert_allclose(scene.recorder.transform("/meshcat/obstacles/bar")[:3, 3], [0.4, -0.4, 0.5])
     # the capsule's end caps are placed in its own frame
     np.testing.assert_allclose(scene.recorder.transform("/meshcat/obstacles/bar/b")[:3, 3], [0, 0, 0.25])
+
+
+def test_the_one_call_collision_loop_gives_the_general_loop_s_run(ur5, swing, monkeypatch):
+    """The loop's one-call collision tick (the box solve, the rows and their check compiled; the general
+    tick only where the rows bind) gives the run of the general loop: the same commands, errors,
+    fallbacks and relaxed ticks. On this swing the damper binds, so both paths are taken."""
+    import planner.validation.tracking as T
+
+    seen = {"fused": 0, "general": 0}
+    fused_loop, general_tick = T._Run._loop_collision, T._Run._general_tick
+
+    def counting_loop(self, *args):
+        seen["fused"] += 1
+        return fused_loop(self, *args)
+
+    def counting_tick(self, *args):
+        seen["general"] += 1
+        return general_tick(self, *args)
+
+    monkeypatch.setattr(T._Run, "_loop_collision", counting_loop)
+    monkeypatch.setattr(T._Run, "_general_tick", counting_tick)
+    kw = {"position": "free", "obstacles": [TABLE], "self_collision": True, "duration": 2.0}
+    fused = track(ur5, swing, **kw)
+    assert seen["fused"] == 1 and 0 < seen["general"] < len(fused.t)  # binding ticks: the general tick
+    monkeypatch.setattr(T, "_fused_collision", lambda ik: None)
+    general = track(ur5, swing, **kw)
+    for name in ("q", "v", "orientation_error", "fallback", "angular_velocity"):
+        np.testing.assert_array_equal(getattr(fused, name), getattr(general, name), err_msg=name)
+    assert fused.clearance.relaxed_ticks == general.clearance.relaxed_ticks
+    np.testing.assert_array_equal(fused.clearance.pair_min, general.clearance.pair_min)
+
+
+def test_only_a_lone_collision_limit_takes_the_one_call_loop(ur5):
+    """A subclass (it may change the rows), a second general limit or an arm whose chain is not compiled
+    keep the general loop."""
+    from planner.ik import LinearLimit
+    from planner.validation.tracking import _fused_collision
+
+    limit = CollisionLimit(ur5, [TABLE], self_collision=True)
+    assert _fused_collision(DifferentialIK(ur5, limits=[limit])) is limit
+
+    class Shifted(CollisionLimit):
+        pass
+
+    assert _fused_collision(DifferentialIK(ur5, limits=[Shifted(ur5, [TABLE])])) is None
+    wall = LinearLimit(np.zeros((1, ur5.nv)), [1.0], name="wall")
+    assert _fused_collision(DifferentialIK(ur5, limits=[limit, wall])) is None
+    limit.kinematics.compiled = False
+    assert _fused_collision(DifferentialIK(ur5, limits=[limit])) is None

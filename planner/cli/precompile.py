@@ -52,8 +52,9 @@ PARTS = {
 #: the demo's background processes and the parts each compiles, in order: two, for the two cores. The
 #: spline kernels, needed first (planning), lead one; the rest is split so that both end together
 #: (compile CPU measured on the project's machine: spline 5.1 s, IK 4.5 s, the collision kinematics
-#: and rows 0.9 s, the pair distances and the verdict's whole-run pass 2.9 s; each worker also pays
-#: ~0.8 s of imports and numba setup)
+#: and rows 0.9 s; the pair distances, the verdict's whole-run pass and the loop's one-call collision
+#: tick about 4 s (6.8 s wall on 2026-12-21, against 4.0 s before the two, at that day's slower pace);
+#: each worker also pays ~0.8 s of imports and numba setup)
 DEMO_WORKERS: tuple[tuple[str, ...], ...] = (
     ("spline", "collision.kinematics"),
     ("ik", "collision.distances"),
@@ -84,7 +85,8 @@ def part_kernels(part: str) -> tuple[Any, ...]:
         from planner.collision import distance as D
 
         kinematics = (D._forward, D._ends, D.damper_rows)
-        return kinematics if part == "collision.kinematics" else (D._pair_distances, D._run_distances)
+        return kinematics if part == "collision.kinematics" else (D._pair_distances, D._run_distances,
+                                                                  D._tick_rows)
     return group_kernels(part)[1]
 
 
@@ -308,6 +310,10 @@ def _warm_distances() -> None:
                      x["E"], np.array([1, 2]), np.zeros((2, 3)), np.ones((2, 3)), x["A"], x["B"],
                      np.full(2, 0.1), x["pairs"], x["kind"], x["R"], x["p"], x["prm"], x["d"], x["pa"],
                      x["pb"], x["n"], np.array([0, 1]), np.zeros((2, 2)))  # fmt: skip
+    D._tick_rows(x["parents"], x["R0"], x["p0"], x["axes"], x["idx"], x["q"], x["Rj"], x["pj"], x["E"],
+                 np.array([1, 2]), np.zeros((2, 3)), np.ones((2, 3)), x["A"], x["B"], np.full(2, 0.1),
+                 x["pairs"], x["kind"], x["R"], x["p"], x["prm"], x["d"], x["pa"], x["pb"], x["n"], x["J"],
+                 np.ones((2, 2)), 0.1, 0.005, 0.3, np.zeros((2, 2)), np.zeros(2), np.zeros(2))  # fmt: skip
 
 
 _WARM: dict[str, Callable[[], None]] = {

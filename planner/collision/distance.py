@@ -324,6 +324,26 @@ def _run_distances(parents, R0, p0, axes, idx, Q, Rj, pj, E, cjoint, ca, cb, A, 
             out[k, b] = m
 
 
+@nb.njit(cache=True)
+def _tick_rows(parents, R0, p0, axes, idx, q, Rj, pj, E, cjoint, ca, cb, A, B, rad, pairs, okind, oR, op,
+               oprm, d, pa, pb, nrm, J, masks, d_i, d_s, xi, G, h, x):  # fmt: skip
+    """The collision limit's tick in one call, for the tracking loop: the chain and the capsule ends at
+    ``q``, every pair's distance, the damper rows ``G, h`` of the pairs within ``d_i`` (exactly as
+    :meth:`~planner.collision.limit.CollisionLimit.constraint`), then whether the command ``x`` meets
+    them. Returns the number of rows ``m`` when ``G[:m] x <= h[:m]`` (0: no row), else ``-1 - m``."""
+    _forward(parents, R0, p0, axes, idx, q, Rj, pj, E)
+    _ends(Rj, pj, cjoint, ca, cb, A, B)
+    _pair_distances(A, B, rad, pairs, okind, oR, op, oprm, d, pa, pb, nrm)
+    m = damper_rows(J, masks, pairs, d, pa, pb, nrm, d_i, d_s, xi, G, h)
+    for r in range(m):
+        s = 0.0
+        for c in range(G.shape[1]):
+            s += G[r, c] * x[c]
+        if not s <= h[r]:
+            return -1 - m
+    return m
+
+
 def pair_distances(
     A: np.ndarray, B: np.ndarray, radii: np.ndarray, pairs: np.ndarray, obstacles: tuple
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -505,6 +525,7 @@ def damper_rows(J, masks, pairs, d, pa, pb, nrm, d_i, d_s, xi, G, h):
 # The kernels a first collision-aware run compiles, for the one notice a cold cache gives
 # (planner._numba_cache.announce, called by CollisionLimit and planner.cli.precompile); compile seconds
 # measured on the project's 2-core machine (an empty cache).
-COLLISION_KERNELS = (_forward, _ends, _pair_distances, damper_rows, _run_distances)
-# _run_distances took the group's in-process compile from 5.4 to 5.8 s of CPU (on a slower day): 3.0 -> 3.2
-COLLISION_COMPILE_SECONDS = 3.2
+COLLISION_KERNELS = (_forward, _ends, _pair_distances, damper_rows, _run_distances, _tick_rows)
+# _run_distances and _tick_rows took the group's in-process compile from 5.4 to 6.2 s of CPU (on a
+# slower day): 3.0 -> 3.5
+COLLISION_COMPILE_SECONDS = 3.5

@@ -39,6 +39,7 @@ from planner.collision.distance import (
     CapsuleKinematics,
     _pair_distances,
     _run_distances,
+    _tick_rows,
     damper_rows,
     obstacle_arrays,
 )
@@ -201,6 +202,19 @@ class CollisionLimit:
                        self._d, self._pa, self._pb, self._n, self._starts, out)  # fmt: skip
         return out
 
+    def tick_meets(self, data: Any, q: np.ndarray, x: np.ndarray) -> int:
+        """The tracking loop's collision tick in one compiled call (:func:`~planner.collision.distance.
+        _tick_rows`): the rows of :meth:`constraint` at ``q`` (``data.J`` from
+        ``pin.computeJointJacobians`` at ``q``), then whether the command ``x`` [rad/s] meets them.
+        Returns the number of rows when it does (0: none), else ``-1 - rows``. Only for an arm whose
+        chain is compiled (``self.kinematics.compiled``); ``q`` and ``x`` writable C float64."""
+        kin, s = self.kinematics, self.settings
+        return int(_tick_rows(kin.parents, kin.R0, kin.p0, kin.axes, kin.idx, q, kin._Rj, kin._pj, kin._E,
+                              kin.cjoint, kin.ca, kin.cb, kin.A, kin.B, self.radii, self.pairs, *self._obs,
+                              self._d, self._pa, self._pb, self._n, data.J, self.masks,
+                              float(s.influence_distance), float(s.safety_distance),
+                              float(s.approach_speed), self._G, self._h, x))  # fmt: skip
+
     def distances(self, q: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``d (P,)`` [m], witness points ``p_A``, ``p_B`` ``(P, 3)``, normals ``(P, 3)`` at ``q``
         (arrays reused by the next call: copy to keep them)."""
@@ -228,9 +242,9 @@ class CollisionLimit:
             pa,
             pb,
             n,
-            s.influence_distance,
-            s.safety_distance,
-            s.approach_speed,
+            float(s.influence_distance),  # floats: one compiled signature, also for int settings
+            float(s.safety_distance),
+            float(s.approach_speed),
             self._G,
             self._h,
         )

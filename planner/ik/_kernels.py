@@ -44,6 +44,8 @@ MODE_BOX = 1  # assemble, solve the box QP, accept, record, integrate
 MODE_ACCEPT = 2  # accept the x in the work slot (from another backend), record, integrate
 MODE_SOLVE = 3  # solve the box QP already in the buffer, accept, record, integrate
 MODE_TRY = 4  # solve the box QP already in the buffer into x and the active set; nothing else
+MODE_ASSEMBLE_TRY = 5  # assemble (and log), then as MODE_TRY
+MODE_KEEP = 6  # accept the box solution of MODE_(ASSEMBLE_)TRY with its active set, as MODE_BOX does
 
 # where the bound of a joint came from (the per-joint code in the binding record)
 SRC_NONE, SRC_ACCELERATION, SRC_VELOCITY, SRC_POSITION = 0, 1, 2, 3
@@ -517,7 +519,7 @@ def tick(buf, lay, k, J, T, drift, qm):
     olb, oub, ox, osrc, ost = lay[O_LB], lay[O_UB], lay[O_X], lay[O_SRC], lay[O_STATE]
     ovp = lay[O_VPREV]
     ocmd = lay[O_CMD]
-    if mode == MODE_ASSEMBLE or mode == MODE_BOX:
+    if mode == MODE_ASSEMBLE or mode == MODE_BOX or mode == MODE_ASSEMBLE_TRY:
         ang, dist, wm = _assemble(buf, lay, k, J, T, drift, qm, nv)
         buf[lay[O_OE] + k] = ang
         buf[lay[O_PE] + k] = dist
@@ -532,7 +534,8 @@ def tick(buf, lay, k, J, T, drift, qm):
                 buf[lay[O_LOGR] + 9 * k + 3 * i + j] = T[i, j]
         if mode == MODE_ASSEMBLE:
             return 0
-    if mode == MODE_TRY:  # the caller checks x against its general rows, then accepts it or not
+    if mode == MODE_TRY or mode == MODE_ASSEMBLE_TRY:  # the caller checks x against its rows, then
+        # accepts it (MODE_ACCEPT, or MODE_KEEP with the solver's active set) or solves again
         return 0 if _box_qp(buf, lay, nv, int(buf[opar + P_MAXIT])) >= 0 else 1
     ok = True
     if mode == MODE_BOX or mode == MODE_SOLVE:

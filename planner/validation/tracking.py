@@ -383,6 +383,20 @@ def track(
     return dataclasses.replace(result, clearance=clearance)
 
 
+def _fused_collision(ik: Any) -> Any:
+    """The IK's one collision limit when the loop can take its one-call collision tick (a
+    :class:`~planner.collision.limit.CollisionLimit` itself, with pairs and a compiled chain, and no
+    other general limit), else None."""
+    if len(ik._general) != 1:
+        return None
+    from planner.collision.limit import CollisionLimit
+
+    lim = ik._general[0]
+    if type(lim) is not CollisionLimit or not len(lim.pairs) or not lim.kinematics.compiled:
+        return None
+    return lim
+
+
 def _collision_limit(robot: Any, obstacles: Any, self_collision: bool, collision: Any) -> Any:
     """The collision limit of a run, or None when there is nothing to avoid."""
     if not obstacles and not self_collision:
@@ -534,6 +548,11 @@ class _Run:
             self._loop_plain(clock, progress)
             self.noisy = False
             return
+        fused = _fused_collision(ik) if box and general and rng is None and ik.euclidean else None
+        if fused is not None:
+            self._loop_collision(fused, clock, progress)
+            self.noisy = False
+            return
         for start in range(0, n, _CHUNK):
             stop = min(n, start + _CHUNK)
             noise = rng.normal(0.0, noise_std, size=(stop - start, ik.nq)) if rng is not None else None
@@ -592,6 +611,49 @@ class _Run:
                 J = getFrameJacobian(model, data, fid, LWA)
                 drift = getFrameClassicalAcceleration(model, data, fid, LWA).vector
                 if tick(buf, lay, k, J, T, drift, qv):
+                    self._failed(k)
+                solve_time[k] = clock() - tic
+            if progress is not None:
+                progress(min(n, start + step), n)
+
+    def _loop_collision(self, limit: Any, clock: Callable[[], float],
+                        progress: Callable[[int, int], None] | None) -> None:  # fmt: skip
+        """The loop of the box solver with one collision limit (and no noise, ``nq = nv``): per tick the
+        Pinocchio calls, the assembly and box solve (one compiled call), the collision rows and their
+        check against that solution (one more), and its acceptance (a third). A tick whose rows the box
+        solution violates, or whose box solve fails, is solved as :meth:`_general_tick` solves it
+        (the rows again, then DAQP): the same commands as the general loop (tested)."""
+        ik, n = self.ik, self.n
+        model, data, fid = ik.model, ik.data, ik.frame_id
+        buf, lay = self.buf, self.lay
+        par = self.view(K.O_PAR, (K.NPAR,))
+        qv, vprev = self.view(K.O_Q, (ik.nq,)), self.vprev
+        x = self.view(K.O_X, (ik.nv,))
+        solve_time = self.solve_time
+        zero_v = np.zeros(ik.nv)
+        LWA = pin.LOCAL_WORLD_ALIGNED
+        forwardKinematics, computeJointJacobians = pin.forwardKinematics, pin.computeJointJacobians
+        updateFramePlacement, getFrameJacobian = pin.updateFramePlacement, pin.getFrameJacobian
+        getFrameClassicalAcceleration = pin.getFrameClassicalAcceleration
+        tick, meets = K.tick, limit.tick_meets
+        TRY, KEEP, ACCEPT, MODE = K.MODE_ASSEMBLE_TRY, K.MODE_KEEP, K.MODE_ACCEPT, K.P_MODE
+        step = 1000 if progress is not None else n
+        for start in range(0, n, step):
+            for k in range(start, min(n, start + step)):
+                tic = clock()
+                forwardKinematics(model, data, qv, vprev, zero_v)
+                computeJointJacobians(model, data)
+                T = updateFramePlacement(model, data, fid).homogeneous
+                J = getFrameJacobian(model, data, fid, LWA)
+                drift = getFrameClassicalAcceleration(model, data, fid, LWA).vector
+                par[MODE] = TRY
+                m = meets(data, qv, x) if tick(buf, lay, k, J, T, drift, qv) == 0 else -1
+                if m >= 0:  # the box solution is the solution (no row, or rows it meets)
+                    par[MODE] = KEEP if m == 0 else ACCEPT
+                    status = tick(buf, lay, k, J, T, drift, qv)
+                else:
+                    status = self._general_tick(k, J, T, drift, qv, par)
+                if status:
                     self._failed(k)
                 solve_time[k] = clock() - tic
             if progress is not None:
