@@ -4,6 +4,7 @@ folder, and every failure of the child an error here, never a missing file."""
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 
 import numpy as np
@@ -47,11 +48,17 @@ def test_the_childs_pngs_are_the_bytes_drawn_here(run, tmp_path, hint):
 
 def test_write_report_with_a_worker_writes_the_same_folder(run, tmp_path):
     """The worker draws the PNGs and saves the time series: the same files, named in the same order."""
-    plain = write_report(run, tmp_path / "plain")
+    scenes = {}
+    for d in ("plain", "worker"):  # a file written into the folder before, as the demo's scene
+        (tmp_path / d).mkdir()
+        scenes[d] = tmp_path / d / "scene.html"
+        scenes[d].write_text("<html>scene</html>\n" * 1000)
+    plain = write_report(run, tmp_path / "plain", extra_files={"scene": scenes["plain"]})
     with PlotWorker() as worker:
         worker.prepare(run.v.shape[1])
         worker.submit(dataclasses.replace(run, clearance=None), tmp_path / "worker")  # as the demo
-        fast = write_report(run, tmp_path / "worker", plot_worker=worker)
+        fast = write_report(run, tmp_path / "worker", plot_worker=worker,
+                            extra_files={"scene": scenes["worker"]})  # fmt: skip
         assert "timeseries" in worker.names
     assert list(fast) == list(plain)
     saved = TrackingResult.load(fast["timeseries"])
@@ -60,8 +67,11 @@ def test_write_report_with_a_worker_writes_the_same_folder(run, tmp_path):
         np.testing.assert_array_equal(getattr(saved, name), getattr(run, name))
     manifest = [json.loads((tmp_path / d / "report.json").read_text())["files"] for d in ("plain", "worker")]
     assert list(manifest[0]) == list(manifest[1])
-    for name in plot_names(run):
+    for name in [*plot_names(run), "scene"]:
         assert manifest[0][name] == manifest[1][name]  # path, size and SHA-256
+    for entry in manifest[1].values():  # hashed here while the child drew, or after it: the files' own
+        data = (tmp_path / "worker" / entry["path"]).read_bytes()
+        assert entry["bytes"] == len(data) and entry["sha256"] == hashlib.sha256(data).hexdigest()
     assert sorted(p.name for p in (tmp_path / "worker").iterdir()) == sorted(
         p.name for p in (tmp_path / "plain").iterdir()
     )

@@ -474,13 +474,17 @@ def write_report(
         from planner.validation.report_page import write_report_page
 
         page_path = write_report_page(result, out / "report.html", tolerances, scene=scene)
+    digests = None
     if worker is not None:
+        # this process's files are hashed while the child still draws (the scene and the page: ~25 MB)
+        own = [page_path, *(Path(p) for p in (extra_files or {}).values())]
+        digests = {p.resolve(): file_digest(p) for p in own if p is not None}
         done = worker.wait()  # (the same order of names as without a worker)
         paths = {"timeseries": done.pop("timeseries"), **paths, **done}
     if page_path is not None:
         paths["page"] = page_path
     paths.update({name: Path(p) for name, p in (extra_files or {}).items()})
-    paths["report"] = finish_run(out, summary, paths)
+    paths["report"] = finish_run(out, summary, paths, digests=digests)
     return {"report": paths.pop("report"), **paths}
 
 
@@ -507,16 +511,27 @@ def begin_run(out_dir: str | os.PathLike[str], *, keep: Sequence[Path] = ()) -> 
             tmp.unlink(missing_ok=True)
 
 
+def file_digest(path: str | os.PathLike[str]) -> tuple[int, str]:
+    """``(size in bytes, SHA-256 hex digest)`` of a file."""
+    data = Path(path).read_bytes()
+    return len(data), hashlib.sha256(data).hexdigest()
+
+
 def finish_run(
-    out_dir: str | os.PathLike[str], summary: Mapping[str, Any], paths: Mapping[str, Path]
+    out_dir: str | os.PathLike[str], summary: Mapping[str, Any], paths: Mapping[str, Path], *,
+    digests: Mapping[Path, tuple[int, str]] | None = None,
 ) -> Path:
-    """Write ``report.json`` (``summary`` plus the ``files`` manifest of ``paths``), ending with a newline."""
+    """Write ``report.json`` (``summary`` plus the ``files`` manifest of ``paths``), ending with a newline.
+
+    ``digests``: :func:`file_digest` of some of the files, already taken (keyed by resolved path), e.g.
+    while a child process was still writing the others."""
     out = Path(out_dir)
     files = {}
     for name, path in paths.items():
-        data = Path(path).read_bytes()
+        known = None if digests is None else digests.get(Path(path).resolve())
+        size, sha = known if known is not None else file_digest(path)
         rel = os.path.relpath(path, out)
-        files[name] = {"path": rel, "bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
+        files[name] = {"path": rel, "bytes": size, "sha256": sha}
     report = {**summary, "files": files}
     return atomic_write(out / "report.json", json.dumps(report, indent=2, sort_keys=False) + "\n")
 
