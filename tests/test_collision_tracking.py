@@ -198,17 +198,17 @@ def test_the_one_call_collision_loop_gives_the_general_loop_s_run(ur5, swing, mo
     import planner.validation.tracking as T
 
     seen = {"fused": 0, "general": 0}
-    fused_loop, general_tick = T._Run._loop_collision, T._Run._general_tick
+    plain_loop, general_tick = T._Run._loop_plain, T._Run._general_tick
 
-    def counting_loop(self, *args):
-        seen["fused"] += 1
-        return fused_loop(self, *args)
+    def counting_loop(self, clock, progress, limit=None):
+        seen["fused"] += limit is not None
+        return plain_loop(self, clock, progress, limit)
 
     def counting_tick(self, *args):
         seen["general"] += 1
         return general_tick(self, *args)
 
-    monkeypatch.setattr(T._Run, "_loop_collision", counting_loop)
+    monkeypatch.setattr(T._Run, "_loop_plain", counting_loop)
     monkeypatch.setattr(T._Run, "_general_tick", counting_tick)
     kw = {"position": "free", "obstacles": [TABLE], "self_collision": True, "duration": 2.0}
     fused = track(ur5, swing, **kw)

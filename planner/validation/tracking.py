@@ -550,7 +550,7 @@ class _Run:
             return
         fused = _fused_collision(ik) if box and general and rng is None and ik.euclidean else None
         if fused is not None:
-            self._loop_collision(fused, clock, progress)
+            self._loop_plain(clock, progress, fused)
             self.noisy = False
             return
         for start in range(0, n, _CHUNK):
@@ -587,42 +587,17 @@ class _Run:
         self.noisy = rng is not None
         del fallback
 
-    def _loop_plain(self, clock: Callable[[], float], progress: Callable[[int, int], None] | None) -> None:
-        """The loop of the common case (box solver, no general rows, no noise, ``nq = nv``): the five
-        Pinocchio calls and the one compiled call, nothing else per tick."""
-        ik, n = self.ik, self.n
-        model, data, fid = ik.model, ik.data, ik.frame_id
-        buf, lay = self.buf, self.lay
-        qv = self.view(K.O_Q, (ik.nq,))
-        vprev = self.view(K.O_VPREV, (ik.nv,))
-        solve_time = self.solve_time
-        zero_v = np.zeros(ik.nv)
-        LWA = pin.LOCAL_WORLD_ALIGNED
-        forwardKinematics, computeJointJacobians = pin.forwardKinematics, pin.computeJointJacobians
-        updateFramePlacement, getFrameJacobian = pin.updateFramePlacement, pin.getFrameJacobian
-        getFrameClassicalAcceleration, tick = pin.getFrameClassicalAcceleration, K.tick
-        step = 1000 if progress is not None else n
-        for start in range(0, n, step):
-            for k in range(start, min(n, start + step)):
-                tic = clock()
-                forwardKinematics(model, data, qv, vprev, zero_v)
-                computeJointJacobians(model, data)
-                T = updateFramePlacement(model, data, fid).homogeneous
-                J = getFrameJacobian(model, data, fid, LWA)
-                drift = getFrameClassicalAcceleration(model, data, fid, LWA).vector
-                if tick(buf, lay, k, J, T, drift, qv):
-                    self._failed(k)
-                solve_time[k] = clock() - tic
-            if progress is not None:
-                progress(min(n, start + step), n)
+    def _loop_plain(self, clock: Callable[[], float], progress: Callable[[int, int], None] | None,
+                    limit: Any = None) -> None:  # fmt: skip
+        """The loop of the common case (box solver, no noise, ``nq = nv``): per tick the five Pinocchio
+        calls, then
 
-    def _loop_collision(self, limit: Any, clock: Callable[[], float],
-                        progress: Callable[[int, int], None] | None) -> None:  # fmt: skip
-        """The loop of the box solver with one collision limit (and no noise, ``nq = nv``): per tick the
-        Pinocchio calls, the assembly and box solve (one compiled call), the collision rows and their
-        check against that solution (one more), and its acceptance (a third). A tick whose rows the box
-        solution violates, or whose box solve fails, is solved as :meth:`_general_tick` solves it
-        (the rows again, then DAQP): the same commands as the general loop (tested)."""
+        - without general limits, the one compiled call (assembly, box solve, acceptance);
+        - with one collision ``limit`` (see :func:`_fused_collision`): the assembly and box solve (one
+          compiled call), the collision rows and their check against that solution (one more), and its
+          acceptance (a third). A tick whose rows the box solution violates, or whose box solve fails,
+          is solved as :meth:`_general_tick` solves it (the rows again, then DAQP): the same commands
+          as the general loop (tested)."""
         ik, n = self.ik, self.n
         model, data, fid = ik.model, ik.data, ik.frame_id
         buf, lay = self.buf, self.lay
@@ -634,8 +609,8 @@ class _Run:
         LWA = pin.LOCAL_WORLD_ALIGNED
         forwardKinematics, computeJointJacobians = pin.forwardKinematics, pin.computeJointJacobians
         updateFramePlacement, getFrameJacobian = pin.updateFramePlacement, pin.getFrameJacobian
-        getFrameClassicalAcceleration = pin.getFrameClassicalAcceleration
-        tick, meets = K.tick, limit.tick_meets
+        getFrameClassicalAcceleration, tick = pin.getFrameClassicalAcceleration, K.tick
+        meets = None if limit is None else limit.tick_meets
         TRY, KEEP, ACCEPT, MODE = K.MODE_ASSEMBLE_TRY, K.MODE_KEEP, K.MODE_ACCEPT, K.P_MODE
         step = 1000 if progress is not None else n
         for start in range(0, n, step):
@@ -646,13 +621,16 @@ class _Run:
                 T = updateFramePlacement(model, data, fid).homogeneous
                 J = getFrameJacobian(model, data, fid, LWA)
                 drift = getFrameClassicalAcceleration(model, data, fid, LWA).vector
-                par[MODE] = TRY
-                m = meets(data, qv, x) if tick(buf, lay, k, J, T, drift, qv) == 0 else -1
-                if m >= 0:  # the box solution is the solution (no row, or rows it meets)
-                    par[MODE] = KEEP if m == 0 else ACCEPT
+                if meets is None:
                     status = tick(buf, lay, k, J, T, drift, qv)
                 else:
-                    status = self._general_tick(k, J, T, drift, qv, par)
+                    par[MODE] = TRY
+                    m = meets(data, qv, x) if tick(buf, lay, k, J, T, drift, qv) == 0 else -1
+                    if m >= 0:  # the box solution is the solution (no row, or rows it meets)
+                        par[MODE] = KEEP if m == 0 else ACCEPT
+                        status = tick(buf, lay, k, J, T, drift, qv)
+                    else:
+                        status = self._general_tick(k, J, T, drift, qv, par)
                 if status:
                     self._failed(k)
                 solve_time[k] = clock() - tic
