@@ -267,7 +267,7 @@ def clearances(
     t = np.asarray(t, dtype=float)
     q = np.asarray(q, dtype=float)
     N, P = len(t), len(limit)
-    caps = limit.run_distances(q) if N else np.empty((0, P))
+    caps = limit.run_distances(q)
     lower = caps.min(axis=1) if P else np.full(N, np.inf)
     gm, index = mesh_scene(robot, limit)
     gd = pin.GeometryData(gm)

@@ -174,6 +174,12 @@ class CollisionLimit:
             np.zeros((P, 3)),
             np.zeros((P, 3)),
         )
+        # the arguments of the whole-chain kernels (_run_distances, _tick_rows) around q: the chain's
+        # constants, then its work arrays, the capsules, the obstacles and the pair outputs (all kept)
+        kin = self.kinematics
+        self._chain = (kin.parents, kin.R0, kin.p0, kin.axes, kin.idx)
+        self._chain_rest = (kin._Rj, kin._pj, kin._E, kin.cjoint, kin.ca, kin.cb, kin.A, kin.B, self.radii,
+                            self.pairs, *self._obs, self._d, self._pa, self._pb, self._n)  # fmt: skip
 
     def __len__(self) -> int:
         """The number of body pairs (each has one capsule pair or more)."""
@@ -197,9 +203,7 @@ class CollisionLimit:
         if not kin.compiled:
             return np.array([self.body_distances(qk) for qk in q]).reshape(N, P)
         out = np.empty((N, P))
-        _run_distances(kin.parents, kin.R0, kin.p0, kin.axes, kin.idx, q, kin._Rj, kin._pj, kin._E,
-                       kin.cjoint, kin.ca, kin.cb, kin.A, kin.B, self.radii, self.pairs, *self._obs,
-                       self._d, self._pa, self._pb, self._n, self._starts, out)  # fmt: skip
+        _run_distances(*self._chain, q, *self._chain_rest, self._starts, out)
         return out
 
     def tick_meets(self, data: Any, q: np.ndarray, x: np.ndarray) -> int:
@@ -208,10 +212,8 @@ class CollisionLimit:
         ``pin.computeJointJacobians`` at ``q``), then whether the command ``x`` [rad/s] meets them.
         Returns the number of rows when it does (0: none), else ``-1 - rows``. Only for an arm whose
         chain is compiled (``self.kinematics.compiled``); ``q`` and ``x`` writable C float64."""
-        kin, s = self.kinematics, self.settings
-        return int(_tick_rows(kin.parents, kin.R0, kin.p0, kin.axes, kin.idx, q, kin._Rj, kin._pj, kin._E,
-                              kin.cjoint, kin.ca, kin.cb, kin.A, kin.B, self.radii, self.pairs, *self._obs,
-                              self._d, self._pa, self._pb, self._n, data.J, self.masks,
+        s = self.settings
+        return int(_tick_rows(*self._chain, q, *self._chain_rest, data.J, self.masks,
                               float(s.influence_distance), float(s.safety_distance),
                               float(s.approach_speed), self._G, self._h, x))  # fmt: skip
 
