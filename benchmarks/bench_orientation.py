@@ -302,10 +302,9 @@ def speed_rows(args) -> list[tuple[str, float, float, float]]:
     rows.append((name + f", out= buffers, {w} threads, crit. path", t_ref, t_crit, t_fill))
 
     ts = float(tq[len(tq) // 3])
-    blk = np.empty((8, 3))  # one time: one block, the time in its last row (as sample(t) passes it)
-    blk[7, 0] = ts
-    kernel = _k.entry_point(_k.eval_spline, _k.EVAL_SPLINE_SIGNATURE)  # the call without type dispatch
-    floor1 = per_call(lambda: kernel(blk[7], ours._table, False, 0, blk, blk, 3, 1, 4))
+    blk = np.empty((7, 3))  # one time: one block (as sample(t) passes it)
+    kernel = _k.entry_point(_k.eval_one, _k.EVAL_ONE_SIGNATURE)  # the call without type dispatch
+    floor1 = per_call(lambda: kernel(ts, ours._table, False, blk))
     rows.append(
         (
             "one scalar sample(t) (R, w, wdot)",
@@ -319,10 +318,9 @@ def speed_rows(args) -> list[tuple[str, float, float, float]]:
     cs = CubicSpline(times, pos, bc_type=((1, np.zeros(3)), (1, np.zeros(3))))
     ps = PositionSpline(times, pos)
     pose = PoseTrajectory(ours, ps)
-    blk7 = np.empty((11, 3))
-    blk7[10, 0] = ts
+    blk7 = np.empty((10, 3))
     pose_table = pose._fast[0]  # shared knots: orientation and position in one table, one call
-    floor_pose = per_call(lambda: kernel(blk7[10], pose_table, False, 0, blk7, blk7, 3, 1, 7))
+    floor_pose = per_call(lambda: kernel(ts, pose_table, False, blk7))
     rows.append(
         (
             "one scalar pose sample(t) (R, w, wdot, p, v, a)",

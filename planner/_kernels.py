@@ -507,9 +507,9 @@ def eval_spline(tq, table, hold, lo, out_R, out_V, vofs, M, K):
     5 velocity, 6 acceleration (as eval_position).
 
     A batch passes its (m, 3, 3) and (K, m, 3) buffers reshaped ((3m, 3), (K m, 3): the same memory),
-    vofs = 0 and M = m. One time passes one (4 + K, 3) block as out_R and out_V with vofs = 3, M = 1:
-    rows 0-2 the rotation, 3 .. 2 + K the rates, and the time in its last row, which is also tq (so
-    that the sample's fields are rows of one fresh array, and no other array is made). With hold,
+    vofs = 0 and M = m. One time (:func:`eval_one`) passes one (3 + K, 3) block as out_R and out_V
+    with vofs = 3, M = 1: rows 0-2 the rotation, 3 .. 2 + K the rates (so that the sample's fields are
+    rows of one fresh array). With hold,
     times outside [t_0, t_N] give the end rotation and zero rates (otherwise the caller has checked
     the range). One signature: C-contiguous float64 arrays, a bool and int64s.
     """
@@ -620,6 +620,18 @@ def eval_spline(tq, table, hold, lo, out_R, out_V, vofs, M, K):
                 out_V[vofs + 6 * M + o, p] = (d * S0 + va * S1 + vb * S2) * ih2
 
 
+@nb.njit(cache=True, error_model="numpy", fastmath={"contract"})
+def eval_one(t, table, hold, block):
+    """:func:`eval_spline` at the one time ``t`` into one ``(3 + K, 3)`` block: rows 0-2 the rotation,
+    3 .. 2 + K the K rates (K = the block's rows - 3; 4, or 7 with a pose table). The scalar
+    ``sample(t)`` path: two arrays and two scalars to unbox instead of four arrays and five scalars
+    (0.41 us a call against 0.81 us with the row slice, measured on 2026-12-21), and the GIL kept (the
+    call is too short for another thread to gain from it, and taking it back costs ~0.1 us)."""
+    tq = np.empty(1)
+    tq[0] = t
+    eval_spline(tq, table, hold, 0, block, block, 3, 1, block.shape[0] - 3)
+
+
 def entry_point(dispatcher, signature):
     """The compiled entry point of ``dispatcher`` for ``signature`` (compiled, or loaded from the cache,
     now): a call without numba's type dispatch (about 0.2 us less per call). Only for arguments of
@@ -634,6 +646,7 @@ _F1 = nb.types.Array(nb.float64, 1, "C")
 _F2 = nb.types.Array(nb.float64, 2, "C")
 _F3 = nb.types.Array(nb.float64, 3, "C")
 EVAL_SPLINE_SIGNATURE = (_F1, _F2, nb.boolean, nb.int64, _F2, _F2, nb.int64, nb.int64, nb.int64)
+EVAL_ONE_SIGNATURE = (nb.float64, _F2, nb.boolean, _F2)
 EVAL_POSITION_SIGNATURE = (_F1, _F2, nb.boolean, nb.int64, _F3)
 
 
@@ -1049,5 +1062,9 @@ SPLINE_KERNELS = (
     eval_spline,
 )
 SPLINE_COMPILE_SECONDS = 5.5
+#: the scalar ``sample(t)`` entry, compiled apart (first scalar sample, or the install's precompile):
+#: it recompiles :func:`eval_spline`'s body, 2.2-2.3 s (2026-12-21), which a plan and a batch need not pay
+SCALAR_KERNELS = (eval_one,)
+SCALAR_COMPILE_SECONDS = 2.3
 POSITION_KERNELS = (eval_position,)
 POSITION_COMPILE_SECONDS = 0.5

@@ -306,3 +306,28 @@ def test_one_time_path_has_its_own_arrays(rng):
     assert not np.shares_memory(a.rotation, b.rotation)
     with pytest.raises(ValueError, match="read-only"):
         a.angular_velocity[0] = 1.0
+
+
+def test_first_scalar_sample_announces_its_own_kernel_once(rng, monkeypatch, capsys):
+    """The scalar kernel compiles apart from the spline group (a plan and a batch never need it): a
+    process's first scalar sample says so, once, if it is not cached; every later one goes straight to
+    the compiled entry point, and both give the batch path's bits."""
+    from planner import _numba_cache
+    from planner.trajectories import orientation
+
+    sp, _ = _random_spline(rng)
+    monkeypatch.setattr(orientation, "_one", orientation._first_one)
+    monkeypatch.setattr(_numba_cache, "_checked", set())
+    monkeypatch.setattr(_numba_cache, "is_cached", lambda dispatcher: False)  # as on a cold cache
+    t = 0.37 * sp.end_time
+    first, later = sp.sample(t), sp.sample(t)
+    err = capsys.readouterr().err
+    assert err.count("compiling scalar sample kernels, once per machine") == 1, err
+    assert orientation._one is not orientation._first_one
+    batch = sp.sample(np.array([t]))
+    for s in (first, later):
+        np.testing.assert_array_equal(s.rotation, batch.rotation[0])
+        np.testing.assert_array_equal(s.angular_velocity, batch.angular_velocity[0])
+        np.testing.assert_array_equal(s.angular_acceleration, batch.angular_acceleration[0])
+        # a batch derives its body rates from the world ones (R^T omega): equal to rounding
+        np.testing.assert_allclose(s.angular_velocity_body, batch.angular_velocity_body[0], atol=1e-12)

@@ -2,22 +2,25 @@
 
 On an empty numba cache a first ``python -m planner demo`` compiles three independent groups of kernels
 (spline, IK, collision; about 5.1, 4.5 and 2.9 s of CPU on the project's 2-core machine, numba's
-compile events). :func:`start` launches, at the command's very start (after its flags are checked),
-background processes ``python -m planner.cli.precompile PART ...``, one per entry of ``workers`` (the
-demo's: :data:`DEMO_WORKERS`, two for the two cores, the groups split into :data:`PARTS` so that both
-end about together). Each imports only numpy, numba and the kernel modules of its parts (not
-Pinocchio, not the package's ``ik``/``collision`` ``__init__``), calls every kernel once on tiny inputs
-of exactly the types the demo passes (one signature per kernel), leaves the compiled code in the cache
-and reports each part done on its stdout. The command goes on; :meth:`Precompile.wait` blocks only
-right before a group's first use (the spline before planning, the IK and collision before the first
-tick), and the command then loads those kernels from the cache: it compiles nothing itself
-(``tests/test_precompile.py`` counts numba's compile events in the demo's process).
+compile events), and a fourth it does not use, the scalar ``sample(t)`` and position spline kernels
+(2.8 s), so that the cache is whole afterwards. :func:`start` launches, at the command's very start
+(after its flags are checked), background processes ``python -m planner.cli.precompile PART ...``, one
+per entry of ``workers`` (the demo's: :data:`DEMO_WORKERS`, two for the two cores, the groups split
+into :data:`PARTS` so that both end about together). Each imports only numpy, numba and the kernel
+modules of its parts (not Pinocchio, not the package's ``ik``/``collision`` ``__init__``), calls every
+kernel once on tiny inputs of exactly the types the demo passes (one signature per kernel), leaves the
+compiled code in the cache and reports each part done on its stdout. The command goes on;
+:meth:`Precompile.wait` blocks only right before a group's first use (the spline before planning, the
+IK and collision before the first tick), and the command then loads those kernels from the cache: it
+compiles nothing itself (``tests/test_precompile.py`` counts numba's compile events in the demo's
+process).
 
 The warm-up inputs live in this one module, next to the kernel lists they cover
 (:data:`planner._kernels.SPLINE_KERNELS`, :data:`planner.ik._kernels.IK_KERNELS`,
-:data:`planner.collision.distance.COLLISION_KERNELS`); the spline group is warmed through the real
-constructors (the demo's waypoint file, then a batch and a scalar sample), so it follows the spline
-kernels' signatures wherever they change.
+:data:`planner.collision.distance.COLLISION_KERNELS`, :data:`planner._kernels.SCALAR_KERNELS`,
+:data:`~planner._kernels.POSITION_KERNELS`); the spline group is warmed through the real constructors
+(the demo's waypoint file, then a batch sample), so it follows the spline kernels' signatures wherever
+they change.
 
 A worker that fails or is killed costs nothing but its time: its stdout closes, the wait returns and
 the command compiles what is missing itself (numba writes its cache files to a temporary name and
@@ -41,13 +44,14 @@ from typing import Any
 
 __all__ = ["DEMO_WORKERS", "GROUPS", "Precompile", "start"]
 
-GROUPS = ("spline", "ik", "collision")
+GROUPS = ("spline", "ik", "collision", "sampling")
 #: the parts a worker compiles one at a time (``group.part``): the collision group in two, so that the
 #: two workers' loads balance
 PARTS = {
     "spline": ("spline",),
     "ik": ("ik",),
     "collision": ("collision.kinematics", "collision.distances"),
+    "sampling": ("sampling",),
 }
 #: the demo's background processes and the parts each compiles, in order: two, for the two cores. The
 #: spline kernels, needed first (planning), lead one; the rest is split so that both end together
@@ -56,7 +60,7 @@ PARTS = {
 #: tick about 4 s (6.8 s wall on 2026-12-21, against 4.0 s before the two, at that day's slower pace);
 #: each worker also pays ~0.8 s of imports and numba setup)
 DEMO_WORKERS: tuple[tuple[str, ...], ...] = (
-    ("spline", "collision.kinematics"),
+    ("spline", "collision.kinematics", "sampling"),
     ("ik", "collision.distances"),
 )
 _DONE = "done "  # the worker's line after each part
@@ -74,6 +78,11 @@ def group_kernels(group: str) -> tuple[str, tuple[Any, ...], float]:
         from planner.ik import _kernels as K
 
         return "IK", K.IK_KERNELS, K.IK_COMPILE_SECONDS
+    if group == "sampling":
+        from planner import _kernels
+
+        seconds = _kernels.SCALAR_COMPILE_SECONDS + _kernels.POSITION_COMPILE_SECONDS
+        return "scalar and position sample", _kernels.SCALAR_KERNELS + _kernels.POSITION_KERNELS, seconds
     from planner.collision import distance
 
     return "collision", distance.COLLISION_KERNELS, distance.COLLISION_COMPILE_SECONDS
@@ -85,8 +94,11 @@ def part_kernels(part: str) -> tuple[Any, ...]:
         from planner.collision import distance as D
 
         kinematics = (D._forward, D._ends, D.damper_rows)
-        return kinematics if part == "collision.kinematics" else (D._pair_distances, D._run_distances,
-                                                                  D._tick_rows)
+        return (
+            kinematics
+            if part == "collision.kinematics"
+            else (D._pair_distances, D._run_distances, D._tick_rows)
+        )
     return group_kernels(part)[1]
 
 
@@ -232,8 +244,8 @@ def _bare_package(name: str) -> None:
 
 
 def _warm_spline() -> None:
-    """The demo's plan on the demo's own waypoint file, then a batch and a scalar sample (as tracking
-    samples the reference): the exact spline kernels with the demo's types, through the constructors."""
+    """The demo's plan on the demo's own waypoint file, then a batch sample (as tracking samples the
+    reference): the exact spline kernels with the demo's types, through the constructors."""
     import numpy as np
 
     from planner.cli.demo import demo_waypoints_path
@@ -244,7 +256,17 @@ def _warm_spline() -> None:
     reference = waypoints.to_trajectory(base_rotation=np.eye(3), base_position=base)
     t0, t1 = float(reference.times[0]), float(reference.times[-1])
     reference.sample(np.linspace(t0, t1, 7))
-    reference.sample(0.5 * (t0 + t1))
+
+
+def _warm_sampling() -> None:
+    """The sampling kernels the demo does not call, each for its one signature:
+    :func:`planner._kernels.eval_one` (the scalar ``sample(t)``) and
+    :func:`~planner._kernels.eval_position` (a :class:`~planner.trajectories.PositionSpline`'s). The
+    demo waits for this part only at the end of its planning, when its other groups are done too."""
+    from planner import _kernels
+
+    _kernels.entry_point(_kernels.eval_one, _kernels.EVAL_ONE_SIGNATURE)
+    _kernels.entry_point(_kernels.eval_position, _kernels.EVAL_POSITION_SIGNATURE)
 
 
 def _warm_ik() -> None:
@@ -321,6 +343,7 @@ _WARM: dict[str, Callable[[], None]] = {
     "ik": _warm_ik,
     "collision.kinematics": _warm_kinematics,
     "collision.distances": _warm_distances,
+    "sampling": _warm_sampling,
 }
 
 

@@ -178,16 +178,19 @@ def _make_sample(t, scalar, R, w, wd, wb, wdb) -> OrientationSample:
     )
 
 
-# The kernel as called by sample(t) for one time: numba's dispatcher until a spline is built in this
-# process, then its compiled entry point (no type dispatch; the arguments are built here with its
-# signature). Module-level, not per instance, so that splines stay picklable.
-_kernel: Any = _k.eval_spline
+def _first_one(t: float, table: np.ndarray, hold: bool, block: np.ndarray) -> None:
+    """The first scalar sample in this process: announces a cold scalar kernel (it compiles apart from
+    the spline group, :data:`planner._kernels.SCALAR_KERNELS`), then takes its compiled entry point
+    (no type dispatch; the callers build the arguments with its signature) for every later call."""
+    global _one
+    _numba_cache.announce("scalar sample", _k.SCALAR_KERNELS, _k.SCALAR_COMPILE_SECONDS)
+    _one = _k.entry_point(_k.eval_one, _k.EVAL_ONE_SIGNATURE)
+    _one(t, table, hold, block)
 
 
-def _use_entry_points() -> None:
-    global _kernel
-    if _kernel is _k.eval_spline:
-        _kernel = _k.entry_point(_k.eval_spline, _k.EVAL_SPLINE_SIGNATURE)
+# The kernel as called by sample(t) for one time (planner._kernels.eval_one). Module-level, not per
+# instance, so that splines stay picklable.
+_one: Any = _first_one
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -305,7 +308,6 @@ class OrientationSpline(TimeSpan):
         _k.spline_table(t, R, dx, h, np.ascontiguousarray(W), Jr, Jinv, exact, self._table, self._wb, self._w)
         self._span = (float(t[0]), float(t[-1]))
         self._hold = self._extrapolate == "hold"
-        _use_entry_points()
 
     # -- solvers ---------------------------------------------------------------------------------
 
@@ -375,11 +377,10 @@ class OrientationSpline(TimeSpan):
             hold = self._hold
             if not (t0 <= t <= tN) and not (hold and math.isfinite(t)):
                 _query_times(t, t0, tN, hold)  # raises with the message
-            # _sample_one's body, written out here: the method call costs ~80 ns of this ~1.7 us path
-            blk = np.empty((8, 3))  # rotation (3 rows), omega, omegadot, their body versions; the time
-            blk[7, 0] = t
-            _kernel(blk[7], self._table, hold, 0, blk, blk, 3, 1, 4)
-            blk.setflags(write=False)  # views taken from here on are read-only too
+            # _sample_one's body, written out here: the method call costs ~80 ns of this ~3 us path
+            blk = np.empty((7, 3))  # rotation (3 rows), omega, omegadot, their body versions
+            _one(t, self._table, hold, blk)
+            blk.setflags(False)  # type: ignore[call-arg]  # write=False, positional: 0.2 us less
             return orientation_sample_fast(t, blk)
         table = self._table
         ex = self._extrapolate if extrapolate is _UNSET else check_extrapolate(extrapolate)
@@ -405,10 +406,9 @@ class OrientationSpline(TimeSpan):
 
     def _sample_one(self, t: float, hold: bool) -> OrientationSample:
         """One checked time: the compiled scalar kernel into one (7, 3) block."""
-        blk = np.empty((8, 3))
-        blk[7, 0] = t
-        _kernel(blk[7], self._table, hold, 0, blk, blk, 3, 1, 4)
-        blk.setflags(write=False)
+        blk = np.empty((7, 3))
+        _one(t, self._table, hold, blk)
+        blk.setflags(False)  # type: ignore[call-arg]  # write=False
         return orientation_sample_fast(t, blk)
 
     @staticmethod

@@ -186,13 +186,11 @@ class PoseTrajectory:
         if type(t) is float and extrapolate is _UNSET and fast is not None:  # the 1 kHz path
             o_table, o_hold, (t0, tN), p_table, _, p_span = fast
             if p_span is None and ((t0 <= t <= tN) or (o_hold and math.isfinite(t))):
-                # one pose table, one call: rotation, 4 angular and 3 linear rates, the time (see
-                # planner._kernels.eval_spline)
-                K = 7 if p_table is not None else 4
-                blk = np.empty((4 + K, 3))
-                blk[3 + K, 0] = t
-                _orientation_module._kernel(blk[3 + K], o_table, o_hold, 0, blk, blk, 3, 1, K)
-                blk.setflags(write=False)
+                # one pose table, one call: rotation, 4 angular and 3 linear rates (see
+                # planner._kernels.eval_one)
+                blk = np.empty((10, 3) if p_table is not None else (7, 3))
+                _orientation_module._one(t, o_table, o_hold, blk)
+                blk.setflags(False)  # type: ignore[call-arg]  # write=False, positional: 0.2 us less
                 if p_table is None:
                     return pose_sample_fast(t, blk, None, None, None)
                 return pose_sample_fast(t, blk, blk[7], blk[8], blk[9])
@@ -219,17 +217,16 @@ class PoseTrajectory:
         o_table, o_hold, (t0, tN), p_table, p_hold, p_span = self._fast
         if not (t0 <= t <= tN) and not (o_hold and math.isfinite(t)):
             return None
-        blk = np.empty((8, 3))  # the attitude block of the scalar kernel, the time in its last row
-        blk[7, 0] = t
-        _orientation_module._kernel(blk[7], o_table, o_hold, 0, blk, blk, 3, 1, 4)
+        blk = np.empty((7, 3))  # the attitude block of the scalar kernel
+        _orientation_module._one(t, o_table, o_hold, blk)
         if p_span is None:  # no position
-            blk.setflags(write=False)
+            blk.setflags(False)  # type: ignore[call-arg]  # write=False
             return pose_sample_fast(t, blk, None, None, None)
         P = np.empty((3, 1, 3))
         tp = t if p_hold else min(max(t, p_span[0]), p_span[1])  # spans agree to SPAN_TOLERANCE
         _k.eval_position(np.array((tp,)), p_table, p_hold, 0, P)
-        blk.setflags(write=False)
-        P.setflags(write=False)
+        blk.setflags(False)  # type: ignore[call-arg]  # write=False
+        P.setflags(False)  # type: ignore[call-arg]  # write=False
         return pose_sample_fast(t, blk, P[0, 0], P[1, 0], P[2, 0])
 
     def _clip_to_position(self, t: Any) -> Any:
