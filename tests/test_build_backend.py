@@ -43,7 +43,13 @@ def test_the_install_compile_caches_every_group_with_only_the_kernel_requirement
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "empty"))
     empty = subprocess.run(check, capture_output=True, text=True, cwd=ROOT)
     assert empty.returncode == 1
-    assert "not compiled: spline, ik, collision.kinematics, collision.distances" in empty.stderr
+    assert "not compiled: spline, ik, collision.kinematics, collision.distances, sampling\n" in empty.stderr
+
+
+def test_the_install_workers_compile_every_part_once():
+    install = [q for w in precompile.INSTALL_WORKERS for q in w]
+    assert sorted(install) == sorted(q for g in precompile.GROUPS for q in precompile.PARTS[g])
+    assert len(precompile.INSTALL_WORKERS) == 2  # the project's two cores
 
 
 def test_a_failed_compile_never_fails_the_install(monkeypatch, capsys):

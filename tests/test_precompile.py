@@ -85,8 +85,9 @@ def test_a_killed_worker_ends_the_wait_and_leaves_the_compile_to_the_command(tmp
     proc = subprocess.run([sys.executable, "-c", DEAD_WORKERS], env=_env(tmp_path), capture_output=True,
                           text=True)  # fmt: skip
     assert proc.returncode == 0, proc.stderr
-    # every group given up on, no process left, no wait for a compile that will not come
-    parts = sorted(q for g in precompile.GROUPS for q in precompile.PARTS[g])
+    # every part of the demo's workers given up on, no process left, no wait for a compile that will
+    # not come
+    parts = sorted(q for w in precompile.DEMO_WORKERS for q in w)
     assert proc.stdout.split("]")[0] + "]" == str(parts)
     assert proc.stdout.split("]")[1].split() == ["0", "True"]
 

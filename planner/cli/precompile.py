@@ -2,8 +2,8 @@
 
 On an empty numba cache a first ``python -m planner demo`` compiles three independent groups of kernels
 (spline, IK, collision; about 5.1, 4.5 and 2.9 s of CPU on the project's 2-core machine, numba's
-compile events), and a fourth it does not use, the scalar ``sample(t)`` and position spline kernels
-(2.8 s), so that the cache is whole afterwards. :func:`start` launches, at the command's very start
+compile events); the install (:func:`compile_all`) also a fourth, the scalar ``sample(t)`` and position
+spline kernels the demo does not call (2.8 s). :func:`start` launches, at the command's very start
 (after its flags are checked), background processes ``python -m planner.cli.precompile PART ...``, one
 per entry of ``workers`` (the demo's: :data:`DEMO_WORKERS`, two for the two cores, the groups split
 into :data:`PARTS` so that both end about together). Each imports only numpy, numba and the kernel
@@ -42,7 +42,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["DEMO_WORKERS", "GROUPS", "Precompile", "start"]
+__all__ = ["DEMO_WORKERS", "GROUPS", "INSTALL_WORKERS", "Precompile", "start"]
 
 GROUPS = ("spline", "ik", "collision", "sampling")
 #: the parts a worker compiles one at a time (``group.part``): the collision group in two, so that the
@@ -60,8 +60,15 @@ PARTS = {
 #: tick about 4 s (6.8 s wall on 2026-12-21, against 4.0 s before the two, at that day's slower pace);
 #: each worker also pays ~0.8 s of imports and numba setup)
 DEMO_WORKERS: tuple[tuple[str, ...], ...] = (
-    ("spline", "collision.kinematics", "sampling"),
+    ("spline", "collision.kinematics"),
     ("ik", "collision.distances"),
+)
+#: the install's (:func:`compile_all`): every group, the demo's and the sampling kernels it does not
+#: call, balanced on two workers (one part at a time, 2026-12-21: spline 9.2 s, sampling 3.6 s; IK
+#: 6.6 s, collision kinematics 2.1 s, distances 4.9 s, each with ~1 s of worker start-up)
+INSTALL_WORKERS: tuple[tuple[str, ...], ...] = (
+    ("spline", "sampling"),
+    ("ik", "collision.kinematics", "collision.distances"),
 )
 _DONE = "done "  # the worker's line after each part
 #: the longest silence [s] of a worker (one part's compile takes ~5 s of CPU) before it is given up on
@@ -262,7 +269,7 @@ def _warm_sampling() -> None:
     """The sampling kernels the demo does not call, each for its one signature:
     :func:`planner._kernels.eval_one` (the scalar ``sample(t)``) and
     :func:`~planner._kernels.eval_position` (a :class:`~planner.trajectories.PositionSpline`'s). The
-    demo waits for this part only at the end of its planning, when its other groups are done too."""
+    demo does not compile them: the install does (:data:`INSTALL_WORKERS`)."""
     from planner import _kernels
 
     _kernels.entry_point(_kernels.eval_one, _kernels.EVAL_ONE_SIGNATURE)
@@ -348,13 +355,13 @@ _WARM: dict[str, Callable[[], None]] = {
 
 
 def compile_all(timeout: float = 600.0) -> list[str]:
-    """Compile every kernel group now, in :data:`DEMO_WORKERS` parallel processes, and wait for them
+    """Compile every kernel group now, in :data:`INSTALL_WORKERS` parallel processes, and wait for them
     (``timeout``: the longest silence [s] of a worker); returns the parts still not cached (empty when
     all compiled). This process imports only the kernel modules, like a worker: it is what the editable
     install's build step runs (``tools/build_backend.py``), where Pinocchio is not installed."""
     _bare_package("planner.ik")
     _bare_package("planner.collision")
-    job = start(DEMO_WORKERS)
+    job = start(INSTALL_WORKERS)
     job.timeout = timeout
     job.wait()
     for p in job.owner.values():
