@@ -81,6 +81,31 @@ def test_every_orientation_form_gives_the_same_rotation(q):
         np.testing.assert_allclose(_one(form, value), expected, atol=1e-12, err_msg=form)
 
 
+def test_a_file_of_mixed_forms_converts_each_waypoint_as_it_would_alone(rng):
+    """The waypoints convert in one scipy call per form: every row is bit for bit the one-waypoint
+    conversion, in the file's order, whatever the forms' interleaving."""
+    forms = ["quaternion", "quaternion_wxyz", "rpy", "rpy_deg", "matrix", "rotvec"]
+    rots = Rotation.random(60, random_state=int(rng.integers(1 << 31)))
+    items = []
+    for i, rot in enumerate(rots):
+        form = forms[int(rng.integers(len(forms)))]
+        quat = rot.as_quat()
+        value = {
+            "quaternion": list(quat),
+            "quaternion_wxyz": [quat[3], *quat[:3]],
+            "rpy": list(rot.as_euler("xyz")),
+            "rpy_deg": list(rot.as_euler("xyz", degrees=True)),
+            "matrix": rot.as_matrix().tolist(),
+            "rotvec": list(rot.as_rotvec()),
+        }[form]
+        items.append({"time": float(i), form: value})
+    together = WaypointSet.from_dict({"waypoints": items}).rotations
+    for i, item in enumerate(items):
+        alone = WaypointSet.from_dict({"waypoints": [item, {"time": 1e3, "rotvec": [0, 0, 0]}]}).rotations[0]
+        np.testing.assert_array_equal(together[i], alone, err_msg=f"waypoint {i}: {sorted(item)}")
+        np.testing.assert_allclose(together[i], rots[i].as_matrix(), atol=1e-12)
+
+
 def test_rpy_convention_is_extrinsic_xyz():
     roll, pitch, yaw = 0.3, -0.4, 1.1
     rx = Rotation.from_rotvec([roll, 0, 0]).as_matrix()

@@ -270,6 +270,13 @@ class _Checker:
         return self.vector(path, value, 3)
 
     def rotation(self, path: tuple, key: str, value: Any) -> np.ndarray:
+        """One validated orientation as a rotation matrix (see :meth:`rotation_spec`)."""
+        return _matrices([self.rotation_spec(path, key, value)])[0]
+
+    def rotation_spec(self, path: tuple, key: str, value: Any) -> tuple[str, np.ndarray]:
+        """One orientation validated, not yet converted: ``("quat", unit (x, y, z, w))``, ``("xyz",
+        angles [rad])``, ``("rotvec", [rad])`` or ``("matrix", projected (3, 3))``, so that a file's
+        waypoints convert in one scipy call per kind (:func:`_matrices`)."""
         p = (*path, key)
         if key in ("quaternion", "quaternion_wxyz"):
             q = self.vector(p, value, 4)
@@ -280,7 +287,7 @@ class _Checker:
                 raise self.fail(p, "zero quaternion")
             if abs(norm - 1.0) > UNIT_TOLERANCE:
                 raise self.fail(p, f"not a unit quaternion: norm {norm:.6g}, allowed 1 +- {UNIT_TOLERANCE:g}")
-            return Rotation.from_quat(q / norm).as_matrix()
+            return "quat", q / norm
         if key in ("rpy_deg", "rpy"):
             rpy = self.vector(p, value, 3)
             rad = np.radians(rpy) if key == "rpy_deg" else rpy
@@ -291,7 +298,7 @@ class _Checker:
                     p,
                     f"angle {float(np.max(np.abs(rpy))):.6g} {unit} beyond the supported {limit:.6g} {unit}",
                 )
-            return Rotation.from_euler("xyz", rad).as_matrix()
+            return "xyz", rad
         if key == "rotvec":
             rv = self.vector(p, value, 3)
             angle = _norm(rv)
@@ -299,7 +306,7 @@ class _Checker:
                 raise self.fail(
                     p, f"rotation angle |rotvec| = {angle:.6g} rad beyond the supported {MAX_ANGLE:g} rad"
                 )
-            return Rotation.from_rotvec(rv).as_matrix()
+            return "rotvec", rv
         # matrix
         if not isinstance(value, (list, tuple)) or len(value) != 3:
             raise self.fail(p, f"expected 3 rows of 3 numbers, got {value!r}")
@@ -311,7 +318,28 @@ class _Checker:
         if det <= 0.0:
             raise self.fail(p, f"det = {det:.6g}: a reflection, not a rotation")
         u, _, vt = np.linalg.svd(m)
-        return u @ vt
+        return "matrix", u @ vt
+
+
+def _matrices(specs: list[tuple[str, np.ndarray]]) -> np.ndarray:
+    """``(n, 3, 3)`` rotation matrices of validated orientations (:meth:`_Checker.rotation_spec`), one
+    scipy conversion per kind (a 10,000-waypoint file: 0.1 s against 1.2 s one by one, 2026-12-21);
+    each row as the same conversion of that one orientation gives."""
+    out = np.empty((len(specs), 3, 3))
+    for kind in ("quat", "xyz", "rotvec", "matrix"):
+        rows = [i for i, (k, _) in enumerate(specs) if k == kind]
+        if not rows:
+            continue
+        values = np.array([specs[i][1] for i in rows])
+        if kind == "quat":
+            out[rows] = Rotation.from_quat(values).as_matrix()
+        elif kind == "xyz":
+            out[rows] = Rotation.from_euler("xyz", values).as_matrix()
+        elif kind == "rotvec":
+            out[rows] = Rotation.from_rotvec(values).as_matrix()
+        else:
+            out[rows] = values
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -437,7 +465,7 @@ class WaypointSet:
                     (*path, given[1]),
                     f"two orientations ({' and '.join(given)}); give exactly one",
                 )
-            rotations.append(c.rotation(path, given[0], wp[given[0]]))
+            rotations.append(c.rotation_spec(path, given[0], wp[given[0]]))
             times.append(c.number((*path, "time"), wp["time"]) if "time" in wp else None)
             positions.append(c.position((*path, "position"), wp["position"]) if "position" in wp else None)
 
@@ -494,7 +522,7 @@ class WaypointSet:
                                                   base_dir=base)
         line_list = [c.lines.get(("waypoints", i)) for i in range(len(items))]
         return cls(
-            rotations=np.stack(rotations),
+            rotations=_matrices(rotations),
             times=times_arr,
             positions=positions_arr,
             lines=tuple(line_list) if all(v is not None for v in line_list) else None,  # type: ignore[arg-type]
