@@ -62,43 +62,38 @@ def _one(form: str, value) -> np.ndarray:
     return WaypointSet.from_dict(data).rotations[1]
 
 
+def _forms(rot: Rotation) -> dict[str, list]:
+    """One rotation in every orientation form of the file format."""
+    quat = rot.as_quat()
+    return {
+        "quaternion": list(quat),
+        "quaternion_wxyz": [quat[3], *quat[:3]],
+        "rpy": list(rot.as_euler("xyz")),
+        "rpy_deg": list(rot.as_euler("xyz", degrees=True)),
+        "matrix": rot.as_matrix().tolist(),
+        "rotvec": list(rot.as_rotvec()),
+    }
+
+
 @pytest.mark.filterwarnings("ignore:Gimbal lock detected")  # scipy's as_euler at the simple examples
 @settings(max_examples=40, deadline=None, derandomize=True)
 @given(q=unit_quaternions)
 def test_every_orientation_form_gives_the_same_rotation(q):
     rot = Rotation.from_quat(np.asarray(q) / np.linalg.norm(q))
     expected = rot.as_matrix()
-    quat = rot.as_quat()
-    forms = {
-        "quaternion": list(quat),
-        "quaternion_wxyz": [quat[3], *quat[:3]],
-        "rpy": list(rot.as_euler("xyz")),
-        "rpy_deg": list(rot.as_euler("xyz", degrees=True)),
-        "matrix": expected.tolist(),
-        "rotvec": list(rot.as_rotvec()),
-    }
-    for form, value in forms.items():
+    for form, value in _forms(rot).items():
         np.testing.assert_allclose(_one(form, value), expected, atol=1e-12, err_msg=form)
 
 
 def test_a_file_of_mixed_forms_converts_each_waypoint_as_it_would_alone(rng):
     """The waypoints convert in one scipy call per form: every row is bit for bit the one-waypoint
     conversion, in the file's order, whatever the forms' interleaving."""
-    forms = ["quaternion", "quaternion_wxyz", "rpy", "rpy_deg", "matrix", "rotvec"]
     rots = Rotation.random(60, random_state=int(rng.integers(1 << 31)))
     items = []
     for i, rot in enumerate(rots):
-        form = forms[int(rng.integers(len(forms)))]
-        quat = rot.as_quat()
-        value = {
-            "quaternion": list(quat),
-            "quaternion_wxyz": [quat[3], *quat[:3]],
-            "rpy": list(rot.as_euler("xyz")),
-            "rpy_deg": list(rot.as_euler("xyz", degrees=True)),
-            "matrix": rot.as_matrix().tolist(),
-            "rotvec": list(rot.as_rotvec()),
-        }[form]
-        items.append({"time": float(i), form: value})
+        forms = _forms(rot)
+        form = sorted(forms)[int(rng.integers(len(forms)))]
+        items.append({"time": float(i), form: forms[form]})
     together = WaypointSet.from_dict({"waypoints": items}).rotations
     for i, item in enumerate(items):
         alone = WaypointSet.from_dict({"waypoints": [item, {"time": 1e3, "rotvec": [0, 0, 0]}]}).rotations[0]
