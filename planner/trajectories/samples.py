@@ -151,7 +151,7 @@ def orientation_sample_fast(
     _block=_SLOT_SET["_block"],
 ) -> OrientationSample:
     """An :class:`OrientationSample` of one time from the kernel's read-only block (one time through
-    :func:`planner._kernels.eval_spline`: rows 0-2 the rotation, 3 omega, 4 omegadot, 5-6 their
+    :func:`planner._kernels.eval_one`: rows 0-2 the rotation, 3 omega, 4 omegadot, 5-6 their
     body versions, then any others), built without ``__init__``'s generic path: the slot setters
     bound once, the body rates taken from the block's rows on first access, the lazy slots left unset
     (read as None). For the producers' scalar hot path."""
