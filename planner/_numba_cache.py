@@ -83,10 +83,15 @@ def cache_dir(dispatcher: Any) -> str:
 def announce(label: str, dispatchers: Iterable[Any], seconds: float) -> int:
     """Call before the first use of ``dispatchers``: prints, if some are not cached, that they compile
     now (``seconds``: the measured compile time of all of them, scaled to the uncached share). Looks
-    only once per process and label (later calls return 0 at once). Returns the number printed about."""
+    only once per process and label (later calls return 0 at once). Returns the number printed about.
+    Under ``NUMBA_DISABLE_JIT`` nothing compiles, so nothing is said."""
     if label in _checked:
         return 0
     _checked.add(label)
+    import numba
+
+    if numba.config.DISABLE_JIT:
+        return 0
     kernels = list(dispatchers)
     pending = [d for d in kernels if not is_cached(d)]
     if pending:

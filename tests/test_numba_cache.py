@@ -106,3 +106,14 @@ def test_announce_looks_once_per_label(capsys):
     )
     assert _numba_cache.announce("test-group", [never_cached], 4.0) == 0
     assert capsys.readouterr().err == ""
+
+
+def test_no_compile_notice_where_nothing_compiles(capsys, monkeypatch):
+    """Under NUMBA_DISABLE_JIT the kernels run as Python: no notice, though nothing is cached."""
+
+    def plain(x):  # pragma: no cover - not called
+        return x
+
+    monkeypatch.setattr(numba.config, "DISABLE_JIT", 1)
+    assert _numba_cache.announce("test-no-jit", [plain], 4.0) == 0
+    assert capsys.readouterr().err == ""
