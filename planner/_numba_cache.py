@@ -90,7 +90,8 @@ def announce(label: str, dispatchers: Iterable[Any], seconds: float) -> int:
     _checked.add(label)
     import numba
 
-    if numba.config.DISABLE_JIT:
+    config: Any = numba.config
+    if config.DISABLE_JIT:
         return 0
     kernels = list(dispatchers)
     pending = [d for d in kernels if not is_cached(d)]
