@@ -19,8 +19,8 @@ also prints the floor, the bare cost of the calls no implementation can avoid, a
    preallocated block (its entry point, as ``sample`` calls it: the unboxing of its arguments plus
    the arithmetic).
 3. A pose: ``PoseTrajectory.sample(t)`` against scipy's ``RotationSpline`` (three calls) plus
-   ``CubicSpline`` (three calls; floor: our one kernel call on the pose table); 1e6 positions against
-   ``CubicSpline`` (three calls).
+   ``CubicSpline`` (three calls; floor: our one kernel call on the pose table); one position,
+   ``PositionSpline.sample(t)``, and 1e6 positions against ``CubicSpline`` (three calls).
 4. Building through 1e5 waypoints. Floor: the relative rotations ``Log(R_j^T R_{j+1})`` alone.
 
 Fairness: scipy's ``RotationSpline`` has no end-condition option; it fixes the body rate at each end to
@@ -327,6 +327,16 @@ def speed_rows(args) -> list[tuple[str, float, float, float]]:
             per_call(lambda: (ref(ts), ref(ts, 1), ref(ts, 2), cs(ts), cs(ts, 1), cs(ts, 2))),
             per_call(lambda: pose.sample(ts)),
             floor_pose,
+        )
+    )
+    pkernel = _k.entry_point(_k.eval_position_one, _k.EVAL_ONE_SIGNATURE)
+    blk3 = np.empty((3, 3))
+    rows.append(
+        (
+            "one scalar position sample(t) (p, v, a)",
+            per_call(lambda: (cs(ts), cs(ts, 1), cs(ts, 2))),
+            per_call(lambda: ps.sample(ts)),
+            per_call(lambda: pkernel(ts, ps._table, False, blk3)),
         )
     )
     P = np.empty((3, m_eval, 3))

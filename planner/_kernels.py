@@ -646,7 +646,7 @@ _F1 = nb.types.Array(nb.float64, 1, "C")
 _F2 = nb.types.Array(nb.float64, 2, "C")
 _F3 = nb.types.Array(nb.float64, 3, "C")
 EVAL_SPLINE_SIGNATURE = (_F1, _F2, nb.boolean, nb.int64, _F2, _F2, nb.int64, nb.int64, nb.int64)
-EVAL_ONE_SIGNATURE = (nb.float64, _F2, nb.boolean, _F2)
+EVAL_ONE_SIGNATURE = (nb.float64, _F2, nb.boolean, _F2)  # eval_one and eval_position_one
 EVAL_POSITION_SIGNATURE = (_F1, _F2, nb.boolean, nb.int64, _F3)
 
 
@@ -678,6 +678,16 @@ def eval_position(tq, table, hold, lo, out):
         u = (t - table[j, 0]) / h
         B0, B1, B2, D0, D1, D2, S0, S1, S2 = _hermite_basis(u)
         _position_into(table, j, 2, h, 1.0 / h, B0, B1, B2, D0, D1, D2, S0, S1, S2, out, 0, o)
+
+
+@nb.njit(cache=True, error_model="numpy", fastmath={"contract"})
+def eval_position_one(t, table, hold, block):
+    """:func:`eval_position` at the one time ``t`` into one ``(3, 3)`` block: rows position,
+    velocity, acceleration. The scalar ``PositionSpline.sample(t)`` path (see :func:`eval_one`): no
+    time array to make and two arrays to unbox, the GIL kept."""
+    tq = np.empty(1)
+    tq[0] = t
+    eval_position(tq, table, hold, 0, block.reshape((3, 1, 3)))
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -1062,9 +1072,10 @@ SPLINE_KERNELS = (
     eval_spline,
 )
 SPLINE_COMPILE_SECONDS = 5.5
-#: the scalar ``sample(t)`` entry, compiled apart (first scalar sample, or the install's precompile):
-#: it recompiles :func:`eval_spline`'s body, 2.2-2.3 s (2026-12-21), which a plan and a batch need not pay
-SCALAR_KERNELS = (eval_one,)
-SCALAR_COMPILE_SECONDS = 2.3
+#: the scalar ``sample(t)`` entries, compiled apart (first scalar sample, or the install's precompile):
+#: they recompile :func:`eval_spline`'s and :func:`eval_position`'s bodies, 2.2-2.3 s and 1.0 s on an
+#: empty cache (2026-12-21), which a plan and a batch need not pay
+SCALAR_KERNELS = (eval_one, eval_position_one)
+SCALAR_COMPILE_SECONDS = 3.3
 POSITION_KERNELS = (eval_position,)
 POSITION_COMPILE_SECONDS = 0.5

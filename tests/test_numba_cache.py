@@ -24,7 +24,7 @@ from planner import _kernels
 from planner.trajectories.position import PositionSpline
 assert planner.__file__.startswith(sys.argv[1]), planner.__file__
 PositionSpline([0.0, 1.0], np.zeros((2, 3))).sample(0.5)
-stats = _kernels.eval_position.stats
+stats = _kernels.eval_position_one.stats  # the scalar sample's kernel
 print(sum(stats.cache_hits.values()), sum(stats.cache_misses.values()), stats.cache_path)
 """
 

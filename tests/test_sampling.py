@@ -308,23 +308,31 @@ def test_one_time_path_has_its_own_arrays(rng):
         a.angular_velocity[0] = 1.0
 
 
-def test_first_scalar_sample_announces_its_own_kernel_once(rng, monkeypatch, capsys):
+@pytest.mark.parametrize("kind", ["orientation", "position"])
+def test_first_scalar_sample_announces_its_own_kernel_once(rng, monkeypatch, capsys, kind):
     """The scalar kernel compiles apart from the spline group (a plan and a batch never need it): a
     process's first scalar sample says so, once, if it is not cached; every later one goes straight to
     the compiled entry point, and both give the batch path's bits."""
     from planner import _numba_cache
-    from planner.trajectories import orientation
+    from planner.trajectories import orientation, position
 
-    sp, _ = _random_spline(rng)
-    monkeypatch.setattr(orientation, "_one", orientation._first_one)
+    sp, ps = _random_spline(rng)
+    module, label = (orientation, "scalar") if kind == "orientation" else (position, "scalar position")
+    monkeypatch.setattr(module, "_one", module._first_one)
     monkeypatch.setattr(_numba_cache, "_checked", set())
     monkeypatch.setattr(_numba_cache, "is_cached", lambda dispatcher: False)  # as on a cold cache
     t = 0.37 * sp.end_time
-    first, later = sp.sample(t), sp.sample(t)
+    spline = sp if kind == "orientation" else ps
+    first, later = spline.sample(t), spline.sample(t)
     err = capsys.readouterr().err
-    assert err.count("compiling scalar sample kernels, once per machine") == 1, err
-    assert orientation._one is not orientation._first_one
-    batch = sp.sample(np.array([t]))
+    assert err.count(f"compiling {label} sample kernels, once per machine") == 1, err
+    assert module._one is not module._first_one
+    batch = spline.sample(np.array([t]))
+    if kind == "position":
+        for s in (first, later):
+            for field in ("position", "velocity", "acceleration"):
+                np.testing.assert_array_equal(getattr(s, field), getattr(batch, field)[0])
+        return
     for s in (first, later):
         np.testing.assert_array_equal(s.rotation, batch.rotation[0])
         np.testing.assert_array_equal(s.angular_velocity, batch.angular_velocity[0])

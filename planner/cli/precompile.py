@@ -267,12 +267,14 @@ def _warm_spline() -> None:
 
 def _warm_sampling() -> None:
     """The sampling kernels the demo does not call, each for its one signature:
-    :func:`planner._kernels.eval_one` (the scalar ``sample(t)``) and
-    :func:`~planner._kernels.eval_position` (a :class:`~planner.trajectories.PositionSpline`'s). The
+    :func:`planner._kernels.eval_one` and :func:`~planner._kernels.eval_position_one` (the scalar
+    ``sample(t)``) and :func:`~planner._kernels.eval_position` (a
+    :class:`~planner.trajectories.PositionSpline`'s batch). The
     demo does not compile them: the install does (:data:`INSTALL_WORKERS`)."""
     from planner import _kernels
 
     _kernels.entry_point(_kernels.eval_one, _kernels.EVAL_ONE_SIGNATURE)
+    _kernels.entry_point(_kernels.eval_position_one, _kernels.EVAL_ONE_SIGNATURE)
     _kernels.entry_point(_kernels.eval_position, _kernels.EVAL_POSITION_SIGNATURE)
 
 

@@ -180,10 +180,10 @@ def _make_sample(t, scalar, R, w, wd, wb, wdb) -> OrientationSample:
 
 def _first_one(t: float, table: np.ndarray, hold: bool, block: np.ndarray) -> None:
     """The first scalar sample in this process: announces a cold scalar kernel (it compiles apart from
-    the spline group, :data:`planner._kernels.SCALAR_KERNELS`), then takes its compiled entry point
+    the spline group: :data:`planner._kernels.SCALAR_KERNELS`, 2.2-2.3 s), then takes its compiled entry point
     (no type dispatch; the callers build the arguments with its signature) for every later call."""
     global _one
-    _numba_cache.announce("scalar sample", _k.SCALAR_KERNELS, _k.SCALAR_COMPILE_SECONDS)
+    _numba_cache.announce("scalar sample", (_k.eval_one,), 2.3)
     _one = _k.entry_point(_k.eval_one, _k.EVAL_ONE_SIGNATURE)
     _one(t, table, hold, block)
 

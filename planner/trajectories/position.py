@@ -101,7 +101,6 @@ class PositionSpline(TimeSpan):
         self._table = table
         self._span = (float(t[0]), float(t[-1]))
         self._hold = self._extrapolate == "hold"
-        _use_entry_point()
         t.flags.writeable = False
         p.flags.writeable = False
         self._times = t
@@ -157,9 +156,9 @@ class PositionSpline(TimeSpan):
             t0, tN = self._span
             if not (t0 <= t <= tN) and not (hold and math.isfinite(t)):
                 check_sample_times(t, t0, tN, hold=hold)  # raises with the message
-            P = np.empty((3, 1, 3))
-            _kernel(np.array((t,)), self._table, hold, 0, P)
-            return position_sample_fast(t, P[0, 0], P[1, 0], P[2, 0])
+            blk = np.empty((3, 3))  # position, velocity, acceleration
+            _one(t, self._table, hold, blk)
+            return position_sample_fast(t, blk[0], blk[1], blk[2])
         table = self._table
         ex = self._extrapolate if extrapolate is _UNSET else check_extrapolate(extrapolate)
         hold = ex == "hold"
@@ -169,7 +168,7 @@ class PositionSpline(TimeSpan):
         if ta.ndim == 0:
             if out is not None:
                 raise InputError("out= buffers are for a batch of times, got a scalar t", item="out")
-            return _sample_one(float(ta), tq, table, hold)
+            return _sample_one(float(ta), table, hold)
         if out is None:
             P = np.empty((3, m, 3))
         else:
@@ -178,21 +177,25 @@ class PositionSpline(TimeSpan):
         return PositionSample(time=ta, position=P[0], velocity=P[1], acceleration=P[2])
 
 
-def _sample_one(t: float, tq: np.ndarray, table: np.ndarray, hold: bool) -> PositionSample:
-    P = np.empty((3, 1, 3))
-    _kernel(tq, table, hold, 0, P)
-    return position_sample_fast(t, P[0, 0], P[1, 0], P[2, 0])
+def _sample_one(t: float, table: np.ndarray, hold: bool) -> PositionSample:
+    blk = np.empty((3, 3))
+    _one(t, table, hold, blk)
+    return position_sample_fast(t, blk[0], blk[1], blk[2])
 
 
-# The kernel as called by the scalar path: numba's dispatcher until a spline is built in this process,
-# then its compiled entry point (no type dispatch; the arguments are built here with its signature).
-_kernel: Any = _k.eval_position
+def _first_one(t: float, table: np.ndarray, hold: bool, block: np.ndarray) -> None:
+    """The first scalar sample in this process: announces a cold scalar kernel
+    (:func:`planner._kernels.eval_position_one`, compiled apart from the batch kernel), then takes its
+    compiled entry point (no type dispatch; the callers build the arguments with its signature)."""
+    global _one
+    _numba_cache.announce("scalar position sample", (_k.eval_position_one,), 1.0)
+    _one = _k.entry_point(_k.eval_position_one, _k.EVAL_ONE_SIGNATURE)
+    _one(t, table, hold, block)
 
 
-def _use_entry_point() -> None:
-    global _kernel
-    if _kernel is _k.eval_position:
-        _kernel = _k.entry_point(_k.eval_position, _k.EVAL_POSITION_SIGNATURE)
+# The kernel as called by sample(t) for one time. Module-level, not per instance, so that splines stay
+# picklable.
+_one: Any = _first_one
 
 
 def _knot_velocities(t: np.ndarray, p: np.ndarray, ends) -> np.ndarray:
