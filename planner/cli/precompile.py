@@ -3,7 +3,7 @@
 On an empty numba cache a first ``python -m planner demo`` compiles three independent groups of kernels
 (spline, IK, collision; about 5.1, 4.5 and 2.9 s of CPU on the project's 2-core machine, numba's
 compile events); the install (:func:`compile_all`) also a fourth, the scalar ``sample(t)`` and position
-spline kernels the demo does not call (2.8 s). :func:`start` launches, at the command's very start
+spline kernels the demo does not call (3.8 s). :func:`start` launches, at the command's very start
 (after its flags are checked), background processes ``python -m planner.cli.precompile PART ...``, one
 per entry of ``workers`` (the demo's: :data:`DEMO_WORKERS`, two for the two cores, the groups split
 into :data:`PARTS` so that both end about together). Each imports only numpy, numba and the kernel
@@ -64,8 +64,9 @@ DEMO_WORKERS: tuple[tuple[str, ...], ...] = (
     ("ik", "collision.distances"),
 )
 #: the install's (:func:`compile_all`): every group, the demo's and the sampling kernels it does not
-#: call, balanced on two workers (one part at a time, 2026-12-21: spline 9.2 s, sampling 3.6 s; IK
-#: 6.6 s, collision kinematics 2.1 s, distances 4.9 s, each with ~1 s of worker start-up)
+#: call, balanced on two workers (one part at a time, 2026-12-21: spline 9.2 s, sampling 3.6 s, then
+#: about 1 s more with eval_position_one; IK 6.6 s, collision kinematics 2.1 s, distances 4.9 s, each
+#: with ~1 s of worker start-up)
 INSTALL_WORKERS: tuple[tuple[str, ...], ...] = (
     ("spline", "sampling"),
     ("ik", "collision.kinematics", "collision.distances"),
