@@ -233,7 +233,7 @@ def test_scalar_fast_paths_refuse_like_the_general_path(rng, t):
     step=st.floats(0.05, 3.0),  # rotation-vector steps [rad]: both sides of the series threshold
 )
 def test_one_time_equals_the_batch_bit_for_bit(seed, hold, step):
-    """sample(float) (one (8, 3) block through the kernel's entry point) gives the batch's bits for
+    """sample(float) (one (7, 3) block through the scalar entry point) gives the batch's bits for
     the rotation and the world rates, the body rates R^T omega to rounding, and the same as the
     general scalar path (np.float64, 0-d array); with hold, also outside the span."""
     rng = np.random.default_rng(seed)
@@ -297,6 +297,36 @@ def test_one_pose_time_equals_the_batch_bit_for_bit(seed, hold):
         np.testing.assert_array_equal(p_one.position, p_batch.position[i])
         np.testing.assert_array_equal(p_one.velocity, p_batch.velocity[i])
         np.testing.assert_array_equal(p_one.acceleration, p_batch.acceleration[i])
+
+
+@settings(max_examples=15, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**31 - 1), hold=st.booleans())
+def test_one_pose_time_on_other_knots_equals_the_two_batches_bit_for_bit(seed, hold):
+    """PoseTrajectory.sample(float) with the position on knots of its own (two scalar kernel calls):
+    the attitude and the position are the two splines' batch samples at that time, bit for bit."""
+    rng = np.random.default_rng(seed)
+    n, k = (int(x) for x in rng.integers(2, 10, 2))
+    times = np.concatenate([[0.0], np.cumsum(rng.uniform(0.05, 3.0, n - 1))])
+    inner = np.sort(rng.uniform(times[0], times[-1], k))[1:-1] if k > 2 else np.empty(0)
+    ptimes = np.unique(np.concatenate([[times[0]], inner, [times[-1]]]))
+    ex = "hold" if hold else None
+    sp = OrientationSpline(times, Rotation.from_rotvec(rng.normal(size=(n, 3))), extrapolate=ex)
+    ps = PositionSpline(ptimes, rng.normal(size=(ptimes.size, 3)), extrapolate=ex)
+    pose = PoseTrajectory(sp, ps)
+    shared = ptimes.shape == times.shape and np.array_equal(ptimes, times)
+    assert (pose._fast[5] is None) == shared  # the two-call path unless the knots are the same
+    ts = np.append(rng.uniform(times[0], times[-1], 6), np.concatenate([times, ptimes]))
+    if hold:
+        ts = np.append(ts, [times[0] - 0.5, times[-1] + 0.5])
+    o_batch, p_batch = sp.sample(ts), ps.sample(ts)
+    for i, t in enumerate(ts):
+        one = pose.sample(float(t))
+        np.testing.assert_array_equal(one.rotation, o_batch.rotation[i])
+        np.testing.assert_array_equal(one.angular_acceleration, o_batch.angular_acceleration[i])
+        np.testing.assert_array_equal(one.position, p_batch.position[i])
+        np.testing.assert_array_equal(one.linear_velocity, p_batch.velocity[i])
+        np.testing.assert_array_equal(one.linear_acceleration, p_batch.acceleration[i])
+        assert not one.position.flags.writeable
 
 
 def test_one_time_path_has_its_own_arrays(rng):

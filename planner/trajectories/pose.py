@@ -24,10 +24,10 @@ from typing import Any
 
 import numpy as np
 
-from planner import _kernels as _k
 from planner.checks import check_extrapolate
 from planner.errors import InputError
 from planner.trajectories import orientation as _orientation_module
+from planner.trajectories import position as _position_module
 from planner.trajectories.position import PositionSpline
 from planner.trajectories.samples import PoseSample, pose_sample_fast
 
@@ -222,12 +222,12 @@ class PoseTrajectory:
         if p_span is None:  # no position
             blk.setflags(False)  # type: ignore[call-arg]  # write=False
             return pose_sample_fast(t, blk, None, None, None)
-        P = np.empty((3, 1, 3))
+        P = np.empty((3, 3))  # position, velocity, acceleration
         tp = t if p_hold else min(max(t, p_span[0]), p_span[1])  # spans agree to SPAN_TOLERANCE
-        _k.eval_position(np.array((tp,)), p_table, p_hold, 0, P)
+        _position_module._one(tp, p_table, p_hold, P)
         blk.setflags(False)  # type: ignore[call-arg]  # write=False
         P.setflags(False)  # type: ignore[call-arg]  # write=False
-        return pose_sample_fast(t, blk, P[0, 0], P[1, 0], P[2, 0])
+        return pose_sample_fast(t, blk, P[0], P[1], P[2])
 
     def _clip_to_position(self, t: Any) -> Any:
         # the orientation accepted t; its span matches the position's to SPAN_TOLERANCE
