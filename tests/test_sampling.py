@@ -268,6 +268,30 @@ def test_one_time_equals_the_batch_bit_for_bit(seed, hold, step):
         np.testing.assert_allclose(one.quaternion, batch.quaternion[i], atol=1e-15)
 
 
+def _assert_pose_rows(pose, ts, sp, ps, tolerances) -> None:
+    """Each ``pose.sample(float(t))`` against the two splines' batches at ``ts``: the attitude bit for
+    bit, the position, velocity and acceleration within ``tolerances`` [m, m/s, m/s^2] (0: exact);
+    every field read-only."""
+    o_batch, p_batch = sp.sample(ts), ps.sample(ts)
+    for i, t in enumerate(ts):
+        one = pose.sample(float(t))
+        np.testing.assert_array_equal(one.rotation, o_batch.rotation[i])
+        np.testing.assert_array_equal(one.angular_velocity, o_batch.angular_velocity[i])
+        np.testing.assert_array_equal(one.angular_acceleration, o_batch.angular_acceleration[i])
+        for name, ref, tol in zip(("position", "linear_velocity", "linear_acceleration"),
+                                  (p_batch.position, p_batch.velocity, p_batch.acceleration),
+                                  tolerances, strict=True):  # fmt: skip
+            np.testing.assert_allclose(getattr(one, name), ref[i], rtol=0, atol=tol, err_msg=name)
+            assert not getattr(one, name).flags.writeable, name
+
+
+def _pose_times(rng, knots: np.ndarray, hold: bool) -> np.ndarray:
+    """Times to sample a pose at: six inside the span (``knots`` from first to last), the knots, and
+    with ``hold`` one before and one after the span."""
+    ts = np.append(rng.uniform(knots.min(), knots.max(), 6), knots)
+    return np.append(ts, [knots.min() - 0.5, knots.max() + 0.5]) if hold else ts
+
+
 @settings(max_examples=20, deadline=None, derandomize=True)
 @given(seed=st.integers(0, 2**31 - 1), hold=st.booleans())
 def test_one_pose_time_equals_the_batch_bit_for_bit(seed, hold):
@@ -281,18 +305,10 @@ def test_one_pose_time_equals_the_batch_bit_for_bit(seed, hold):
     ps = PositionSpline(times, rng.normal(size=(n, 3)), start_velocity="natural", extrapolate=ex)
     pose = PoseTrajectory(sp, ps)
     assert pose._fast[5] is None  # the one-call path
-    ts = np.append(rng.uniform(times[0], times[-1], 6), times)
-    if hold:
-        ts = np.append(ts, [times[0] - 0.5, times[-1] + 0.5])
-    o_batch, p_batch = sp.sample(ts), ps.sample(ts)
+    ts = _pose_times(rng, times, hold)
+    _assert_pose_rows(pose, ts, sp, ps, (1e-14, 1e-13, 1e-12))  # the pose table's own arithmetic
+    p_batch = ps.sample(ts)
     for i, t in enumerate(ts):
-        one = pose.sample(float(t))
-        np.testing.assert_array_equal(one.rotation, o_batch.rotation[i])
-        np.testing.assert_array_equal(one.angular_velocity, o_batch.angular_velocity[i])
-        np.testing.assert_array_equal(one.angular_acceleration, o_batch.angular_acceleration[i])
-        np.testing.assert_allclose(one.position, p_batch.position[i], rtol=0, atol=1e-14)
-        np.testing.assert_allclose(one.linear_velocity, p_batch.velocity[i], rtol=0, atol=1e-13)
-        np.testing.assert_allclose(one.linear_acceleration, p_batch.acceleration[i], rtol=0, atol=1e-12)
         p_one = ps.sample(float(t))
         np.testing.assert_array_equal(p_one.position, p_batch.position[i])
         np.testing.assert_array_equal(p_one.velocity, p_batch.velocity[i])
@@ -315,18 +331,8 @@ def test_one_pose_time_on_other_knots_equals_the_two_batches_bit_for_bit(seed, h
     pose = PoseTrajectory(sp, ps)
     shared = ptimes.shape == times.shape and np.array_equal(ptimes, times)
     assert (pose._fast[5] is None) == shared  # the two-call path unless the knots are the same
-    ts = np.append(rng.uniform(times[0], times[-1], 6), np.concatenate([times, ptimes]))
-    if hold:
-        ts = np.append(ts, [times[0] - 0.5, times[-1] + 0.5])
-    o_batch, p_batch = sp.sample(ts), ps.sample(ts)
-    for i, t in enumerate(ts):
-        one = pose.sample(float(t))
-        np.testing.assert_array_equal(one.rotation, o_batch.rotation[i])
-        np.testing.assert_array_equal(one.angular_acceleration, o_batch.angular_acceleration[i])
-        np.testing.assert_array_equal(one.position, p_batch.position[i])
-        np.testing.assert_array_equal(one.linear_velocity, p_batch.velocity[i])
-        np.testing.assert_array_equal(one.linear_acceleration, p_batch.acceleration[i])
-        assert not one.position.flags.writeable
+    ts = _pose_times(rng, np.concatenate([times, ptimes]), hold)
+    _assert_pose_rows(pose, ts, sp, ps, (0.0, 0.0, 0.0))
 
 
 def test_one_time_path_has_its_own_arrays(rng):
