@@ -204,9 +204,9 @@ def test_the_one_call_collision_loop_gives_the_general_loop_s_run(ur5, swing, mo
         seen["fused"] += limit is not None
         return plain_loop(self, clock, progress, limit)
 
-    def counting_tick(self, *args):
+    def counting_tick(self, *args, **kwargs):
         seen["general"] += 1
-        return general_tick(self, *args)
+        return general_tick(self, *args, **kwargs)
 
     monkeypatch.setattr(T._Run, "_loop_plain", counting_loop)
     monkeypatch.setattr(T._Run, "_general_tick", counting_tick)

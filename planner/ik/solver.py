@@ -571,12 +571,14 @@ class DifferentialIK:
                 *(self._view(o, (nv,), buf, lay) for o in (K.O_C, K.O_LB, K.O_UB, K.O_X)),
                 self._view(K.O_PAR, (K.NPAR,), buf, lay))  # fmt: skip
 
-    def _solve_backend(self, buf, lay, J, T, drift, q, rows, k: int = 0, views=None) -> bool:
+    def _solve_backend(self, buf, lay, J, T, drift, q, rows, k: int = 0, views=None,
+                       try_box: bool = True) -> bool:  # fmt: skip
         """Solve the assembled tick ``k`` with the backend (the general one when ``rows``), then let
-        the kernel accept the result (or record the fallback)."""
+        the kernel accept the result (or record the fallback). ``try_box=False``: the caller already
+        found that the box solution violates the rows, so it is not solved again."""
         H, c, lb, ub, x, par = self._backend_views(buf, lay) if views is None else views
-        if rows is not None and self.solver == BOX and self._box_meets_rows(buf, lay, J, T, drift, q, rows,
-                                                                           k, x, par):  # fmt: skip
+        if rows is not None and self.solver == BOX and try_box and self._box_meets_rows(
+                buf, lay, J, T, drift, q, rows, k, x, par):  # fmt: skip
             par[K.P_MODE] = K.MODE_ACCEPT
             ok = K.tick(buf, lay, k, J, T, drift, q) == 0
             self.last_status = "solved" if ok else "non-finite solution"

@@ -629,15 +629,15 @@ class _Run:
                     if m >= 0:  # the box solution is the solution (no row, or rows it meets)
                         par[MODE] = KEEP if m == 0 else ACCEPT
                         status = tick(buf, lay, k, J, T, drift, qv)
-                    else:
-                        status = self._general_tick(k, J, T, drift, qv, par)
+                    else:  # its box solution violates the rows (or failed): not tried again
+                        status = self._general_tick(k, J, T, drift, qv, par, try_box=False)
                 if status:
                     self._failed(k)
                 solve_time[k] = clock() - tic
             if progress is not None:
                 progress(min(n, start + step), n)
 
-    def _general_tick(self, k: int, J, T, drift, qm, par) -> int:
+    def _general_tick(self, k: int, J, T, drift, qm, par, try_box: bool = True) -> int:
         ik = self.ik
         rows = ik.general_rows(qm, self.vprev, self.dt)
         if rows is None and ik.solver == "box":
@@ -645,11 +645,12 @@ class _Run:
             return int(K.tick(self.buf, self.lay, k, J, T, drift, qm))
         par[K.P_MODE] = K.MODE_ASSEMBLE
         K.tick(self.buf, self.lay, k, J, T, drift, qm)
-        return self._backend_tick(k, J, T, drift, qm, par, rows)
+        return self._backend_tick(k, J, T, drift, qm, par, rows, try_box)
 
-    def _backend_tick(self, k: int, J, T, drift, qm, par, rows) -> int:
+    def _backend_tick(self, k: int, J, T, drift, qm, par, rows, try_box: bool = True) -> int:
         ik = self.ik
-        ok = ik._solve_backend(self.buf, self.lay, J, T, drift, qm, rows, k=k, views=self.views)
+        ok = ik._solve_backend(self.buf, self.lay, J, T, drift, qm, rows, k=k, views=self.views,
+                               try_box=try_box)  # fmt: skip
         self._rows = rows
         par[K.P_MODE] = K.MODE_BOX if ik.solver == "box" else K.MODE_ASSEMBLE
         return 0 if ok else 1
