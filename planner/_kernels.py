@@ -642,6 +642,21 @@ def entry_point(dispatcher, signature):
     return dispatcher.compile(signature)  # numba returns the overload's entry point
 
 
+def lazy_entry(dispatcher, signature, label, seconds, install):
+    """A stand-in for ``dispatcher``'s compiled entry point that is compiled (or loaded from the cache)
+    only at its first call: that call announces a cold kernel (:func:`planner._numba_cache.announce`,
+    ``label``, ``seconds`` of compile), takes :func:`entry_point`, hands it to ``install`` (which
+    rebinds the caller's module-level name, so that later calls pay nothing for this) and runs it."""
+
+    def first(*args):
+        _numba_cache.announce(label, (dispatcher,), seconds)
+        entry = entry_point(dispatcher, signature)
+        install(entry)
+        return entry(*args)
+
+    return first
+
+
 _F1 = nb.types.Array(nb.float64, 1, "C")
 _F2 = nb.types.Array(nb.float64, 2, "C")
 _F3 = nb.types.Array(nb.float64, 3, "C")
@@ -1076,6 +1091,8 @@ SPLINE_COMPILE_SECONDS = 5.5
 #: they recompile :func:`eval_spline`'s and :func:`eval_position`'s bodies, 2.2-2.3 s and 1.0 s on an
 #: empty cache (2026-12-21), which a plan and a batch need not pay
 SCALAR_KERNELS = (eval_one, eval_position_one)
-SCALAR_COMPILE_SECONDS = 3.3
+EVAL_ONE_COMPILE_SECONDS = 2.3
+EVAL_POSITION_ONE_COMPILE_SECONDS = 1.0
+SCALAR_COMPILE_SECONDS = EVAL_ONE_COMPILE_SECONDS + EVAL_POSITION_ONE_COMPILE_SECONDS
 POSITION_KERNELS = (eval_position,)
 POSITION_COMPILE_SECONDS = 0.5

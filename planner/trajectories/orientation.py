@@ -178,18 +178,17 @@ def _make_sample(t, scalar, R, w, wd, wb, wdb) -> OrientationSample:
     )
 
 
-def _first_one(t: float, table: np.ndarray, hold: bool, block: np.ndarray) -> None:
-    """The first scalar sample in this process: announces a cold scalar kernel (it compiles apart from
-    the spline group: :data:`planner._kernels.SCALAR_KERNELS`, 2.2-2.3 s), then takes its compiled entry point
-    (no type dispatch; the callers build the arguments with its signature) for every later call."""
+def _install_one(entry: Any) -> None:
     global _one
-    _numba_cache.announce("scalar sample", (_k.eval_one,), 2.3)
-    _one = _k.entry_point(_k.eval_one, _k.EVAL_ONE_SIGNATURE)
-    _one(t, table, hold, block)
+    _one = entry
 
 
-# The kernel as called by sample(t) for one time (planner._kernels.eval_one). Module-level, not per
-# instance, so that splines stay picklable.
+# The kernel as called by sample(t) for one time (planner._kernels.eval_one): compiled, or loaded from
+# the cache, at the first scalar sample in this process (it compiles apart from the spline group, so a
+# plan and a batch never pay for it), then its entry point. Module-level, not per instance, so that
+# splines stay picklable.
+_first_one = _k.lazy_entry(_k.eval_one, _k.EVAL_ONE_SIGNATURE, "scalar sample", _k.EVAL_ONE_COMPILE_SECONDS,
+                           _install_one)  # fmt: skip
 _one: Any = _first_one
 
 

@@ -183,18 +183,16 @@ def _sample_one(t: float, table: np.ndarray, hold: bool) -> PositionSample:
     return position_sample_fast(t, blk[0], blk[1], blk[2])
 
 
-def _first_one(t: float, table: np.ndarray, hold: bool, block: np.ndarray) -> None:
-    """The first scalar sample in this process: announces a cold scalar kernel
-    (:func:`planner._kernels.eval_position_one`, compiled apart from the batch kernel), then takes its
-    compiled entry point (no type dispatch; the callers build the arguments with its signature)."""
+def _install_one(entry: Any) -> None:
     global _one
-    _numba_cache.announce("scalar position sample", (_k.eval_position_one,), 1.0)
-    _one = _k.entry_point(_k.eval_position_one, _k.EVAL_ONE_SIGNATURE)
-    _one(t, table, hold, block)
+    _one = entry
 
 
-# The kernel as called by sample(t) for one time. Module-level, not per instance, so that splines stay
-# picklable.
+# The kernel as called by sample(t) for one time (planner._kernels.eval_position_one): compiled, or
+# loaded from the cache, at the first scalar sample in this process, then its entry point.
+# Module-level, not per instance, so that splines stay picklable.
+_first_one = _k.lazy_entry(_k.eval_position_one, _k.EVAL_ONE_SIGNATURE, "scalar position sample",
+                           _k.EVAL_POSITION_ONE_COMPILE_SECONDS, _install_one)  # fmt: skip
 _one: Any = _first_one
 
 
