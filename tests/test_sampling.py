@@ -182,7 +182,8 @@ def test_one_compiled_signature_whatever_the_input_layout(rng):
         ps.sample(t)
         pose.sample(t)
     sp.sample(tq, workers=2)
-    for kernel in (_kernels.eval_spline, _kernels.eval_position):
+    kernels = (_kernels.eval_spline, _kernels.eval_position, _kernels.eval_one, _kernels.eval_position_one)
+    for kernel in kernels:
         assert len(kernel.signatures) == 1, kernel.signatures
 
 
