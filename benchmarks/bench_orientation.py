@@ -15,9 +15,11 @@ also prints the floor, the bare cost of the calls no implementation can avoid, a
    arrays on one thread, then into reused ``out=`` buffers on one thread and on all available CPUs.
    Floor: writing the 120 MB of results into existing memory (``ndarray.fill``, one thread).
 2. One scalar ``sample(t)`` (the per-tick cost of a 1 kHz loop), the best of 40 bursts of ~2 ms (so
-   that preemption on a shared machine is left out, for both). Floor: the bare compiled call on a
-   preallocated block (its entry point, as ``sample`` calls it: the unboxing of its arguments plus
-   the arithmetic).
+   that preemption on a shared machine is left out, for both), each result dropped before the next
+   call as a loop drops its previous tick's sample (ours then recycles it, see
+   ``planner.trajectories.samples``); and with every result of a burst kept (nothing to recycle).
+   Floor: the bare compiled call on a preallocated block (its entry point, as ``sample`` calls it:
+   the unboxing of its arguments plus the arithmetic).
 3. A pose: ``PoseTrajectory.sample(t)`` against scipy's ``RotationSpline`` (three calls) plus
    ``CubicSpline`` (three calls; floor: our one kernel call on the pose table); one position,
    ``PositionSpline.sample(t)``, and 1e6 positions against ``CubicSpline`` (three calls).
@@ -101,13 +103,20 @@ def critical_path(kernel, tq, head, outs, workers: int) -> float:
     return max(spent)
 
 
-def per_call(fn, budget: float = 2e-3, repeat: int = 40) -> float:
+def per_call(fn, budget: float = 2e-3, repeat: int = 40, keep: bool = False) -> float:
     """Seconds per call of a short ``fn``: the best of ``repeat`` bursts of about ``budget`` seconds
-    each (short bursts fit between the scheduler's preemptions on a shared machine)."""
+    each (short bursts fit between the scheduler's preemptions on a shared machine). Each result is
+    dropped before the next call, as a control loop drops its previous tick's sample (``keep``: every
+    result of a burst is kept in a list until the burst ends)."""
     t0 = time.perf_counter()
     fn()
     k = max(1, int(budget / max(time.perf_counter() - t0, 1e-7)))
-    return best_wall(lambda: [fn() for _ in range(k)], repeat) / k
+
+    def burst():
+        for _ in range(k):
+            fn()
+
+    return best_wall((lambda: [fn() for _ in range(k)]) if keep else burst, repeat) / k
 
 
 def waypoints(n: int, seed: int, uneven: bool = False, step: float = 0.8):
@@ -305,11 +314,13 @@ def speed_rows(args) -> list[tuple[str, float, float, float]]:
     blk = np.empty((7, 3))  # one time: one block (as sample(t) passes it)
     kernel = _k.entry_point(_k.eval_one, _k.EVAL_ONE_SIGNATURE)  # the call without type dispatch
     floor1 = per_call(lambda: kernel(ts, ours._table, False, blk))
+    scipy_one = per_call(lambda: (ref(ts), ref(ts, 1), ref(ts, 2)))
+    rows.append(("one scalar sample(t) (R, w, wdot)", scipy_one, per_call(lambda: ours.sample(ts)), floor1))
     rows.append(
         (
-            "one scalar sample(t) (R, w, wdot)",
-            per_call(lambda: (ref(ts), ref(ts, 1), ref(ts, 2))),
-            per_call(lambda: ours.sample(ts)),
+            "one scalar sample(t), every sample kept (none recycled)",
+            per_call(lambda: (ref(ts), ref(ts, 1), ref(ts, 2)), keep=True),
+            per_call(lambda: ours.sample(ts), keep=True),
             floor1,
         )
     )

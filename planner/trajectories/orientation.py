@@ -65,7 +65,7 @@ from planner.checks import (
 from planner.errors import InputError
 from planner.trajectories import _sampling as _s
 from planner.trajectories.exact_rates import solve_exact_rates
-from planner.trajectories.samples import OrientationSample, orientation_sample_fast
+from planner.trajectories.samples import OrientationSample, orientation_one
 from planner.trajectories.span import TimeSpan
 from planner.trajectories.timescaling import TimeScaling, get_time_scaling
 
@@ -376,11 +376,7 @@ class OrientationSpline(TimeSpan):
             hold = self._hold
             if not (t0 <= t <= tN) and not (hold and math.isfinite(t)):
                 _query_times(t, t0, tN, hold)  # raises with the message
-            # _sample_one's body, written out here: the method call costs ~80 ns of this ~3 us path
-            blk = np.empty((7, 3))  # rotation (3 rows), omega, omegadot, their body versions
-            _one(t, self._table, hold, blk)
-            blk.setflags(False)  # type: ignore[call-arg]  # write=False, positional: 0.2 us less
-            return orientation_sample_fast(t, blk)
+            return orientation_one(_one, t, self._table, hold)  # a recycled sample, if one is free
         table = self._table
         ex = self._extrapolate if extrapolate is _UNSET else check_extrapolate(extrapolate)
         hold = ex == "hold"
@@ -405,10 +401,7 @@ class OrientationSpline(TimeSpan):
 
     def _sample_one(self, t: float, hold: bool) -> OrientationSample:
         """One checked time: the compiled scalar kernel into one (7, 3) block."""
-        blk = np.empty((7, 3))
-        _one(t, self._table, hold, blk)
-        blk.setflags(False)  # type: ignore[call-arg]  # write=False
-        return orientation_sample_fast(t, blk)
+        return orientation_one(_one, t, self._table, hold)
 
     @staticmethod
     def empty_buffers(m: int) -> tuple[np.ndarray, np.ndarray]:

@@ -29,7 +29,7 @@ from planner.errors import InputError
 from planner.trajectories import orientation as _orientation_module
 from planner.trajectories import position as _position_module
 from planner.trajectories.position import PositionSpline
-from planner.trajectories.samples import PoseSample, pose_sample_fast
+from planner.trajectories.samples import PoseSample, pose_attitude_one, pose_one, pose_sample_fast
 
 __all__ = ["SPAN_TOLERANCE", "PoseTrajectory"]
 
@@ -187,13 +187,10 @@ class PoseTrajectory:
             o_table, o_hold, (t0, tN), p_table, _, p_span = fast
             if p_span is None and ((t0 <= t <= tN) or (o_hold and math.isfinite(t))):
                 # one pose table, one call: rotation, 4 angular and 3 linear rates (see
-                # planner._kernels.eval_one)
-                blk = np.empty((10, 3) if p_table is not None else (7, 3))
-                _orientation_module._one(t, o_table, o_hold, blk)
-                blk.setflags(False)  # type: ignore[call-arg]  # write=False, positional: 0.2 us less
+                # planner._kernels.eval_one), into a recycled sample if one is free
                 if p_table is None:
-                    return pose_sample_fast(t, blk, None, None, None)
-                return pose_sample_fast(t, blk, blk[7], blk[8], blk[9])
+                    return pose_attitude_one(_orientation_module._one, t, o_table, o_hold)
+                return pose_one(_orientation_module._one, t, o_table, o_hold)
             two = self._fast_sample(t)
             if two is not None:
                 return two
@@ -217,11 +214,10 @@ class PoseTrajectory:
         o_table, o_hold, (t0, tN), p_table, p_hold, p_span = self._fast
         if not (t0 <= t <= tN) and not (o_hold and math.isfinite(t)):
             return None
+        if p_span is None:  # no position
+            return pose_attitude_one(_orientation_module._one, t, o_table, o_hold)
         blk = np.empty((7, 3))  # the attitude block of the scalar kernel
         _orientation_module._one(t, o_table, o_hold, blk)
-        if p_span is None:  # no position
-            blk.setflags(False)  # type: ignore[call-arg]  # write=False
-            return pose_sample_fast(t, blk, None, None, None)
         P = np.empty((3, 3))  # position, velocity, acceleration
         tp = t if p_hold else min(max(t, p_span[0]), p_span[1])  # spans agree to SPAN_TOLERANCE
         _position_module._one(tp, p_table, p_hold, P)

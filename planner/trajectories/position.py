@@ -32,7 +32,7 @@ from planner import _numba_cache
 from planner.checks import as_float_array, check_extrapolate, check_sample_times, check_times
 from planner.errors import InputError
 from planner.trajectories import _sampling as _s
-from planner.trajectories.samples import PositionSample, position_sample_fast
+from planner.trajectories.samples import PositionSample, position_one
 from planner.trajectories.span import TimeSpan
 
 _UNSET: Any = object()
@@ -156,9 +156,7 @@ class PositionSpline(TimeSpan):
             t0, tN = self._span
             if not (t0 <= t <= tN) and not (hold and math.isfinite(t)):
                 check_sample_times(t, t0, tN, hold=hold)  # raises with the message
-            blk = np.empty((3, 3))  # position, velocity, acceleration
-            _one(t, self._table, hold, blk)
-            return position_sample_fast(t, blk[0], blk[1], blk[2])
+            return position_one(_one, t, self._table, hold)  # a recycled sample, if one is free
         table = self._table
         ex = self._extrapolate if extrapolate is _UNSET else check_extrapolate(extrapolate)
         hold = ex == "hold"
@@ -178,9 +176,7 @@ class PositionSpline(TimeSpan):
 
 
 def _sample_one(t: float, table: np.ndarray, hold: bool) -> PositionSample:
-    blk = np.empty((3, 3))
-    _one(t, table, hold, blk)
-    return position_sample_fast(t, blk[0], blk[1], blk[2])
+    return position_one(_one, t, table, hold)
 
 
 def _install_one(entry: Any) -> None:

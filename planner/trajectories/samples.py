@@ -11,6 +11,8 @@ returns one of these types (or any object with the same attributes) can be track
 
 from __future__ import annotations
 
+import sys
+from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
@@ -19,7 +21,7 @@ from scipy.spatial.transform import Rotation
 
 from planner.errors import InputError
 
-__all__ = ["OrientationSample", "PoseSample", "PositionSample"]
+__all__ = ["OrientationSample", "PoseSample", "PositionSample", "recycle_scalar_samples"]
 
 
 class OrientationSample:
@@ -98,10 +100,11 @@ class OrientationSample:
 
     def _body(self, slot: str, row: int, world: np.ndarray) -> np.ndarray:
         """A body-frame rate: given by the producer, else row ``row`` of the scalar kernel's block
-        (which computed it), else ``R^T`` times the world one (computed once)."""
+        (which computed it; a new read-only view each access), else ``R^T`` times the world one
+        (computed once)."""
         block = getattr(self, "_block", None)
-        if block is not None:
-            return self._cached(slot, lambda: block[row])
+        if block is not None:  # a view of the block's row, not cached: a recycled sample keeps no views
+            return block[row]
         return self._cached(slot, lambda: self._to_body(world))
 
     @property
@@ -137,31 +140,6 @@ class OrientationSample:
 
 _SLOT_SET = {name: OrientationSample.__dict__[name].__set__ for name in OrientationSample.__slots__}
 _new = object.__new__
-
-
-def orientation_sample_fast(
-    time,
-    block,
-    _new=_new,
-    _cls=OrientationSample,
-    _time=_SLOT_SET["time"],
-    _rotation=_SLOT_SET["rotation"],
-    _w=_SLOT_SET["angular_velocity"],
-    _wd=_SLOT_SET["angular_acceleration"],
-    _block=_SLOT_SET["_block"],
-) -> OrientationSample:
-    """An :class:`OrientationSample` of one time from the kernel's read-only block (one time through
-    :func:`planner._kernels.eval_one`: rows 0-2 the rotation, 3 omega, 4 omegadot, 5-6 their
-    body versions, then any others), built without ``__init__``'s generic path: the slot setters
-    bound once, the body rates taken from the block's rows on first access, the lazy slots left unset
-    (read as None). For the producers' scalar hot path."""
-    s = _new(_cls)
-    _time(s, time)
-    _rotation(s, block[:3])
-    _w(s, block[3])
-    _wd(s, block[4])
-    _block(s, block)
-    return s
 
 
 class PoseSample(OrientationSample):
@@ -276,10 +254,10 @@ def pose_sample_fast(
     _v=_POSE_SET["linear_velocity"],
     _a=_POSE_SET["linear_acceleration"],
 ) -> PoseSample:
-    """A :class:`PoseSample` of one time from the scalar kernel's read-only attitude block (see
-    :func:`orientation_sample_fast`) and the position fields (None for an orientation-only pose).
-    The attitude lines repeat :func:`orientation_sample_fast`'s on purpose: calling it costs 80-100 ns
-    of this ~2.4 us pose path (measured)."""
+    """A fresh :class:`PoseSample` of one time from the scalar kernel's read-only attitude block (rows
+    0-2 the rotation, 3 omega, 4 omegadot, 5-6 their body versions) and the position fields (None for
+    an orientation-only pose), built without ``__init__``'s generic path. For the pose whose position
+    has its own knots (two blocks); the other scalar paths recycle (see :func:`orientation_one`)."""
     s = _new(_cls)
     _time(s, time)
     _rotation(s, block[:3])
@@ -319,3 +297,351 @@ def position_sample_fast(
     _set(s, "velocity", velocity)
     _set(s, "acceleration", acceleration)
     return s
+
+
+# ---------------------------------------------------------------------------------------------------
+# Recycled scalar samples
+#
+# A 1 kHz loop drops each scalar sample before, or right after, it asks for the next one. A fresh
+# sample costs about three times the kernel: a block (np.empty), its read-only views and the object's
+# slots (1.1 us against the kernel call's 0.3 us, measured 2026-12-24). So each kind keeps a few
+# entries (sample, the block the kernel writes, the views the sample hands out) and rewrites one in
+# place when nothing outside the entry references any of its objects: the reference counts of the
+# sample, of each array it hands out and of the block (which every view derived from them references,
+# e.g. ``s.rotation.T`` or ``s.angular_velocity_body``) are those of the entry alone. No caller can
+# then observe the rewrite: it holds nothing that reaches the memory. numpy reuses its temporaries by
+# the same test, and CPython its ``zip`` and ``enumerate`` result tuples. A sample, or any array taken
+# from it, that is still held is never rewritten: the next call builds a new entry.
+#
+# The entries wait in a queue, each put back last once handed out, and the two oldest are tried: a
+# loop's previous sample, still held while it asks for the next, is among the newest. An entry leaves
+# the queue before its counts are read and returns only once the sample is bound in the call (so that
+# it reads as held): two threads never take the same entry. An entry still
+# held when it comes first in a full queue has been kept for at least POOL_SIZE - 1 calls: it is left
+# to its holder (dropped from the queue) so that it does not push a free entry out.
+#
+# The counts are CPython's (``sys.getrefcount``); where they cannot be trusted (another interpreter, a
+# free-threaded build) or the import-time check below fails, every call builds a fresh sample, as
+# :func:`recycle_scalar_samples` (False) also asks. A weak reference to an array does not hold it.
+
+POOL_SIZE = 4  # entries per kind: a loop holding the previous tick's samples of two trajectories
+_rc: Any = getattr(sys, "getrefcount", None)
+_set_time, _set_rotation = _SLOT_SET["time"], _SLOT_SET["rotation"]
+_set_w, _set_wd = _SLOT_SET["angular_velocity"], _SLOT_SET["angular_acceleration"]
+_set_block, _set_quaternion = _SLOT_SET["_block"], _SLOT_SET["_quaternion"]
+_set_p, _set_v, _set_a = (PoseSample.__dict__[name].__set__ for name in ("position", "linear_velocity",
+                                                                          "linear_acceleration"))  # fmt: skip
+
+
+def _attitude_entry(cls: type = OrientationSample, rows: int = 7, _empty=np.empty) -> tuple:
+    """A fresh entry: (sample, the ``(rows, 3)`` block the kernel writes, its read-only view, the
+    rotation, omega and omegadot views[, and for a pose's ``rows=10`` its position, velocity and
+    acceleration views, rows 7-9]); a pose of 7 rows has no position (fields None)."""
+    base = _empty((rows, 3))
+    ro = base.view()
+    ro.setflags(False)  # write=False, positional: 0.2 us less than the keyword
+    s: Any = _new(cls)
+    R, w, wd = ro[:3], ro[3], ro[4]
+    _set_rotation(s, R)
+    _set_w(s, w)
+    _set_wd(s, wd)
+    _set_block(s, ro)
+    _set_quaternion(s, None)
+    if cls is OrientationSample:
+        return (s, base, ro, R, w, wd)
+    if rows == 7:
+        _set_p(s, None)
+        _set_v(s, None)
+        _set_a(s, None)
+        return (s, base, ro, R, w, wd)
+    p, v, a = ro[7], ro[8], ro[9]
+    _set_p(s, p)
+    _set_v(s, v)
+    _set_a(s, a)
+    return (s, base, ro, R, w, wd, p, v, a)
+
+
+def _position_entry(_empty=np.empty) -> tuple:
+    """A fresh entry: (sample, its ``(3, 3)`` block, the position, velocity and acceleration views)."""
+    base = _empty((3, 3))
+    p, v, a = base[0], base[1], base[2]
+    return (position_sample_fast(None, p, v, a), base, p, v, a)
+
+
+def _counts(e: tuple) -> tuple:
+    """The reference counts of an entry's objects when nothing else holds them, read as the hot paths
+    read them (``_rc(e[i])``)."""
+    return tuple(_rc(e[i]) for i in range(len(e)))
+
+
+_KINDS = ("orientation", "pose", "pose-attitude", "position")
+_POOLS: dict[str, deque] = {kind: deque(maxlen=POOL_SIZE) for kind in _KINDS}
+# each kind's counts of a free entry (see _counts); None: recycling off (recycle_scalar_samples sets them)
+_FREE_O: tuple | None = None
+_FREE_P: tuple | None = None
+_FREE_A: tuple | None = None
+_FREE_X: tuple | None = None
+
+
+def _take_attitude(pool: deque, n: tuple, _rc: Any = _rc) -> tuple | None:
+    """The oldest entry of an attitude kind (sample, block, its
+    read-only view, R, omega, omegadot) if it is free (see the
+    section's comment), out of the queue (the caller puts it back once it holds the sample), else None
+    (the entry back in the queue, last, unless the queue is full)."""
+    try:
+        e = pool.popleft()
+    except IndexError:  # no entry yet, or another thread took the last one
+        return None
+    if (_rc(e[0]) == n[0] and _rc(e[3]) == n[3] and _rc(e[4]) == n[4] and _rc(e[5]) == n[5]
+            and _rc(e[2]) == n[2] and _rc(e[1]) == n[1]):  # fmt: skip
+        return e
+    if len(pool) < POOL_SIZE - 1:  # else dropped (see _requeue)
+        pool.append(e)
+    return None
+
+
+def _take_pose(pool: deque, n: tuple, _rc: Any = _rc) -> tuple | None:
+    """The oldest entry of the pose kind (the attitude's six
+    objects, then p, v, a) if it is free (see the
+    section's comment), out of the queue (the caller puts it back once it holds the sample), else None
+    (the entry back in the queue, last, unless the queue is full)."""
+    try:
+        e = pool.popleft()
+    except IndexError:  # no entry yet, or another thread took the last one
+        return None
+    if (_rc(e[0]) == n[0] and _rc(e[3]) == n[3] and _rc(e[4]) == n[4] and _rc(e[5]) == n[5]
+            and _rc(e[6]) == n[6] and _rc(e[7]) == n[7] and _rc(e[8]) == n[8]
+            and _rc(e[2]) == n[2] and _rc(e[1]) == n[1]):  # fmt: skip
+        return e
+    if len(pool) < POOL_SIZE - 1:  # else dropped (see _requeue)
+        pool.append(e)
+    return None
+
+
+def _take_position(pool: deque, n: tuple, _rc: Any = _rc) -> tuple | None:
+    """The oldest entry of the position kind (sample, block, p,
+    v, a) if it is free (see the
+    section's comment), out of the queue (the caller puts it back once it holds the sample), else None
+    (the entry back in the queue, last, unless the queue is full)."""
+    try:
+        e = pool.popleft()
+    except IndexError:  # no entry yet, or another thread took the last one
+        return None
+    if (_rc(e[0]) == n[0] and _rc(e[2]) == n[2] and _rc(e[3]) == n[3] and _rc(e[4]) == n[4]
+            and _rc(e[1]) == n[1]):  # fmt: skip
+        return e
+    if len(pool) < POOL_SIZE - 1:  # else dropped (see _requeue)
+        pool.append(e)
+    return None
+
+
+def orientation_one(kernel, t, table, hold, _pool=_POOLS["orientation"], _take=_take_attitude, _rc=_rc,
+                    _time=_set_time, _quat=_set_quaternion, _entry=_attitude_entry):  # fmt: skip
+    """The :class:`OrientationSample` at the checked time ``t`` [s] (a float): ``kernel(t, table, hold,
+    block)`` (:func:`planner._kernels.eval_one`) writes the ``(7, 3)`` block (rows 0-2 the rotation,
+    3 omega, 4 omegadot, 5-6 their body versions) of a recycled entry, or of a fresh one when the two
+    oldest entries are still referenced (see the section's comment). The arrays are read-only."""
+    n = _FREE_O
+    if n is not None:
+        try:
+            e = _pool.popleft()
+        except IndexError:  # no entry yet, or another thread took the last one
+            e = None
+        if e is not None and not (
+                _rc(e[0]) == n[0] and _rc(e[3]) == n[3] and _rc(e[4]) == n[4] and _rc(e[5]) == n[5]
+                and _rc(e[2]) == n[2] and _rc(e[1]) == n[1]):  # fmt: skip
+            if len(_pool) < POOL_SIZE - 1:  # still referenced: last in the queue, unless it was full
+                _pool.append(e)
+            e = _take(_pool, n)  # one more try, the next oldest
+        if e is not None:  # free: no one else can reach it until it is back in the queue
+            kernel(t, table, hold, e[1])
+            s = e[0]
+            _time(s, t)
+            _quat(s, None)
+            _pool.append(e)  # after s is bound: another thread now sees the sample held
+            return s
+    e = _entry()
+    kernel(t, table, hold, e[1])
+    s = e[0]
+    _time(s, t)
+    if n is not None:
+        _pool.append(e)
+    return s
+
+
+def pose_one(kernel, t, table, hold, _pool=_POOLS["pose"], _take=_take_pose, _rc=_rc, _time=_set_time,
+             _quat=_set_quaternion, _entry=_attitude_entry, _cls=PoseSample):  # fmt: skip
+    """The :class:`PoseSample` at the checked time ``t`` [s] from one pose table (orientation and
+    position on the same knots): as :func:`orientation_one` with a ``(10, 3)`` block, rows 7-9 the
+    position, velocity and acceleration."""
+    n = _FREE_P
+    if n is not None:
+        try:
+            e = _pool.popleft()
+        except IndexError:  # no entry yet, or another thread took the last one
+            e = None
+        if e is not None and not (
+                _rc(e[0]) == n[0] and _rc(e[3]) == n[3] and _rc(e[4]) == n[4] and _rc(e[5]) == n[5]
+                and _rc(e[6]) == n[6] and _rc(e[7]) == n[7] and _rc(e[8]) == n[8]
+                and _rc(e[2]) == n[2] and _rc(e[1]) == n[1]):  # fmt: skip
+            if len(_pool) < POOL_SIZE - 1:  # still referenced: last in the queue, unless it was full
+                _pool.append(e)
+            e = _take(_pool, n)  # one more try, the next oldest
+        if e is not None:  # free: no one else can reach it until it is back in the queue
+            kernel(t, table, hold, e[1])
+            s = e[0]
+            _time(s, t)
+            _quat(s, None)
+            _pool.append(e)  # after s is bound: another thread now sees the sample held
+            return s
+    e = _entry(_cls, 10)
+    kernel(t, table, hold, e[1])
+    s = e[0]
+    _time(s, t)
+    if n is not None:
+        _pool.append(e)
+    return s
+
+
+def pose_attitude_one(kernel, t, table, hold, _pool=_POOLS["pose-attitude"], _take=_take_attitude,
+                      _rc=_rc, _time=_set_time, _quat=_set_quaternion, _entry=_attitude_entry,
+                      _cls=PoseSample):  # fmt: skip
+    """The :class:`PoseSample` of an orientation-only pose (position fields None) at the checked
+    time ``t`` [s]: as :func:`orientation_one`."""
+    n = _FREE_A
+    if n is not None:
+        try:
+            e = _pool.popleft()
+        except IndexError:  # no entry yet, or another thread took the last one
+            e = None
+        if e is not None and not (
+                _rc(e[0]) == n[0] and _rc(e[3]) == n[3] and _rc(e[4]) == n[4] and _rc(e[5]) == n[5]
+                and _rc(e[2]) == n[2] and _rc(e[1]) == n[1]):  # fmt: skip
+            if len(_pool) < POOL_SIZE - 1:  # still referenced: last in the queue, unless it was full
+                _pool.append(e)
+            e = _take(_pool, n)  # one more try, the next oldest
+        if e is not None:  # free: no one else can reach it until it is back in the queue
+            kernel(t, table, hold, e[1])
+            s = e[0]
+            _time(s, t)
+            _quat(s, None)
+            _pool.append(e)  # after s is bound: another thread now sees the sample held
+            return s
+    e = _entry(_cls, 7)
+    kernel(t, table, hold, e[1])
+    s = e[0]
+    _time(s, t)
+    if n is not None:
+        _pool.append(e)
+    return s
+
+
+def position_one(kernel, t, table, hold, _pool=_POOLS["position"], _take=_take_position, _rc=_rc,
+                 _set=object.__setattr__, _entry=_position_entry):  # fmt: skip
+    """The :class:`PositionSample` at the checked time ``t`` [s]: ``kernel`` writes the ``(3, 3)``
+    block (position, velocity, acceleration; :func:`planner._kernels.eval_position_one`) of a
+    recycled entry, or of a fresh one (see the section's comment). The arrays are writable, as a
+    batch's."""
+    n = _FREE_X
+    if n is not None:
+        try:
+            e = _pool.popleft()
+        except IndexError:  # no entry yet, or another thread took the last one
+            e = None
+        if e is not None and not (
+                _rc(e[0]) == n[0] and _rc(e[2]) == n[2] and _rc(e[3]) == n[3] and _rc(e[4]) == n[4]
+                and _rc(e[1]) == n[1]):  # fmt: skip
+            if len(_pool) < POOL_SIZE - 1:  # still referenced: last in the queue, unless it was full
+                _pool.append(e)
+            e = _take(_pool, n)  # one more try, the next oldest
+        if e is not None:  # free: no one else can reach it until it is back in the queue
+            kernel(t, table, hold, e[1])
+            s = e[0]
+            _set(s, "time", t)
+            _pool.append(e)  # after s is bound: another thread now sees the sample held
+            return s
+    e = _entry()
+    kernel(t, table, hold, e[1])
+    s = e[0]
+    _set(s, "time", t)
+    if n is not None:
+        _pool.append(e)
+    return s
+
+
+_ONES: dict[str, Any] = {"orientation": orientation_one, "pose": pose_one, "pose-attitude": pose_attitude_one,
+         "position": position_one}  # fmt: skip
+_ATTITUDE = ("rotation", "angular_velocity", "angular_acceleration", "angular_velocity_body",
+             "angular_acceleration_body", "_block")  # fmt: skip
+_FIELDS = {
+    "orientation": _ATTITUDE,
+    "pose": (*_ATTITUDE, "position", "linear_velocity", "linear_acceleration"),
+    "pose-attitude": _ATTITUDE,
+    "position": ("position", "velocity", "acceleration"),
+}
+
+
+def _fill(t, table, hold, block) -> None:
+    """A stand-in kernel for the check: the whole block set to ``t``."""
+    block[...] = t
+
+
+def _recycling_is_sound(kind: str) -> bool:
+    """Check, on this interpreter, that ``kind``'s scalar path recycles a dropped sample, and never
+    rewrites a sample still held, nor one of whose arrays (or a view of one) is still held."""
+    one = _ONES[kind]
+    _POOLS[kind].clear()
+    try:
+        a = one(_fill, 1.0, None, False)
+        first = id(a)
+        del a
+        b = one(_fill, 2.0, None, False)
+        if id(b) != first:  # not recycling: safe, but the counts are not what this code expects
+            return False
+        del b
+        for name in _FIELDS[kind]:
+            for derived in (False, True):
+                b = one(_fill, 2.0, None, False)
+                arr = getattr(b, name)
+                held = arr[..., :1] if derived else arr
+                del arr
+                c = one(_fill, 3.0, None, False)  # b still held
+                if c is b or b.time != 2.0 or float(held.flat[0]) != 2.0:
+                    return False
+                del b, c
+                c = one(_fill, 4.0, None, False)  # b dropped, one of its arrays (or a view) held
+                if float(held.flat[0]) != 2.0:
+                    return False
+                del c, held
+        return True
+    finally:
+        _POOLS[kind].clear()
+
+
+def recycle_scalar_samples(enabled: bool = True) -> bool:
+    """Turn the recycling of scalar samples on (the default) or off; return whether it is on.
+
+    On, ``sample(t)`` at a float time rewrites a sample that nobody references any more instead of
+    building a new one (about 1 us less a call on this project's machine; see the section's comment in
+    this module). Off, every call builds a fresh sample. Recycling stays off where CPython's reference
+    counts are not available or not reliable (another interpreter, a free-threaded build), and where
+    the import-time check that a held sample or array is never rewritten fails.
+    """
+    global _FREE_O, _FREE_P, _FREE_A, _FREE_X
+    _FREE_O = _FREE_P = _FREE_A = _FREE_X = None
+    for pool in _POOLS.values():
+        pool.clear()
+    gil = getattr(sys, "_is_gil_enabled", lambda: True)()
+    if not (enabled and _rc is not None and gil):
+        return False
+    _FREE_O = _counts(_attitude_entry(OrientationSample, 7))
+    _FREE_P = _counts(_attitude_entry(PoseSample, 10))
+    _FREE_A = _counts(_attitude_entry(PoseSample, 7))
+    _FREE_X = _counts(_position_entry())
+    if all(_recycling_is_sound(kind) for kind in _ONES):
+        return True
+    _FREE_O = _FREE_P = _FREE_A = _FREE_X = None
+    return False
+
+
+recycle_scalar_samples()
