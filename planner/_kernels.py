@@ -286,15 +286,20 @@ def quat_batch(R, out):
 @_jit_inline
 def _quat_to_matrix(x, y, z, w, out, i):
     """out[i] (out: (n, 3, 3)) = the rotation matrix of the unit quaternion (x, y, z, w)."""
-    out[i, 0, 0] = 1.0 - 2.0 * (y * y + z * z)
-    out[i, 1, 1] = 1.0 - 2.0 * (x * x + z * z)
-    out[i, 2, 2] = 1.0 - 2.0 * (x * x + y * y)
-    out[i, 0, 1] = 2.0 * (x * y - z * w)
-    out[i, 1, 0] = 2.0 * (x * y + z * w)
-    out[i, 0, 2] = 2.0 * (x * z + y * w)
-    out[i, 2, 0] = 2.0 * (x * z - y * w)
-    out[i, 1, 2] = 2.0 * (y * z - x * w)
-    out[i, 2, 1] = 2.0 * (y * z + x * w)
+    m = _quat_entries(x, y, z, w)
+    for p in range(3):
+        for q in range(3):
+            out[i, p, q] = m[3 * p + q]
+
+
+@_jit_inline
+def _quat_entries(x, y, z, w):
+    """The rotation matrix of the unit quaternion (x, y, z, w) as a row-major 9-tuple."""
+    return (
+        1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w),
+        2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w),
+        2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y),
+    )  # fmt: skip
 
 
 @_jit
@@ -834,42 +839,109 @@ def segment_coefficients(dx, out):
 
 
 @_jit
-def segment_jacobians(dx, Jr, Jinv, cf):
-    """For each segment rotation vector dx (n-1, 3): Jr = J_r(dx) = I - a [x]x + b [x]x^2, Jinv =
-    J_r(dx)^-1 = I + [x]x / 2 + c [x]x^2 (n-1, 3, 3) and cf = (b, da, db) at |dx| (n-1, 3), in one pass
-    (what jr_batch, jr_inv_batch and segment_coefficients give one by one)."""
-    for j in range(dx.shape[0]):
-        x0, x1, x2 = dx[j, 0], dx[j, 1], dx[j, 2]
+def segments(M, table, dx, Jr, Jinv, cf):
+    """For the waypoints' validated rotation matrices M (n, 3, 3), in one pass: each re-orthonormalized
+    through its unit quaternion (as :func:`project_batch`) into its row of the spline's evaluation
+    table (columns 2-10, see :func:`spline_table`); dx_j = Log(R_j^T R_{j+1}) of the projected
+    matrices (n-1, 3) (the same bits as :func:`relative_logs` on them); Jr = J_r(dx) = I - a [x]x +
+    b [x]x^2, Jinv = J_r(dx)^-1 = I + [x]x / 2 + c [x]x^2 (n-1, 3, 3) and cf = (b, da, db) at |dx|
+    (n-1, 3) (what jr_batch, jr_inv_batch and segment_coefficients give one by one). The projected
+    matrices are written once, where they are kept: the table.
+
+    At and above the series threshold the trigonometric functions of theta = |dx_j| come from the
+    relative unit quaternion (x, y, z, w) = (v, w), w >= 0, instead of sin and cos calls: theta =
+    2 atan2(|v|, w), sin theta = 2 w |v| / r, 1 - cos theta = 2 |v|^2 / r (r = w^2 + |v|^2, 1 to
+    rounding; no cancellation) and cot(theta / 2) = w / |v| for c = 1 / theta^2 - cot(theta / 2) /
+    (2 theta). Below it, the series of :func:`coef_all` and :func:`coef_c`, as before."""
+    for j in range(M.shape[0]):
+        px, py, pz, pw = _quat_from_matrix(M, j)
+        r = _quat_entries(px, py, pz, pw)
+        for k in range(9):
+            table[j, 2 + k] = r[k]
+        if j == 0:
+            continue
+        i = j - 1  # segment i: R_i (table row i) to R_j
+        qx, qy, qz, qw = _quat_of(
+            _dot_cols(table, i, 0, 0), _dot_cols(table, i, 0, 1), _dot_cols(table, i, 0, 2),
+            _dot_cols(table, i, 1, 0), _dot_cols(table, i, 1, 1), _dot_cols(table, i, 1, 2),
+            _dot_cols(table, i, 2, 0), _dot_cols(table, i, 2, 1), _dot_cols(table, i, 2, 2),
+        )  # fmt: skip  # the entries of R_i^T R_j
+        # the log as _log_quat computes it (the same bits), keeping atan2 for the coefficients
+        n2 = qx * qx + qy * qy + qz * qz
+        n = math.sqrt(n2)
+        half = 0.0
+        if n < 1e-6:
+            u2 = n2 / (qw * qw)
+            f = (2.0 / qw) * (1.0 - u2 / 3.0 + u2 * u2 / 5.0)
+        else:
+            half = math.atan2(n, qw)
+            f = 2.0 * half / n
+        x0, x1, x2 = f * qx, f * qy, f * qz
+        dx[i, 0] = x0
+        dx[i, 1] = x1
+        dx[i, 2] = x2
         y = x0 * x0 + x1 * x1 + x2 * x2
-        _, a, b, da, db = coef_all(y)
-        c = coef_c(y)
-        cf[j, 0] = b
-        cf[j, 1] = da
-        cf[j, 2] = db
-        s00 = -(x1 * x1 + x2 * x2)  # [x]x^2 = x x^T - y I
-        s11 = -(x0 * x0 + x2 * x2)
-        s22 = -(x0 * x0 + x1 * x1)
-        s01 = x0 * x1
-        s02 = x0 * x2
-        s12 = x1 * x2
-        Jr[j, 0, 0] = 1.0 + b * s00
-        Jr[j, 1, 1] = 1.0 + b * s11
-        Jr[j, 2, 2] = 1.0 + b * s22
-        Jr[j, 0, 1] = b * s01 + a * x2
-        Jr[j, 1, 0] = b * s01 - a * x2
-        Jr[j, 0, 2] = b * s02 - a * x1
-        Jr[j, 2, 0] = b * s02 + a * x1
-        Jr[j, 1, 2] = b * s12 + a * x0
-        Jr[j, 2, 1] = b * s12 - a * x0
-        Jinv[j, 0, 0] = 1.0 + c * s00
-        Jinv[j, 1, 1] = 1.0 + c * s11
-        Jinv[j, 2, 2] = 1.0 + c * s22
-        Jinv[j, 0, 1] = c * s01 - 0.5 * x2
-        Jinv[j, 1, 0] = c * s01 + 0.5 * x2
-        Jinv[j, 0, 2] = c * s02 + 0.5 * x1
-        Jinv[j, 2, 0] = c * s02 - 0.5 * x1
-        Jinv[j, 1, 2] = c * s12 - 0.5 * x0
-        Jinv[j, 2, 1] = c * s12 + 0.5 * x0
+        if y < _Y_SERIES:  # theta < 1 rad; above it n = sin(theta / 2) > 1e-6, so half is set
+            _, a, b, da, db = coef_all(y)
+            c = coef_c(y)
+        else:
+            ir = 1.0 / (qw * qw + n2)
+            th = 2.0 * half
+            y = th * th
+            sn = 2.0 * qw * n * ir
+            omc = 2.0 * n2 * ir
+            tms = th - sn
+            iy = 1.0 / y
+            ith = th * iy
+            a = omc * iy
+            b = tms * iy * ith
+            da = (th * sn - 2.0 * omc) * (iy * iy)
+            db = (th * omc - 3.0 * tms) * (iy * iy * ith)
+            c = iy - qw / (2.0 * th * n)
+        cf[i, 0] = b
+        cf[i, 1] = da
+        cf[i, 2] = db
+        _put_jacobians(Jr, Jinv, i, x0, x1, x2, a, b, c)
+
+
+@_jit_inline
+def _dot_cols(table, i, p, q):
+    """(R_i^T R_{i+1})[p, q] for the rotations in table rows i and i + 1 (columns 2-10, row-major):
+    column p of R_i dotted with column q of R_{i+1}, summed as relative_logs sums."""
+    return (
+        table[i, 2 + p] * table[i + 1, 2 + q]
+        + table[i, 5 + p] * table[i + 1, 5 + q]
+        + table[i, 8 + p] * table[i + 1, 8 + q]
+    )
+
+
+@_jit_inline
+def _put_jacobians(Jr, Jinv, j, x0, x1, x2, a, b, c):
+    """Jr[j] = I - a [x]x + b [x]x^2 and Jinv[j] = I + [x]x / 2 + c [x]x^2 for x = (x0, x1, x2)."""
+    s00 = -(x1 * x1 + x2 * x2)  # [x]x^2 = x x^T - y I
+    s11 = -(x0 * x0 + x2 * x2)
+    s22 = -(x0 * x0 + x1 * x1)
+    s01 = x0 * x1
+    s02 = x0 * x2
+    s12 = x1 * x2
+    Jr[j, 0, 0] = 1.0 + b * s00
+    Jr[j, 1, 1] = 1.0 + b * s11
+    Jr[j, 2, 2] = 1.0 + b * s22
+    Jr[j, 0, 1] = b * s01 + a * x2
+    Jr[j, 1, 0] = b * s01 - a * x2
+    Jr[j, 0, 2] = b * s02 - a * x1
+    Jr[j, 2, 0] = b * s02 + a * x1
+    Jr[j, 1, 2] = b * s12 + a * x0
+    Jr[j, 2, 1] = b * s12 - a * x0
+    Jinv[j, 0, 0] = 1.0 + c * s00
+    Jinv[j, 1, 1] = 1.0 + c * s11
+    Jinv[j, 2, 2] = 1.0 + c * s22
+    Jinv[j, 0, 1] = c * s01 - 0.5 * x2
+    Jinv[j, 1, 0] = c * s01 + 0.5 * x2
+    Jinv[j, 0, 2] = c * s02 + 0.5 * x1
+    Jinv[j, 2, 0] = c * s02 - 0.5 * x1
+    Jinv[j, 1, 2] = c * s12 - 0.5 * x0
+    Jinv[j, 2, 1] = c * s12 + 0.5 * x0
 
 
 # modes of exact_system (bits)
@@ -1022,9 +1094,10 @@ def _row_terms(f, t1, t2, t3, t4):
 
 
 @_jit
-def spline_table(times, R, dx, h, W, Jr, Jinv, exact, table, wb, w):
+def spline_table(times, dx, h, W, Jr, Jinv, exact, table, wb, w):
     """The evaluation table (n, TABLE_WIDTH) of an orientation spline and its waypoint rates, in one
-    pass: rows ``t_j, h_j, R_j (9), dx_j, h_j v0_j, h_j v1_j`` (the last ``t_N, 0, R_N, 0``), where
+    pass: rows ``t_j, h_j, R_j (9), dx_j, h_j v0_j, h_j v1_j`` (the last ``t_N, 0, R_N, 0``; the
+    rotations ``R_j`` are already in place, written by :func:`segments`), where
     ``v0_j, v1_j`` are the chart rates ``x'`` at both ends of segment j: with ``exact``, W holds the body
     rates ``w_k`` and ``v0_j = w_j``, ``v1_j = J_r(dx_j)^-1 w_{j+1}``; otherwise W holds the chart
     rates ``xdot`` shared by consecutive charts (``v0_j = xdot_j``, ``v1_j = xdot_{j+1}``).
@@ -1036,9 +1109,6 @@ def spline_table(times, R, dx, h, W, Jr, Jinv, exact, table, wb, w):
     n = times.shape[0]
     for j in range(n):
         table[j, 0] = times[j]
-        for p in range(3):
-            for q in range(3):
-                table[j, 2 + 3 * p + q] = R[j, p, q]
         if j == n - 1:
             table[j, 1] = 0.0
             for c in range(11, TABLE_WIDTH):
@@ -1067,21 +1137,23 @@ def spline_table(times, R, dx, h, W, Jr, Jinv, exact, table, wb, w):
         wb[n - 1, p] = Jr[m, p, 0] * v0 + Jr[m, p, 1] * v1 + Jr[m, p, 2] * v2
     for k in range(n):
         for p in range(3):
-            w[k, p] = R[k, p, 0] * wb[k, 0] + R[k, p, 1] * wb[k, 1] + R[k, p, 2] * wb[k, 2]
+            c = 2 + 3 * p  # R_k[p, :] in the table
+            w[k, p] = table[k, c] * wb[k, 0] + table[k, c + 1] * wb[k, 1] + table[k, c + 2] * wb[k, 2]
 
 
 # ----------------------------------------------------------------------------------------------------
 # The kernels a first build and sample compile, for the one notice a cold cache gives
 # (planner._numba_cache.announce, called by the spline constructors); the compile times together as
 # measured with numba's compile events on an empty NUMBA_CACHE_DIR on the project's 2-core machine
-# (2026-12-15: 5.2 s for these 7 kernels, the first build and sample 5.7 s of CPU; before, 5.1 s for
-# 10 kernels).
+# (2026-12-15: 5.2 s for the 7 kernels of then, the first build and sample 5.7 s of CPU; before, 5.1 s
+# for 10 kernels). On 2026-12-24 ``segments`` replaced ``relative_logs`` and ``segment_jacobians``: the
+# group's cold warm-up took 10.6-15.4 s against 11.0-14.1 s before (alternated, 2 x 4 runs, a slower
+# and noisy machine), about the same.
 
 SPLINE_KERNELS = (
     rotation_check,
     project_batch,
-    relative_logs,
-    segment_jacobians,
+    segments,
     exact_system,
     spline_table,
     eval_spline,

@@ -358,9 +358,10 @@ def check_sample_times(t: Any, start: float, end: float, *, hold: bool = False) 
     return ta
 
 
-def _check_rotation_stack(m: np.ndarray, label) -> np.ndarray:
+def _check_rotation_stack(m: np.ndarray, label, project: bool = True) -> np.ndarray:
     """Validate (n, 3, 3) finite matrices as rotations; return them re-orthonormalized (through the
-    unit quaternion). ``label(i)`` names matrix ``i`` in messages."""
+    unit quaternion), or with ``project=False`` as given (C-contiguous float64: the caller projects).
+    ``label(i)`` names matrix ``i`` in messages."""
     m = np.ascontiguousarray(m, dtype=float)
     n = m.shape[0]
     bad = ~np.isfinite(m).all(axis=(1, 2))
@@ -383,6 +384,8 @@ def _check_rotation_stack(m: np.ndarray, label) -> np.ndarray:
         raise InputError(
             f"{label(i)} has det = {det[i]:.6g}: a reflection, not a rotation", item=_item(label, i)
         )
+    if not project:
+        return m
     out = np.empty_like(m)
     _k.project_batch(m, out)
     return out
@@ -393,9 +396,11 @@ def _item(label, i: int) -> str:
     return f"waypoint {i}" if name.endswith(f"[{i}]") else name
 
 
-def as_rotations(rotations: Any, name: str = "rotations") -> np.ndarray:
+def as_rotations(rotations: Any, name: str = "rotations", *, project: bool = True) -> np.ndarray:
     """``(n, 3, 3)`` rotation matrices from matrices or a scipy ``Rotation``, validated within
-    :data:`ROTATION_TOLERANCE` (orthonormal, det > 0, finite) and re-orthonormalized.
+    :data:`ROTATION_TOLERANCE` (orthonormal, det > 0, finite) and re-orthonormalized (with
+    ``project=False``: validated only, C-contiguous float64, possibly the caller's own array; for a
+    caller that projects them where it stores them, e.g. :func:`planner._kernels.segments`).
 
     Raises:
         InputError: a wrong shape, NaN/inf, a non-orthonormal matrix or a reflection, naming the waypoint
@@ -415,7 +420,7 @@ def as_rotations(rotations: Any, name: str = "rotations") -> np.ndarray:
             ) from None
         if m.ndim != 3 or m.shape[1:] != (3, 3):
             raise InputError(f"{name} must have shape (n, 3, 3), got {m.shape}", item=name)
-    return _check_rotation_stack(m, lambda i: f"{name}[{i}]")
+    return _check_rotation_stack(m, lambda i: f"{name}[{i}]", project)
 
 
 def as_rotation(value: Any, name: str) -> np.ndarray:

@@ -283,3 +283,35 @@ def test_bad_input(func, arg, match):
 def test_jr_dot_shape_mismatch():
     with pytest.raises(InputError, match="x and xdot must have the same shape"):
         so3.right_jacobian_dot(np.zeros(3), np.zeros((2, 3)))
+
+
+@pytest.mark.parametrize(
+    "theta",
+    [1e-6, 1e-3, 0.2, 0.7, THRESHOLD * (1 - 1e-12), THRESHOLD, THRESHOLD * (1 + 1e-12), 1.3, 2.2, 3.1,
+     math.pi - 1e-6, math.pi - 1e-9],
+)  # fmt: skip
+def test_segments_take_the_trigonometry_from_the_relative_quaternion(rng, theta):
+    """``segments`` (the build's one pass over the waypoints): the projected rotations in the table and
+    dx bit for bit as ``project_batch`` and ``relative_logs`` give them; the
+    coefficients (b, da, db), which above the series threshold come from the relative quaternion instead
+    of sin and cos calls, against 50-digit references at |dx|; J_r and its inverse against so3's."""
+    axes = rng.normal(size=(4, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    R0 = Rotation.random(4, random_state=int(rng.integers(1 << 31)))
+    R = np.concatenate([R0.as_matrix(), (R0 * Rotation.from_rotvec(theta * axes)).as_matrix()])
+    R = R.reshape(2, 4, 3, 3).transpose(1, 0, 2, 3)  # four pairs (R_0, R_0 Exp(theta axis))
+    for pair in R:
+        pair = np.ascontiguousarray(pair)
+        dx, dx_ref = np.empty((1, 3)), np.empty((1, 3))
+        Jr, Jinv, cf = np.empty((1, 3, 3)), np.empty((1, 3, 3)), np.empty((1, 3))
+        table, projected = np.empty((2, _kernels.TABLE_WIDTH)), np.empty((2, 3, 3))
+        _kernels.segments(pair, table, dx, Jr, Jinv, cf)
+        _kernels.project_batch(pair, projected)
+        np.testing.assert_array_equal(table[:, 2:11].reshape(2, 3, 3), projected)
+        _kernels.relative_logs(projected, dx_ref)
+        np.testing.assert_array_equal(dx, dx_ref)
+        angle = float(np.linalg.norm(dx))
+        assert abs(angle - theta) < 1e-9 * max(1.0, theta)
+        np.testing.assert_allclose(cf[0], _reference(angle)[2:5], rtol=5e-14, atol=0)
+        np.testing.assert_allclose(Jr[0], so3.right_jacobian(dx[0]), rtol=0, atol=1e-15)
+        np.testing.assert_allclose(Jinv[0], so3.right_jacobian_inverse(dx[0]), rtol=0, atol=2e-15)

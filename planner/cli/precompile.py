@@ -253,17 +253,23 @@ def _bare_package(name: str) -> None:
 
 def _warm_spline() -> None:
     """The demo's plan on the demo's own waypoint file, then a batch sample (as tracking samples the
-    reference): the exact spline kernels with the demo's types, through the constructors."""
+    reference), then a two-attitude trajectory: the exact spline kernels with the demo's types,
+    through the constructors."""
     import numpy as np
 
     from planner.cli.demo import demo_waypoints_path
     from planner.io.waypoints import load_waypoints
+
+    from planner.trajectories.orientation import AngleAxisTrajectory
 
     waypoints = load_waypoints(demo_waypoints_path())
     base = np.zeros(3) if waypoints.has_position else None
     reference = waypoints.to_trajectory(base_rotation=np.eye(3), base_position=base)
     t0, t1 = float(reference.times[0]), float(reference.times[-1])
     reference.sample(np.linspace(t0, t1, 7))
+    # the group's last kernel: the projection of single rotations (planner.checks.as_rotation), which
+    # the spline constructor does inside planner._kernels.segments instead
+    AngleAxisTrajectory(np.eye(3), np.eye(3), 1.0)
 
 
 def _warm_sampling() -> None:

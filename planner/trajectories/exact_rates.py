@@ -479,7 +479,7 @@ def solve_exact_rates(
             and its inverse ``(n-1, 3, 3)``; wb_start, wb_end: given body end rates ``(3,)`` [rad/s] or
             None (natural end); tol: relative residual accepted; max_iterations: linear solves allowed
             after the start; cf: ``(b, da, db)`` at ``|dx|`` ``(n-1, 3)``, computed when None
-            (:func:`planner._kernels.segment_jacobians` gives it with ``Jr`` and ``Jinv``).
+            (:func:`planner._kernels.segments` gives it with ``Jr`` and ``Jinv``).
 
     Raises:
         ConvergenceError: no strategy reached ``tol``; the message gives the smallest relative residual

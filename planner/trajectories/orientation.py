@@ -261,8 +261,8 @@ class OrientationSpline(TimeSpan):
             raise InputError(
                 "rotations must hold at least 2 waypoints, got a single Rotation", item="rotations"
             )
-        R = as_rotations(rotations)
-        n = R.shape[0]
+        M = as_rotations(rotations, project=False)  # projected below, into the evaluation table
+        n = M.shape[0]
         if n < 2:
             raise InputError(f"an OrientationSpline needs at least 2 waypoints, got {n}", item="rotations")
         t = np.ascontiguousarray(check_times(times, count=n, counted="rotations"))
@@ -276,19 +276,21 @@ class OrientationSpline(TimeSpan):
             )
 
         self._times = t
-        self._R = R
+        self._R: np.ndarray | None = None  # the projected rotations, copied out of the table on demand
         self._method = method
         h = np.ascontiguousarray(np.diff(t))
+        # the evaluation table (see planner._kernels.spline_table); its rotation columns first: the
+        # projected waypoints, written where they are kept (no (n, 3, 3) copy: fewer fresh pages)
+        self._table = table = np.empty((n, _k.TABLE_WIDTH))
         dx = np.empty((n - 1, 3))
-        _k.relative_logs(R, dx)
-        self._dx = dx
-        # body-frame end rates
-        wb_start = None if w_start is None else R[0].T @ w_start
-        wb_end = None if w_end is None else R[-1].T @ w_end
         Jr = np.empty((n - 1, 3, 3))
         Jinv = np.empty((n - 1, 3, 3))
         cf = np.empty((n - 1, 3))
-        _k.segment_jacobians(dx, Jr, Jinv, cf)
+        _k.segments(M, table, dx, Jr, Jinv, cf)  # R_j, dx_j = Log(R_j^T R_{j+1}), J_r(dx_j), its inverse
+        self._dx = dx
+        # body-frame end rates
+        wb_start = None if w_start is None else table[0, 2:11].reshape(3, 3).T @ w_start
+        wb_end = None if w_end is None else table[-1, 2:11].reshape(3, 3).T @ w_end
         if method == "linear":
             W = self._solve_linear(dx, h, Jinv, wb_start, wb_end)  # the chart rates xdot
             self.iterations = 0
@@ -298,13 +300,14 @@ class OrientationSpline(TimeSpan):
             sol = solve_exact_rates(dx, h, Jr, Jinv, wb_start, wb_end, tol, int(max_iterations), cf)
             W, self.iterations, self.residual = sol.rates, sol.iterations, sol.residual
             self.solver = sol.strategy
-        # the evaluation table and the true body and world rates at each waypoint (right limit: the
-        # segment starting there; the last one: left limit), in one pass
-        self._table = np.empty((n, _k.TABLE_WIDTH))
-        self._wb = np.empty((n, 3))
+        # the rest of the table and the true body and world rates at each waypoint (right limit: the
+        # segment starting there; the last one: left limit), in one pass; the body rates overwrite the
+        # solved rates W in place (the same values but the last row; W is not needed after)
+        W = np.ascontiguousarray(W)
+        self._wb = W
         self._w = np.empty((n, 3))
         exact = method == "exact"
-        _k.spline_table(t, R, dx, h, np.ascontiguousarray(W), Jr, Jinv, exact, self._table, self._wb, self._w)
+        _k.spline_table(t, dx, h, W, Jr, Jinv, exact, table, W, self._w)
         self._span = (float(t[0]), float(t[-1]))
         self._hold = self._extrapolate == "hold"
 
@@ -415,6 +418,8 @@ class OrientationSpline(TimeSpan):
     @property
     def rotations(self) -> np.ndarray:
         """Waypoint rotation matrices ``(n, 3, 3)`` as used (re-orthonormalized; read-only)."""
+        if self._R is None:  # a copy of the table's rotation columns, made once
+            self._R = np.ascontiguousarray(self._table[:, 2:11]).reshape(-1, 3, 3)
         return _readonly(self._R)
 
     @property
@@ -515,7 +520,11 @@ class AngleAxisTrajectory(TimeSpan):
         self._T = T
         self._times = np.array([t0, t0 + T])
         dx = np.empty((1, 3))
-        _k.relative_logs(self._R, dx)
+        # Log(R0^T Rf) through the spline's kernel (one compiled kernel less; the table and the
+        # Jacobians are unused; R0 and Rf are projected already: projecting again moves them by
+        # rounding at most)
+        _k.segments(self._R, np.empty((2, _k.TABLE_WIDTH)), dx, np.empty((1, 3, 3)), np.empty((1, 3, 3)),
+                    np.empty((1, 3)))  # fmt: skip
         self._dx = dx[0]
         self._dx_world = R0 @ self._dx
 
