@@ -259,7 +259,6 @@ def _warm_spline() -> None:
 
     from planner.cli.demo import demo_waypoints_path
     from planner.io.waypoints import load_waypoints
-
     from planner.trajectories.orientation import AngleAxisTrajectory
 
     waypoints = load_waypoints(demo_waypoints_path())
