@@ -239,7 +239,8 @@ class _Budget:
         self.left = max_iterations
         self.used = 0
         self.best_rel = math.inf
-        self.best_W = np.zeros((n, 3))
+        self.n = n
+        self._best_W: np.ndarray | None = None  # allocated at the first point kept (a fresh (n, 3) array)
 
     ceiling: int | None = None  # a strategy's own share: spend() refuses beyond it (see share())
 
@@ -260,13 +261,28 @@ class _Budget:
         return self.left > 0 and (self.ceiling is None or self.used < self.ceiling)
 
     def note(self, system: _System, W: np.ndarray, rel: float) -> None:
+        """Keep W (a copy) if its relative residual ``rel`` is the best met."""
         if rel < self.best_rel:
             self.best_rel = rel
-            self.best_W[:] = W
+            if self._best_W is None:
+                self._best_W = np.empty((self.n, 3))
+            self._best_W[:] = W
+
+    def reached(self, rel: float) -> None:
+        """Record ``rel`` as met without keeping its point (the caller returns it as the solution)."""
+        self.best_rel = min(self.best_rel, rel)
+
+    @property
+    def best_W(self) -> np.ndarray:
+        """The best point kept (zeros if none was)."""
+        if self._best_W is None:
+            self._best_W = np.zeros((self.n, 3))
+        return self._best_W
 
 
-def _newton(system, W, s, tol, budget, max_steps, memory=None) -> tuple[float, bool]:
-    """Damped Newton on F_s from W (in place); returns (relative residual, converged).
+def _newton(system, W, s, tol, budget, max_steps, memory=None, spare=None) -> tuple[float, bool]:
+    """Damped Newton on F_s from W (in place); returns (relative residual, converged). ``spare``: an
+    (n, 3) buffer it may use for its steps (else it allocates one).
 
     The line search is non-monotone (Grippo, Lampariello, Lucidi 1986): a step is accepted when it
     decreases the relative residual below the largest of the last ``NONMONOTONE_MEMORY`` ones, so the
@@ -276,14 +292,16 @@ def _newton(system, W, s, tol, budget, max_steps, memory=None) -> tuple[float, b
     """
     memory = NONMONOTONE_MEMORY if memory is None else memory
     rel = system.evaluate(W, s)
-    if s == 1.0:
-        budget.note(system, W, rel)
     history = [rel]
-    step = np.empty_like(W)
+    step = np.empty_like(W) if spare is None else spare
     cur, trial = W, np.empty_like(W)  # the current point and the trial (swapped on acceptance)
+    # the best point at s = 1 is kept for the other strategies lazily: a copy only of a point about
+    # to be lost (its buffer becomes the next trial) for a worse one, and of the last if unconverged
+    converged = False
     try:
         for _ in range(max_steps):
             if rel <= tol:
+                converged = True
                 return rel, True
             if not (math.isfinite(rel) and budget.spend()):
                 return rel, False
@@ -311,15 +329,21 @@ def _newton(system, W, s, tol, budget, max_steps, memory=None) -> tuple[float, b
             if not rel_new < ref:
                 system.evaluate(cur, s)
                 return rel, False
+            if s == 1.0 and rel_new >= rel:  # a non-monotone step: cur may be the best point met
+                budget.note(system, cur, rel)
             cur, trial = trial, cur
             if last and rel_new > tol:  # the prediction failed: the step from here needs the factors
                 system.evaluate(cur, s)
             rel = rel_new
             history.append(rel)
-            if s == 1.0:
-                budget.note(system, cur, rel)
-        return rel, rel <= tol
+        converged = rel <= tol
+        return rel, converged
     finally:
+        if s == 1.0:
+            if converged:
+                budget.reached(rel)
+            else:
+                budget.note(system, cur, rel)
         if cur is not W:  # the result in the caller's array
             W[:] = cur
 
@@ -469,6 +493,18 @@ def _dogleg_point(su_n, su_c, g, radius) -> np.ndarray:
     return su_c + t * d
 
 
+def _linear_start(system: _System, W: np.ndarray, buffer: np.ndarray) -> np.ndarray:
+    """W = the solution of the linear part: one Newton step from W = 0, where q and dq/dW vanish (so
+    the system at s = 0 is the same, and skips computing them); W = 0 if that step is not finite.
+    ``buffer`` (n, 3) goes to the system as its next step array; returns the array freed in its place."""
+    W[:] = 0.0
+    system.evaluate(W, 0.0)
+    step, ok = system.take_step(buffer)
+    if ok:
+        W += step
+    return step
+
+
 def solve_exact_rates(
     dx, h, Jr, Jinv, wb_start, wb_end, tol: float, max_iterations: int, cf=None
 ) -> ExactRates:
@@ -487,21 +523,15 @@ def solve_exact_rates(
     """
     system = _System(dx, h, Jr, Jinv, wb_start, wb_end, cf)
     n = system.n
-    W = np.zeros((n, 3))
-    step = np.empty((n, 3))
-    # the start: the solution of the linear part, one Newton step from W = 0, where q and dq/dW vanish
-    # (so the system at s = 0 is the same, and skips computing them)
-    system.evaluate(W, 0.0)
-    if system.newton_step(step):
-        W += step
-    linear = W.copy()
+    W = np.empty((n, 3))
+    spare = _linear_start(system, W, np.empty((n, 3)))
     budget = _Budget(max_iterations, n)
     tried = ["Newton"]
-    if _newton(system, W, 1.0, tol, budget, NEWTON_STEPS)[1]:
+    if _newton(system, W, 1.0, tol, budget, NEWTON_STEPS, spare=spare)[1]:
         return ExactRates(W, budget.used, budget.best_rel, "newton")
     if budget.left > 0:
         tried.append("continuation in the quadratic term")
-        W[:] = linear
+        _linear_start(system, W, np.empty((n, 3)))  # again rather than kept: Newton alone usually ends it
         budget.share(int(CONTINUATION_SHARE * max_iterations))
         if _continuation(system, W, tol, budget) and system.evaluate(W, 1.0, False) <= tol:
             return ExactRates(W, budget.used, system.evaluate(W, 1.0, False), "continuation")
