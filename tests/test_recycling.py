@@ -128,17 +128,17 @@ def test_anything_still_held_keeps_its_values(kind, seed):
             np.testing.assert_array_equal(np.asarray(held), before, err_msg=f"{how} of {name}")
     s = traj.sample(1.25)
     expected = _values(s, fields)
-    if kind == "position":
-        other = copy.copy(s)  # a shallow copy shares the arrays
-    else:  # a pose built from the sample shares its arrays (attitude fields, and the position's)
-        other = samples_module.PoseSample.from_orientation(
+    others = [copy.copy(s)]  # a shallow copy shares the arrays
+    if kind != "position":  # so does a pose built from the sample (attitude fields, and the position's)
+        others.append(samples_module.PoseSample.from_orientation(
             s, getattr(s, "position", None), getattr(s, "linear_velocity", None),
             getattr(s, "linear_acceleration", None),
-        )  # fmt: skip
+        ))  # fmt: skip
     del s
     for _ in range(2 * samples_module.POOL_SIZE + 1):
         traj.sample(float(rng.uniform(0.0, 4.0)))
-    _assert_values(other, expected, "an object sharing the sample's arrays")
+    for other in others:
+        _assert_values(other, expected, f"a {type(other).__name__} sharing the sample's arrays")
 
 
 @pytest.mark.parametrize("kind", ["orientation", "pose", "pose-attitude", "position"])

@@ -128,6 +128,16 @@ class OrientationSample:
         """The same unit quaternion in ``(w, x, y, z)`` order."""
         return np.roll(self.quaternion, 1, axis=-1)
 
+    def __reduce__(self) -> tuple:
+        """Copies and pickles rebuild the sample from its fields (``copy.copy`` shares the arrays,
+        ``copy.deepcopy`` and pickle copy them); the read-only ``__setattr__`` would refuse the
+        default slot-by-slot state."""
+        return (type(self), self._fields())
+
+    def _fields(self) -> tuple:
+        return (self.time, self.rotation, self.angular_velocity, self.angular_acceleration,
+                self.angular_velocity_body, self.angular_acceleration_body)  # fmt: skip
+
     def __len__(self) -> int:
         if np.ndim(self.time) == 0:
             raise TypeError("a sample at a scalar time is not batched; it has no len()")
@@ -204,6 +214,9 @@ class PoseSample(OrientationSample):
             linear_velocity,
             linear_acceleration,
         )
+
+    def _fields(self) -> tuple:
+        return (*super()._fields(), self.position, self.linear_velocity, self.linear_acceleration)
 
     @property
     def has_position(self) -> bool:
