@@ -231,14 +231,17 @@ def test_recycled_arrays_are_read_only(kind):
             getattr(s, name)[0] = 0.0
 
 
-def test_the_import_time_check_rejects_counts_that_would_rewrite_a_held_sample(monkeypatch):
+def test_the_import_time_check_rejects_counts_that_would_rewrite_a_held_sample():
     """The soundness check fails, and recycling stays off, when the expected counts are one too high
     (as if a reference held by a caller were the entry's own): the case the check exists for."""
     assert recycle_scalar_samples(True)
-    free = samples_module._FREE_O
-    monkeypatch.setattr(samples_module, "_FREE_O", tuple(c + 1 for c in free))
-    assert not samples_module._recycling_is_sound("orientation")
-    monkeypatch.setattr(samples_module, "_FREE_O", tuple(c - 1 for c in free))
-    assert not samples_module._recycling_is_sound("orientation")  # never recycles: reported as unsound
-    monkeypatch.setattr(samples_module, "_FREE_O", free)
+    cell = samples_module._FREE["orientation"]
+    free = cell[0]
+    try:
+        cell[0] = tuple(c + 1 for c in free)
+        assert not samples_module._recycling_is_sound("orientation")
+        cell[0] = tuple(c - 1 for c in free)
+        assert not samples_module._recycling_is_sound("orientation")  # never recycles: reported as unsound
+    finally:
+        cell[0] = free
     assert samples_module._recycling_is_sound("orientation")

@@ -389,11 +389,9 @@ def _counts(e: tuple) -> tuple:
 
 _KINDS = ("orientation", "pose", "pose-attitude", "position")
 _POOLS: dict[str, deque] = {kind: deque(maxlen=POOL_SIZE) for kind in _KINDS}
-# each kind's counts of a free entry (see _counts); None: recycling off (recycle_scalar_samples sets them)
-_FREE_O: tuple | None = None
-_FREE_P: tuple | None = None
-_FREE_A: tuple | None = None
-_FREE_X: tuple | None = None
+# each kind's counts of a free entry (see _counts), in a one-item list the hot paths hold; None:
+# recycling off (recycle_scalar_samples sets them)
+_FREE: dict[str, list] = {kind: [None] for kind in _KINDS}
 
 
 def _take_attitude(pool: deque, n: tuple, _rc: Any = _rc) -> tuple | None:
@@ -448,46 +446,62 @@ def _take_position(pool: deque, n: tuple, _rc: Any = _rc) -> tuple | None:
     return None
 
 
-def orientation_one(kernel, t, table, hold, _pool=_POOLS["orientation"], _take=_take_attitude, _rc=_rc,
-                    _time=_set_time, _quat=_set_quaternion, _entry=_attitude_entry):  # fmt: skip
-    """The :class:`OrientationSample` at the checked time ``t`` [s] (a float): ``kernel(t, table, hold,
-    block)`` (:func:`planner._kernels.eval_one`) writes the ``(7, 3)`` block (rows 0-2 the rotation,
-    3 omega, 4 omegadot, 5-6 their body versions) of a recycled entry, or of a fresh one when the two
-    oldest entries are still referenced (see the section's comment). The arrays are read-only."""
-    n = _FREE_O
-    if n is not None:
-        try:
-            e = _pool.popleft()
-        except IndexError:  # no entry yet, or another thread took the last one
-            e = None
-        if e is not None and not (
-                _rc(e[0]) == n[0] and _rc(e[3]) == n[3] and _rc(e[4]) == n[4] and _rc(e[5]) == n[5]
-                and _rc(e[2]) == n[2] and _rc(e[1]) == n[1]):  # fmt: skip
-            if len(_pool) < POOL_SIZE - 1:  # still referenced: last in the queue, unless it was full
-                _pool.append(e)
-            e = _take(_pool, n)  # one more try, the next oldest
-        if e is not None:  # free: no one else can reach it until it is back in the queue
-            kernel(t, table, hold, e[1])
-            s = e[0]
-            _time(s, t)
-            _quat(s, None)
-            _pool.append(e)  # after s is bound: another thread now sees the sample held
-            return s
-    e = _entry()
-    kernel(t, table, hold, e[1])
-    s = e[0]
-    _time(s, t)
-    if n is not None:
-        _pool.append(e)
-    return s
+def _attitude_one(kind: str, cls: type) -> Any:
+    """The scalar path of an attitude kind over a ``(7, 3)`` block: ``orientation`` (an
+    :class:`OrientationSample`) or ``pose-attitude`` (a :class:`PoseSample` without position)."""
+
+    def one(kernel, t, table, hold, _pool=_POOLS[kind], _free=_FREE[kind], _take=_take_attitude, _rc=_rc,
+            _time=_set_time, _quat=_set_quaternion, _entry=_attitude_entry, _cls=cls):  # fmt: skip
+        n = _free[0]
+        if n is not None:
+            try:
+                e = _pool.popleft()
+            except IndexError:  # no entry yet, or another thread took the last one
+                e = None
+            if e is not None and not (
+                    _rc(e[0]) == n[0] and _rc(e[3]) == n[3] and _rc(e[4]) == n[4] and _rc(e[5]) == n[5]
+                    and _rc(e[2]) == n[2] and _rc(e[1]) == n[1]):  # fmt: skip
+                if len(_pool) < POOL_SIZE - 1:  # still referenced: last in the queue, unless it was full
+                    _pool.append(e)
+                e = _take(_pool, n)  # one more try, the next oldest
+            if e is not None:  # free: no one else can reach it until it is back in the queue
+                kernel(t, table, hold, e[1])
+                s = e[0]
+                _time(s, t)
+                _quat(s, None)
+                _pool.append(e)  # after s is bound: another thread now sees the sample held
+                return s
+        e = _entry(_cls, 7)
+        kernel(t, table, hold, e[1])
+        s = e[0]
+        _time(s, t)
+        if n is not None:
+            _pool.append(e)
+        return s
+
+    return one
 
 
-def pose_one(kernel, t, table, hold, _pool=_POOLS["pose"], _take=_take_pose, _rc=_rc, _time=_set_time,
-             _quat=_set_quaternion, _entry=_attitude_entry, _cls=PoseSample):  # fmt: skip
+orientation_one = _attitude_one("orientation", OrientationSample)
+orientation_one.__name__ = orientation_one.__qualname__ = "orientation_one"
+orientation_one.__doc__ = """``orientation_one(kernel, t, table, hold)``: the :class:`OrientationSample` at
+    the checked time ``t`` [s] (a float): ``kernel(t, table, hold, block)``
+    (:func:`planner._kernels.eval_one`) writes the ``(7, 3)`` block (rows 0-2 the rotation, 3 omega, 4
+    omegadot, 5-6 their body versions) of a recycled entry, or of a fresh one when the two oldest
+    entries are still referenced (see the section's comment). The arrays are read-only."""
+pose_attitude_one = _attitude_one("pose-attitude", PoseSample)
+pose_attitude_one.__name__ = pose_attitude_one.__qualname__ = "pose_attitude_one"
+pose_attitude_one.__doc__ = """``pose_attitude_one(kernel, t, table, hold)``: the :class:`PoseSample` of an
+    orientation-only pose (position fields None) at the checked time ``t`` [s]: as
+    :func:`orientation_one`."""
+
+
+def pose_one(kernel, t, table, hold, _pool=_POOLS["pose"], _free=_FREE["pose"], _take=_take_pose, _rc=_rc,
+             _time=_set_time, _quat=_set_quaternion, _entry=_attitude_entry, _cls=PoseSample):  # fmt: skip
     """The :class:`PoseSample` at the checked time ``t`` [s] from one pose table (orientation and
     position on the same knots): as :func:`orientation_one` with a ``(10, 3)`` block, rows 7-9 the
     position, velocity and acceleration."""
-    n = _FREE_P
+    n = _free[0]
     if n is not None:
         try:
             e = _pool.popleft()
@@ -516,46 +530,13 @@ def pose_one(kernel, t, table, hold, _pool=_POOLS["pose"], _take=_take_pose, _rc
     return s
 
 
-def pose_attitude_one(kernel, t, table, hold, _pool=_POOLS["pose-attitude"], _take=_take_attitude,
-                      _rc=_rc, _time=_set_time, _quat=_set_quaternion, _entry=_attitude_entry,
-                      _cls=PoseSample):  # fmt: skip
-    """The :class:`PoseSample` of an orientation-only pose (position fields None) at the checked
-    time ``t`` [s]: as :func:`orientation_one`."""
-    n = _FREE_A
-    if n is not None:
-        try:
-            e = _pool.popleft()
-        except IndexError:  # no entry yet, or another thread took the last one
-            e = None
-        if e is not None and not (
-                _rc(e[0]) == n[0] and _rc(e[3]) == n[3] and _rc(e[4]) == n[4] and _rc(e[5]) == n[5]
-                and _rc(e[2]) == n[2] and _rc(e[1]) == n[1]):  # fmt: skip
-            if len(_pool) < POOL_SIZE - 1:  # still referenced: last in the queue, unless it was full
-                _pool.append(e)
-            e = _take(_pool, n)  # one more try, the next oldest
-        if e is not None:  # free: no one else can reach it until it is back in the queue
-            kernel(t, table, hold, e[1])
-            s = e[0]
-            _time(s, t)
-            _quat(s, None)
-            _pool.append(e)  # after s is bound: another thread now sees the sample held
-            return s
-    e = _entry(_cls, 7)
-    kernel(t, table, hold, e[1])
-    s = e[0]
-    _time(s, t)
-    if n is not None:
-        _pool.append(e)
-    return s
-
-
-def position_one(kernel, t, table, hold, _pool=_POOLS["position"], _take=_take_position, _rc=_rc,
-                 _set=object.__setattr__, _entry=_position_entry):  # fmt: skip
+def position_one(kernel, t, table, hold, _pool=_POOLS["position"], _free=_FREE["position"],
+                 _take=_take_position, _rc=_rc, _set=object.__setattr__, _entry=_position_entry):  # fmt: skip
     """The :class:`PositionSample` at the checked time ``t`` [s]: ``kernel`` writes the ``(3, 3)``
     block (position, velocity, acceleration; :func:`planner._kernels.eval_position_one`) of a
     recycled entry, or of a fresh one (see the section's comment). The arrays are writable, as a
     batch's."""
-    n = _FREE_X
+    n = _free[0]
     if n is not None:
         try:
             e = _pool.popleft()
@@ -640,20 +621,21 @@ def recycle_scalar_samples(enabled: bool = True) -> bool:
     counts are not available or not reliable (another interpreter, a free-threaded build), and where
     the import-time check that a held sample or array is never rewritten fails.
     """
-    global _FREE_O, _FREE_P, _FREE_A, _FREE_X
-    _FREE_O = _FREE_P = _FREE_A = _FREE_X = None
+    for cell in _FREE.values():
+        cell[0] = None
     for pool in _POOLS.values():
         pool.clear()
     gil = getattr(sys, "_is_gil_enabled", lambda: True)()
     if not (enabled and _rc is not None and gil):
         return False
-    _FREE_O = _counts(_attitude_entry(OrientationSample, 7))
-    _FREE_P = _counts(_attitude_entry(PoseSample, 10))
-    _FREE_A = _counts(_attitude_entry(PoseSample, 7))
-    _FREE_X = _counts(_position_entry())
+    _FREE["orientation"][0] = _counts(_attitude_entry(OrientationSample, 7))
+    _FREE["pose"][0] = _counts(_attitude_entry(PoseSample, 10))
+    _FREE["pose-attitude"][0] = _counts(_attitude_entry(PoseSample, 7))
+    _FREE["position"][0] = _counts(_position_entry())
     if all(_recycling_is_sound(kind) for kind in _ONES):
         return True
-    _FREE_O = _FREE_P = _FREE_A = _FREE_X = None
+    for cell in _FREE.values():
+        cell[0] = None
     return False
 
 
