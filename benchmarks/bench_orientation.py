@@ -83,9 +83,10 @@ def best_wall(fn, repeat: int) -> float:
 
 
 def critical_path(kernel, tq, head, outs, workers: int) -> float:
-    """Run ``kernel`` over ``workers`` chunks in threads as ``planner.trajectories._sampling.run_chunked``
-    does, and return the largest thread CPU time [s]: the wall time of the split when every thread has a
-    core of its own (on a shared machine the wall clock also counts other processes' turns)."""
+    """Run ``kernel`` over ``workers`` even chunks in threads (what the chunks of
+    ``planner.trajectories._sampling.run_chunked`` amount to when every thread has a core of its own),
+    and return the largest thread CPU time [s]: the wall time of the split on free cores (on a shared
+    machine the wall clock also counts other processes' turns)."""
     m = tq.shape[0]
     bounds = [m * k // workers for k in range(workers + 1)]
     spent = [0.0] * workers

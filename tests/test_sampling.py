@@ -107,6 +107,31 @@ def test_threads_give_the_same_bits_as_one(rng, sort):
     assert np.array_equal(p1.position, p2.position) and np.array_equal(p1.acceleration, p2.acceleration)
 
 
+def test_chunks_cover_the_batch_once_and_go_to_the_free_thread():
+    """run_chunked cuts a batch into chunks that the threads take as they finish: every row once, and a
+    thread slowed down (here the calling thread, sleeping in its first chunk) takes fewer of them."""
+    import threading
+    import time
+
+    m = 8 * _sampling.MIN_CHUNK
+    seen: list[tuple[int, int, int]] = []
+    caller = threading.get_ident()
+
+    def kernel(tq, lo, out):
+        if threading.get_ident() == caller and not any(who == caller for who, _, _ in seen):
+            time.sleep(0.5)  # releases the GIL, as the compiled kernels do
+        seen.append((threading.get_ident(), lo, lo + tq.shape[0]))
+        out[lo : lo + tq.shape[0]] += 1.0
+
+    out = np.zeros(m)
+    _sampling.run_chunked(kernel, np.arange(float(m)), (), (out,), 2)
+    np.testing.assert_array_equal(out, 1.0)  # every row written exactly once
+    assert len(seen) == 2 * _sampling.CHUNKS_PER_WORKER
+    assert sorted(hi - lo for _, lo, hi in seen)[0] >= _sampling.MIN_CHUNK // 2
+    mine = sum(1 for who, _, _ in seen if who == caller)
+    assert mine < len(seen) // 2, f"the slowed thread took {mine} of {len(seen)} chunks"
+
+
 def test_out_buffers_are_filled_and_reused(rng):
     sp, ps = _random_spline(rng)
     tq = np.sort(rng.uniform(sp.start_time, sp.end_time, 1000))

@@ -19,9 +19,11 @@ import numpy as np
 
 from planner.errors import InputError
 
-__all__ = ["MIN_CHUNK", "check_out", "default_workers", "run_chunked"]
+__all__ = ["CHUNKS_PER_WORKER", "MIN_CHUNK", "check_out", "default_workers", "run_chunked"]
 
 MIN_CHUNK = 50_000
+#: a batch on several threads is cut into up to this many chunks per thread (see run_chunked)
+CHUNKS_PER_WORKER = 4
 """Fewest samples per thread: below it a thread's start-up (~0.1 ms) outweighs the work it saves."""
 
 
@@ -80,27 +82,36 @@ def check_out(out: Any, m: int, names: Sequence[str], shapes: Sequence[tuple[int
 def run_chunked(
     kernel: Callable[..., None], tq: np.ndarray, head: tuple, outs: Sequence[Any], workers: int
 ) -> None:
-    """``kernel(tq[lo:hi], *head, lo, *outs)`` over ``workers`` contiguous chunks, one thread each (the
-    calling thread takes the first; ``outs``: the output arrays and any trailing arguments). The kernel
-    must release the GIL (``nogil=True``)."""
+    """``kernel(tq[lo:hi], *head, lo, *outs)`` over contiguous chunks on ``workers`` threads (the
+    calling thread is one of them; ``outs``: the output arrays and any trailing arguments). The kernel
+    must release the GIL (``nogil=True``).
+
+    The batch is cut into up to :data:`CHUNKS_PER_WORKER` chunks per thread (each at least
+    :data:`MIN_CHUNK` / 2 samples), which the threads take in turn as they finish: where another
+    process holds one core for a while, the thread on the free core takes more of the batch, instead of
+    the slower one setting the wall time of an even split. Each sample is computed alone, so the
+    result is the same bits however the chunks fall."""
     m = tq.shape[0]
     if workers <= 1 or m < 2:
         kernel(tq, *head, 0, *outs)
         return
-    bounds = [m * k // workers for k in range(workers + 1)]
+    chunks = max(workers, min(CHUNKS_PER_WORKER * workers, m // (MIN_CHUNK // 2)))
+    bounds = [m * k // chunks for k in range(chunks + 1)]
+    order = iter(range(chunks))  # next() on it is atomic under the GIL: each chunk goes to one thread
     errors: list[BaseException] = []
 
-    def part(k: int) -> None:
+    def part() -> None:
         try:
-            lo, hi = bounds[k], bounds[k + 1]
-            kernel(tq[lo:hi], *head, lo, *outs)
+            for k in order:
+                lo, hi = bounds[k], bounds[k + 1]
+                kernel(tq[lo:hi], *head, lo, *outs)
         except BaseException as e:  # re-raised in the caller below
             errors.append(e)
 
-    threads = [threading.Thread(target=part, args=(k,), daemon=True) for k in range(1, workers)]
+    threads = [threading.Thread(target=part, daemon=True) for _ in range(1, workers)]
     for th in threads:
         th.start()
-    part(0)
+    part()
     for th in threads:
         th.join()
     if errors:
