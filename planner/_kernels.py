@@ -258,14 +258,20 @@ def _quat_of(r00, r01, r02, r10, r11, r12, r20, r21, r22):
 @_jit_inline
 def _log_quat(x, y, z, w):
     """Rotation vector of the unit quaternion (x, y, z, w), norm 2 atan2(|v|, w)."""
-    n2 = x * x + y * y + z * z
+    s, _, _ = _log_factor(x * x + y * y + z * z, w)
+    return s * x, s * y, s * z
+
+
+@_jit_inline
+def _log_factor(n2, w):
+    """(s, |v|, atan2(|v|, w)) for a unit quaternion with |v|^2 = n2: its rotation vector is s v
+    (below |v| = 1e-6 by the series, where the angle returned is 0, unused)."""
     n = math.sqrt(n2)
     if n < 1e-6:
         u2 = n2 / (w * w)
-        s = (2.0 / w) * (1.0 - u2 / 3.0 + u2 * u2 / 5.0)
-    else:
-        s = 2.0 * math.atan2(n, w) / n
-    return s * x, s * y, s * z
+        return (2.0 / w) * (1.0 - u2 / 3.0 + u2 * u2 / 5.0), n, 0.0
+    half = math.atan2(n, w)
+    return 2.0 * half / n, n, half
 
 
 @_jit
@@ -866,16 +872,8 @@ def segments(M, table, dx, Jr, Jinv, cf):
             _dot_cols(table, i, 1, 0), _dot_cols(table, i, 1, 1), _dot_cols(table, i, 1, 2),
             _dot_cols(table, i, 2, 0), _dot_cols(table, i, 2, 1), _dot_cols(table, i, 2, 2),
         )  # fmt: skip  # the entries of R_i^T R_j
-        # the log as _log_quat computes it (the same bits), keeping atan2 for the coefficients
         n2 = qx * qx + qy * qy + qz * qz
-        n = math.sqrt(n2)
-        half = 0.0
-        if n < 1e-6:
-            u2 = n2 / (qw * qw)
-            f = (2.0 / qw) * (1.0 - u2 / 3.0 + u2 * u2 / 5.0)
-        else:
-            half = math.atan2(n, qw)
-            f = 2.0 * half / n
+        f, n, half = _log_factor(n2, qw)  # the log as _log_quat computes it, keeping atan2's angle
         x0, x1, x2 = f * qx, f * qy, f * qz
         dx[i, 0] = x0
         dx[i, 1] = x1

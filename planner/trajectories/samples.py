@@ -329,9 +329,9 @@ def position_sample_fast(
 # The entries wait in a queue, each put back last once handed out, and the two oldest are tried: a
 # loop's previous sample, still held while it asks for the next, is among the newest. An entry leaves
 # the queue before its counts are read and returns only once the sample is bound in the call (so that
-# it reads as held): two threads never take the same entry. An entry still
-# held when it comes first in a full queue has been kept for at least POOL_SIZE - 1 calls: it is left
-# to its holder (dropped from the queue) so that it does not push a free entry out.
+# it reads as held): two threads never take the same entry. An entry still held when it comes first
+# in a full queue has been kept for at least POOL_SIZE - 1 calls: it is left to its holder (dropped
+# from the queue) so that it does not push a free entry out.
 #
 # The counts are CPython's (``sys.getrefcount``); where they cannot be trusted (another interpreter, a
 # free-threaded build) or the import-time check below fails, every call builds a fresh sample, as
@@ -395,10 +395,12 @@ _FREE: dict[str, list] = {kind: [None] for kind in _KINDS}
 
 
 def _take_attitude(pool: deque, n: tuple, _rc: Any = _rc) -> tuple | None:
-    """The oldest entry of an attitude kind (sample, block, its
-    read-only view, R, omega, omegadot) if it is free (see the
-    section's comment), out of the queue (the caller puts it back once it holds the sample), else None
-    (the entry back in the queue, last, unless the queue is full)."""
+    """The oldest entry of an attitude kind (sample, block, its read-only view, R, omega, omegadot) if
+    it is free (see the section's comment), out of the queue (the caller puts it back once it holds
+    the sample); else None, the entry put back last unless the queue was full (then it is left to its
+    holder). The hot paths' second try; their first is written out inline, and the checks are written
+    out per entry length (6, 9 or 5 objects): a generic check costs about 1 us more a call where no
+    entry is free (a loop that keeps its samples), measured."""
     try:
         e = pool.popleft()
     except IndexError:  # no entry yet, or another thread took the last one
@@ -406,16 +408,13 @@ def _take_attitude(pool: deque, n: tuple, _rc: Any = _rc) -> tuple | None:
     if (_rc(e[0]) == n[0] and _rc(e[3]) == n[3] and _rc(e[4]) == n[4] and _rc(e[5]) == n[5]
             and _rc(e[2]) == n[2] and _rc(e[1]) == n[1]):  # fmt: skip
         return e
-    if len(pool) < POOL_SIZE - 1:  # else dropped (see _requeue)
+    if len(pool) < POOL_SIZE - 1:  # else dropped: left to its holder
         pool.append(e)
     return None
 
 
 def _take_pose(pool: deque, n: tuple, _rc: Any = _rc) -> tuple | None:
-    """The oldest entry of the pose kind (the attitude's six
-    objects, then p, v, a) if it is free (see the
-    section's comment), out of the queue (the caller puts it back once it holds the sample), else None
-    (the entry back in the queue, last, unless the queue is full)."""
+    """As :func:`_take_attitude` for the pose kind (the attitude's six objects, then p, v, a)."""
     try:
         e = pool.popleft()
     except IndexError:  # no entry yet, or another thread took the last one
@@ -424,16 +423,13 @@ def _take_pose(pool: deque, n: tuple, _rc: Any = _rc) -> tuple | None:
             and _rc(e[6]) == n[6] and _rc(e[7]) == n[7] and _rc(e[8]) == n[8]
             and _rc(e[2]) == n[2] and _rc(e[1]) == n[1]):  # fmt: skip
         return e
-    if len(pool) < POOL_SIZE - 1:  # else dropped (see _requeue)
+    if len(pool) < POOL_SIZE - 1:  # else dropped: left to its holder
         pool.append(e)
     return None
 
 
 def _take_position(pool: deque, n: tuple, _rc: Any = _rc) -> tuple | None:
-    """The oldest entry of the position kind (sample, block, p,
-    v, a) if it is free (see the
-    section's comment), out of the queue (the caller puts it back once it holds the sample), else None
-    (the entry back in the queue, last, unless the queue is full)."""
+    """As :func:`_take_attitude` for the position kind (sample, block, p, v, a)."""
     try:
         e = pool.popleft()
     except IndexError:  # no entry yet, or another thread took the last one
@@ -441,7 +437,7 @@ def _take_position(pool: deque, n: tuple, _rc: Any = _rc) -> tuple | None:
     if (_rc(e[0]) == n[0] and _rc(e[2]) == n[2] and _rc(e[3]) == n[3] and _rc(e[4]) == n[4]
             and _rc(e[1]) == n[1]):  # fmt: skip
         return e
-    if len(pool) < POOL_SIZE - 1:  # else dropped (see _requeue)
+    if len(pool) < POOL_SIZE - 1:  # else dropped: left to its holder
         pool.append(e)
     return None
 
