@@ -23,7 +23,9 @@ also prints the floor, the bare cost of the calls no implementation can avoid, a
 3. A pose: ``PoseTrajectory.sample(t)`` against scipy's ``RotationSpline`` (three calls) plus
    ``CubicSpline`` (three calls; floor: our one kernel call on the pose table); one position,
    ``PositionSpline.sample(t)``, and 1e6 positions against ``CubicSpline`` (three calls).
-4. Building through 1e5 waypoints. Floor: the relative rotations ``Log(R_j^T R_{j+1})`` alone.
+4. Building through 1e5 waypoints, on one thread and as by default (from
+   ``PARALLEL_BUILD_MIN`` waypoints the two halves of each pass on two threads, where two CPUs are
+   available; the same bits). Floor: the relative rotations ``Log(R_j^T R_{j+1})`` alone.
 
 Fairness: scipy's ``RotationSpline`` has no end-condition option; it fixes the body rate at each end to
 the end segment's mean rate ``dx / h``. Our spline is given exactly those end rates, so both solve the
@@ -365,11 +367,16 @@ def speed_rows(args) -> list[tuple[str, float, float, float]]:
     dx = np.empty((n_build - 1, 3))
     t_log = best_time(lambda: _k.relative_logs(rb_m, dx), rep)
     t_ref = best_time(lambda: RotationSpline(tb, rb), max(1, rep - 1))
-    t_ours = best_time(lambda: OrientationSpline(tb, rb_m, **ends_b), rep)
     it = OrientationSpline(tb, rb_m, **ends_b).iterations
-    rows.append((f"build through {n_build:.0e} waypoints (exact, {it} Newton it.)", t_ref, t_ours, t_log))
-    t_lin = best_time(lambda: OrientationSpline(tb, rb_m, method="linear", **ends_b), rep)
-    rows.append((f"build through {n_build:.0e} waypoints (linear)", t_ref, t_lin, t_log))
+    name = f"build through {n_build:.0e} waypoints"
+    wb = 2 if _sampling.build_in_halves(n_build) else 1  # the default build's threads
+    t_ours = best_time(lambda: OrientationSpline(tb, rb_m, workers=1, **ends_b), rep)
+    rows.append((f"{name} (exact, {it} Newton it.), 1 thread", t_ref, t_ours, t_log))
+    if wb > 1:
+        t_two = best_wall(lambda: OrientationSpline(tb, rb_m, **ends_b), 4 * rep)
+        rows.append((f"{name} (exact), {wb} threads (the default), wall", t_ref, t_two, t_log))
+    t_lin = best_time(lambda: OrientationSpline(tb, rb_m, method="linear", workers=1, **ends_b), rep)
+    rows.append((f"{name} (linear), 1 thread", t_ref, t_lin, t_log))
     return rows
 
 

@@ -845,7 +845,7 @@ def segment_coefficients(dx, out):
 
 
 @_jit
-def segments(M, table, dx, Jr, Jinv, cf):
+def segments(M, table, dx, Jr, Jinv, cf, lo, hi, project):
     """For the waypoints' validated rotation matrices M (n, 3, 3), in one pass: each re-orthonormalized
     through its unit quaternion (as :func:`project_batch`) into its row of the spline's evaluation
     table (columns 2-10, see :func:`spline_table`); dx_j = Log(R_j^T R_{j+1}) of the projected
@@ -858,12 +858,20 @@ def segments(M, table, dx, Jr, Jinv, cf):
     relative unit quaternion (x, y, z, w) = (v, w), w >= 0, instead of sin and cos calls: theta =
     2 atan2(|v|, w), sin theta = 2 w |v| / r, 1 - cos theta = 2 |v|^2 / r (r = w^2 + |v|^2, 1 to
     rounding; no cancellation) and cot(theta / 2) = w / |v| for c = 1 / theta^2 - cot(theta / 2) /
-    (2 theta). Below it, the series of :func:`coef_all` and :func:`coef_c`, as before."""
-    for j in range(M.shape[0]):
-        px, py, pz, pw = _quat_from_matrix(M, j)
-        r = _quat_entries(px, py, pz, pw)
-        for k in range(9):
-            table[j, 2 + k] = r[k]
+    (2 theta). Below it, the series of :func:`coef_all` and :func:`coef_c`, as before.
+
+    Rows lo .. hi-1 (all: 0, n), ``project`` True: each waypoint is projected, then the segment ending
+    there computed, but the one ending at row lo (its first row is another call's). ``project``
+    False: only the segments ending at rows lo .. hi-1, from rows projected already (a boundary
+    between two calls that ran on two threads)."""
+    for j in range(lo, hi):
+        if project:
+            px, py, pz, pw = _quat_from_matrix(M, j)
+            r = _quat_entries(px, py, pz, pw)
+            for k in range(9):
+                table[j, 2 + k] = r[k]
+            if j == lo:
+                continue
         if j == 0:
             continue
         i = j - 1  # segment i: R_i (table row i) to R_j
@@ -950,27 +958,25 @@ SYSTEM_SOLVE_Q = 8  # the step solves G X = Q instead of F
 
 
 @_jit_eval
-def exact_system(
-    W, dx, ih_, Jr, Jinv, cf, natural_start, natural_end, ends, qscale, mode, F, Q, X, L, D, U, Cp, dp
-):
-    """Residual F (n, 3) of the exact continuity conditions at W (n, 3), the blocks of G = -dF/dW (row
-    k reads L[k] W[k-1] + D[k] W[k] + U[k] W[k+1]) and the Newton step, in one O(n) pass; ``ih_`` (n-1,)
-    holds ``1 / h_j`` [1/s] (computed once per build rather than twice per row and pass).
+def exact_sweep(
+    W, dx, ih_, Jr, Jinv, cf, natural_start, natural_end, ends, qscale, mode, F, Q, X, L, D, U, Cp, dp,
+    lo, hi, down, start, other, close, edge,
+):  # fmt: skip
+    """Rows lo .. hi-1 of the exact system (:func:`exact_system`): F (and Q, and the blocks, as
+    ``mode`` asks) and, with SYSTEM_JACOBIAN, their block elimination toward the middle row, each row
+    eliminated as soon as it is assembled (the blocks need not be stored).
 
-    ``mode`` (bits): SYSTEM_JACOBIAN solves G X = F by block LU without pivoting between blocks
-    (block-Thomas), eliminating each row as soon as it is assembled (the blocks need not be stored);
-    SYSTEM_BLOCKS stores L, D, U; SYSTEM_QUADRATIC writes Q, the quadratic term of each row;
-    SYSTEM_SOLVE_Q solves G X = Q instead (the continuation's tangent). ``qscale`` multiplies the
-    quadratic term ``q`` (1: the exact system; in [0, 1): the homotopy from the linear part,
-    ``qscale = 0``). ``ends`` (2, 3): the given
-    body rates at the first and last waypoint (rows fixed unless natural). Cp (n, 3, 3) and dp (n, 3)
-    are work arrays (the factors C'_k = S_k^-1 U_k, d'_k = S_k^-1 (F_k - L_k d'_{k-1})).
+    ``down`` (the rows above the middle, from lo): S = D_k - L_k C'_{k-1}, C'_k = S^-1 U_k, d'_k =
+    S^-1 (F_k - L_k d'_{k-1}); otherwise (the rows below it, from hi - 1 up): S = D_k - U_k E'_{k+1},
+    E'_k = S^-1 L_k, e'_k = S^-1 (F_k - U_k e'_{k+1}). ``start`` (12,): the factor (9 entries) and
+    vector of the row eliminated before lo (zeros: none). The factors go to Cp[k] and dp[k] (the two
+    sweeps' rows are disjoint), the last one also to ``edge`` (12,). With ``close`` the last row is the
+    middle one, where the sweeps meet: ``other`` (12,) holds the other sweep's last factor and
+    vector, which its far block B also eliminates (S = D_m - L_m C'_{m-1} - U_m E'_{m+1}), and X[m] =
+    S^-1 (F_m - L_m d'_{m-1} - U_m e'_{m+1}) is the solution's middle row.
 
-    Returns (max |F| over the non-fixed rows, max row magnitude of their terms, smallest relative pivot
-    |det S| / max|S|^3 met; 0 when a pivot broke down, the step is not finite, or no step was asked
-    for: X is then not to be used, and the caller falls back to a pivoted banded solve of the stored
-    blocks).
-    """
+    Returns (max |F| over the rows not fixed, the largest magnitude of their terms, smallest relative
+    pivot; 0 when one broke down or no elimination was asked for)."""
     n = W.shape[0]
     jac = (mode & SYSTEM_JACOBIAN) != 0
     store = (mode & SYSTEM_BLOCKS) != 0
@@ -980,9 +986,13 @@ def exact_system(
     scale = 0.0
     worst = np.inf if jac else 0.0
     zero9 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    C = zero9  # C'_{k-1}
-    d0 = d1 = d2 = 0.0  # d'_{k-1}
-    for k in range(n):
+    C = (start[0], start[1], start[2], start[3], start[4], start[5], start[6], start[7], start[8])
+    d0, d1, d2 = start[9], start[10], start[11]
+    count = hi - lo
+    first = lo if down else hi - 1
+    step = 1 if down else -1
+    for i in range(count):
+        k = first + step * i
         Lk = zero9
         Uk = zero9
         q0 = q1 = q2 = 0.0
@@ -1051,38 +1061,110 @@ def exact_system(
             _put3(L, k, Lk)
             _put3(D, k, Dk)
             _put3(U, k, Uk)
-        if worst > 0.0:  # block-Thomas, forward: S = D_k - L_k C'_{k-1}, d'_k = S^-1 (F_k - L_k d'_{k-1})
-            LC = _mm(Lk, C)
+        if worst > 0.0:
+            # A: the block toward the rows eliminated already, B: toward the middle
+            A, B = (Lk, Uk) if down else (Uk, Lk)
+            AC = _mm(A, C)
             S = (
-                Dk[0] - LC[0], Dk[1] - LC[1], Dk[2] - LC[2],
-                Dk[3] - LC[3], Dk[4] - LC[4], Dk[5] - LC[5],
-                Dk[6] - LC[6], Dk[7] - LC[7], Dk[8] - LC[8],
+                Dk[0] - AC[0], Dk[1] - AC[1], Dk[2] - AC[2],
+                Dk[3] - AC[3], Dk[4] - AC[4], Dk[5] - AC[5],
+                Dk[6] - AC[6], Dk[7] - AC[7], Dk[8] - AC[8],
             )  # fmt: skip
+            if solve_q:
+                r0, r1, r2 = q0, q1, q2
+            else:
+                r0, r1, r2 = f0, f1, f2
+            l0, l1, l2 = _mv(A, d0, d1, d2)
+            r0, r1, r2 = r0 - l0, r1 - l1, r2 - l2
+            meet = close and i == count - 1
+            if meet:  # the middle row: the other sweep's side too
+                E = (other[0], other[1], other[2], other[3], other[4], other[5], other[6], other[7], other[8])
+                BE = _mm(B, E)
+                S = (
+                    S[0] - BE[0], S[1] - BE[1], S[2] - BE[2],
+                    S[3] - BE[3], S[4] - BE[4], S[5] - BE[5],
+                    S[6] - BE[6], S[7] - BE[7], S[8] - BE[8],
+                )  # fmt: skip
+                u0, u1, u2 = _mv(B, other[9], other[10], other[11])
+                r0, r1, r2 = r0 - u0, r1 - u1, r2 - u2
             Si, piv = _inv3t(S)
             worst = min(worst, piv)
             if piv < 1e-14:
                 worst = 0.0
             else:
-                l0, l1, l2 = _mv(Lk, d0, d1, d2)
-                if solve_q:
-                    d0, d1, d2 = _mv(Si, q0 - l0, q1 - l1, q2 - l2)
-                else:
-                    d0, d1, d2 = _mv(Si, f0 - l0, f1 - l1, f2 - l2)
+                d0, d1, d2 = _mv(Si, r0, r1, r2)
                 dp[k, 0], dp[k, 1], dp[k, 2] = d0, d1, d2
-                C = _mm(Si, Uk)
-                _put3(Cp, k, C)
-    if worst > 0.0:  # back substitution: X_k = d'_k - C'_k X_{k+1}
-        x0, x1, x2 = dp[n - 1, 0], dp[n - 1, 1], dp[n - 1, 2]
-        X[n - 1, 0], X[n - 1, 1], X[n - 1, 2] = x0, x1, x2
-        finite = 0.0 * (x0 + x1 + x2)  # stays finite unless a component of X is not
-        for k in range(n - 2, -1, -1):
-            c0, c1, c2 = _mv(_m3(Cp, k), x0, x1, x2)
-            x0, x1, x2 = dp[k, 0] - c0, dp[k, 1] - c1, dp[k, 2] - c2
-            X[k, 0], X[k, 1], X[k, 2] = x0, x1, x2
-            finite += 0.0 * (x0 + x1 + x2)
-        if not math.isfinite(finite):
-            worst = 0.0  # a step that is not finite: the caller's fallback decides
+                if meet:
+                    X[k, 0], X[k, 1], X[k, 2] = d0, d1, d2
+                else:
+                    C = _mm(Si, B)
+                    _put3(Cp, k, C)
+    for p in range(9):
+        edge[p] = C[p]
+    edge[9], edge[10], edge[11] = d0, d1, d2
     return res, scale, worst
+
+
+@_jit_eval
+def exact_back(X, Cp, dp, lo, hi, down):
+    """The back substitution of one sweep of :func:`exact_sweep`, outward from the middle row: ``down``
+    (the rows above it) X_k = d'_k - C'_k X_{k+1} for k = hi - 1 .. lo (X[hi] solved already);
+    otherwise X_k = e'_k - E'_k X_{k-1} for k = lo .. hi - 1 (X[lo - 1] solved). Returns False if a
+    component of X is not finite."""
+    finite = 0.0  # stays finite unless a component of X is not
+    if hi <= lo:
+        return True
+    nxt = hi if down else lo - 1
+    x0, x1, x2 = X[nxt, 0], X[nxt, 1], X[nxt, 2]
+    for i in range(hi - lo):
+        k = hi - 1 - i if down else lo + i
+        c0, c1, c2 = _mv(_m3(Cp, k), x0, x1, x2)
+        x0, x1, x2 = dp[k, 0] - c0, dp[k, 1] - c1, dp[k, 2] - c2
+        X[k, 0], X[k, 1], X[k, 2] = x0, x1, x2
+        finite += 0.0 * (x0 + x1 + x2)
+    return math.isfinite(finite)
+
+
+@_jit_eval
+def exact_system(
+    W, dx, ih_, Jr, Jinv, cf, natural_start, natural_end, ends, qscale, mode, F, Q, X, L, D, U, Cp, dp, edge
+):
+    """Residual F (n, 3) of the exact continuity conditions at W (n, 3), the blocks of G = -dF/dW (row
+    k reads L[k] W[k-1] + D[k] W[k] + U[k] W[k+1]) and the Newton step, in one O(n) pass; ``ih_`` (n-1,)
+    holds ``1 / h_j`` [1/s] (computed once per build rather than twice per row and pass).
+
+    ``mode`` (bits): SYSTEM_JACOBIAN solves G X = F by a twisted block LU without pivoting between
+    blocks: block-Thomas from both ends toward the middle row m = n // 2 (:func:`exact_sweep`, the
+    rows eliminated as soon as they are assembled, so the blocks need not be stored), the middle row
+    solved where the sweeps meet (a third :func:`exact_sweep` call), then the back substitution outward
+    (:func:`exact_back`). The two halves are independent until they meet: ``_System`` runs them on two
+    threads for a long spline, the same operations in the same order, so the same bits, as this
+    sequential composition. SYSTEM_BLOCKS stores L, D, U; SYSTEM_QUADRATIC writes Q, the quadratic
+    term of each row; SYSTEM_SOLVE_Q solves G X = Q instead (the continuation's tangent). ``qscale``
+    multiplies the quadratic term ``q`` (1: the exact system; in [0, 1): the homotopy from the linear
+    part, ``qscale = 0``). ``ends`` (2, 3): the given body rates at the first and last waypoint (rows
+    fixed unless natural). Cp (n, 3, 3), dp (n, 3) and edge (3, 12) are work arrays (the factors).
+
+    Returns (max |F| over the non-fixed rows, max row magnitude of their terms, smallest relative pivot
+    |det S| / max|S|^3 met; 0 when a pivot broke down, the step is not finite, or no step was asked
+    for: X is then not to be used, and the caller falls back to a pivoted banded solve of the stored
+    blocks).
+    """
+    n = W.shape[0]
+    m = n // 2
+    head = (W, dx, ih_, Jr, Jinv, cf, natural_start, natural_end, ends, qscale, mode,
+            F, Q, X, L, D, U, Cp, dp)  # fmt: skip
+    zero = edge[2]
+    zero[:] = 0.0
+    r0, s0, w0 = exact_sweep(*head, 0, m, True, zero, zero, False, edge[0])
+    r1, s1, w1 = exact_sweep(*head, m + 1, n, False, zero, zero, False, edge[1])
+    r2, s2, w2 = exact_sweep(*head, m, m + 1, True, edge[0], edge[1], True, zero)
+    worst = min(w0, w1, w2)
+    back = (X, Cp, dp)  # the constants passed after a star argument are typed as int64 and bool, not
+    # as literals: exact_back and exact_sweep keep the one signature their callers from Python use
+    if worst > 0.0 and not (exact_back(*back, 0, m, True) and exact_back(*back, m + 1, n, False)):
+        worst = 0.0  # a step that is not finite: the caller's fallback decides
+    return max(r0, r1, r2), max(s0, s1, s2), worst
 
 
 @_jit_helper
@@ -1152,6 +1234,8 @@ SPLINE_KERNELS = (
     rotation_check,
     project_batch,
     segments,
+    exact_sweep,
+    exact_back,
     exact_system,
     spline_table,
     eval_spline,

@@ -345,3 +345,119 @@ def test_pivot_breakdown_falls_back_to_the_banded_solve(rng):
     a, b = np.empty_like(W), np.empty_like(W)
     assert good.newton_step(a) and broken.newton_step(b)
     np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-12 * np.abs(a).max())
+
+
+# -- the twisted block elimination and the build's two halves ---------------------------------------
+
+
+def _dense(system) -> np.ndarray:
+    """G = -dF/dW as a dense (3n, 3n) matrix from the stored blocks."""
+    n = system.n
+    G = np.zeros((3 * n, 3 * n))
+    for k in range(n):
+        G[3 * k : 3 * k + 3, 3 * k : 3 * k + 3] = system.D[k]
+        if k > 0:
+            G[3 * k : 3 * k + 3, 3 * k - 3 : 3 * k] = system.L[k]
+        if k < n - 1:
+            G[3 * k : 3 * k + 3, 3 * k + 3 : 3 * k + 6] = system.U[k]
+    return G
+
+
+@pytest.mark.parametrize("n", [2, 3, 4, 5, 6, 9])
+@pytest.mark.parametrize("workers", [1, 2])
+@pytest.mark.parametrize("ends", ["natural", "given"])
+def test_twisted_step_solves_the_newton_system(rng, n, workers, ends):
+    """The step of the elimination from both ends toward row n // 2 solves G X = F (and G Z = Q) to
+    rounding, against a dense solve of the same blocks; on one thread and on two."""
+    times = np.cumsum(np.r_[0.0, rng.uniform(0.2, 2.0, n - 1)])
+    R = Rotation.random(n, random_state=rng).as_matrix()
+    dx, h, Jr, Jinv, _ = _system(times, R)
+    given = (rng.normal(size=3), rng.normal(size=3)) if ends == "given" else (None, None)
+    system = er._System(dx, h, Jr, Jinv, *given, workers=workers)
+    assert system.threaded == (workers == 2 and n >= 4)
+    system.keep_blocks = True
+    W = rng.normal(size=(n, 3))
+    for s in (0.0, 0.6, 1.0):
+        system.evaluate(W, s, quad=True)
+        assert system._step_ok
+        G = _dense(system)
+        for rhs, sol in ((system.F, system.X), (system.Q, system.Z)):
+            expected = np.linalg.solve(G, rhs.reshape(-1)).reshape(n, 3)
+            np.testing.assert_allclose(sol, expected, rtol=0, atol=1e-10 * np.abs(expected).max())
+
+
+@pytest.mark.parametrize("n", [4, 5, 12, 101])
+@pytest.mark.parametrize("ends", ["rest", "natural", "given"])
+def test_two_threads_build_the_same_bits(rng, n, ends):
+    """workers=2 (the passes' two halves on two threads, and the waypoints projected in two halves)
+    gives the spline workers=1 gives, bit for bit: the same operations in the same order."""
+    times = np.cumsum(np.r_[0.0, rng.uniform(0.3, 1.5, n - 1)])
+    R = Rotation.random(n, random_state=rng)
+    kw = {"natural": {"start_velocity": "natural", "end_velocity": "natural"},
+          "given": {"start_velocity": rng.normal(size=3), "end_velocity": rng.normal(size=3)},
+          "rest": {}}[ends]  # fmt: skip
+    for method in ("exact", "linear"):
+        one = OrientationSpline(times, R, method=method, workers=1, **kw)
+        two = OrientationSpline(times, R, method=method, workers=2, **kw)
+        np.testing.assert_array_equal(one._table, two._table)
+        np.testing.assert_array_equal(one.waypoint_angular_velocities, two.waypoint_angular_velocities)
+        np.testing.assert_array_equal(one.segment_rotvecs, two.segment_rotvecs)
+        assert (one.iterations, one.solver, one.residual) == (two.iterations, two.solver, two.residual)
+
+
+def test_two_threads_follow_every_strategy_to_the_same_bits(rng):
+    """On sets whose Newton fails (the continuation, the trust region and the restarts run), the
+    two-thread passes reach the same root as the one-thread ones, bit for bit."""
+    strategies = set()
+    for _ in range(12):
+        times, R = _hard_set(rng)
+        if len(times) < 4:
+            continue
+        kw = {"start_velocity": "natural", "end_velocity": "natural"}
+        try:
+            one = OrientationSpline(times, R, workers=1, **kw)
+        except ConvergenceError as e:
+            with pytest.raises(ConvergenceError) as two:
+                OrientationSpline(times, R, workers=2, **kw)
+            assert str(two.value) == str(e)
+            continue
+        two = OrientationSpline(times, R, workers=2, **kw)
+        np.testing.assert_array_equal(one._table, two._table)
+        assert (one.iterations, one.solver) == (two.iterations, two.solver)
+        strategies.add(one.solver)
+    assert strategies - {"newton"}, strategies  # the seed reaches beyond Newton
+
+
+def test_a_long_spline_splits_by_default_with_the_same_bits(rng, monkeypatch):
+    """From PARALLEL_BUILD_MIN waypoints the default build takes two threads where two CPUs are
+    available (one below it, or on one CPU), and gives the one-thread spline's bits."""
+    from planner.trajectories import _sampling
+
+    n = 3000
+    monkeypatch.setattr(_sampling, "PARALLEL_BUILD_MIN", n)
+    monkeypatch.setattr(_sampling, "available_cpus", lambda: 2)
+    assert _sampling.build_in_halves(n) and not _sampling.build_in_halves(n - 1)
+    steps = rng.normal(scale=0.6, size=(n - 1, 3))
+    R = [Rotation.identity()]
+    for r in Rotation.from_rotvec(steps):
+        R.append(R[-1] * r)
+    rotations = Rotation.concatenate(R)
+    times = np.cumsum(np.r_[0.0, rng.uniform(0.5, 1.5, n - 1)])
+    calls = []
+    real = _sampling.run_both
+    monkeypatch.setattr(er, "run_both", lambda a, b: calls.append(1) or real(a, b))
+    default = OrientationSpline(times, rotations)
+    assert calls  # the passes ran in halves
+    one = OrientationSpline(times, rotations, workers=1)
+    np.testing.assert_array_equal(default._table, one._table)
+    monkeypatch.setattr(_sampling, "available_cpus", lambda: 1)
+    assert not _sampling.build_in_halves(n)
+
+
+@pytest.mark.parametrize("workers", [0, -1, 1.5, True, "2"])
+def test_bad_workers_are_named(workers):
+    from planner.errors import InputError
+
+    with pytest.raises(InputError, match="workers must be None or an int >= 1") as e:
+        OrientationSpline([0.0, 1.0], Rotation.random(2, random_state=1), workers=workers)
+    assert e.value.item == "workers"

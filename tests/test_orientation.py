@@ -504,7 +504,7 @@ def test_newton_jacobian_against_finite_differences(rng, ends):
     h = rng.uniform(0.2, 2.0, n - 1)
     dx = np.empty((n - 1, 3))
     Jr, Jinv, cf = np.empty((n - 1, 3, 3)), np.empty((n - 1, 3, 3)), np.empty((n - 1, 3))
-    _kernels.segments(R, np.empty((n, _kernels.TABLE_WIDTH)), dx, Jr, Jinv, cf)
+    _kernels.segments(R, np.empty((n, _kernels.TABLE_WIDTH)), dx, Jr, Jinv, cf, 0, n, True)
     W = rng.normal(size=(n, 3))
     w_ends = rng.normal(size=(2, 3))
     mode = _kernels.SYSTEM_JACOBIAN | _kernels.SYSTEM_BLOCKS
@@ -514,7 +514,7 @@ def test_newton_jacobian_against_finite_differences(rng, ends):
         blocks = np.empty((3, n, 3, 3))
         _kernels.exact_system(
             Wc, dx, 1.0 / h, Jr, Jinv, cf, *ends, w_ends, 1.0, mode, out, Q, X, *blocks, np.empty((n, 3, 3)),
-            np.empty((n, 3)),
+            np.empty((n, 3)), np.zeros((3, 12)),
         )  # fmt: skip
         return out, blocks
 

@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+from numba import types
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.interpolate import CubicSpline
@@ -209,7 +210,10 @@ def test_one_compiled_signature_whatever_the_input_layout(rng):
     sp.sample(tq, workers=2)
     kernels = (_kernels.eval_spline, _kernels.eval_position, _kernels.eval_one, _kernels.eval_position_one)
     for kernel in kernels:
-        assert len(kernel.signatures) == 1, kernel.signatures
+        # on an empty cache, eval_one's compile adds eval_spline's body typed with its literal
+        # arguments (lo = 0, ...): a kernel calling a kernel, not an input's layout; so counted apart
+        called = [s for s in kernel.signatures if not any(isinstance(a, types.Literal) for a in s)]
+        assert len(called) == 1, kernel.signatures
 
 
 def test_scalar_paths_equal_the_batch_paths(rng):

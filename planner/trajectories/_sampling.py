@@ -1,5 +1,6 @@
-"""Sampling plumbing shared by the compiled splines: caller-owned ``out=`` buffers and the split of a
-large batch over threads.
+"""Threads and buffers shared by the compiled splines: caller-owned ``out=`` buffers, the split of a
+large batch over threads, and the two halves of a long spline's build (:func:`build_in_halves`,
+:func:`run_both`).
 
 The evaluation kernels (:func:`planner._kernels.eval_spline`, :func:`~planner._kernels.eval_position`)
 release the GIL and write rows ``lo .. lo + m - 1`` of full-size outputs, so a batch is cut into
@@ -19,7 +20,10 @@ import numpy as np
 
 from planner.errors import InputError
 
-__all__ = ["CHUNKS_PER_WORKER", "MIN_CHUNK", "check_out", "default_workers", "run_chunked"]
+__all__ = [
+    "CHUNKS_PER_WORKER", "MIN_CHUNK", "PARALLEL_BUILD_MIN", "build_in_halves", "check_out", "default_workers",
+    "run_both", "run_chunked",
+]  # fmt: skip
 
 MIN_CHUNK = 50_000
 #: a batch on several threads is cut into up to this many chunks per thread (see run_chunked)
@@ -77,6 +81,47 @@ def check_out(out: Any, m: int, names: Sequence[str], shapes: Sequence[tuple[int
             if np.shares_memory(arrays[i], arrays[k]):
                 raise InputError(f"out {names[i]} overlaps out {names[k]}", item=f"out {names[i]}")
     return arrays
+
+
+PARALLEL_BUILD_MIN = 20_000
+"""Fewest waypoints for which a spline build runs the two halves of its passes on two threads (by
+default, where two CPUs are available): below it, starting a thread costs more than the half pass it
+takes over."""
+
+
+def build_in_halves(n: int, workers: Any = None) -> bool:
+    """Whether a build through ``n`` waypoints runs its passes' two halves on two threads: ``workers``
+    None: where ``n >= PARALLEL_BUILD_MIN`` and two CPUs are available; an int: where it is at least 2
+    (any ``n`` from 4). The halves are the same operations either way, so the result is the same bits."""
+    if workers is None:
+        return n >= PARALLEL_BUILD_MIN and available_cpus() >= 2
+    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
+        raise InputError(f"workers must be None or an int >= 1, got {workers!r}", item="workers")
+    return int(workers) >= 2 and n >= 4
+
+
+def run_both(first: Callable[[], Any], second: Callable[[], Any]) -> tuple[Any, Any]:
+    """``(first(), second())``, ``first`` on a new thread while the calling thread runs ``second`` (both
+    must release the GIL to overlap: compiled ``nogil`` kernels); an exception of either is raised
+    here, after both ended."""
+    out: list[Any] = [None]
+    errors: list[BaseException] = []
+
+    def run() -> None:
+        try:
+            out[0] = first()
+        except BaseException as e:  # re-raised in the caller below
+            errors.append(e)
+
+    th = threading.Thread(target=run, daemon=True)
+    th.start()
+    try:
+        other = second()
+    finally:
+        th.join()
+    if errors:
+        raise errors[0]
+    return out[0], other
 
 
 def run_chunked(

@@ -6,8 +6,10 @@ interior waypoint plus the two end rows (module docstring of :mod:`planner.traje
 ``F`` is the sum of a linear part and a term ``q`` quadratic in the rates; its Jacobian is
 block-tridiagonal (3x3 blocks), so every step below costs O(n): one compiled pass
 (``_kernels.exact_system``: the residual, the Jacobian blocks and their block-Thomas elimination row by
-row, then the back substitution; pivoted ``solve_banded`` if a pivot breaks down) and, for the trust
-region, two block matrix-vector products. Where Newton's quadratic rate predicts that a trial point
+row from both ends toward the middle row, then the back substitution outward; pivoted ``solve_banded``
+if a pivot breaks down) and, for the trust region, two block matrix-vector products. From
+``PARALLEL_BUILD_MIN`` waypoints the two halves of each pass run on two threads
+(:func:`planner.trajectories._sampling.build_in_halves`): the same operations, so the same bits. Where Newton's quadratic rate predicts that a trial point
 converges, it is evaluated without the factorization (the same iterates, one factorization less).
 
 Strategies, in order, each started only if the previous one failed, within one iteration budget
@@ -45,6 +47,7 @@ from scipy.linalg import solve_banded
 
 from planner import _kernels as _k
 from planner.errors import ConvergenceError
+from planner.trajectories._sampling import build_in_halves, run_both
 
 __all__ = ["ExactRates", "solve_exact_rates"]
 
@@ -91,9 +94,11 @@ class _System:
 
     keep_blocks = False
 
-    def __init__(self, dx, h, Jr, Jinv, wb_start, wb_end, cf=None):
+    def __init__(self, dx, h, Jr, Jinv, wb_start, wb_end, cf=None, workers=None):
         n = dx.shape[0] + 1
         self.n = n
+        #: the two halves of each pass on two threads (see :func:`planner._kernels.exact_system`)
+        self.threaded = build_in_halves(n, workers)
         if cf is None:
             cf = np.empty((n - 1, 3))
             _k.segment_coefficients(dx, cf)
@@ -115,6 +120,7 @@ class _System:
         self.U = np.empty((n, 3, 3))
         self._Cp = np.empty((n, 3, 3))
         self._dp = np.empty((n, 3))
+        self._edge = np.zeros((3, 12))
         self._step_ok = False
         self._scales: tuple[np.ndarray, np.ndarray] | None = None
 
@@ -152,10 +158,26 @@ class _System:
 
     def _run(self, W: np.ndarray, s: float, mode: int, X: np.ndarray) -> tuple[float, float, float]:
         dx, _, Jr, Jinv, cf = self.args
-        return _k.exact_system(
-            W, dx, self._ih, Jr, Jinv, cf, self.nat_s, self.nat_e, self.ends, s, mode,
-            self.F, self.Q, X, self.L, self.D, self.U, self._Cp, self._dp,
-        )  # fmt: skip
+        Cp, dp, edge = self._Cp, self._dp, self._edge
+        head = (W, dx, self._ih, Jr, Jinv, cf, self.nat_s, self.nat_e, self.ends, s, mode,
+                self.F, self.Q, X, self.L, self.D, self.U, Cp, dp)  # fmt: skip
+        if not self.threaded:
+            return _k.exact_system(*head, edge)
+        # exact_system's steps, each half on its own thread: the same operations, so the same bits
+        n = self.n
+        m = n // 2
+        zero = edge[2]
+        zero[:] = 0.0
+        top, bottom = run_both(
+            lambda: _k.exact_sweep(*head, 0, m, True, zero, zero, False, edge[0]),
+            lambda: _k.exact_sweep(*head, m + 1, n, False, zero, zero, False, edge[1]),
+        )
+        middle = _k.exact_sweep(*head, m, m + 1, True, edge[0], edge[1], True, zero)
+        worst = min(top[2], bottom[2], middle[2])
+        if worst > 0.0 and not all(run_both(lambda: _k.exact_back(X, Cp, dp, 0, m, True),
+                                            lambda: _k.exact_back(X, Cp, dp, m + 1, n, False))):  # fmt: skip
+            worst = 0.0
+        return max(top[0], bottom[0], middle[0]), max(top[1], bottom[1], middle[1]), worst
 
     def evaluate(self, W: np.ndarray, s: float = 1.0, jac: bool = True, quad: bool = False) -> float:
         """Fill F at W for the homotopy parameter s and, with ``jac``, the Newton step G^-1 F (G =
@@ -506,7 +528,7 @@ def _linear_start(system: _System, W: np.ndarray, buffer: np.ndarray) -> np.ndar
 
 
 def solve_exact_rates(
-    dx, h, Jr, Jinv, wb_start, wb_end, tol: float, max_iterations: int, cf=None
+    dx, h, Jr, Jinv, wb_start, wb_end, tol: float, max_iterations: int, cf=None, workers=None
 ) -> ExactRates:
     """Solve the exact continuity system for the waypoint body rates (see the module docstring).
 
@@ -515,13 +537,14 @@ def solve_exact_rates(
             and its inverse ``(n-1, 3, 3)``; wb_start, wb_end: given body end rates ``(3,)`` [rad/s] or
             None (natural end); tol: relative residual accepted; max_iterations: linear solves allowed
             after the start; cf: ``(b, da, db)`` at ``|dx|`` ``(n-1, 3)``, computed when None
-            (:func:`planner._kernels.segments` gives it with ``Jr`` and ``Jinv``).
+            (:func:`planner._kernels.segments` gives it with ``Jr`` and ``Jinv``); workers: threads
+            for each pass (:func:`planner.trajectories._sampling.build_in_halves`; the same bits).
 
     Raises:
         ConvergenceError: no strategy reached ``tol``; the message gives the smallest relative residual
             reached, where it is largest (which waypoint, which segments) and the strategies tried.
     """
-    system = _System(dx, h, Jr, Jinv, wb_start, wb_end, cf)
+    system = _System(dx, h, Jr, Jinv, wb_start, wb_end, cf, workers)
     n = system.n
     W = np.empty((n, 3))
     spare = _linear_start(system, W, np.empty((n, 3)))

@@ -64,6 +64,7 @@ from planner.checks import (
 )
 from planner.errors import InputError
 from planner.trajectories import _sampling as _s
+from planner.trajectories._sampling import build_in_halves, run_both
 from planner.trajectories.exact_rates import solve_exact_rates
 from planner.trajectories.samples import OrientationSample, orientation_one
 from planner.trajectories.span import TimeSpan
@@ -223,6 +224,11 @@ class OrientationSpline(TimeSpan):
             conditions relative to the largest magnitude of their terms.
         max_iterations: limit on the solver's linear solves (``"exact"``, all strategies together);
             ConvergenceError beyond.
+        workers: threads for the build: ``None`` (default) runs the two halves of each pass over the
+            waypoints on two threads from :data:`~planner.trajectories._sampling.PARALLEL_BUILD_MIN`
+            waypoints, where two CPUs are available; ``1`` keeps the build on the calling thread; ``2``
+            splits from 4 waypoints. The halves are the same operations, so the spline is the same bits
+            whatever ``workers`` is.
 
     Attributes:
         times, rotations (read-only arrays), method, duration, start_time, end_time, extrapolate,
@@ -252,6 +258,7 @@ class OrientationSpline(TimeSpan):
         extrapolate: str | None = None,
         tol: float = 1e-12,
         max_iterations: int = 500,
+        workers: int | None = None,
     ) -> None:
         _numba_cache.announce("spline", _k.SPLINE_KERNELS, _k.SPLINE_COMPILE_SECONDS)
         if method not in _METHODS:
@@ -286,7 +293,15 @@ class OrientationSpline(TimeSpan):
         Jr = np.empty((n - 1, 3, 3))
         Jinv = np.empty((n - 1, 3, 3))
         cf = np.empty((n - 1, 3))
-        _k.segments(M, table, dx, Jr, Jinv, cf)  # R_j, dx_j = Log(R_j^T R_{j+1}), J_r(dx_j), its inverse
+        # R_j, dx_j = Log(R_j^T R_{j+1}), J_r(dx_j), its inverse; a long spline's halves on two threads
+        halves = build_in_halves(n, workers)
+        if halves:
+            m = n // 2
+            run_both(lambda: _k.segments(M, table, dx, Jr, Jinv, cf, 0, m, True),
+                     lambda: _k.segments(M, table, dx, Jr, Jinv, cf, m, n, True))  # fmt: skip
+            _k.segments(M, table, dx, Jr, Jinv, cf, m, m + 1, False)  # the segment between the halves
+        else:
+            _k.segments(M, table, dx, Jr, Jinv, cf, 0, n, True)
         self._dx = dx
         # body-frame end rates
         wb_start = None if w_start is None else table[0, 2:11].reshape(3, 3).T @ w_start
@@ -297,7 +312,8 @@ class OrientationSpline(TimeSpan):
             self.residual = 0.0
             self.solver: str | None = None
         else:
-            sol = solve_exact_rates(dx, h, Jr, Jinv, wb_start, wb_end, tol, int(max_iterations), cf)
+            sol = solve_exact_rates(dx, h, Jr, Jinv, wb_start, wb_end, tol, int(max_iterations), cf,
+                                    2 if halves else 1)  # fmt: skip
             W, self.iterations, self.residual = sol.rates, sol.iterations, sol.residual
             self.solver = sol.strategy
         # the rest of the table and the true body and world rates at each waypoint (right limit: the
@@ -524,7 +540,7 @@ class AngleAxisTrajectory(TimeSpan):
         # Jacobians are unused; R0 and Rf are projected already: projecting again moves them by
         # rounding at most)
         _k.segments(self._R, np.empty((2, _k.TABLE_WIDTH)), dx, np.empty((1, 3, 3)), np.empty((1, 3, 3)),
-                    np.empty((1, 3)))  # fmt: skip
+                    np.empty((1, 3)), 0, 2, True)  # fmt: skip
         self._dx = dx[0]
         self._dx_world = R0 @ self._dx
 
