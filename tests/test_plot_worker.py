@@ -47,7 +47,8 @@ def test_the_childs_pngs_are_the_bytes_drawn_here(run, tmp_path, hint):
 
 
 def test_write_report_with_a_worker_writes_the_same_folder(run, tmp_path):
-    """The worker draws the PNGs and saves the time series: the same files, named in the same order."""
+    """The worker draws the PNGs while the parent saves the time series: the same files, named in the
+    same order."""
     scenes = {}
     for d in ("plain", "worker"):  # a file written into the folder before, as the demo's scene
         (tmp_path / d).mkdir()
@@ -59,7 +60,7 @@ def test_write_report_with_a_worker_writes_the_same_folder(run, tmp_path):
         worker.submit(dataclasses.replace(run, clearance=None), tmp_path / "worker")  # as the demo
         fast = write_report(run, tmp_path / "worker", plot_worker=worker,
                             extra_files={"scene": scenes["worker"]})  # fmt: skip
-        assert "timeseries" in worker.names
+        assert "timeseries" not in worker.names
     assert list(fast) == list(plain)
     saved = TrackingResult.load(fast["timeseries"])
     assert saved.clearance is not None and saved.summary() == run.summary()  # the final result's
@@ -213,7 +214,7 @@ def test_validate_draws_with_a_worker_the_files_drawn_here(tmp_path, capsys, sta
     (out / "stale.txt").write_text("old")
     assert main(["validate", str(demo_waypoints_path()), "--out", str(out)]) == 0
     assert len(started) == 1 and started[0]._proc is None  # waited for
-    assert "timeseries" in started[0].names
+    assert "timeseries" not in started[0].names  # saved by the parent while the worker drew
     assert not (out / "stale.txt").exists()
     here = write_plots(TrackingResult.load(out), tmp_path / "here")
     for name, path in here.items():

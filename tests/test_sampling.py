@@ -8,9 +8,9 @@ import math
 
 import numpy as np
 import pytest
-from numba import types
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from numba import types
 from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation
 

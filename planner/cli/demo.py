@@ -165,7 +165,7 @@ def _run(args: argparse.Namespace, dt: float, plot_worker: Any) -> int:
     print(f"tracked: {len(result.t)} ticks of {dt * 1e3:g} ms in {elapsed:.2f} s")
     summary = result.summary()
     if plot_worker is not None:  # the clearance plot and the time series: drawn and saved there while
-        plot_worker.submit(result, args.out, timeseries=True)  # the scene and the page are made here
+        plot_worker.submit(result, args.out)  # the scene, the page and the time series are made here
 
     # show (the scene is part of the report folder's manifest)
     if args.serve:

@@ -227,7 +227,7 @@ def _retime(robot: Any, reference: Any, waypoints: Any, q0: Any) -> Any:
 def prestart(argv: list[str]) -> Any:
     """Before the parser is built (see :mod:`planner.cli`): start the PNG worker (not for
     ``--no-plots`` or ``--help``), so that it imports matplotlib while this process plans and tracks,
-    draws the plots while the page is written, and saves ``timeseries.npz``; the same files as drawn
+    draws the plots while the page and ``timeseries.npz`` are written here; the same files as drawn
     here. It is stopped when the command ends, also on an error."""
     return plot_worker_unless(argv, {"--no-plots"})
 
@@ -313,8 +313,8 @@ def _track_and_report(
         if bar is not None:
             bar.close()
     extra: dict[str, Path] = {}
-    if worker is not None:  # the clearance plot and the time series, while the scene is made here
-        worker.submit(result, args.out, tolerances, timeseries=True)
+    if worker is not None:  # the clearance plot, while the scene, the page and the time series are made here
+        worker.submit(result, args.out, tolerances)
     scene = None
     if args.scene or not args.no_plots:  # the replay, for scene.html and for report.html's robot view
         from planner.viz import show_tracking

@@ -9,8 +9,9 @@ block-tridiagonal (3x3 blocks), so every step below costs O(n): one compiled pas
 row from both ends toward the middle row, then the back substitution outward; pivoted ``solve_banded``
 if a pivot breaks down) and, for the trust region, two block matrix-vector products. From
 ``PARALLEL_BUILD_MIN`` waypoints the two halves of each pass run on two threads
-(:func:`planner.trajectories._sampling.build_in_halves`): the same operations, so the same bits. Where Newton's quadratic rate predicts that a trial point
-converges, it is evaluated without the factorization (the same iterates, one factorization less).
+(:func:`planner.trajectories._sampling.build_in_halves`): the same operations, so the same bits.
+Where Newton's quadratic rate predicts that a trial point converges, it is evaluated without the
+factorization (the same iterates, one factorization less).
 
 Strategies, in order, each started only if the previous one failed, within one iteration budget
 (``max_iterations`` counts every linear solve):

@@ -11,7 +11,8 @@ do not depend on the robot, then, once :meth:`PlotWorker.prepare` has told it th
 demo does as soon as the robot is loaded), the joint plots; it stops as soon as a real job comes.
 :meth:`PlotWorker.submit` hands it the run and the plots wanted (pickled through its stdin by a
 thread, so the parent never blocks on the pipe): the demo hands it the time-series plots as soon as the
-loop ends, and the clearance plot and the time series to save as soon as the clearances are known.
+loop ends, and the clearance plot as soon as the clearances are known (the parent saves the time series
+and writes the page meanwhile: the drawing here is the longer part of the work after the loop).
 :meth:`PlotWorker.wait` returns the files' paths. The child draws the plots with
 :func:`planner.validation.report.write_plots`, so the files are the same bytes as when drawn in the
 parent (tested).
@@ -58,13 +59,12 @@ class PlotWorker:
         self._jobs: queue.Queue[bytes | None] = queue.Queue()
         self._feeder: threading.Thread | None = None
         self._ended = False
-        #: the paths the child was asked for so far, PNGs and ``timeseries.npz`` (for
-        #: ``begin_run(keep=...)``)
+        #: the paths of the PNGs the child was asked for so far (for ``begin_run(keep=...)``)
         self.paths: tuple[Path, ...] = ()
 
     @property
     def names(self) -> tuple[str, ...]:
-        """The names of the files the child was asked for so far (plot names, ``timeseries``)."""
+        """The names of the plots the child was asked for so far."""
         return tuple(p.stem for p in self.paths)
 
     def prepare(self, joints: int, position_tracked: bool = True) -> None:
@@ -76,27 +76,22 @@ class PlotWorker:
         self._send({"prepare": (int(joints), bool(position_tracked))})
 
     def submit(self, result: Any, out_dir: str | os.PathLike[str], tolerances: Any = None,
-               names: Any = None, *, timeseries: bool = False) -> None:  # fmt: skip
+               names: Any = None) -> None:  # fmt: skip
         """Ask the child for the plots ``names`` (default: every plot of
         :func:`~planner.validation.report.plot_names` not asked for yet) of the
         :class:`~planner.validation.result.TrackingResult` into ``out_dir``, with the
-        :class:`~planner.validation.result.Tolerances` (None: the defaults), and with ``timeseries``
-        for ``timeseries.npz`` too (:meth:`~planner.validation.result.TrackingResult.save`, 0.1 s of
-        compression). May be called again for other plots (the clearance plot once the clearances are
-        known)."""
+        :class:`~planner.validation.result.Tolerances` (None: the defaults). May be called again for
+        other plots (the clearance plot once the clearances are known)."""
         from planner.validation.report import plot_names
 
         if self._proc is None or self._ended:
             raise PlannerError("this plot worker was already waited for or closed")
         out = Path(out_dir)
         wanted = [n for n in (plot_names(result) if names is None else names) if n not in self.names]
-        save = timeseries and "timeseries" not in self.names
-        if not wanted and not save:
+        if not wanted:
             return
         self.paths += tuple(out / f"{name}.png" for name in wanted)
-        self.paths += (out / "timeseries.npz",) if save else ()
-        self._send({"result": result, "out": str(out), "tolerances": tolerances, "names": wanted,
-                    "timeseries": save})  # fmt: skip
+        self._send({"result": result, "out": str(out), "tolerances": tolerances, "names": wanted})
 
     def _send(self, job: dict[str, Any]) -> None:
         """Queue a job for the child (pickled here; written by the feeder thread)."""
@@ -225,8 +220,6 @@ def _main() -> int:
                 pool = FigurePool()
             continue
         paths = write_plots(job["result"], job["out"], job["tolerances"], names=job["names"], pool=pool)
-        if job.get("timeseries"):
-            paths["timeseries"] = job["result"].save(job["out"])
         written.update({name: str(p) for name, p in paths.items()})
     sys.stdout.write(json.dumps(written))
     return 0

@@ -450,23 +450,21 @@ def write_report(
     temporary files left by an interrupted write, are removed first.
 
     ``plot_worker``: a :class:`planner.validation.plot_worker.PlotWorker` started earlier: the PNGs
-    are drawn, and ``timeseries.npz`` written, by that child process (the same files) while this one
-    writes the page. It may have been
-    given some plots already (after :func:`begin_run`, e.g. the time-series plots when the loop ended,
+    are drawn by that child process (the same files) while this one writes ``timeseries.npz`` and the
+    page (of the work after the loop, the child's drawing is the longer part). It may have been given
+    some plots already (after :func:`begin_run`, e.g. the time-series plots when the loop ended,
     so that it draws while the clearances and the scene are computed): it is asked for the others here,
     and its PNGs are kept by this function's :func:`begin_run`.
     """
     out = Path(out_dir)
     summary = result.summary(tolerances)
     worker = plot_worker if plots else None
-    if worker is not None:  # the plots not asked for yet (all of them, or the clearance plot), and the
-        worker.submit(result, out, tolerances, timeseries=True)  # time series of the final result
+    if worker is not None:  # the plots not asked for yet (all of them, or the clearance plot)
+        worker.submit(result, out, tolerances)
         worker.end()  # the last ones: the child exits once they are drawn
     kept = [Path(p) for p in (extra_files or {}).values()] + list(worker.paths if worker else ())
     begin_run(out, keep=kept)
-    paths: dict[str, Path] = {}
-    if worker is None:
-        paths["timeseries"] = result.save(out)
+    paths: dict[str, Path] = {"timeseries": result.save(out)}  # with a worker: while the child draws
     if plots and worker is None:
         paths.update(write_plots(result, out, tolerances))
     page_path = None
@@ -477,10 +475,10 @@ def write_report(
     digests = None
     if worker is not None:
         # this process's files are hashed while the child still draws (the scene and the page: ~25 MB)
-        own = [page_path, *(Path(p) for p in (extra_files or {}).values())]
+        own = [paths["timeseries"], page_path, *(Path(p) for p in (extra_files or {}).values())]
         digests = {p.resolve(): file_digest(p) for p in own if p is not None}
         done = worker.wait()  # (the same order of names as without a worker)
-        paths = {"timeseries": done.pop("timeseries"), **paths, **done}
+        paths = {**paths, **done}
     if page_path is not None:
         paths["page"] = page_path
     paths.update({name: Path(p) for name, p in (extra_files or {}).items()})
