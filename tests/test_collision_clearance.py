@@ -64,11 +64,13 @@ def test_against_brute_force_on_every_tick(ur5, limit):
     t, q = random_run(ur5, 5, 240)
     c = clearances(ur5, limit, t, q, samples=40)
     gm, index = mesh_scene(ur5, limit)
-    gd, data = pin.GeometryData(gm), ur5.model.createData()
+    data = ur5.model.createData()
     mesh = np.empty((len(t), len(index)))
     for k in range(len(t)):
-        pin.updateGeometryPlacements(ur5.model, data, gm, gd, q[k])
-        mesh[k] = [pin.computeDistance(gm, gd, i).min_distance for i in index]
+        for j, i in enumerate(index):  # each call cold, as in clearances (coal warm-starts from the last)
+            gd = pin.GeometryData(gm)
+            pin.updateGeometryPlacements(ur5.model, data, gm, gd, q[k])
+            mesh[k, j] = pin.computeDistance(gm, gd, i).min_distance
     brute = mesh.min(axis=0)
     assert np.all(brute >= c.pair_lower - 1e-9)
     np.testing.assert_array_equal(c.pair_min[c.certified], brute[c.certified])

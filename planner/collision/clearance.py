@@ -13,14 +13,21 @@ Two passes over the recorded configurations ``q (N, nq)``:
    (``certified``); otherwise the minimum lies between ``pair_lower`` (the smallest unchecked bound) and
    ``pair_min``, found on the stride and refined around its best.
 
-Before each mesh call, the distance of the meshes' **convex hulls** (coal's GJK, about 5 us against
-0.1-0.7 ms for a mesh pair) is a second lower bound: a hull contains its mesh, so the mesh distance is
-at least the hull distance. When that bound is above the pair's smallest mesh distance found so far
-(by more than both computations' tolerances, :data:`_HULL_MARGIN`), the mesh distance at that tick
-cannot be smaller, so the mesh call would not change any reported figure: the tick counts as checked
-without it. The minima, their times, the certified lower bounds and the witness points are exactly those
-of the same passes without the hulls (tested against them on seeded runs); ``mesh_checks`` counts
-the mesh calls actually made and ``approximation_error`` is measured on those.
+Before the mesh calls of a step (the first checks, the stride, the refinement), the distance of the
+meshes' **convex hulls** at each of its ticks (coal's GJK, about 5 us against 0.1-0.7 ms for a mesh
+pair) is a second lower bound: a hull contains its mesh, so the mesh distance is at least the hull
+distance. The mesh calls then go in the order of the hull distances, smallest first, so the step's
+minimum is met early; once a hull distance is above the pair's smallest mesh distance found (by more
+than both computations' tolerances, :data:`_HULL_MARGIN`), the mesh distance there and at every later
+tick of the order cannot be smaller: those ticks count as checked without a mesh call. A bound (capsule
+or hull) proves something only when it is positive: coal's signed distance of intersecting meshes (a
+triangle's depth) is not ordered by containment, so a tick whose containers intersect always gets its
+mesh call. Each mesh call starts from a fresh ``GeometryData``: coal warm-starts a call from the one
+before, which moves a distance by up to 3e-10 m with the order of the calls. So the minima, their
+times, the certified lower bounds and the witness points are exactly those of the same passes without
+the hulls (tested against them on seeded runs, bit for bit), whatever the order of the calls;
+``mesh_checks`` counts the mesh calls actually made and ``approximation_error`` is measured on those.
+A tie between two ticks' distances goes to the earlier tick.
 
 The approximation error of the fast representation is measured on the way: ``mesh - capsule`` at every
 checked (tick, pair), never negative up to coal's tolerance.
@@ -238,6 +245,14 @@ def hull_scene(gm: Any) -> Any:
     return hulls
 
 
+def _above(bound: float, best: float, margin: float) -> bool:
+    """Whether a lower bound (a capsule or hull distance [m]) proves the mesh distance above ``best``:
+    only a positive one does. Containers that intersect prove nothing: coal's signed distance of
+    intersecting meshes (a triangle's depth) is not ordered by containment (measured: a capsule
+    depth 0.34 mm shallower than the mesh's)."""
+    return bound > 0.0 and bound > best + margin
+
+
 def clearances(
     robot: Any,
     limit: Any,
@@ -270,7 +285,6 @@ def clearances(
     caps = limit.run_distances(q)
     lower = caps.min(axis=1) if P else np.full(N, np.inf)
     gm, index = mesh_scene(robot, limit)
-    gd = pin.GeometryData(gm)
     data = robot.model.createData()
     hm = hull_scene(gm) if hulls else None
     hd = pin.GeometryData(hm) if hulls else None
@@ -281,31 +295,43 @@ def clearances(
     for p in range(P):
         done = np.zeros(N, dtype=bool)
 
-        def check(k: int, p: int = p, done: np.ndarray = done) -> None:
+        def check(ticks: Any, p: int = p, done: np.ndarray = done) -> None:
+            """The mesh distance at the ``ticks`` that can still be below the pair's minimum, with the
+            hulls in the order of their hull distance: the smallest first, so that the minimum is
+            met early and the hull bound skips the rest (their order does not change any figure)."""
             nonlocal err, checks
-            if done[k] or caps[k, p] > pair_min[p] + _MESH_TOLERANCE:
-                return
-            done[k] = True
-            pin.forwardKinematics(robot.model, data, q[k])  # once, for the hulls and the meshes
-            if hulls and pair_min[p] < np.inf:
-                pin.updateGeometryPlacements(robot.model, data, hm, hd)
-                hull = float(pin.computeDistance(hm, hd, index[p]).min_distance)
-                if hull > pair_min[p] + _HULL_MARGIN * (1.0 + abs(hull)):
-                    return  # the mesh distance here is above pair_min: the mesh call cannot change it
-            pin.updateGeometryPlacements(robot.model, data, gm, gd)
-            dist = float(pin.computeDistance(gm, gd, index[p]).min_distance)
-            checks += 1
-            err = max(err, dist - caps[k, p])
-            if dist < pair_min[p]:
-                pair_min[p], pair_time[p] = dist, t[k]
+            order = []
+            for k in dict.fromkeys(int(k) for k in ticks):
+                if done[k] or _above(caps[k, p], pair_min[p], _MESH_TOLERANCE):
+                    continue
+                done[k] = True
+                hull = -np.inf
+                if hulls:
+                    pin.updateGeometryPlacements(robot.model, data, hm, hd, q[k])
+                    hull = float(pin.computeDistance(hm, hd, index[p]).min_distance)
+                order.append((hull, k))
+            if hulls:
+                order.sort()
+            for hull, k in order:
+                if _above(caps[k, p], pair_min[p], _MESH_TOLERANCE):
+                    continue  # the capsule bound, against the minimum met since
+                if _above(hull, pair_min[p], _HULL_MARGIN * (1.0 + abs(hull))):
+                    break  # the mesh distance is above pair_min here and at every later tick of the order
+                # a fresh GeometryData (24 us): coal warm-starts a call from the one before (a distance
+                # moves by up to 3e-10 m with the order of the calls, measured), so that no figure
+                # depends on which calls came before it
+                gd = pin.GeometryData(gm)
+                pin.updateGeometryPlacements(robot.model, data, gm, gd, q[k])
+                dist = float(pin.computeDistance(gm, gd, index[p]).min_distance)
+                checks += 1
+                err = max(err, dist - caps[k, p])
+                if dist < pair_min[p] or (dist == pair_min[p] and t[k] < pair_time[p]):  # ties: the first
+                    pair_min[p], pair_time[p] = dist, t[k]
 
-        for k in np.argsort(caps[:, p], kind="stable")[:first_checks]:
-            check(int(k))
-        for k in range(0, N, stride):
-            check(k)
+        check(np.argsort(caps[:, p], kind="stable")[:first_checks])
+        check(range(0, N, stride))
         best = int(np.argmin(np.abs(t - pair_time[p])))
-        for k in range(max(0, best - stride), min(N, best + stride + 1)):
-            check(k)
+        check(range(max(0, best - stride), min(N, best + stride + 1)))
         rest = caps[~done, p]
         below = rest[rest <= pair_min[p] + _MESH_TOLERANCE]
         certified[p] = below.size == 0  # no unchecked tick can be closer: the exact minimum
@@ -313,7 +339,7 @@ def clearances(
     closest = None
     if P:
         p = int(np.argmin(pair_min))
-        gd = pin.GeometryData(gm)  # fresh: coal's cached guesses of earlier calls move the last bit
+        gd = pin.GeometryData(gm)  # fresh, as every mesh call above
         pin.updateGeometryPlacements(robot.model, data, gm, gd, q[int(np.argmin(np.abs(t - pair_time[p])))])
         res = pin.computeDistance(gm, gd, index[p])
         closest = np.array([res.getNearestPoint1(), res.getNearestPoint2()], dtype=float)
