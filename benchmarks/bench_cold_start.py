@@ -78,14 +78,14 @@ DEMO_STAGES = textwrap.dedent(
                    loop_done=lambda run: plot_worker.submit(run, out))
     T.append(("track (IK loop + clearances)", now()))
     summary = result.summary()
-    plot_worker.submit(result, out, timeseries=True)  # the clearance plot, the npz: the worker's
+    plot_worker.submit(result, out)  # the clearance plot: the worker's (the npz: this process's)
     from planner.viz import show_tracking
     scene = show_tracking(result, robot, reference=reference, fps=30.0, obstacles=collision["obstacles"])
     scene_path = scene.save_html(out / "scene.html")
     T.append(("summary + scene", now()))
     write_report(result, out, scene=scene, extra_files={"scene": scene_path}, plot_worker=plot_worker)
     format_summary(summary)
-    T.append(("report (report.html; the worker's PNGs and npz)", now()))
+    T.append(("report (report.html, the npz; the worker's PNGs)", now()))
     for (_, (wa, ca)), (name, (wb, cb)) in zip(T, T[1:]):
         print(f"{name}={wb - wa}={cb - ca}")
     for p in workers:  # reaped only at exit by the demo; here now, to read their CPU time
