@@ -794,6 +794,13 @@ def _mm(a, b):
 
 
 @_jit_helper
+def _minus(a, b):
+    """a - b for 9-tuples."""
+    return (a[0] - b[0], a[1] - b[1], a[2] - b[2], a[3] - b[3], a[4] - b[4], a[5] - b[5], a[6] - b[6],
+            a[7] - b[7], a[8] - b[8])  # fmt: skip
+
+
+@_jit_helper
 def _scaled(g, a):
     """g a for a scalar g and a 9-tuple a."""
     return (g * a[0], g * a[1], g * a[2], g * a[3], g * a[4], g * a[5], g * a[6], g * a[7], g * a[8])
@@ -1064,12 +1071,7 @@ def exact_sweep(
         if worst > 0.0:
             # A: the block toward the rows eliminated already, B: toward the middle
             A, B = (Lk, Uk) if down else (Uk, Lk)
-            AC = _mm(A, C)
-            S = (
-                Dk[0] - AC[0], Dk[1] - AC[1], Dk[2] - AC[2],
-                Dk[3] - AC[3], Dk[4] - AC[4], Dk[5] - AC[5],
-                Dk[6] - AC[6], Dk[7] - AC[7], Dk[8] - AC[8],
-            )  # fmt: skip
+            S = _minus(Dk, _mm(A, C))
             if solve_q:
                 r0, r1, r2 = q0, q1, q2
             else:
@@ -1079,12 +1081,7 @@ def exact_sweep(
             meet = close and i == count - 1
             if meet:  # the middle row: the other sweep's side too
                 E = (other[0], other[1], other[2], other[3], other[4], other[5], other[6], other[7], other[8])
-                BE = _mm(B, E)
-                S = (
-                    S[0] - BE[0], S[1] - BE[1], S[2] - BE[2],
-                    S[3] - BE[3], S[4] - BE[4], S[5] - BE[5],
-                    S[6] - BE[6], S[7] - BE[7], S[8] - BE[8],
-                )  # fmt: skip
+                S = _minus(S, _mm(B, E))
                 u0, u1, u2 = _mv(B, other[9], other[10], other[11])
                 r0, r1, r2 = r0 - u0, r1 - u1, r2 - u2
             Si, piv = _inv3t(S)

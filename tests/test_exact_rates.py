@@ -96,6 +96,19 @@ def _linear_start(system):
     return W + step
 
 
+def _dense(system) -> np.ndarray:
+    """G = -dF/dW as a dense (3n, 3n) matrix from the stored blocks."""
+    n = system.n
+    G = np.zeros((3 * n, 3 * n))
+    for k in range(n):
+        G[3 * k : 3 * k + 3, 3 * k : 3 * k + 3] = system.D[k]
+        if k > 0:
+            G[3 * k : 3 * k + 3, 3 * k - 3 : 3 * k] = system.L[k]
+        if k < n - 1:
+            G[3 * k : 3 * k + 3, 3 * k + 3 : 3 * k + 6] = system.U[k]
+    return G
+
+
 def test_continuation_alone_solves_the_issue_example():
     """Pseudo-arclength continuation from the linear start reaches the true root on its own (Newton from
     the same start stalls at 0.008): the full system's residual is below tol, the rates are the spline's."""
@@ -152,13 +165,7 @@ def test_block_transpose_products_match_the_dense_jacobian(rng):
     system.keep_blocks = True  # as the trust region does
     n = system.n
     system.evaluate(rng.normal(size=(n, 3)), 1.0)
-    G = np.zeros((3 * n, 3 * n))
-    for k in range(n):
-        G[3 * k : 3 * k + 3, 3 * k : 3 * k + 3] = system.D[k]
-        if k > 0:
-            G[3 * k : 3 * k + 3, 3 * k - 3 : 3 * k] = system.L[k]
-        if k < n - 1:
-            G[3 * k : 3 * k + 3, 3 * k + 3 : 3 * k + 6] = system.U[k]
+    G = _dense(system)
     x = rng.normal(size=(n, 3))
     np.testing.assert_allclose(system.G(x).reshape(-1), G @ x.reshape(-1), rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(system.GT(x).reshape(-1), G.T @ x.reshape(-1), rtol=1e-12, atol=1e-12)
@@ -349,18 +356,6 @@ def test_pivot_breakdown_falls_back_to_the_banded_solve(rng):
 
 # -- the twisted block elimination and the build's two halves ---------------------------------------
 
-
-def _dense(system) -> np.ndarray:
-    """G = -dF/dW as a dense (3n, 3n) matrix from the stored blocks."""
-    n = system.n
-    G = np.zeros((3 * n, 3 * n))
-    for k in range(n):
-        G[3 * k : 3 * k + 3, 3 * k : 3 * k + 3] = system.D[k]
-        if k > 0:
-            G[3 * k : 3 * k + 3, 3 * k - 3 : 3 * k] = system.L[k]
-        if k < n - 1:
-            G[3 * k : 3 * k + 3, 3 * k + 3 : 3 * k + 6] = system.U[k]
-    return G
 
 
 @pytest.mark.parametrize("n", [2, 3, 4, 5, 6, 9])
