@@ -92,7 +92,8 @@ takes over."""
 def build_in_halves(n: int, workers: Any = None) -> bool:
     """Whether a build through ``n`` waypoints runs its passes' two halves on two threads: ``workers``
     None: where ``n >= PARALLEL_BUILD_MIN`` and two CPUs are available; an int: where it is at least 2
-    (any ``n`` from 4). The halves are the same operations either way, so the result is the same bits."""
+    (any ``n`` from 4; more than two threads are never used). The halves are the same operations either
+    way, so the result is the same bits."""
     if workers is None:
         return n >= PARALLEL_BUILD_MIN and available_cpus() >= 2
     if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:

@@ -227,8 +227,8 @@ class OrientationSpline(TimeSpan):
         workers: threads for the build: ``None`` (default) runs the two halves of each pass over the
             waypoints on two threads from :data:`~planner.trajectories._sampling.PARALLEL_BUILD_MIN`
             waypoints, where two CPUs are available; ``1`` keeps the build on the calling thread; ``2``
-            splits from 4 waypoints. The halves are the same operations, so the spline is the same bits
-            whatever ``workers`` is.
+            or more splits from 4 waypoints (a build uses at most two threads). The halves are the same
+            operations, so the spline is the same bits whatever ``workers`` is.
 
     Attributes:
         times, rotations (read-only arrays), method, duration, start_time, end_time, extrapolate,
