@@ -394,33 +394,21 @@ _POOLS: dict[str, deque] = {kind: deque(maxlen=POOL_SIZE) for kind in _KINDS}
 _FREE: dict[str, list] = {kind: [None] for kind in _KINDS}
 
 
-def _take_attitude(pool: deque, n: tuple, _rc: Any = _rc) -> tuple | None:
-    """The oldest entry of an attitude kind (sample, block, its read-only view, R, omega, omegadot) if
-    it is free (see the section's comment), out of the queue (the caller puts it back once it holds
-    the sample); else None, the entry put back last unless the queue was full (then it is left to its
-    holder). The hot paths' second try; their first is written out inline, and the checks are written
-    out per entry length (6, 9 or 5 objects): a generic check costs about 1 us more a call where no
-    entry is free (a loop that keeps its samples), measured."""
+def _take_attitude(pool: deque, n: tuple, wide: bool = False, _rc: Any = _rc) -> tuple | None:
+    """The oldest entry of an attitude kind (sample, block, its read-only view, R, omega, omegadot;
+    ``wide``: the pose kind, then p, v, a) if it is free (see the section's comment), out of the queue
+    (the caller puts it back once it holds the sample); else None, the entry put back last unless the
+    queue was full (then it is left to its holder). The hot paths' second try; their first is written
+    out inline, and the checks are written out (the attitude's six objects, the pose's three more
+    behind ``wide``, the position's five): a generic check over the entry costs about 1 us more a call
+    where no entry is free (a loop that keeps its samples), measured; the ``wide`` test, nothing
+    measurable (alternated 4 times, 2026-12-24)."""
     try:
         e = pool.popleft()
     except IndexError:  # no entry yet, or another thread took the last one
         return None
     if (_rc(e[0]) == n[0] and _rc(e[3]) == n[3] and _rc(e[4]) == n[4] and _rc(e[5]) == n[5]
-            and _rc(e[2]) == n[2] and _rc(e[1]) == n[1]):  # fmt: skip
-        return e
-    if len(pool) < POOL_SIZE - 1:  # else dropped: left to its holder
-        pool.append(e)
-    return None
-
-
-def _take_pose(pool: deque, n: tuple, _rc: Any = _rc) -> tuple | None:
-    """As :func:`_take_attitude` for the pose kind (the attitude's six objects, then p, v, a)."""
-    try:
-        e = pool.popleft()
-    except IndexError:  # no entry yet, or another thread took the last one
-        return None
-    if (_rc(e[0]) == n[0] and _rc(e[3]) == n[3] and _rc(e[4]) == n[4] and _rc(e[5]) == n[5]
-            and _rc(e[6]) == n[6] and _rc(e[7]) == n[7] and _rc(e[8]) == n[8]
+            and (not wide or (_rc(e[6]) == n[6] and _rc(e[7]) == n[7] and _rc(e[8]) == n[8]))
             and _rc(e[2]) == n[2] and _rc(e[1]) == n[1]):  # fmt: skip
         return e
     if len(pool) < POOL_SIZE - 1:  # else dropped: left to its holder
@@ -442,12 +430,15 @@ def _take_position(pool: deque, n: tuple, _rc: Any = _rc) -> tuple | None:
     return None
 
 
-def _attitude_one(kind: str, cls: type) -> Any:
-    """The scalar path of an attitude kind over a ``(7, 3)`` block: ``orientation`` (an
-    :class:`OrientationSample`) or ``pose-attitude`` (a :class:`PoseSample` without position)."""
+def _attitude_one(kind: str, cls: type, rows: int = 7) -> Any:
+    """The scalar path of an attitude kind over a ``(rows, 3)`` block: ``orientation`` (an
+    :class:`OrientationSample`), ``pose-attitude`` (a :class:`PoseSample` without position) or, with
+    ``rows=10``, ``pose`` (rows 7-9 the position, velocity and acceleration: three more objects in the
+    entry, checked only there)."""
 
     def one(kernel, t, table, hold, _pool=_POOLS[kind], _free=_FREE[kind], _take=_take_attitude, _rc=_rc,
-            _time=_set_time, _quat=_set_quaternion, _entry=_attitude_entry, _cls=cls):  # fmt: skip
+            _time=_set_time, _quat=_set_quaternion, _entry=_attitude_entry, _cls=cls, _rows=rows,
+            _wide=rows > 7):  # fmt: skip
         n = _free[0]
         if n is not None:
             try:
@@ -456,10 +447,11 @@ def _attitude_one(kind: str, cls: type) -> Any:
                 e = None
             if e is not None and not (
                     _rc(e[0]) == n[0] and _rc(e[3]) == n[3] and _rc(e[4]) == n[4] and _rc(e[5]) == n[5]
+                    and (not _wide or (_rc(e[6]) == n[6] and _rc(e[7]) == n[7] and _rc(e[8]) == n[8]))
                     and _rc(e[2]) == n[2] and _rc(e[1]) == n[1]):  # fmt: skip
                 if len(_pool) < POOL_SIZE - 1:  # still referenced: last in the queue, unless it was full
                     _pool.append(e)
-                e = _take(_pool, n)  # one more try, the next oldest
+                e = _take(_pool, n, _wide)  # one more try, the next oldest
             if e is not None:  # free: no one else can reach it until it is back in the queue
                 kernel(t, table, hold, e[1])
                 s = e[0]
@@ -467,7 +459,7 @@ def _attitude_one(kind: str, cls: type) -> Any:
                 _quat(s, None)
                 _pool.append(e)  # after s is bound: another thread now sees the sample held
                 return s
-        e = _entry(_cls, 7)
+        e = _entry(_cls, _rows)
         kernel(t, table, hold, e[1])
         s = e[0]
         _time(s, t)
@@ -492,38 +484,12 @@ pose_attitude_one.__doc__ = """``pose_attitude_one(kernel, t, table, hold)``: th
     :func:`orientation_one`."""
 
 
-def pose_one(kernel, t, table, hold, _pool=_POOLS["pose"], _free=_FREE["pose"], _take=_take_pose, _rc=_rc,
-             _time=_set_time, _quat=_set_quaternion, _entry=_attitude_entry, _cls=PoseSample):  # fmt: skip
-    """The :class:`PoseSample` at the checked time ``t`` [s] from one pose table (orientation and
-    position on the same knots): as :func:`orientation_one` with a ``(10, 3)`` block, rows 7-9 the
-    position, velocity and acceleration."""
-    n = _free[0]
-    if n is not None:
-        try:
-            e = _pool.popleft()
-        except IndexError:  # no entry yet, or another thread took the last one
-            e = None
-        if e is not None and not (
-                _rc(e[0]) == n[0] and _rc(e[3]) == n[3] and _rc(e[4]) == n[4] and _rc(e[5]) == n[5]
-                and _rc(e[6]) == n[6] and _rc(e[7]) == n[7] and _rc(e[8]) == n[8]
-                and _rc(e[2]) == n[2] and _rc(e[1]) == n[1]):  # fmt: skip
-            if len(_pool) < POOL_SIZE - 1:  # still referenced: last in the queue, unless it was full
-                _pool.append(e)
-            e = _take(_pool, n)  # one more try, the next oldest
-        if e is not None:  # free: no one else can reach it until it is back in the queue
-            kernel(t, table, hold, e[1])
-            s = e[0]
-            _time(s, t)
-            _quat(s, None)
-            _pool.append(e)  # after s is bound: another thread now sees the sample held
-            return s
-    e = _entry(_cls, 10)
-    kernel(t, table, hold, e[1])
-    s = e[0]
-    _time(s, t)
-    if n is not None:
-        _pool.append(e)
-    return s
+pose_one = _attitude_one("pose", PoseSample, rows=10)
+pose_one.__name__ = pose_one.__qualname__ = "pose_one"
+pose_one.__doc__ = """``pose_one(kernel, t, table, hold)``: the :class:`PoseSample` at the checked time
+    ``t`` [s] from one pose table (orientation and position on the same knots): as
+    :func:`orientation_one` with a ``(10, 3)`` block, rows 7-9 the position, velocity and
+    acceleration."""
 
 
 def position_one(kernel, t, table, hold, _pool=_POOLS["position"], _free=_FREE["position"],
