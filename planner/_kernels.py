@@ -472,6 +472,24 @@ def _segment(tq, table, hint):
 
 
 @_jit_inline
+def _segment_constants(table, j):
+    """(t_j, t_{j+1}, h_j, 1 / h_j) of segment j: computed when a sample enters a new segment, not per
+    sample (the two divisions per sample were 12% of an orientation sample's time, measured)."""
+    h = table[j, 1]
+    return table[j, 0], table[j + 1, 0], h, 1.0 / h
+
+
+@_jit_inline
+def _unit(t, tj, tn, ih):
+    """The segment parameter u = (t - t_j) / h_j in [0, 1] as (t - t_j) (1 / h_j): exactly 0 at t_j and
+    exactly 1 at t_{j+1} (which only the last segment's end reaches), within 1.5 ulp of the quotient
+    in between."""
+    if t == tn:
+        return 1.0
+    return (t - tj) * ih
+
+
+@_jit_inline
 def _hermite_basis(u):
     """Cubic Hermite basis at u in [0, 1] and its first and second derivatives in u:
     (H01, H10, H11), (H01', H10', H11'), (H01'', H10'', H11''), with H01 = u^2 (3 - 2u),
@@ -529,7 +547,9 @@ def eval_spline(tq, table, hold, lo, out_R, out_V, vofs, M, K):
     tN = table[last, 0]
     body = K >= 4
     pose = K >= 7 and table.shape[1] >= POSE_WIDTH
-    j = 0
+    j = 0  # the segment of the previous sample, and its constants
+    tj, tn, h, ih = _segment_constants(table, 0)
+    ih2 = ih * ih
     for i in range(min(tq.shape[0], M - lo)):
         t = tq[i]
         o = lo + i
@@ -545,12 +565,16 @@ def eval_spline(tq, table, hold, lo, out_R, out_V, vofs, M, K):
                 for p in range(3):
                     out_V[vofs + 4 * M + o, p] = table[k, TABLE_WIDTH + p]
             continue
-        j = _segment(t, table, j)
-        h = table[j, 1]
-        u = (t - table[j, 0]) / h  # exactly 1 at t = t_{j+1} (h is that very difference)
+        k = _segment(t, table, j)
+        # a new segment (rare for sorted times): its constants, one division. No first-sample flag:
+        # eval_one's one iteration would fold it away, and LLVM then fused one product otherwise than
+        # here (1 ulp off the batch, which test_one_time_equals_the_batch_bit_for_bit caught)
+        if k != j:
+            j = k
+            tj, tn, h, ih = _segment_constants(table, j)
+            ih2 = ih * ih
+        u = _unit(t, tj, tn, ih)
         B0, B1, B2, D0, D1, D2, S0, S1, S2 = _hermite_basis(u)
-        ih = 1.0 / h
-        ih2 = ih * ih
         x0 = table[j, 11] * B0 + table[j, 14] * B1 + table[j, 17] * B2
         x1 = table[j, 12] * B0 + table[j, 15] * B1 + table[j, 18] * B2
         x2 = table[j, 13] * B0 + table[j, 16] * B1 + table[j, 19] * B2
@@ -688,7 +712,8 @@ def eval_position(tq, table, hold, lo, out):
     last = table.shape[0] - 1
     t0 = table[0, 0]
     tN = table[last, 0]
-    j = 0
+    j = 0  # the segment of the previous sample, and its constants
+    tj, tn, h, ih = _segment_constants(table, 0)
     for i in range(tq.shape[0]):
         t = tq[i]
         o = lo + i
@@ -699,11 +724,12 @@ def eval_position(tq, table, hold, lo, out):
                 out[1, o, p] = 0.0
                 out[2, o, p] = 0.0
             continue
-        j = _segment(t, table, j)
-        h = table[j, 1]
-        u = (t - table[j, 0]) / h
-        B0, B1, B2, D0, D1, D2, S0, S1, S2 = _hermite_basis(u)
-        _position_into(table, j, 2, h, 1.0 / h, B0, B1, B2, D0, D1, D2, S0, S1, S2, out, 0, o)
+        k = _segment(t, table, j)
+        if k != j:  # a new segment: its constants (see eval_spline)
+            j = k
+            tj, tn, h, ih = _segment_constants(table, j)
+        B0, B1, B2, D0, D1, D2, S0, S1, S2 = _hermite_basis(_unit(t, tj, tn, ih))
+        _position_into(table, j, 2, h, ih, B0, B1, B2, D0, D1, D2, S0, S1, S2, out, 0, o)
 
 
 @nb.njit(cache=True, error_model="numpy", fastmath={"contract"})

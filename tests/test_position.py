@@ -120,3 +120,19 @@ BAD = [
 def test_bad_input(make, match):
     with pytest.raises(InputError, match=match):
         make()
+
+
+@pytest.mark.parametrize("last", [49.0, 3.0, 0.1 + 0.2])
+def test_every_knot_is_hit_bit_for_bit(rng, last):
+    """The evaluation multiplies by 1 / h_j (one division per segment, not per sample), and still hits
+    every knot exactly, the last one too, where (t_N - t_{N-1}) (1 / h) is not 1 (49 (1 / 49) =
+    1 - 2^-53): there u = 1 exactly, so a last segment that ends where it starts, with a nonzero end
+    velocity, gives p_N = 0 exactly (at u = 1 - 2^-53 it would be -2^-53 h v_N); as one time, in a
+    batch, sorted or not."""
+    times = np.array([0.0, 1.0, 1.0 + last])
+    pos = np.concatenate([rng.normal(size=(1, 3)), np.zeros((2, 3))])
+    spline = PositionSpline(times, pos, end_velocity=[0.7, -1.3, 2.1])
+    for ts, expected in ((times, pos), (times[::-1], pos[::-1])):
+        np.testing.assert_array_equal(spline.sample(ts).position, expected)
+    for k, t in enumerate(times):
+        np.testing.assert_array_equal(spline.sample(float(t)).position, pos[k])
