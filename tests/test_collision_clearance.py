@@ -8,7 +8,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from planner.collision.clearance import clearances, hull_scene, mesh_scene
+from planner.collision.clearance import _mesh_distance, clearances, hull_scene, mesh_scene
 from planner.collision.geometry import Obstacle
 from planner.collision.limit import CollisionLimit
 
@@ -66,11 +66,15 @@ def test_against_brute_force_on_every_tick(ur5, limit):
     gm, index = mesh_scene(ur5, limit)
     data = ur5.model.createData()
     mesh = np.empty((len(t), len(index)))
+    warm = np.empty_like(mesh)
+    gd = pin.GeometryData(gm)
     for k in range(len(t)):
-        for j, i in enumerate(index):  # each call cold, as in clearances (coal warm-starts from the last)
-            gd = pin.GeometryData(gm)
-            pin.updateGeometryPlacements(ur5.model, data, gm, gd, q[k])
-            mesh[k, j] = pin.computeDistance(gm, gd, i).min_distance
+        pin.updateGeometryPlacements(ur5.model, data, gm, gd, q[k])
+        for j, i in enumerate(index):  # each call cold and in full, as clearances' reference calls
+            mesh[k, j] = _mesh_distance(gm, gd, i)
+            warm[k, j] = pin.computeDistance(gm, gd, i).min_distance  # pinocchio's, warm-started
+    # the cold calls are coal's distances as pinocchio reports them, to GJK's tolerance
+    np.testing.assert_allclose(mesh, warm, rtol=0, atol=1e-8)
     brute = mesh.min(axis=0)
     assert np.all(brute >= c.pair_lower - 1e-9)
     np.testing.assert_array_equal(c.pair_min[c.certified], brute[c.certified])
@@ -95,3 +99,34 @@ def test_hulls_are_lower_bounds_of_the_meshes(ur5, limit):
             hull = pin.computeDistance(hm, hd, i).min_distance
             worst = max(worst, hull - pin.computeDistance(gm, gd, i).min_distance)
     assert worst <= _HULL_MARGIN / 10
+
+
+def test_a_call_below_the_best_is_the_full_call_or_none(ur5, limit):
+    """_mesh_distance(below=d): between two meshes, the full call's bits when the distance is at most d
+    (a tie included), None when it is above; a mesh against a box, and a bound at or below zero, always
+    get the full call."""
+    import coal
+
+    t, q = random_run(ur5, 3, 300)
+    gm, index = mesh_scene(ur5, limit)
+    data, gd = ur5.model.createData(), pin.GeometryData(gm)
+    both = lambda i: all(isinstance(gm.geometryObjects[o].geometry, coal.BVHModelBase)  # noqa: E731
+                         for o in (gm.collisionPairs[i].first, gm.collisionPairs[i].second))  # fmt: skip
+    meshes, shapes = 0, 0
+    for k in range(0, len(t), 50):
+        pin.updateGeometryPlacements(ur5.model, data, gm, gd, q[k])
+        for i in index:
+            full = _mesh_distance(gm, gd, i)
+            if full <= 0.0:
+                continue
+            for below in (full * 1.001, full, np.nextafter(full, np.inf)):
+                assert _mesh_distance(gm, gd, i, below=below) == full
+            low = _mesh_distance(gm, gd, i, below=full * 0.999)
+            assert _mesh_distance(gm, gd, i, below=0.0) == full
+            if both(i):
+                assert low is None
+                meshes += 1
+            else:
+                assert low == full
+                shapes += 1
+    assert meshes > 0 and shapes > 0

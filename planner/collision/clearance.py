@@ -4,14 +4,14 @@ Two passes over the recorded configurations ``q (N, nq)``:
 
 1. the capsule distance of every pair at every tick (compiled, :mod:`planner.collision.distance`). A
    capsule contains its link's mesh, so this is a **lower bound** of the mesh distance;
-2. per pair, ``pinocchio.computeDistance`` on the original collision meshes (and the obstacles as coal
-   shapes: ``Box``, ``Sphere``, ``Capsule``, ``Cylinder``, ``Halfspace``, a mesh file as a BVH): first
-   at the ``first_checks`` ticks of smallest capsule bound, then on a regular stride of about
-   ``samples`` ticks, then at every tick within one stride of the best; a tick whose capsule bound is
-   above the smallest mesh distance found is skipped (it cannot be closer: branch and bound). When no
-   unchecked tick has a bound below the result, it is the pair's exact minimum over the run's ticks
-   (``certified``); otherwise the minimum lies between ``pair_lower`` (the smallest unchecked bound) and
-   ``pair_min``, found on the stride and refined around its best.
+2. per pair, coal's distance (cold: :func:`_mesh_distance`) on the original collision meshes (and the
+   obstacles as coal shapes: ``Box``, ``Sphere``, ``Capsule``, ``Cylinder``, ``Halfspace``, a mesh
+   file as a BVH): first at the ``first_checks`` ticks of smallest capsule bound, then on a regular
+   stride of about ``samples`` ticks, then at every tick within one stride of the best; a tick whose
+   capsule bound is above the smallest mesh distance found is skipped (it cannot be closer: branch and
+   bound). When no unchecked tick has a bound below the result, it is the pair's exact minimum over
+   the run's ticks (``certified``); otherwise the minimum lies between ``pair_lower`` (the smallest
+   unchecked bound) and ``pair_min``, found on the stride and refined around its best.
 
 Before the mesh calls of a step (the first checks, the stride, the refinement), the distance of the
 meshes' **convex hulls** at each of its ticks (coal's GJK, about 5 us against 0.1-0.7 ms for a mesh
@@ -22,12 +22,16 @@ than both computations' tolerances, :data:`_HULL_MARGIN`), the mesh distance the
 tick of the order cannot be smaller: those ticks count as checked without a mesh call. A bound (capsule
 or hull) proves something only when it is positive: coal's signed distance of intersecting meshes (a
 triangle's depth) is not ordered by containment, so a tick whose containers intersect always gets its
-mesh call. Each mesh call starts from a fresh ``GeometryData``: coal warm-starts a call from the one
-before, which moves a distance by up to 3e-10 m with the order of the calls. So the minima, their
-times, the certified lower bounds and the witness points are exactly those of the same passes without
-the hulls (tested against them on seeded runs, bit for bit), whatever the order of the calls;
-``mesh_checks`` counts the mesh calls actually made and ``approximation_error`` is measured on those.
-A tie between two ticks' distances goes to the earlier tick.
+mesh call. Once a pair has a positive best distance, a mesh call between two meshes asks only for a
+distance below it (coal's traversal then prunes every pair of bounding volumes at least that far
+apart: 2.3x faster near the closest approach); a call that finds none proves the tick cannot lower the
+minimum. Each mesh call is cold (:func:`_mesh_distance`): pinocchio's ``computeDistance`` warm-starts
+GJK from the call before, which moves a distance by up to 3e-10 m with the order of the calls. So the
+minima, their times, the certified lower bounds and the witness points are exactly those of the same
+passes with neither bound (every mesh call made, in full; tested against them on seeded runs, bit for
+bit), whatever the order of the calls; ``mesh_checks`` counts the mesh calls actually made and
+``approximation_error`` is measured on those that returned a distance. A tie between two ticks'
+distances goes to the earlier tick.
 
 The approximation error of the fast representation is measured on the way: ``mesh - capsule`` at every
 checked (tick, pair), never negative up to coal's tolerance.
@@ -52,6 +56,7 @@ _MESH_TOLERANCE = 1e-6  # [m] coal's distance is exact to about this on these me
 # stops within its tolerance (1e-6, relative) of the hull distance, the mesh distance within
 # _MESH_TOLERANCE of its own; 1e-5 m plus 1e-5 relative covers both with a factor of ten
 _HULL_MARGIN = 1e-5
+_GJK_TOLERANCE = 1e-9  # relative; coal's default 1e-6 left a cold triangle-box distance 9e-7 m long
 
 
 @dataclass(frozen=True, eq=False)
@@ -253,6 +258,46 @@ def _above(bound: float, best: float, margin: float) -> bool:
     return bound > 0.0 and bound > best + margin
 
 
+def _mesh_distance(gm: Any, gd: Any, pair: int, below: float = np.inf) -> float | None:
+    """:func:`_mesh_call`'s distance [m], or None."""
+    result = _mesh_call(gm, gd, pair, below)
+    return None if result is None else float(result.min_distance)
+
+
+def _mesh_call(gm: Any, gd: Any, pair: int, below: float = np.inf) -> Any:
+    """coal's signed distance of collision pair ``pair`` of ``gm`` at the placements of ``gd`` [m], cold:
+    a fresh ``coal.DistanceRequest`` (GJK to 1e-9 relative: from coal's default guess its default 1e-6
+    left a triangle-box distance 9e-7 m long) and result, so that no call depends on the ones before
+    (``pinocchio.computeDistance`` warm-starts GJK from the call before: up to 3e-10 m with the order of
+    the calls, measured). The cold calls agree with pinocchio's to about 1e-9 m (measured; tested to 1e-8).
+
+    With a positive ``below``, between two meshes, only a distance below it is asked for: the call
+    starts with it as the best distance found, so coal's traversal prunes every pair of bounding volumes
+    at least that far apart (2.3x faster on the UR5's links near their closest approach, measured), and
+    the call returns None when no triangle pair is closer (else coal's ``DistanceResult``). A distance
+    below it is the same bits as the full call's: the closest triangle pair's bounding volumes are
+    nearer than it, so the pair is visited either way, its distance does not depend on the other pairs
+    (triangle against triangle, no GJK), and a pair the full call pruned is farther than the full call's
+    result. Not for a mesh against a shape (its GJK calls start from the one before, so the traversal's
+    order moves their last bits), nor for ``below <= 0`` (coal's signed depths of intersecting meshes
+    are not ordered by their bounding volumes)."""
+    import coal
+
+    cp = gm.collisionPairs[pair]
+    a, b = gm.geometryObjects[cp.first], gm.geometryObjects[cp.second]
+    ma, mb = gd.oMg[cp.first], gd.oMg[cp.second]
+    result = coal.DistanceResult()
+    bound = below > 0.0 and np.isfinite(below) and isinstance(a.geometry, coal.BVHModelBase) \
+        and isinstance(b.geometry, coal.BVHModelBase)
+    if bound:
+        result.min_distance = float(np.nextafter(below, np.inf))  # a tie with ``below`` is found too
+    request = coal.DistanceRequest()
+    request.gjk_tolerance = _GJK_TOLERANCE
+    coal.distance(a.geometry, coal.Transform3s(ma.rotation, ma.translation), b.geometry,
+                  coal.Transform3s(mb.rotation, mb.translation), request, result)  # fmt: skip
+    return None if bound and result.min_distance > below else result
+
+
 def clearances(
     robot: Any,
     limit: Any,
@@ -288,6 +333,7 @@ def clearances(
     data = robot.model.createData()
     hm = hull_scene(gm) if hulls else None
     hd = pin.GeometryData(hm) if hulls else None
+    gd = pin.GeometryData(gm)  # the placements only (the distances: _mesh_distance)
     pair_min, pair_time = np.full(P, np.inf), np.zeros(P)
     pair_lower, certified = np.full(P, np.inf), np.zeros(P, dtype=bool)
     err, checks = 0.0, 0
@@ -317,13 +363,14 @@ def clearances(
                     continue  # the capsule bound, against the minimum met since
                 if _above(hull, pair_min[p], _HULL_MARGIN * (1.0 + abs(hull))):
                     break  # the mesh distance is above pair_min here and at every later tick of the order
-                # a fresh GeometryData (24 us): coal warm-starts a call from the one before (a distance
-                # moves by up to 3e-10 m with the order of the calls, measured), so that no figure
-                # depends on which calls came before it
-                gd = pin.GeometryData(gm)
                 pin.updateGeometryPlacements(robot.model, data, gm, gd, q[k])
-                dist = float(pin.computeDistance(gm, gd, index[p]).min_distance)
                 checks += 1
+                if hulls:  # only below the best: none of the calls a bound at pair_min prunes
+                    dist = _mesh_distance(gm, gd, index[p], below=pair_min[p])
+                    if dist is None:
+                        continue  # at or above pair_min: the result cannot change here
+                else:
+                    dist = _mesh_distance(gm, gd, index[p])
                 err = max(err, dist - caps[k, p])
                 if dist < pair_min[p] or (dist == pair_min[p] and t[k] < pair_time[p]):  # ties: the first
                     pair_min[p], pair_time[p] = dist, t[k]
@@ -339,9 +386,8 @@ def clearances(
     closest = None
     if P:
         p = int(np.argmin(pair_min))
-        gd = pin.GeometryData(gm)  # fresh, as every mesh call above
         pin.updateGeometryPlacements(robot.model, data, gm, gd, q[int(np.argmin(np.abs(t - pair_time[p])))])
-        res = pin.computeDistance(gm, gd, index[p])
+        res = _mesh_call(gm, gd, index[p])  # the very call that gave pair_min: its witness points
         closest = np.array([res.getNearestPoint1(), res.getNearestPoint2()], dtype=float)
     return Clearances(
         tuple(limit.pair_names),
