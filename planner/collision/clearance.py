@@ -1,4 +1,4 @@
-"""The verdict's clearances on a recorded run, on the original meshes (coal, through Pinocchio).
+"""The verdict's clearances on a recorded run, on the original meshes (coal; placements by Pinocchio).
 
 Two passes over the recorded configurations ``q (N, nq)``:
 
@@ -319,8 +319,9 @@ def clearances(
         samples: about this many more per pair on a regular stride of ticks (skipping ticks whose bound is
             above the smallest mesh distance found), then every tick within one stride of the best.
         relaxed_ticks: recorded by the loop, stored for the summary.
-        hulls: skip the mesh calls that the convex hulls' distances prove cannot change the result
-            (the same figures, see the module docstring; ``False`` makes every mesh call of the passes).
+        hulls: skip the mesh calls that the convex hulls' distances prove cannot change the result, and
+            ask a call between two meshes only for a distance below the pair's best (the same figures,
+            see the module docstring; ``False`` makes every mesh call of the passes, in full).
     """
     import pinocchio as pin
 
@@ -387,7 +388,7 @@ def clearances(
     if P:
         p = int(np.argmin(pair_min))
         pin.updateGeometryPlacements(robot.model, data, gm, gd, q[int(np.argmin(np.abs(t - pair_time[p])))])
-        res = _mesh_call(gm, gd, index[p])  # the very call that gave pair_min: its witness points
+        res = _mesh_call(gm, gd, index[p])  # pair_min's call, in full (the same bits): its witness points
         closest = np.array([res.getNearestPoint1(), res.getNearestPoint2()], dtype=float)
     return Clearances(
         tuple(limit.pair_names),
