@@ -26,6 +26,7 @@ import time
 
 import numpy as np
 import pinocchio as pin
+from _peers import require
 
 import planner
 import robots
@@ -106,6 +107,7 @@ def run_pink(robot, reference, gm, n_pairs):
 
 
 def main() -> None:
+    require("pink")
     ur5 = robots.load("ur5")
     table = load_obstacles(demo_waypoints_path().with_name(DEMO_TABLE))
     reference = planner.reference_for_robot(planner.load_waypoints(demo_waypoints_path()), ur5)

@@ -51,6 +51,7 @@ import warnings
 
 import numpy as np
 import pinocchio as pin
+from _peers import require
 
 import planner
 import robots
@@ -262,6 +263,7 @@ def memory_per_tick(robot, ticks: int) -> tuple[float, int]:
 
 
 def main() -> None:
+    require("pink", "qpsolvers")
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--duration", type=float, default=6.0, help="spline duration [s]")
     parser.add_argument("--repeats", type=int, default=3, help="timed runs per side and solver")

@@ -42,12 +42,19 @@ import time
 
 import numpy as np
 import pinocchio as pin
-import toppra
-import toppra.algorithm
-import toppra.constraint
+from _peers import require
+
+try:
+    import toppra
+    import toppra.algorithm
+    import toppra.constraint
+except ImportError:  # a peer: named, with the command that installs it
+    require("toppra")
+    raise
 
 import planner
 import robots
+from planner.cli.demo import demo_waypoints_path
 from planner.ik import DifferentialIK
 from planner.retiming import retime
 from planner.retiming.constraints import build_rows
@@ -320,12 +327,13 @@ def section_ruckig(robot, demo, jerks=(100.0, 200.0)):
 
 
 def main() -> None:
+    require("toppra", "ruckig")
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--random", type=int, default=6, help="random paths per section")
     p.add_argument("--repeats", type=int, default=20, help="timing runs")
     args = p.parse_args()
     robot = robots.load("ur5")
-    demo = planner.reference_for_robot(planner.load_waypoints("planner/data/ur5_demo.yaml"), robot)
+    demo = planner.reference_for_robot(planner.load_waypoints(demo_waypoints_path()), robot)
     rng = np.random.default_rng(11)
     section_certified(robot, demo, rng, args.random)
     section_optimal(robot, demo, rng, args.random)
