@@ -130,3 +130,21 @@ def test_a_call_below_the_best_is_the_full_call_or_none(ur5, limit):
                 assert low == full
                 shapes += 1
     assert meshes > 0 and shapes > 0
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_a_mesh_obstacle_gets_the_same_figures(ur5, seed):
+    """An obstacle read from a mesh file is a BVH like the links: its pairs with the links take the
+    bounded calls too, with the full pass's figures bit for bit."""
+    path = next(o.meshPath for o in ur5.collision_model.geometryObjects if o.meshPath.endswith(".stl"))
+    rock = Obstacle("rock", "mesh", (), position=[0.35, 0.25, 0.35], mesh=path, scale=(1.5, 1.5, 1.5))
+    limit = CollisionLimit(ur5, [TABLE, rock], self_collision=False)
+    t, q = random_run(ur5, seed, 1500)
+    full = clearances(ur5, limit, t, q, samples=60, hulls=False)
+    fast = clearances(ur5, limit, t, q, samples=60)
+    assert any("rock" in b for _, b in limit.pair_names)
+    for name in SAME:
+        np.testing.assert_array_equal(getattr(fast, name), getattr(full, name), err_msg=name)
+    assert fast.mesh_checks < full.mesh_checks
+    rocks = [k for k, (_, b) in enumerate(limit.pair_names) if "rock" in b]
+    assert np.isfinite(fast.pair_min[rocks]).all() and (fast.pair_min[rocks] < 0.5).any()
