@@ -98,13 +98,35 @@ def test_every_png_panel_has_axis_labels_and_the_limits_a_legend(result):
         axes = [ax for ax in fig.axes if ax.get_visible()]
         assert axes, name
         for ax in axes:
-            assert ax.get_xlabel() == "t [s]" and ax.get_ylabel(), (name, ax.get_title())
+            assert ax.get_ylabel(), (name, ax.get_title())
+        assert any(ax.get_xlabel() == "t [s]" for ax in axes), name
         labels = [t.get_text() for leg in [*fig.legends, *(ax.get_legend() for ax in axes)] if leg
                   for t in leg.get_texts()]  # fmt: skip
         if name.startswith("joint_"):
             assert "limits" in labels, name
         elif name == "orientation_error":
             assert any(lab.startswith("tolerance") for lab in labels)
+
+
+@pytest.mark.parametrize("joints", [1, 5, 6, 7])
+def test_the_time_axis_is_under_the_lowest_panel_of_every_column(joints):
+    """Panels of a column share their time axis: its tick labels and "t [s]" appear once, under the
+    lowest visible panel of each column, also when an odd joint count ends column 2 a row higher."""
+    from planner.validation.report import _PLOTS, FigurePool, _template_run
+
+    pool = FigurePool()
+    for other, position_tracked in ((joints + 1, True), (joints, False), (joints, True)):  # reused axes
+        run = _template_run(other, position_tracked)
+        for name, make in _PLOTS.items():
+            fig = make(run, fig=pool)
+            visible = [ax for ax in fig.axes if ax.get_visible()]
+            for ax in visible:
+                box = ax.get_position()
+                below = [o for o in visible if o is not ax and abs(o.get_position().x0 - box.x0) < 1e-9
+                         and o.get_position().y0 < box.y0]  # fmt: skip
+                shown = ax.xaxis.get_tick_params(which="major")["labelbottom"]
+                assert shown == (not below), (name, other, ax.get_title(), ax.get_ylabel())
+                assert ax.get_xlabel() == ("" if below else "t [s]"), (name, other, ax.get_ylabel())
 
 
 def test_failing_interval_is_shaded_where_the_error_exceeds_the_tolerance(result):

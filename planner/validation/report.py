@@ -146,9 +146,12 @@ def _shade(ax: Any, t: np.ndarray, mask: np.ndarray, label: str = "outside toler
         ax.axvspan(a, max(b, a + 1e-9), **_FAIL, label=label if k == 0 else None)
 
 
-def _finish(ax: Any, ylabel: str) -> None:
+def _finish(ax: Any, ylabel: str, bottom: bool) -> None:
+    """The panel's y label and grid; the time axis (its tick labels and "t [s]") only on the lowest
+    visible panel of each column (``bottom``): the panels of a column share it."""
     ax.set_ylabel(ylabel)
-    ax.set_xlabel("t [s]")
+    ax.set_xlabel("t [s]" if bottom else "")
+    ax.xaxis.set_tick_params(labelbottom=bottom)
     ax.grid(True, alpha=0.3)
 
 
@@ -179,13 +182,13 @@ def plot_orientation_error(
         ax.axhline(bound, **_LIMIT, label=f"tolerance {bound:.3g}")
         _shade(ax, t, settled & (err > bound))
         ax.set_yscale("log")
-        _finish(ax, label)
+        _finish(ax, label, bottom=False)
         ax.legend(loc="upper right", fontsize=8)
     ax = axs[-1]
     _curve(ax, t, result.manipulability, max_points, lw=1.0, color="tab:green", label="manipulability")
     ax.axhline(tol.min_manipulability, **_LIMIT, label=f"lower bound {tol.min_manipulability:.3g}")
     _shade(ax, t, result.manipulability < tol.min_manipulability, "below the bound")
-    _finish(ax, "manipulability")
+    _finish(ax, "manipulability", bottom=True)
     ax.legend(loc="upper right", fontsize=8)
     fig.suptitle(f"{result.robot_name} {result.tool_frame}: tracking error ({result.solver})")
     return fig
@@ -205,11 +208,11 @@ def plot_angular_velocity(
     for i, ax in enumerate(axs[:3]):
         _curve(ax, t, result.angular_velocity[:, i], max_points, lw=1.2, label="achieved")
         _curve(ax, t, result.reference_angular_velocity[:, i], max_points, "--", lw=1.0, label="reference")
-        _finish(ax, f"omega_{_AXES[i]} [rad/s]")
+        _finish(ax, f"omega_{_AXES[i]} [rad/s]", bottom=False)
         ax.legend(loc="upper right", fontsize=8)
     _curve(axs[3], t, result.angular_velocity_error, max_points, lw=1.0, color="tab:purple", label="error")
     axs[3].ticklabel_format(axis="y", style="sci", scilimits=(-3, 3))
-    _finish(axs[3], "|omega - omega_ref| [rad/s]")
+    _finish(axs[3], "|omega - omega_ref| [rad/s]", bottom=True)
     axs[3].legend(loc="upper right", fontsize=8)
     fig.suptitle("tool angular velocity, world frame")
     return fig
@@ -237,7 +240,7 @@ def _plot_joints(result: TrackingResult, values: np.ndarray, lower: np.ndarray, 
         beyond = (values[:, j] < lower[j] - slack_lo) | (values[:, j] > upper[j] + slack_hi)
         _shade(ax, t, beyond, "beyond limit")
         ax.set_title(result.joint_names[j], fontsize=9, y=1.0)  # a given y skips the costly auto placement
-        _finish(ax, ylabel)
+        _finish(ax, ylabel, bottom=j + cols >= n)  # an odd count: column 2 ends one row higher
     # one legend for the figure (the panel titles name the joints): limit lines and shaded intervals
     handles, labels = axs[0].get_legend_handles_labels()
     for ax in axs[1:n]:
