@@ -187,6 +187,86 @@ def test_osqp_polished_solution_is_the_exact_box_qp_optimum(seed):
     np.testing.assert_allclose(x, x_ref, atol=1e-8)
 
 
+def _random_qp_with_rows(rng, n=6, m=4):
+    """A strictly convex QP with a box (some bounds infinite) and ``m`` rows ``G x <= h``, feasible (the
+    box's centre meets every row), about half of the rows binding at the optimum."""
+    A = rng.normal(size=(n, n))
+    H = A.T @ A + 1e-3 * np.eye(n)
+    c = rng.normal(size=n) * 3
+    lb = -rng.uniform(0.2, 1.0, n)
+    ub = rng.uniform(0.2, 1.0, n)
+    lb[rng.random(n) < 0.2] = -np.inf
+    ub[rng.random(n) < 0.2] = np.inf
+    G = rng.normal(size=(m, n))
+    h = rng.uniform(0.05, 0.5, m)
+    return H, c, lb, ub, G, h
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**32 - 1), m=st.integers(1, 5))
+def test_osqp_polished_solution_with_rows_is_the_exact_optimum(seed, m):
+    """General rows through OSQP's compiled binding (infinite bounds too) and the compiled polish: the
+    optimum of quadprog to 1e-8, and the public update/solve path gives the same command."""
+    H, c, lb, ub, G, h = _random_qp_with_rows(np.random.default_rng(seed), m=m)
+    fast, public = make_backend("osqp", 6), make_backend("osqp", 6)
+    public._raw = None
+    x_ref, _ = make_backend("quadprog", 6).solve(H, c, lb, ub, G, h)
+    for _ in range(2):  # the second solve warm-starts from the first
+        x, status = fast.solve(H, c, lb, ub, G, h)
+        assert status == "solved"
+        np.testing.assert_allclose(x, x_ref, atol=1e-8)
+    x_public, status = public.solve(H, c, lb, ub, G, h)
+    assert status == "solved"
+    np.testing.assert_allclose(x_public, x, atol=1e-9)
+    assert fast.polished == 2 and public.polished == 1
+    assert np.all(G @ x <= h + 1e-9)
+
+
+def test_osqp_box_only_with_an_infinite_bound_is_solved():
+    """OSQP's binding takes bounds as given: an infinite one is passed as OSQP's own infinity (1e30),
+    as the public wrapper does, instead of stalling the iterations (status 7 before)."""
+    backend = make_backend("osqp", 3)
+    lb, ub = np.array([-np.inf, -1.0, -0.5]), np.array([np.inf, 1.0, 1.0])
+    x, status = backend.solve(np.eye(3), np.ones(3), lb, ub)
+    assert status == "solved"
+    np.testing.assert_allclose(x, [-1.0, -1.0, -0.5], atol=1e-12)
+
+
+def test_polish_general_takes_the_exact_active_set_and_refuses_bad_guesses():
+    """The compiled polish of a QP with rows: from the optimum's own primal-dual pair it returns the
+    optimum (to rounding); a singular KKT system (a row given twice, both active) and a non-finite
+    guess are refused, ``out`` left untouched."""
+    from planner.ik._kernels import polish_general
+
+    rng = np.random.default_rng(7)
+    checked = 0
+    for _ in range(40):
+        H, c, lb, ub, G, h = _random_qp_with_rows(rng, m=3)
+        lb, ub = np.maximum(lb, -5.0), np.minimum(ub, 5.0)
+        problem = qpsolvers.Problem(P=H, q=c, G=G, h=h, lb=lb, ub=ub)
+        sol = qpsolvers.solve_problem(problem, solver="quadprog")
+        x = sol.x
+        y = np.concatenate([sol.z_box, sol.z])  # duals of [I; G], OSQP's sign convention
+        out = np.full(6, 7.0)
+        assert polish_general(H, c, lb, ub, G, h, x, y, out)
+        np.testing.assert_allclose(out, x, atol=1e-9)
+        active = np.flatnonzero(sol.z > 1e-9)
+        if active.size:  # the same active row twice: the KKT matrix is singular
+            r = active[0]
+            G2, h2 = np.vstack([G, G[r]]), np.append(h, h[r])
+            y2 = np.append(y, sol.z[r])
+            out = np.full(6, 7.0)
+            assert not polish_general(H, c, lb, ub, G2, h2, x, y2, out)
+            np.testing.assert_array_equal(out, 7.0)
+            checked += 1
+        bad = x.copy()
+        bad[0] = np.nan
+        out = np.full(6, 7.0)
+        assert not polish_general(H, c, lb, ub, G, np.where(np.arange(3) == 0, np.nan, h), bad, y, out)
+        np.testing.assert_array_equal(out, 7.0)
+    assert checked >= 10
+
+
 position_near_limit = st.floats(-1.0, 1.0)
 
 

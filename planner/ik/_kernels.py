@@ -1,6 +1,6 @@
 """The compiled (numba) part of the differential IK: one call per control tick.
 
-Private; the validated API is :class:`planner.ik.DifferentialIK`. Three kernels, one signature each
+Private; the validated API is :class:`planner.ik.DifferentialIK`. Four kernels, one signature each
 (C-contiguous float64 arrays, int64 layout, enforced by the callers in :mod:`planner.ik.solver`):
 
 - :func:`tick`: assemble the QP of one tick from Pinocchio's kinematics, solve the box QP exactly
@@ -11,10 +11,11 @@ Private; the validated API is :class:`planner.ik.DifferentialIK`. Three kernels,
   (numba's dispatch costs about 60 ns per argument), and the logs users read are contiguous views of
   it (nothing is copied at the end of a run).
 - :func:`tick_ok`: the boundary check of one tick's inputs (yes or no; the message is built in Python).
-- :func:`polish_box`: the exact solve on the active set read from OSQP's duals.
+- :func:`polish_box`, :func:`polish_general`: the exact solve on the active set read from OSQP's duals
+  (box-only ticks; ticks with general rows ``G v <= h``).
 
-Linear algebra is hand-written (Cholesky on at most ``nv x nv``); there is no ``np.linalg`` call in a
-kernel.
+Linear algebra is hand-written (Cholesky on at most ``nv x nv``; LU with partial pivoting for the
+indefinite KKT system of :func:`polish_general`); there is no ``np.linalg`` call in a kernel.
 """
 
 from __future__ import annotations
@@ -629,6 +630,129 @@ def polish_box(H, c, lb, ub, x, y, out):
 
 
 @_jit
+def _lu_solve(K, r, m):
+    """Solve ``K z = r`` in place (``z`` into ``r``, ``K`` overwritten by its LU factors) for the leading
+    ``m x m`` block: Gaussian elimination with partial pivoting, as LAPACK's ``gesv``. False on an exact
+    zero pivot (a singular ``K``, where ``gesv`` fails too)."""
+    for j in range(m):
+        p, big = j, abs(K[j, j])
+        for i in range(j + 1, m):
+            if abs(K[i, j]) > big:
+                p, big = i, abs(K[i, j])
+        if big == 0.0:
+            return False
+        if p != j:
+            for t in range(j, m):
+                K[j, t], K[p, t] = K[p, t], K[j, t]
+            r[j], r[p] = r[p], r[j]
+        d = K[j, j]
+        for i in range(j + 1, m):
+            f = K[i, j] / d
+            if f != 0.0:
+                for t in range(j + 1, m):
+                    K[i, t] -= f * K[j, t]
+                r[i] -= f * r[j]
+    for i in range(m - 1, -1, -1):
+        s = r[i]
+        for t in range(i + 1, m):
+            s -= K[i, t] * r[t]
+        r[i] = s / K[i, i]
+    return True
+
+
+@_jit
+def polish_general(H, c, lb, ub, G, h, x, y, out):
+    """Exact solution of ``min 1/2 v^T H v + c^T v`` s.t. ``lb <= v <= ub``, ``G v <= h`` on the active set
+    guessed from an approximate primal-dual pair ``(x, y)`` (``y``: the duals of the rows ``[I; G]``).
+
+    OSQP's polishing rule: bound ``a`` is lower-active when ``lb_a = ub_a`` or ``x_a - lb_a < -y_a``,
+    upper-active when ``ub_a - x_a < y_a``; row ``r`` is active when ``y_r > max(h_r - G_r x, 0)``. The
+    free variables ``f`` and the active rows' multipliers ``mu`` then solve the KKT system
+    ``[[H_ff, G_af^T], [G_af, 0]] [v_f; mu] = [-(c_f + H_fb v_b); h_a - G_ab v_b]`` (LU with partial
+    pivoting). The result is written to ``out`` and True returned only if it satisfies the KKT
+    conditions to ``1e-9``: within the bounds, ``G v <= h`` (to ``1e-9 max(1, |h|_inf)``), ``mu >= 0``,
+    and the gradient ``H v + c + G_a^T mu`` pushing outward on the bound variables; otherwise ``out``
+    is left untouched and False returned.
+    """
+    n, m = lb.shape[0], h.shape[0]
+    tol = 1e-9
+    st = np.zeros(n, dtype=np.int64)
+    z = np.zeros(n)
+    free = np.empty(n, dtype=np.int64)
+    k = 0
+    for a in range(n):
+        if lb[a] == ub[a] or x[a] - lb[a] < -y[a]:
+            st[a], z[a] = -1, lb[a]
+        elif ub[a] - x[a] < y[a]:
+            st[a], z[a] = 1, ub[a]
+        else:
+            free[k] = a
+            k += 1
+    act = np.empty(m, dtype=np.int64)
+    na = 0
+    for r in range(m):
+        s = h[r]
+        for j in range(n):
+            s -= G[r, j] * x[j]
+        if y[n + r] > max(s, 0.0):
+            act[na] = r
+            na += 1
+    N = k + na
+    K = np.zeros((N, N))
+    rhs = np.zeros(N)
+    for i in range(k):
+        a = free[i]
+        s = -c[a]
+        for j in range(n):
+            if st[j] != 0:
+                s -= H[a, j] * z[j]
+        rhs[i] = s
+        for t in range(k):
+            K[i, t] = H[a, free[t]]
+        for q in range(na):
+            K[i, k + q] = K[k + q, i] = G[act[q], a]
+    for q in range(na):
+        r = act[q]
+        s = h[r]
+        for j in range(n):
+            if st[j] != 0:
+                s -= G[r, j] * z[j]
+        rhs[k + q] = s
+    if not _lu_solve(K, rhs, N):
+        return False
+    for i in range(k):
+        z[free[i]] = rhs[i]
+    hmax = 1.0
+    for r in range(m):
+        hmax = max(hmax, abs(h[r]))
+    for a in range(n):
+        if not np.isfinite(z[a]) or z[a] < lb[a] - tol or z[a] > ub[a] + tol:
+            return False
+    for r in range(m):
+        s = 0.0
+        for j in range(n):
+            s += G[r, j] * z[j]
+        if not s <= h[r] + tol * hmax:
+            return False
+    for q in range(na):
+        if not rhs[k + q] >= -tol:
+            return False
+    for a in range(n):
+        if st[a] == 0 or lb[a] == ub[a]:
+            continue
+        g = c[a]
+        for j in range(n):
+            g += H[a, j] * z[j]
+        for q in range(na):
+            g += G[act[q], a] * rhs[k + q]
+        if (st[a] < 0 and g < -tol) or (st[a] > 0 and g > tol):
+            return False
+    for a in range(n):
+        out[a] = z[a]
+    return True
+
+
+@_jit
 def tick_ok(q, v_prev, R_ref, w_ff, p_ref, v_ff, lims, check_speed):
     """The inputs of one tick are usable: every value finite, ``q`` within its position limits (to
     :data:`LIMIT_TOLERANCE`), ``|v_prev|`` within the velocity limit (to a relative
@@ -666,5 +790,5 @@ def tick_ok(q, v_prev, R_ref, w_ff, p_ref, v_ff, lims, check_speed):
 # 2-core machine (an empty cache, `python -m planner demo`).
 IK_KERNELS = (tick, tick_ok)
 IK_COMPILE_SECONDS = 4.6
-POLISH_KERNELS = (polish_box,)  # only the OSQP/DAQP polish of the box-only backends
+POLISH_KERNELS = (polish_box, polish_general)  # OSQP's polish: box-only ticks, ticks with general rows
 POLISH_COMPILE_SECONDS = 1.0

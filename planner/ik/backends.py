@@ -22,7 +22,7 @@ import numpy as np
 
 from planner import _numba_cache
 from planner.errors import InputError
-from planner.ik._kernels import POLISH_COMPILE_SECONDS, POLISH_KERNELS, polish_box
+from planner.ik._kernels import POLISH_COMPILE_SECONDS, POLISH_KERNELS, polish_box, polish_general
 
 __all__ = ["BOX", "GENERAL_DEFAULT", "DAQPBackend", "OSQPBackend", "QuadprogBackend", "general_default",
            "make_backend", "solve_with_rows"]
@@ -63,6 +63,11 @@ class OSQPBackend:
     only if it satisfies the KKT conditions), and it returns the exact optimum, also with general rows
     ``G x <= h`` (there the free variables and the active rows solve their KKT system; when the
     polished point fails the check, OSQP's iterate is returned, rows holding to OSQP's tolerances).
+    Both polishes are compiled (:func:`~planner.ik._kernels.polish_box`,
+    :func:`~planner.ik._kernels.polish_general`): in numpy the one with rows cost about 200 us a tick,
+    more than OSQP's own solve. Every tick goes through OSQP's compiled binding (the wrapper's update
+    and solve only when it is absent); infinite bounds are handed to it as OSQP's infinity (1e30), as
+    the wrapper does.
     Override OSQP's settings with ``solver_options`` (plus ``polish=False`` to keep OSQP's
     iterate as is); a name OSQP does not know is an InputError listing the ones it does.
 
@@ -96,6 +101,7 @@ class OSQPBackend:
         self._rows, self._cols = rows[order], cols[order]
         self._settings = {**self.defaults, **options}
         self._ok = (int(SolverStatus.OSQP_SOLVED), int(SolverStatus.OSQP_SOLVED_INACCURATE))
+        self._infty = float(osqp.constant("OSQP_INFTY"))
         self._x = np.zeros(n)
         self._m = 0  # general rows of the current workspace
         self.polished = 0  # solves whose polished solution passed the KKT check
@@ -153,7 +159,7 @@ class OSQPBackend:
             if raw.update_data_mat(P_x=px, P_i=None, A_x=None, A_i=None):
                 self._stale = True
                 return None, "OSQP refused the cost matrix (not positive semi-definite or not finite)"
-            raw.update_data_vec(q=c, l=lb, u=ub)
+            raw.update_data_vec(q=c, l=np.maximum(lb, -self._infty), u=np.minimum(ub, self._infty))
             raw.solve()
             status = int(raw.info.status_val)
             sol = raw.solution
@@ -181,23 +187,41 @@ class OSQPBackend:
         n = self._n
         A = np.vstack([np.eye(n), G])
         ax = A.T[self._A_pattern]  # the values in CSC order (column by column)
-        big = np.full(G.shape[0], -np.inf)
-        try:
-            self._solver.update(Px=px, Ax=ax, q=c, l=np.concatenate([lb, big]), u=np.concatenate([ub, h]))
-        except (ValueError, RuntimeError) as exc:
-            self._stale = True
-            return None, f"OSQP refused the update: {exc}"
-        res = self._solver.solve(raise_error=False)
-        status = int(res.info.status_val)
+        # OSQP's own infinity (1e30) for the rows' missing lower bounds: the compiled binding, unlike the
+        # wrapper's update(), takes the values as given, and an infinite bound stalls its iterations
+        big = self._infty
+        low = np.maximum(np.concatenate([lb, np.full(G.shape[0], -big)]), -big)
+        up = np.minimum(np.concatenate([ub, h]), big)
+        raw = self._raw
+        if raw is not None:  # the compiled binding, as for the box-only ticks
+            if raw.update_data_mat(P_x=px, P_i=None, A_x=ax, A_i=None):
+                self._stale = True
+                return None, "OSQP refused the update (a matrix not finite, or not positive semi-definite)"
+            raw.update_data_vec(q=c, l=low, u=up)
+            raw.solve()
+            status = int(raw.info.status_val)
+            x, y = raw.solution.x, raw.solution.y
+        else:
+            try:
+                self._solver.update(Px=px, Ax=ax, q=c, l=low, u=up)
+            except (ValueError, RuntimeError) as exc:
+                self._stale = True
+                return None, f"OSQP refused the update: {exc}"
+            res = self._solver.solve(raise_error=False)
+            status = int(res.info.status_val)
+            x, y = res.x, res.y
         if status not in self._ok:
             self._stale = True
             return None, f"OSQP status {status}"
         if self.polish:
-            x = _polish_general(self._H_last, c, lb, ub, G, h, res.x, res.y)
-            if x is not None:
+            _numba_cache.announce("IK polish", POLISH_KERNELS, POLISH_COMPILE_SECONDS)
+            f64 = np.ascontiguousarray
+            if polish_general(f64(self._H_last, dtype=float), f64(c, dtype=float), f64(lb, dtype=float),
+                              f64(ub, dtype=float), f64(G, dtype=float), f64(h, dtype=float),
+                              f64(x, dtype=float), f64(y, dtype=float), self._x):  # fmt: skip
                 self.polished += 1
-                return x, "solved"
-        return res.x, "solved"
+                return self._x, "solved"
+        return x, "solved"
 
 
 def _check_setting_names(solver: str, options: dict[str, Any], accepted: set[str]) -> None:
@@ -209,40 +233,6 @@ def _check_setting_names(solver: str, options: dict[str, Any], accepted: set[str
             f"accepts: {', '.join(sorted(accepted))}",
             item=f"solver_options[{unknown[0]!r}]",
         )
-
-
-def _polish_general(H, c, lb, ub, G, h, x, y, tol: float = 1e-9):
-    """The exact solution on the active set read from OSQP's duals ``y`` (bounds, then rows), with
-    general rows: the KKT system of the free variables and the active rows, kept only if it is
-    feasible and its multipliers have the right signs (to ``tol``); else None."""
-    n = len(c)
-    yb, yr = y[:n], y[n:]
-    st = np.where((lb == ub) | (x - lb < -yb), -1, np.where(ub - x < yb, 1, 0))
-    act = yr > np.maximum(h - G @ x, 0.0)
-    xb = np.where(st < 0, lb, np.where(st > 0, ub, 0.0))
-    f = st == 0
-    Ga = G[act]
-    k = int(f.sum())
-    K = np.zeros((k + len(Ga), k + len(Ga)))
-    K[:k, :k] = H[np.ix_(f, f)]
-    K[:k, k:] = Ga[:, f].T
-    K[k:, :k] = Ga[:, f]
-    rhs = np.concatenate([-(c[f] + H[np.ix_(f, ~f)] @ xb[~f]), h[act] - Ga[:, ~f] @ xb[~f]])
-    try:
-        sol = np.linalg.solve(K, rhs)
-    except np.linalg.LinAlgError:
-        return None
-    z = xb.copy()
-    z[f] = sol[:k]
-    mu = sol[k:]
-    g = H @ z + c + Ga.T @ mu
-    scale = tol * max(1.0, float(np.abs(h).max(initial=0.0)))
-    if not (np.all(np.isfinite(z)) and np.all(z >= lb - tol) and np.all(z <= ub + tol)
-            and np.all(G @ z <= h + scale) and np.all(mu >= -tol)):  # fmt: skip
-        return None
-    if np.any(g[(st < 0) & (lb < ub)] < -tol) or np.any(g[(st > 0) & (lb < ub)] > tol):
-        return None
-    return z
 
 
 def _osqp_setting_names() -> set[str]:
