@@ -791,4 +791,4 @@ def tick_ok(q, v_prev, R_ref, w_ff, p_ref, v_ff, lims, check_speed):
 IK_KERNELS = (tick, tick_ok)
 IK_COMPILE_SECONDS = 4.6
 POLISH_KERNELS = (polish_box, polish_general)  # OSQP's polish: box-only ticks, ticks with general rows
-POLISH_COMPILE_SECONDS = 1.0
+POLISH_COMPILE_SECONDS = 5.0  # 2.6 + 2.6 s (polish_box, polish_general) at 2026-12-24's slower pace
