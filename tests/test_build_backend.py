@@ -43,8 +43,7 @@ def test_the_install_compile_caches_every_group_with_only_the_kernel_requirement
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "empty"))
     empty = subprocess.run(check, capture_output=True, text=True, cwd=ROOT)
     assert empty.returncode == 1
-    parts = "spline, ik, collision.kinematics, collision.distances, sampling, polish"
-    assert f"not compiled: {parts}\n" in empty.stderr
+    assert "not compiled: spline, ik, collision.kinematics, collision.distances, sampling\n" in empty.stderr
 
 
 def test_the_install_workers_compile_every_part_once():

@@ -207,7 +207,7 @@ def test_the_worker_warms_exactly_the_listed_kernels(tmp_path):
     proc = subprocess.run([sys.executable, "-c", script], env=_env(tmp_path), capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     n = [len(precompile.group_kernels(g)[1]) for g in precompile.GROUPS]
-    assert precompile.GROUPS == ("spline", "ik", "collision", "sampling", "polish")
+    assert precompile.GROUPS == ("spline", "ik", "collision", "sampling")
     # after each group: it and the ones before it cached, no other
     expected = [f"{g} {n[: i + 1] + [0] * (len(n) - i - 1)}" for i, g in enumerate(precompile.GROUPS)]
     assert proc.stdout.splitlines() == expected

@@ -3,9 +3,7 @@
 On an empty numba cache a first ``python -m planner demo`` compiles three independent groups of kernels
 (spline, IK, collision; about 5.1, 4.5 and 2.9 s of CPU on the project's 2-core machine, numba's
 compile events); the install (:func:`compile_all`) also a fourth, the scalar ``sample(t)`` and position
-spline kernels the demo does not call (3.8 s), and a fifth, OSQP's polish (``polish_box``,
-``polish_general``: about 2.5 s each at 2026-12-24's slower pace), which the demo's default solver
-does not call either. :func:`start` launches, at the command's very start
+spline kernels the demo does not call (3.8 s). :func:`start` launches, at the command's very start
 (after its flags are checked), background processes ``python -m planner.cli.precompile PART ...``, one
 per entry of ``workers`` (the demo's: :data:`DEMO_WORKERS`, two for the two cores, the groups split
 into :data:`PARTS` so that both end about together). Each imports only numpy, numba and the kernel
@@ -20,9 +18,9 @@ process).
 The warm-up inputs live in this one module, next to the kernel lists they cover
 (:data:`planner._kernels.SPLINE_KERNELS`, :data:`planner.ik._kernels.IK_KERNELS`,
 :data:`planner.collision.distance.COLLISION_KERNELS`, :data:`planner._kernels.SCALAR_KERNELS`,
-:data:`~planner._kernels.POSITION_KERNELS`, :data:`planner.ik._kernels.POLISH_KERNELS`); the spline
-group is warmed through the real constructors (the demo's waypoint file, then a batch sample), so it
-follows the spline kernels' signatures wherever they change.
+:data:`~planner._kernels.POSITION_KERNELS`); the spline group is warmed through the real constructors
+(the demo's waypoint file, then a batch sample), so it follows the spline kernels' signatures wherever
+they change.
 
 A worker that fails or is killed costs nothing but its time: its stdout closes, the wait returns and
 the command compiles what is missing itself (numba writes its cache files to a temporary name and
@@ -46,7 +44,7 @@ from typing import Any
 
 __all__ = ["DEMO_WORKERS", "GROUPS", "INSTALL_WORKERS", "Precompile", "start"]
 
-GROUPS = ("spline", "ik", "collision", "sampling", "polish")
+GROUPS = ("spline", "ik", "collision", "sampling")
 #: the parts a worker compiles one at a time (``group.part``): the collision group in two, so that the
 #: two workers' loads balance
 PARTS = {
@@ -54,7 +52,6 @@ PARTS = {
     "ik": ("ik",),
     "collision": ("collision.kinematics", "collision.distances"),
     "sampling": ("sampling",),
-    "polish": ("polish",),
 }
 #: the demo's background processes and the parts each compiles, in order: two, for the two cores. The
 #: spline kernels, needed first (planning), lead one; the rest is split so that both end together
@@ -66,13 +63,12 @@ DEMO_WORKERS: tuple[tuple[str, ...], ...] = (
     ("spline", "collision.kinematics"),
     ("ik", "collision.distances"),
 )
-#: the install's (:func:`compile_all`): every group, the demo's and the sampling and polish kernels it
-#: does not call, balanced on two workers (one part at a time, 2026-12-21: spline 9.2 s, sampling
-#: 3.6 s, then about 1 s more with eval_position_one; IK 6.6 s, collision kinematics 2.1 s, distances
-#: 4.9 s, each with ~1 s of worker start-up; the polish, 2026-12-24: 5.7-6.9 s alone, with its worker's
-#: start-up, at a pace where sampling took 4.8 s)
+#: the install's (:func:`compile_all`): every group, the demo's and the sampling kernels it does not
+#: call, balanced on two workers (one part at a time, 2026-12-21: spline 9.2 s, sampling 3.6 s, then
+#: about 1 s more with eval_position_one; IK 6.6 s, collision kinematics 2.1 s, distances 4.9 s, each
+#: with ~1 s of worker start-up)
 INSTALL_WORKERS: tuple[tuple[str, ...], ...] = (
-    ("spline", "sampling", "polish"),
+    ("spline", "sampling"),
     ("ik", "collision.kinematics", "collision.distances"),
 )
 _DONE = "done "  # the worker's line after each part
@@ -90,10 +86,6 @@ def group_kernels(group: str) -> tuple[str, tuple[Any, ...], float]:
         from planner.ik import _kernels as K
 
         return "IK", K.IK_KERNELS, K.IK_COMPILE_SECONDS
-    if group == "polish":
-        from planner.ik import _kernels as K
-
-        return "IK polish", K.POLISH_KERNELS, K.POLISH_COMPILE_SECONDS
     if group == "sampling":
         from planner import _kernels
 
@@ -292,20 +284,6 @@ def _warm_sampling() -> None:
     _kernels.entry_point(_kernels.eval_position, _kernels.EVAL_POSITION_SIGNATURE)
 
 
-def _warm_polish() -> None:
-    """OSQP's polish (:func:`planner.ik._kernels.polish_box` and ``polish_general``) with the types of
-    :class:`planner.ik.backends.OSQPBackend` (C-contiguous float64; a 6-joint arm, one row). The demo's
-    default solver does not call them: the install compiles them (:data:`INSTALL_WORKERS`)."""
-    import numpy as np
-
-    from planner.ik import _kernels as K  # planner.ik bare: see main()
-
-    n = 6
-    H, c, lb, ub, x, y = np.eye(n), np.zeros(n), -np.ones(n), np.ones(n), np.zeros(n), np.zeros(n + 1)
-    K.polish_box(H, c, lb, ub, x, y[:n].copy(), np.zeros(n))
-    K.polish_general(H, c, lb, ub, np.ones((1, n)), np.ones(1), x, y, np.zeros(n))
-
-
 def _warm_ik() -> None:
     """:func:`planner.ik._kernels.tick` and ``tick_ok`` with the types of ``planner.ik.solver`` (a
     6-joint arm, a 2-tick buffer, Pinocchio's outputs copied to C-contiguous float64)."""
@@ -381,7 +359,6 @@ _WARM: dict[str, Callable[[], None]] = {
     "collision.kinematics": _warm_kinematics,
     "collision.distances": _warm_distances,
     "sampling": _warm_sampling,
-    "polish": _warm_polish,
 }
 
 

@@ -790,5 +790,8 @@ def tick_ok(q, v_prev, R_ref, w_ff, p_ref, v_ff, lims, check_speed):
 # 2-core machine (an empty cache, `python -m planner demo`).
 IK_KERNELS = (tick, tick_ok)
 IK_COMPILE_SECONDS = 4.6
-POLISH_KERNELS = (polish_box, polish_general)  # OSQP's polish: box-only ticks, ticks with general rows
+# OSQP's polish (box-only ticks, ticks with general rows): compiled at the first OSQP solve, announced,
+# not at install: the default solver never calls them, and they would add 4-6 s to the install's
+# compile on two cores (measured part by part, 2026-12-24)
+POLISH_KERNELS = (polish_box, polish_general)
 POLISH_COMPILE_SECONDS = 5.0  # 2.6 + 2.6 s (polish_box, polish_general) at 2026-12-24's slower pace
