@@ -111,7 +111,8 @@ def main() -> None:
     ur5 = robots.load("ur5")
     table = load_obstacles(demo_waypoints_path().with_name(DEMO_TABLE))
     reference = planner.reference_for_robot(planner.load_waypoints(demo_waypoints_path()), ur5)
-    planner.track(ur5, reference, duration=0.2, self_collision=True, obstacles=table)  # compile, warm up
+    for solver in ("box", "osqp", "daqp"):  # compile (OSQP's polish on its first solve), warm up
+        planner.track(ur5, reference, duration=0.2, solver=solver, self_collision=True, obstacles=table)
     us = 1e6
 
     rows = {}

@@ -103,6 +103,7 @@ class OSQPBackend:
         self._ok = (int(SolverStatus.OSQP_SOLVED), int(SolverStatus.OSQP_SOLVED_INACCURATE))
         self._infty = float(osqp.constant("OSQP_INFTY"))
         self._x = np.zeros(n)
+        self._bounds = (np.zeros(n), np.zeros(n))  # the box handed to OSQP, infinities as its 1e30
         self._m = 0  # general rows of the current workspace
         self.polished = 0  # solves whose polished solution passed the KKT check
         self.rebuilds = 0  # workspaces set up again after a failed solve or a reset
@@ -159,7 +160,10 @@ class OSQPBackend:
             if raw.update_data_mat(P_x=px, P_i=None, A_x=None, A_i=None):
                 self._stale = True
                 return None, "OSQP refused the cost matrix (not positive semi-definite or not finite)"
-            raw.update_data_vec(q=c, l=np.maximum(lb, -self._infty), u=np.minimum(ub, self._infty))
+            lo, up = self._bounds
+            np.maximum(lb, -self._infty, out=lo)
+            np.minimum(ub, self._infty, out=up)
+            raw.update_data_vec(q=c, l=lo, u=up)
             raw.solve()
             status = int(raw.info.status_val)
             sol = raw.solution
