@@ -232,6 +232,19 @@ def test_osqp_box_only_with_an_infinite_bound_is_solved():
     np.testing.assert_allclose(x, [-1.0, -1.0, -0.5], atol=1e-12)
 
 
+@pytest.mark.parametrize("rows", [False, True])
+def test_an_osqp_solution_is_not_overwritten_by_the_next_solve(rows):
+    """The polished solution is the caller's: a second solve (other data) leaves the first result."""
+    backend = make_backend("osqp", 3)
+    G, h = (np.array([[1.0, 0.0, 0.0]]), np.array([0.2])) if rows else (None, None)
+    first, _ = backend.solve(np.eye(3), np.ones(3), -0.5 * np.ones(3), np.ones(3), G, h)
+    kept = first.copy()
+    second, _ = backend.solve(np.eye(3), -np.ones(3), -np.ones(3), 0.25 * np.ones(3), G, h)
+    np.testing.assert_array_equal(first, kept)
+    assert not np.shares_memory(first, second)
+    assert backend.polished == 2
+
+
 def test_polish_general_takes_the_exact_active_set_and_refuses_bad_guesses():
     """The compiled polish of a QP with rows: from the optimum's own primal-dual pair it returns the
     optimum (to rounding); a singular KKT system (a row given twice, both active) and a non-finite

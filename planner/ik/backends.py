@@ -184,7 +184,7 @@ class OSQPBackend:
             _numba_cache.announce("IK polish", POLISH_KERNELS, POLISH_COMPILE_SECONDS)
         if self.polish and polish_box(H, c, lb, ub, x, y, self._x):
             self.polished += 1
-            return self._x, "solved"
+            return self._x.copy(), "solved"  # a new array: the next solve reuses self._x
         return x, "solved"
 
     def _solve_general(self, px, c, lb, ub, G, h):
@@ -224,7 +224,7 @@ class OSQPBackend:
                               f64(ub, dtype=float), f64(G, dtype=float), f64(h, dtype=float),
                               f64(x, dtype=float), f64(y, dtype=float), self._x):  # fmt: skip
                 self.polished += 1
-                return self._x, "solved"
+                return self._x.copy(), "solved"  # a new array: the next solve reuses self._x
         return x, "solved"
 
 
