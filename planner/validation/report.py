@@ -64,6 +64,7 @@ _FAIL = {"color": "tab:red", "alpha": 0.15, "lw": 0}
 # less for the demo's six figures (a quarter of their save time, measured)
 _PNG: dict[str, Any] = {"dpi": 100, "pil_kwargs": {"compress_level": 1}}
 _MARGINS = {"left": 0.09, "right": 0.985, "bottom": 0.07, "top": 0.92, "hspace": 0.55, "wspace": 0.28}
+_HSPACE_ONE_COLUMN = 0.3  # no panel titles and one time axis under the column: less room between panels
 
 
 def _figure(**kw: Any) -> Figure:
@@ -131,7 +132,8 @@ def _canvas(fig: Figure | FigurePool | None, rows: int, cols: int,
         fig.clear()
         fig.set_size_inches(*size)
     axs = fig.subplots(rows, cols, sharex=True, squeeze=False).ravel()
-    fig.subplots_adjust(**_MARGINS)  # a fixed layout: the constrained solver cost 0.3 s per figure
+    # a fixed layout: the constrained solver cost 0.3 s per figure
+    fig.subplots_adjust(**{**_MARGINS, **({"hspace": _HSPACE_ONE_COLUMN} if cols == 1 else {})})
     setattr(fig, _GRID, (rows, cols))
     return fig, axs
 
