@@ -153,33 +153,13 @@ class OSQPBackend:
             self._setup(m=m)
         px = H[self._rows, self._cols]
         if m:
-            self._H_last = H
-            return self._solve_general(px, c, lb, ub, G, h)
-        raw = self._raw
-        if raw is not None:
-            if raw.update_data_mat(P_x=px, P_i=None, A_x=None, A_i=None):
-                self._stale = True
-                return None, "OSQP refused the cost matrix (not positive semi-definite or not finite)"
-            lo, up = self._bounds
-            np.maximum(lb, -self._infty, out=lo)
-            np.minimum(ub, self._infty, out=up)
-            raw.update_data_vec(q=c, l=lo, u=up)
-            raw.solve()
-            status = int(raw.info.status_val)
-            sol = raw.solution
-            x, y = sol.x, sol.y
-        else:
-            try:
-                self._solver.update(Px=px, q=c, l=lb, u=ub)
-            except (ValueError, RuntimeError) as exc:
-                self._stale = True
-                return None, f"OSQP refused the update: {exc}"
-            res = self._solver.solve(raise_error=False)
-            status = int(res.info.status_val)
-            x, y = res.x, res.y
-        if status not in self._ok:
-            self._stale = True
-            return None, f"OSQP status {status}"
+            return self._solve_general(H, px, c, lb, ub, G, h)
+        lo, up = self._bounds
+        np.maximum(lb, -self._infty, out=lo)
+        np.minimum(ub, self._infty, out=up)
+        x, y, failure = self._update_and_solve(px, None, c, lo, up)
+        if failure is not None:
+            return None, failure
         if self.polish:
             _numba_cache.announce("IK polish", POLISH_KERNELS, POLISH_COMPILE_SECONDS)
         if self.polish and polish_box(H, c, lb, ub, x, y, self._x):
@@ -187,45 +167,59 @@ class OSQPBackend:
             return self._x.copy(), "solved"  # a new array: the next solve reuses self._x
         return x, "solved"
 
-    def _solve_general(self, px, c, lb, ub, G, h):
+    def _solve_general(self, H, px, c, lb, ub, G, h):
         n = self._n
         A = np.vstack([np.eye(n), G])
         ax = A.T[self._A_pattern]  # the values in CSC order (column by column)
-        # OSQP's own infinity (1e30) for the rows' missing lower bounds: the compiled binding, unlike the
-        # wrapper's update(), takes the values as given, and an infinite bound stalls its iterations
-        big = self._infty
+        big = self._infty  # the rows have no lower bound
         low = np.maximum(np.concatenate([lb, np.full(G.shape[0], -big)]), -big)
         up = np.minimum(np.concatenate([ub, h]), big)
-        raw = self._raw
-        if raw is not None:  # the compiled binding, as for the box-only ticks
-            if raw.update_data_mat(P_x=px, P_i=None, A_x=ax, A_i=None):
-                self._stale = True
-                return None, "OSQP refused the update (a matrix not finite, or not positive semi-definite)"
-            raw.update_data_vec(q=c, l=low, u=up)
-            raw.solve()
-            status = int(raw.info.status_val)
-            x, y = raw.solution.x, raw.solution.y
-        else:
-            try:
-                self._solver.update(Px=px, Ax=ax, q=c, l=low, u=up)
-            except (ValueError, RuntimeError) as exc:
-                self._stale = True
-                return None, f"OSQP refused the update: {exc}"
-            res = self._solver.solve(raise_error=False)
-            status = int(res.info.status_val)
-            x, y = res.x, res.y
-        if status not in self._ok:
-            self._stale = True
-            return None, f"OSQP status {status}"
+        x, y, failure = self._update_and_solve(px, ax, c, low, up)
+        if failure is not None:
+            return None, failure
         if self.polish:
             _numba_cache.announce("IK polish", POLISH_KERNELS, POLISH_COMPILE_SECONDS)
             f64 = np.ascontiguousarray
-            if polish_general(f64(self._H_last, dtype=float), f64(c, dtype=float), f64(lb, dtype=float),
+            if polish_general(f64(H, dtype=float), f64(c, dtype=float), f64(lb, dtype=float),
                               f64(ub, dtype=float), f64(G, dtype=float), f64(h, dtype=float),
                               f64(x, dtype=float), f64(y, dtype=float), self._x):  # fmt: skip
                 self.polished += 1
                 return self._x.copy(), "solved"  # a new array: the next solve reuses self._x
         return x, "solved"
+
+    def _update_and_solve(self, px, ax, c, low, up):
+        """Update the workspace (cost values ``px``, constraint values ``ax`` or None to keep them, the
+        vectors) and solve: ``(x, y, None)``, or ``(None, None, why)`` with the workspace marked stale.
+
+        The bounds must be within OSQP's infinity (1e30): the compiled binding, unlike the wrapper's
+        ``update()``, takes them as given, and an infinite bound stalls its iterations (status 7).
+        """
+        raw = self._raw
+        if raw is not None:  # the binding behind osqp.OSQP
+            if raw.update_data_mat(P_x=px, P_i=None, A_x=ax, A_i=None):
+                self._stale = True
+                return None, None, "OSQP refused the update (a matrix not finite, or not PSD)"
+            raw.update_data_vec(q=c, l=low, u=up)
+            raw.solve()
+            status = int(raw.info.status_val)
+            sol = raw.solution
+            x, y = sol.x, sol.y
+        else:
+            try:
+                if ax is None:
+                    self._solver.update(Px=px, q=c, l=low, u=up)
+                else:
+                    self._solver.update(Px=px, Ax=ax, q=c, l=low, u=up)
+            except (ValueError, RuntimeError) as exc:
+                self._stale = True
+                return None, None, f"OSQP refused the update: {exc}"
+            res = self._solver.solve(raise_error=False)
+            status = int(res.info.status_val)
+            x, y = res.x, res.y
+        if status not in self._ok:
+            self._stale = True
+            return None, None, f"OSQP status {status}"
+        return x, y, None
 
 
 def _check_setting_names(solver: str, options: dict[str, Any], accepted: set[str]) -> None:
