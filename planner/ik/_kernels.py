@@ -633,7 +633,11 @@ def polish_box(H, c, lb, ub, x, y, out):
 def _lu_solve(K, r, m):
     """Solve ``K z = r`` in place (``z`` into ``r``, ``K`` overwritten by its LU factors) for the leading
     ``m x m`` block: Gaussian elimination with partial pivoting, as LAPACK's ``gesv``. False on an exact
-    zero pivot (a singular ``K``, where ``gesv`` fails too)."""
+    zero pivot (a singular ``K``, where ``gesv`` fails too).
+
+    ``planner.retiming.joint_path._solve`` is the same elimination with another contract (a zero pivot
+    gives a zero unknown, not a refusal). It is not shared: numba's cache does not see a change in a
+    kernel defined in another file, so a caller's cached code would keep an old callee."""
     for j in range(m):
         p, big = j, abs(K[j, j])
         for i in range(j + 1, m):

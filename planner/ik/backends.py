@@ -152,6 +152,8 @@ class OSQPBackend:
                 self.rebuilds += 1
             self._setup(m=m)
         px = H[self._rows, self._cols]
+        if self.polish:
+            _numba_cache.announce("IK polish", POLISH_KERNELS, POLISH_COMPILE_SECONDS)
         if m:
             return self._solve_general(H, px, c, lb, ub, G, h)
         lo, up = self._bounds
@@ -160,8 +162,6 @@ class OSQPBackend:
         x, y, failure = self._update_and_solve(px, None, c, lo, up)
         if failure is not None:
             return None, failure
-        if self.polish:
-            _numba_cache.announce("IK polish", POLISH_KERNELS, POLISH_COMPILE_SECONDS)
         if self.polish and polish_box(H, c, lb, ub, x, y, self._x):
             self.polished += 1
             return self._x.copy(), "solved"  # a new array: the next solve reuses self._x
@@ -172,19 +172,17 @@ class OSQPBackend:
         A = np.vstack([np.eye(n), G])
         ax = A.T[self._A_pattern]  # the values in CSC order (column by column)
         big = self._infty  # the rows have no lower bound
-        low = np.maximum(np.concatenate([lb, np.full(G.shape[0], -big)]), -big)
+        low = np.concatenate([np.maximum(lb, -big), np.full(G.shape[0], -big)])
         up = np.minimum(np.concatenate([ub, h]), big)
         x, y, failure = self._update_and_solve(px, ax, c, low, up)
         if failure is not None:
             return None, failure
-        if self.polish:
-            _numba_cache.announce("IK polish", POLISH_KERNELS, POLISH_COMPILE_SECONDS)
-            f64 = np.ascontiguousarray
-            if polish_general(f64(H, dtype=float), f64(c, dtype=float), f64(lb, dtype=float),
-                              f64(ub, dtype=float), f64(G, dtype=float), f64(h, dtype=float),
-                              f64(x, dtype=float), f64(y, dtype=float), self._x):  # fmt: skip
-                self.polished += 1
-                return self._x.copy(), "solved"  # a new array: the next solve reuses self._x
+        # H, c, lb, ub as for polish_box (the IK's buffer views); the rows come from the limits: one
+        # compiled signature whatever their layout
+        G, h = np.ascontiguousarray(G, dtype=float), np.ascontiguousarray(h, dtype=float)
+        if self.polish and polish_general(H, c, lb, ub, G, h, x, y, self._x):
+            self.polished += 1
+            return self._x.copy(), "solved"  # a new array: the next solve reuses self._x
         return x, "solved"
 
     def _update_and_solve(self, px, ax, c, low, up):
